@@ -1,0 +1,42 @@
+"""Options shared by sub-commands: the configuration file and dotted overrides."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Optional
+
+import typer
+import yaml
+
+from talk2escape.config import ConfigError, RunConfig, load_config
+
+ConfigOpt = typer.Option(None, "--config", "-c", help="YAML run configuration (or a run folder).")
+SetOpt = typer.Option(
+    None, "--set", help="Override a configuration field, e.g. --set camera.width=640 (repeatable)."
+)
+
+
+def parse_overrides(items: Optional[list[str]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise typer.BadParameter(f"--set {item!r}: expected KEY=VALUE")
+        key, raw = item.split("=", 1)
+        out[key.strip()] = yaml.safe_load(raw)
+    return out
+
+
+def build_config(config: Optional[Path], sets: Optional[list[str]], **extra: Any) -> RunConfig:
+    """Configuration from file + --set + command-specific overrides; exits with a clear message."""
+    overrides = parse_overrides(sets)
+    overrides.update({k: v for k, v in extra.items() if v is not None})
+    try:
+        return load_config(config, overrides)
+    except ConfigError as exc:
+        typer.echo(str(exc), err=True)
+        raise typer.Exit(2) from None
+
+
+def print_json(obj: Any) -> None:
+    typer.echo(json.dumps(obj, indent=2, sort_keys=False))

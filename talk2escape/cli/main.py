@@ -1,0 +1,21 @@
+"""The ``t2e`` command. Sub-commands import their heavy dependencies lazily so ``--help`` is fast."""
+
+from __future__ import annotations
+
+import typer
+
+from talk2escape.cli import bench, data, sim
+
+app = typer.Typer(
+    help="talk2escape: Unitree Go2 vision-and-language navigation with proactive dialogue.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+app.add_typer(sim.app, name="sim", help="Simulator tools: export the scene, render views, videos.")
+app.add_typer(bench.app, name="bench", help="Benchmarks that print JSON.")
+app.add_typer(data.app, name="data", help="Worlds and R2R-CE-format episodes.")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

@@ -1,0 +1,142 @@
+"""One typed configuration per run.
+
+Every command builds a :class:`RunConfig` (defaults, optionally a YAML file, then command-line
+overrides) and writes it as ``config.yaml`` into its output folder, so a run can be reproduced from
+its folder alone. Each layer owns one section; sections only hold plain values.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+
+class _Section(BaseModel):
+    # Unknown keys are almost always typos in a hand-written YAML file: refuse them loudly.
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class RobotConfig(_Section):
+    """Which Go2 model to load and its joint properties for torque control."""
+
+    model: Literal["builtin", "menagerie"] = "builtin"
+    # Identified Go2 joint values (torque control): menagerie's damping of 2 over-damps the legs.
+    joint_damping: float = Field(0.2, ge=0.0, description="N m s/rad on every leg joint")
+    joint_armature: float = Field(0.02, ge=0.0, description="kg m^2 reflected rotor inertia")
+    joint_frictionloss: float = Field(0.2, ge=0.0, description="N m dry friction")
+    foot_friction: float = Field(0.8, gt=0.0)
+    start: Literal["standing", "lying"] = "standing"
+
+
+class ServoConfig(_Section):
+    """Yaw servo that carries the camera (defaults: a Dynamixel XM430-class servo)."""
+
+    max_speed: float = Field(5.5, gt=0.0, description="rad/s, profile velocity limit")
+    max_torque: float = Field(3.0, gt=0.0, description="N m, stall torque")
+    kp: float = Field(20.0, gt=0.0, description="N m/rad position gain")
+    damping_ratio: float = Field(1.0, gt=0.0)
+    settle_tolerance: float = Field(math.radians(1.0), gt=0.0, description="rad")
+    settle_speed: float = Field(0.05, gt=0.0, description="rad/s below which the servo counts as still")
+    settle_timeout: float = Field(2.0, gt=0.0, description="s of simulated time per view")
+    mass: float = Field(0.082, gt=0.0, description="kg, servo body")
+
+
+class CameraConfig(_Section):
+    """RealSense-D435-like RGB-D camera on the servo horn."""
+
+    width: int = Field(320, ge=16, le=4096)
+    height: int = Field(240, ge=16, le=4096)
+    hfov_deg: float = Field(87.0, gt=10.0, lt=170.0)
+    vfov_deg: float = Field(58.0, gt=10.0, lt=170.0)
+    depth_min: float = Field(0.2, gt=0.0, description="m; nearer returns are invalid (0)")
+    depth_max: float = Field(8.0, gt=0.0, description="m; farther returns are invalid (0)")
+    mass: float = Field(0.072, gt=0.0, description="kg (D435 datasheet)")
+    shadows: bool = False  # shadows cost ~10x on llvmpipe and add nothing to depth or labels
+
+
+class SimConfig(_Section):
+    timestep: float = Field(0.002, gt=0.0, le=0.002, description="s; leg control runs every step")
+    gl: Literal["egl", "osmesa", "glfw"] = "egl"
+    gravity: float = 9.81
+
+
+class WorldConfig(_Section):
+    """Which world the robot is dropped into (procedural houses come from the worlds layer)."""
+
+    name: str = "demo_room"
+    seed: int = 0
+
+
+class RunConfig(_Section):
+    seed: int = 0
+    robot: RobotConfig = RobotConfig()
+    servo: ServoConfig = ServoConfig()
+    camera: CameraConfig = CameraConfig()
+    sim: SimConfig = SimConfig()
+    world: WorldConfig = WorldConfig()
+
+    # ---- persistence -------------------------------------------------------------------------
+    def save(self, folder: str | Path) -> Path:
+        """Write ``config.yaml`` into ``folder`` (created if needed) and return its path."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / "config.yaml"
+        path.write_text(yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "RunConfig":
+        """Read a YAML file (a run folder's ``config.yaml`` or a hand-written one)."""
+        path = Path(path)
+        if path.is_dir():
+            path = path / "config.yaml"
+        try:
+            data = yaml.safe_load(path.read_text()) or {}
+        except FileNotFoundError:
+            raise ConfigError(f"{path}: no such configuration file") from None
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+        return cls.from_dict(data, source=str(path))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "config") -> "RunConfig":
+        try:
+            return cls.model_validate(data)
+        except ValidationError as exc:
+            raise ConfigError(_explain(exc, source)) from None
+
+    def with_overrides(self, overrides: dict[str, Any]) -> "RunConfig":
+        """Return a copy with dotted-key overrides applied, e.g. ``{"camera.width": 640}``."""
+        data = self.model_dump(mode="json")
+        for key, value in overrides.items():
+            node = data
+            parts = key.split(".")
+            for part in parts[:-1]:
+                if part not in node or not isinstance(node[part], dict):
+                    raise ConfigError(f"override {key!r}: no section {part!r}")
+                node = node[part]
+            if parts[-1] not in node:
+                raise ConfigError(f"override {key!r}: unknown field {parts[-1]!r}")
+            node[parts[-1]] = value
+        return RunConfig.from_dict(data, source="overrides")
+
+
+class ConfigError(ValueError):
+    """A configuration file or override is wrong; the message names the field."""
+
+
+def _explain(exc: ValidationError, source: str) -> str:
+    lines = [f"{source}: invalid configuration"]
+    for err in exc.errors():
+        where = ".".join(str(p) for p in err["loc"]) or "<root>"
+        lines.append(f"  {where}: {err['msg']}")
+    return "\n".join(lines)
+
+
+def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> RunConfig:
+    cfg = RunConfig.load(path) if path else RunConfig()
+    return cfg.with_overrides(overrides) if overrides else cfg

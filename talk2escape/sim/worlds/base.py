@@ -1,0 +1,132 @@
+"""What a world is: something that adds its floor, walls, objects and lights to an MjSpec.
+
+Worlds never add the robot; :mod:`talk2escape.sim.scene` composes robot, payload and world.
+Every visible geom is named with :func:`talk2escape.sim.semantics.geom_name` so the camera's
+segmentation can name it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, Sequence
+
+import mujoco
+import numpy as np
+
+from talk2escape.sim.semantics import geom_name
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    x: float
+    y: float
+    yaw: float = 0.0
+
+
+class World(Protocol):
+    name: str
+
+    def add_to(self, spec: mujoco.MjSpec) -> None:
+        """Add floor, walls, objects and lights to ``spec.worldbody``."""
+
+    @property
+    def spawn(self) -> Pose2D:
+        """A default start pose for the robot (episodes override it)."""
+
+
+def add_box(
+    parent: mujoco.MjsBody,
+    label: str,
+    *ids: object,
+    pos: Sequence[float],
+    half: Sequence[float],
+    rgba: Sequence[float],
+    yaw: float = 0.0,
+    friction: float | None = None,
+    material: str | None = None,
+) -> mujoco.MjsGeom:
+    g = parent.add_geom(
+        name=geom_name(label, *ids),
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        pos=list(pos),
+        size=list(half),
+        rgba=list(rgba),
+    )
+    if yaw:
+        g.quat = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    if friction is not None:
+        g.friction = [friction, 0.005, 0.0001]
+    if material:
+        g.material = material
+    return g
+
+
+def add_floor(spec: mujoco.MjSpec, half_extent: float = 30.0, friction: float = 0.8) -> None:
+    """A checker floor (texture helps visual odometry and humans reading the images)."""
+    if spec.texture("floor_tex") is None:
+        spec.add_texture(
+            name="floor_tex",
+            type=mujoco.mjtTexture.mjTEXTURE_2D,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+            rgb1=[0.55, 0.5, 0.45],
+            rgb2=[0.45, 0.42, 0.38],
+            width=256,
+            height=256,
+        )
+        mat = spec.add_material(name="floor_mat", texrepeat=[2 * half_extent, 2 * half_extent])
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor_tex"
+    spec.worldbody.add_geom(
+        name=geom_name("floor"),
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[half_extent, half_extent, 0.05],
+        material="floor_mat",
+        friction=[friction, 0.005, 0.0001],
+    )
+
+
+def add_lights(spec: mujoco.MjSpec, positions: Sequence[Sequence[float]] = ((0, 0, 3.0),)) -> None:
+    for i, p in enumerate(positions):
+        spec.worldbody.add_light(
+            name=f"light_{i}", pos=list(p), dir=[0, 0, -1], diffuse=[0.6, 0.6, 0.6], castshadow=False
+        )
+
+
+@dataclass
+class EmptyWorld:
+    """A flat floor and nothing else: locomotion benchmarks."""
+
+    name: str = "empty"
+    floor_friction: float = 0.8
+    spawn: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
+
+    def add_to(self, spec: mujoco.MjSpec) -> None:
+        add_floor(spec, friction=self.floor_friction)
+        add_lights(spec, [(0, 0, 4.0), (5, 5, 4.0)])
+
+
+@dataclass
+class DemoRoom:
+    """A 6 m x 6 m room with a few labelled objects around the robot (views demo, tests)."""
+
+    name: str = "demo_room"
+    spawn: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
+
+    def add_to(self, spec: mujoco.MjSpec) -> None:
+        wb = spec.worldbody
+        add_floor(spec)
+        add_lights(spec, [(0, 0, 2.8), (2, 2, 2.8), (-2, -2, 2.8)])
+        wall_rgba = (0.85, 0.85, 0.8, 1)
+        for i, (pos, half) in enumerate(
+            [((3.0, 0, 1.25), (0.05, 3.0, 1.25)), ((-3.0, 0, 1.25), (0.05, 3.0, 1.25)),
+             ((0, 3.0, 1.25), (3.0, 0.05, 1.25)), ((0, -3.0, 1.25), (3.0, 0.05, 1.25))]
+        ):
+            add_box(wb, "wall", i, pos=pos, half=half, rgba=wall_rgba)
+        # front: a red sofa; left: a green plant; back: a blue bookshelf; right: a yellow table
+        add_box(wb, "sofa", 0, "seat", pos=(2.4, 0, 0.22), half=(0.4, 0.9, 0.22), rgba=(0.75, 0.15, 0.12, 1))
+        add_box(wb, "sofa", 0, "back", pos=(2.75, 0, 0.5), half=(0.1, 0.9, 0.3), rgba=(0.7, 0.12, 0.1, 1))
+        wb.add_geom(name="plant/0/pot", type=mujoco.mjtGeom.mjGEOM_CYLINDER, pos=[0, 2.4, 0.2],
+                    size=[0.18, 0.2, 0], rgba=[0.45, 0.3, 0.2, 1])
+        wb.add_geom(name="plant/0/leaves", type=mujoco.mjtGeom.mjGEOM_SPHERE, pos=[0, 2.4, 0.7],
+                    size=[0.35, 0, 0], rgba=[0.15, 0.6, 0.2, 1])
+        add_box(wb, "bookshelf", 0, pos=(-2.75, 0, 0.9), half=(0.2, 0.6, 0.9), rgba=(0.2, 0.3, 0.75, 1))
+        add_box(wb, "table", 0, pos=(0, -2.3, 0.37), half=(0.5, 0.35, 0.37), rgba=(0.85, 0.75, 0.2, 1))
