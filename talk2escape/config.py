@@ -71,6 +71,24 @@ class WorldConfig(_Section):
     seed: int = 0
 
 
+class DialogueConfig(_Section):
+    """Talk2Escape: when to ask for help (trigger), who answers (oracle or human), how to ask."""
+
+    trigger: Literal["none", "repeat", "deviation", "hybrid", "periodic", "human"] = "deviation"
+    repeat_radius: float = Field(0.5, gt=0.0, description="m, r_rep: a visit is strictly within this xy radius")
+    repeat_count: int = Field(3, ge=1, description="n_rep: visits (the current one included) that fire")
+    deviation_window: int = Field(2, ge=1, description="k_away: reasoning steps per moving-average window")
+    periodic_every: int = Field(5, ge=1, description="k_per: periodic fires at steps k, 2k, ... (0-based)")
+    oracle: Literal["euclidean", "geodesic"] = "euclidean"
+    d_th: float = Field(1.0, gt=0.0, description="m; closer than this the oracle says 'very close'")
+    geodesic_lookahead: float = Field(1.0, gt=0.0, description="m along the shortest path the geodesic hint points to")
+    pose_source: Literal["fused", "ground_truth"] = "fused"  # which pose feeds the monitor
+    human_timeout_s: float = Field(60.0, gt=0.0, description="s a person has to answer a question")
+    human_poll_timeout_s: float = Field(3.0, gt=0.0, description="s for the per-step 'Intervene? [y/N]' poll")
+    translator: Literal["offline", "mllm"] = "offline"
+    min_label_fraction: float = Field(0.005, ge=0.0, lt=1.0, description="share of a view a landmark must cover")
+
+
 class RunConfig(_Section):
     seed: int = 0
     robot: RobotConfig = RobotConfig()
@@ -78,6 +96,7 @@ class RunConfig(_Section):
     camera: CameraConfig = CameraConfig()
     sim: SimConfig = SimConfig()
     world: WorldConfig = WorldConfig()
+    dialogue: DialogueConfig = DialogueConfig()
 
     # ---- persistence -------------------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:
