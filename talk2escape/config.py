@@ -8,11 +8,12 @@ its folder alone. Each layer owns one section; sections only hold plain values.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 
 class _Section(BaseModel):
@@ -89,6 +90,54 @@ class DialogueConfig(_Section):
     min_label_fraction: float = Field(0.005, ge=0.0, lt=1.0, description="share of a view a landmark must cover")
 
 
+class MllmLatencyConfig(_Section):
+    """Simulated-time latency charged per MLLM call, so a slow model costs what it would on the robot."""
+
+    mode: Literal["measured", "fixed", "uniform"] = "measured"  # measured: the call's wall (or recorded) time
+    fixed_s: float = Field(3.0, ge=0.0, description="s per call in mode 'fixed'")
+    uniform_s: tuple[float, float] = Field((2.0, 8.0), description="s, [low, high] per call in mode 'uniform'")
+
+    @field_validator("uniform_s")
+    @classmethod
+    def _ordered_range(cls, value: tuple[float, float]) -> tuple[float, float]:
+        low, high = value
+        if not 0.0 <= low <= high:
+            raise ValueError(f"uniform_s must satisfy 0 <= low <= high, got {list(value)}")
+        return value
+
+
+class MllmConfig(_Section):
+    """Which multimodal LLM answers the navigation prompts (see docs/mllm.md).
+
+    API keys are never part of the configuration: ``api_key_env`` names the environment variable that
+    holds the key (``None``: the backend's default variable, OPENAI_API_KEY or GEMINI_API_KEY).
+    """
+
+    backend: Literal["offline", "openai", "gemini", "replay"] = "offline"
+    model: str | None = None  # None: the backend's default model
+    base_url: str | None = None  # OpenAI-compatible server, e.g. http://localhost:8000/v1 (vLLM)
+    api_key_env: str | None = None
+    temperature: float = Field(0.0, ge=0.0, le=2.0)
+    timeout_s: float = Field(60.0, gt=0.0, description="s per request before it counts as failed")
+    max_reasks: int = Field(2, ge=0, le=5, description="re-asks after a malformed answer or failed request")
+    max_tokens: int = Field(2048, ge=16)
+    cache: str | None = None  # SQLite answer cache path; None: mllm_cache.sqlite inside the run folder
+    replay_from: str | None = None  # run folder (or cache file) that backend 'replay' answers from
+    latency: MllmLatencyConfig = MllmLatencyConfig()
+
+    @field_validator("api_key_env")
+    @classmethod
+    def _names_a_variable(cls, value: str | None) -> str | None:
+        if value is None:
+            return value
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", value) or value.startswith(("sk-", "AIza")):
+            raise ValueError(
+                "api_key_env must name an environment variable (e.g. OPENAI_API_KEY); "
+                "never put the key itself into the configuration"
+            )
+        return value
+
+
 class RunConfig(_Section):
     seed: int = 0
     robot: RobotConfig = RobotConfig()
@@ -97,6 +146,7 @@ class RunConfig(_Section):
     sim: SimConfig = SimConfig()
     world: WorldConfig = WorldConfig()
     dialogue: DialogueConfig = DialogueConfig()
+    mllm: MllmConfig = MllmConfig()
 
     # ---- persistence -------------------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:
