@@ -1,0 +1,210 @@
+"""The MuJoCo implementation of the robot interface.
+
+This is the only code that reads or writes MjData for the robot. It behaves like the Unitree
+low-level loop: every physics step it applies the last LowCmd through the motor torque law, and
+the servo follows its goal at the servo's profile velocity (a real servo's speed limit), with the
+torque limit enforced by the position actuator's force range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from talk2escape.config import RunConfig
+from talk2escape.robot import go2
+from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, LowCmd, LowState, ServoState, lowcmd_torque
+from talk2escape.sim.payload import CAMERA_NAME, SERVO_ACTUATOR, SERVO_JOINT, SERVO_RANGE, camera_intrinsics_px
+from talk2escape.sim.scene import Scene, build_scene
+from talk2escape.sim.worlds import Pose2D, World
+
+CONTROL_PERIOD = 0.002  # s: the Go2's low-level loop runs at 500 Hz
+CONTACT_THRESHOLD = 8.0  # N of normal force before a foot counts as in contact
+
+
+@dataclass
+class GroundTruth:
+    """MuJoCo's truth about the base: for metrics, benchmarks and the oracle only."""
+
+    pos: np.ndarray  # (3,) world
+    quat: np.ndarray  # (4,) w x y z, world <- base
+    lin_vel_world: np.ndarray  # (3,)
+    ang_vel_body: np.ndarray  # (3,)
+    lin_vel_body: np.ndarray  # (3,)
+    rpy: np.ndarray  # (3,) roll, pitch, yaw
+    time: float
+
+    @property
+    def yaw(self) -> float:
+        return float(self.rpy[2])
+
+    def matrix(self) -> np.ndarray:
+        T = np.eye(4)
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, self.quat)
+        T[:3, :3] = R.reshape(3, 3)
+        T[:3, 3] = self.pos
+        return T
+
+
+def quat_to_rpy(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.array([roll, pitch, yaw])
+
+
+StepHook = Callable[["SimGo2"], None]
+
+
+class SimGo2:
+    """A Go2 with the servo camera in a MuJoCo world, behind the :class:`~talk2escape.robot.interface.Robot` ports."""
+
+    def __init__(self, cfg: RunConfig | None = None, world: World | None = None, start: Pose2D | None = None,
+                 scene: Scene | None = None):
+        self.cfg = cfg or RunConfig()
+        self.scene = scene or build_scene(self.cfg, world, start)
+        self.model = self.scene.model
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.dt = CONTROL_PERIOD
+        self._substeps = max(1, round(CONTROL_PERIOD / m.opt.timestep))
+        # joint addresses in Unitree motor order (names carry the mapping; see robot/go2.py)
+        jids = [m.joint(n).id for n in go2.JOINT_NAMES]
+        self._qadr = np.array([m.jnt_qposadr[j] for j in jids])
+        self._vadr = np.array([m.jnt_dofadr[j] for j in jids])
+        self._act = np.array([m.actuator(n).id for n in go2.MOTOR_NAMES])
+        self._servo_act = m.actuator(SERVO_ACTUATOR).id
+        sj = m.joint(SERVO_JOINT).id
+        self._servo_qadr, self._servo_vadr = m.jnt_qposadr[sj], m.jnt_dofadr[sj]
+        self._sensor = {m.sensor(i).name: (m.sensor_adr[i], m.sensor_dim[i]) for i in range(m.nsensor)}
+        self._base = m.body("base").id
+        self._cmd = LowCmd()
+        self._servo_goal = 0.0
+        self._servo_setpoint = 0.0
+        self._tick = 0
+        self._renderer = None
+        self.pre_step_hooks: list[StepHook] = []  # fault injection, perturbations (sim only)
+        self.reset()
+
+    # ---- lifecycle ----------------------------------------------------------------------------
+    def reset(self, keyframe: str | None = None) -> None:
+        key = keyframe or ("stand" if self.cfg.robot.start == "standing" else "lie")
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key(key).id)
+        mujoco.mj_forward(self.model, self.data)
+        q = self.data.qpos[self._qadr].copy()
+        self._cmd = LowCmd.hold(q) if key == "stand" else LowCmd.hold(q, kp=5.0, kd=0.5)
+        self._servo_goal = self._servo_setpoint = float(self.data.qpos[self._servo_qadr])
+        self.data.ctrl[self._servo_act] = self._servo_setpoint
+        self._tick = 0
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    # ---- robot interface ----------------------------------------------------------------------
+    def read_state(self) -> LowState:
+        d = self.data
+        forces = np.array([self._read(f"{leg}_touch")[0] for leg in go2.UNITREE_LEGS])
+        return LowState(
+            q=d.qpos[self._qadr].copy(),
+            dq=d.qvel[self._vadr].copy(),
+            tau_est=d.actuator_force[self._act].copy(),
+            imu_quat=self._read("imu_quat").copy(),
+            imu_gyro=self._read("imu_gyro").copy(),
+            imu_accel=self._read("imu_accel").copy(),
+            foot_force=forces,
+            foot_contact=forces > CONTACT_THRESHOLD,
+            tick=self._tick,
+            time=float(d.time),
+        )
+
+    def write_command(self, cmd: LowCmd) -> None:
+        for name in ("q", "dq", "kp", "kd", "tau"):
+            if np.shape(getattr(cmd, name)) != (12,):
+                raise ValueError(f"LowCmd.{name}: expected 12 values in Unitree order, got shape {np.shape(getattr(cmd, name))}")
+        self._cmd = cmd
+
+    def step(self) -> None:
+        """Advance one 500 Hz control tick (one or more physics steps)."""
+        m, d = self.model, self.data
+        servo_step = self.cfg.servo.max_speed * m.opt.timestep
+        for _ in range(self._substeps):
+            for hook in self.pre_step_hooks:
+                hook(self)
+            d.ctrl[self._act] = lowcmd_torque(self._cmd, d.qpos[self._qadr], d.qvel[self._vadr])
+            # profile velocity: the setpoint travels toward the goal no faster than max_speed
+            err = self._servo_goal - self._servo_setpoint
+            self._servo_setpoint += float(np.clip(err, -servo_step, servo_step))
+            d.ctrl[self._servo_act] = self._servo_setpoint
+            mujoco.mj_step(m, d)
+        self._tick += 1
+
+    def command_servo(self, angle: float) -> None:
+        lo, hi = SERVO_RANGE
+        if not lo <= angle <= hi:
+            raise ValueError(f"servo angle {angle:.3f} rad outside the servo range [{lo:.3f}, {hi:.3f}]")
+        self._servo_goal = float(angle)
+
+    def read_servo(self) -> ServoState:
+        d = self.data
+        return ServoState(
+            angle=float(self._read("servo_pos")[0]),
+            velocity=float(self._read("servo_vel")[0]),
+            target=self._servo_goal,
+            torque=float(d.actuator_force[self._servo_act]),
+        )
+
+    def grab_frame(self) -> CameraFrame:
+        r = self.renderer
+        rgb, depth, seg = r.render(self.data)
+        fx, fy, cx, cy = camera_intrinsics_px(self.cfg.camera)
+        return CameraFrame(
+            rgb=rgb,
+            depth=depth,
+            segmentation=seg,
+            labels=r.labels.names,
+            intrinsics=CameraIntrinsics(self.cfg.camera.width, self.cfg.camera.height, fx, fy, cx, cy),
+            servo_angle=float(self._read("servo_pos")[0]),
+            time=self.time,
+            pose_world=r.camera_pose_world(self.data),
+        )
+
+    # ---- simulation-only ----------------------------------------------------------------------
+    @property
+    def renderer(self):
+        if self._renderer is None:
+            from talk2escape.sim.camera import RgbdRenderer
+
+            self._renderer = RgbdRenderer(self.model, CAMERA_NAME, self.cfg.camera)
+        return self._renderer
+
+    def ground_truth(self) -> GroundTruth:
+        d = self.data
+        pos = d.qpos[0:3].copy()
+        quat = d.qpos[3:7].copy()
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, quat)
+        R = R.reshape(3, 3)
+        v_world = d.qvel[0:3].copy()
+        w_body = d.qvel[3:6].copy()  # free joint angular velocity is in the body frame
+        return GroundTruth(pos=pos, quat=quat, lin_vel_world=v_world, ang_vel_body=w_body,
+                           lin_vel_body=R.T @ v_world, rpy=quat_to_rpy(quat), time=float(d.time))
+
+    def apply_perturbation(self, force_world: np.ndarray, body: str = "base") -> None:
+        """External force on a body for the next steps (benchmarked pushes only; reported as such)."""
+        self.data.xfrc_applied[self.model.body(body).id, :3] = force_world
+
+    def _read(self, name: str) -> np.ndarray:
+        adr, dim = self._sensor[name]
+        return self.data.sensordata[adr:adr + dim]
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,175 @@
+"""The Go2 as an MjSpec: the built-in primitive model, or Menagerie's meshes through mujoco-menagerie.
+
+Both variants expose the same names: joints ``FR_hip_joint`` ..., motors ``FR_hip`` ... (actuators
+in Unitree order), foot geoms ``FR``/``FL``/``RR``/``RL``, touch sites ``FR_touch`` ..., an ``imu``
+site with ``imu_quat``/``imu_gyro``/``imu_accel`` sensors, and a ``base`` body.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from talk2escape.config import RobotConfig
+from talk2escape.robot import go2
+
+ROBOT_GEOM_GROUP = 1  # every geom of the robot and payload lives in this group (label "robot")
+
+_BLACK = [0.12, 0.12, 0.13, 1.0]
+_GREY = [0.67, 0.69, 0.77, 1.0]
+_METAL = [0.9, 0.95, 0.95, 1.0]
+
+
+def _mirror(inertial: dict, mx: bool, my: bool) -> dict:
+    """Mirror an inertial frame across x=0 and/or y=0 (the Go2 legs are mirror images)."""
+    M = np.diag([-1.0 if mx else 1.0, -1.0 if my else 1.0, 1.0])
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.array(inertial["quat"], float))
+    # M R M is a proper rotation that keeps the principal moments (M D M = D for diagonal D)
+    R2 = M @ R.reshape(3, 3) @ M
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, R2.flatten())
+    return dict(pos=tuple(M @ np.array(inertial["pos"])), quat=tuple(q), diag=inertial["diag"])
+
+
+def _set_inertial(body: mujoco.MjsBody, mass: float, inertial: dict) -> None:
+    body.mass = mass
+    body.ipos = list(inertial["pos"])
+    body.iquat = list(inertial["quat"])
+    body.inertia = list(inertial["diag"])
+    body.explicitinertial = True
+
+
+def _leg(base: mujoco.MjsBody, leg: str, cfg: RobotConfig) -> None:
+    front = leg.startswith("F")
+    left = leg.endswith("L")
+    side = 1.0 if left else -1.0
+    jkw = dict(damping=cfg.joint_damping, armature=cfg.joint_armature, frictionloss=cfg.joint_frictionloss)
+
+    hip = base.add_body(name=f"{leg}_hip", pos=list(go2.HIP_OFFSETS[leg]))
+    _set_inertial(hip, go2.HIP_MASS, _mirror(go2.HIP_INERTIAL_FRONT_LEFT, mx=not front, my=not left))
+    hip.add_joint(name=f"{leg}_hip_joint", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[1, 0, 0],
+                  range=list(go2.ABDUCTION_RANGE), **jkw)
+    hip.add_geom(name=f"{leg}_hip_col", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.046, 0.02, 0],
+                 pos=[0, side * 0.08, 0], quat=[0.707107, 0.707107, 0, 0], rgba=_METAL,
+                 group=ROBOT_GEOM_GROUP, condim=1)
+
+    thigh = hip.add_body(name=f"{leg}_thigh", pos=[0, side * go2.THIGH_OFFSET, 0])
+    _set_inertial(thigh, go2.THIGH_MASS, _mirror(go2.THIGH_INERTIAL_LEFT, mx=False, my=not left))
+    thigh.add_joint(name=f"{leg}_thigh_joint", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0],
+                    range=list(go2.FRONT_THIGH_RANGE if front else go2.REAR_THIGH_RANGE), **jkw)
+    thigh.add_geom(name=f"{leg}_thigh_col", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1065, 0.01225, 0.017],
+                   pos=[0, 0, -0.1065], quat=[0.707107, 0, 0.707107, 0], rgba=_GREY,
+                   group=ROBOT_GEOM_GROUP, condim=1)
+
+    calf = thigh.add_body(name=f"{leg}_calf", pos=[0, 0, -go2.THIGH_LENGTH])
+    _set_inertial(calf, go2.CALF_MASS, _mirror(go2.CALF_INERTIAL_LEFT, mx=False, my=not left))
+    calf.add_joint(name=f"{leg}_calf_joint", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0],
+                   range=list(go2.KNEE_RANGE), **jkw)
+    calf.add_geom(name=f"{leg}_calf_col", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.012, 0.06, 0],
+                  pos=[0.008, 0, -0.06], quat=[0.994493, 0, -0.104807, 0], rgba=_BLACK,
+                  group=ROBOT_GEOM_GROUP, condim=1)
+    calf.add_geom(name=f"{leg}_shin_col", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.011, 0.0325, 0],
+                  pos=[0.02, 0, -0.148], quat=[0.999688, 0, 0.0249974, 0], rgba=_BLACK,
+                  group=ROBOT_GEOM_GROUP, condim=1)
+    _add_foot(calf, leg, cfg)
+
+
+def _add_foot(calf: mujoco.MjsBody, leg: str, cfg: RobotConfig, add_geom: bool = True) -> None:
+    foot_pos = [go2.FOOT_OFFSET_X, 0, -go2.CALF_LENGTH]
+    if add_geom:
+        calf.add_geom(name=leg, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[go2.FOOT_RADIUS, 0, 0], pos=foot_pos,
+                      rgba=_BLACK, group=ROBOT_GEOM_GROUP, condim=3, priority=1,
+                      friction=[cfg.foot_friction, 0.02, 0.01],
+                      # soft rubber foot (Menagerie's values): impedance ramps up over 3 cm
+                      solimp=[0.015, 1.0, 0.031, 0.5, 2.0])
+    # touch sensing volume slightly larger than the foot
+    calf.add_site(name=f"{leg}_touch", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[go2.FOOT_RADIUS + 0.006, 0, 0],
+                  pos=foot_pos, group=4)
+    calf.add_site(name=f"{leg}_foot", pos=foot_pos, group=4)
+
+
+def build_builtin(cfg: RobotConfig) -> mujoco.MjSpec:
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False  # every angle in this package is in radians
+    spec.modelname = "go2"
+    base = spec.worldbody.add_body(name="base", pos=[0, 0, go2.STAND_BASE_HEIGHT])
+    _set_inertial(base, go2.BASE_MASS, go2.BASE_INERTIAL)
+    base.add_freejoint(name="root")
+    base.add_geom(name="base_col", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1881, 0.04675, 0.057], rgba=_BLACK,
+                  group=ROBOT_GEOM_GROUP, condim=1)
+    base.add_geom(name="head_col", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.05, 0.045, 0],
+                  pos=[0.285, 0, 0.01], rgba=_GREY, group=ROBOT_GEOM_GROUP, condim=1)
+    base.add_geom(name="chin_col", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.047, 0, 0], pos=[0.293, 0, -0.06],
+                  rgba=_GREY, group=ROBOT_GEOM_GROUP, condim=1)
+    base.add_site(name="imu", pos=[-0.02557, 0, 0.04232])
+    for leg in go2.MUJOCO_LEGS:
+        _leg(base, leg, cfg)
+    _add_motors_and_sensors(spec)
+    return spec
+
+
+def _add_motors_and_sensors(spec: mujoco.MjSpec) -> None:
+    for name, lim in zip(go2.MOTOR_NAMES, go2.TORQUE_LIMITS):
+        a = spec.add_actuator(name=name, target=f"{name}_joint", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a.set_to_motor()
+        a.ctrlrange = [-lim, lim]
+        a.ctrllimited = True
+    obj_site = mujoco.mjtObj.mjOBJ_SITE
+    spec.add_sensor(name="imu_quat", type=mujoco.mjtSensor.mjSENS_FRAMEQUAT, objtype=obj_site, objname="imu")
+    spec.add_sensor(name="imu_gyro", type=mujoco.mjtSensor.mjSENS_GYRO, objtype=obj_site, objname="imu")
+    spec.add_sensor(name="imu_accel", type=mujoco.mjtSensor.mjSENS_ACCELEROMETER, objtype=obj_site, objname="imu")
+    for leg in go2.UNITREE_LEGS:
+        spec.add_sensor(name=f"{leg}_touch", type=mujoco.mjtSensor.mjSENS_TOUCH, objtype=obj_site,
+                        objname=f"{leg}_touch")
+
+
+def build_menagerie(cfg: RobotConfig) -> mujoco.MjSpec:
+    """Menagerie's Go2 (meshes), retuned for torque control and given our sensors and names."""
+    path = _menagerie_go2_xml()
+    spec = mujoco.MjSpec.from_file(str(path))
+    for j in spec.joints:
+        if j.type == mujoco.mjtJoint.mjJNT_HINGE:
+            j.damping = cfg.joint_damping
+            j.armature = cfg.joint_armature
+            j.frictionloss = cfg.joint_frictionloss
+    base = spec.body("base")
+    base.pos = [0, 0, go2.STAND_BASE_HEIGHT]
+    for g in spec.geoms:
+        g.group = ROBOT_GEOM_GROUP if g.contype or g.conaffinity else g.group
+    if base.first_joint() is not None and not base.first_joint().name:
+        base.first_joint().name = "root"
+    for leg in go2.MUJOCO_LEGS:
+        _add_foot(spec.body(f"{leg}_calf"), leg, cfg, add_geom=False)
+    # Menagerie already has its motors (Unitree order, same names); replace them so limits are ours.
+    for a in list(spec.actuators):
+        spec.delete(a)
+    for k in list(spec.keys):
+        spec.delete(k)
+    _add_motors_and_sensors(spec)
+    return spec
+
+
+def _menagerie_go2_xml() -> Path:
+    """Path of Menagerie's go2.xml: MENAGERIE_ROOT first (offline copy), else the package cache."""
+    root = os.environ.get("MENAGERIE_ROOT")
+    if root and (Path(root) / "unitree_go2" / "go2.xml").exists():
+        return Path(root) / "unitree_go2" / "go2.xml"
+    try:
+        import mujoco_menagerie  # type: ignore
+
+        return Path(mujoco_menagerie.get("unitree_go2").xml("go2"))
+    except Exception as exc:  # no network, package missing, corrupt cache ...
+        raise FileNotFoundError(
+            "robot.model=menagerie: could not load unitree_go2 through mujoco-menagerie "
+            f"({type(exc).__name__}: {exc}). Set MENAGERIE_ROOT to a local mujoco_menagerie checkout."
+        ) from None
+
+
+def build_go2(cfg: RobotConfig) -> mujoco.MjSpec:
+    if cfg.model == "builtin":
+        return build_builtin(cfg)
+    return build_menagerie(cfg)

@@ -1,0 +1,67 @@
+"""Compose robot, payload and world into one MjSpec (no XML string gluing)."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from talk2escape.config import RunConfig
+from talk2escape.robot import go2
+from talk2escape.sim.go2_model import build_go2
+from talk2escape.sim.payload import add_servo_camera
+from talk2escape.sim.worlds import Pose2D, World, make_world
+
+
+@dataclass
+class Scene:
+    spec: mujoco.MjSpec
+    model: mujoco.MjModel
+    world: World
+    start: Pose2D
+
+
+def build_spec(cfg: RunConfig, world: World | None = None, start: Pose2D | None = None) -> tuple[mujoco.MjSpec, World, Pose2D]:
+    world = world or make_world(cfg.world)
+    start = start or world.spawn
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False  # radians everywhere
+    spec.modelname = f"talk2escape_{world.name}"
+    spec.option.timestep = cfg.sim.timestep
+    spec.option.gravity = [0.0, 0.0, -cfg.sim.gravity]
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 10.0  # stiffer tangential contact: feet stick instead of creeping
+    spec.visual.global_.offwidth = max(640, cfg.camera.width)
+    spec.visual.global_.offheight = max(480, cfg.camera.height)
+    spec.visual.quality.shadowsize = 0 if not cfg.camera.shadows else 2048
+    world.add_to(spec)
+
+    robot = build_go2(cfg.robot)
+    add_servo_camera(robot, cfg.servo, cfg.camera)
+    frame = spec.worldbody.add_frame(pos=[start.x, start.y, 0.0],
+                                     quat=[math.cos(start.yaw / 2), 0, 0, math.sin(start.yaw / 2)])
+    frame.attach_body(robot.body("base"), "", "")
+    _add_keyframes(spec, start, cfg)
+    return spec, world, start
+
+
+def _add_keyframes(spec: mujoco.MjSpec, start: Pose2D, cfg: RunConfig) -> None:
+    quat = [math.cos(start.yaw / 2), 0, 0, math.sin(start.yaw / 2)]
+    for name, z, q in (("stand", go2.STAND_BASE_HEIGHT, go2.STAND_Q), ("lie", go2.LIE_BASE_HEIGHT, go2.LIE_Q)):
+        qpos = [start.x, start.y, z, *quat, *go2.to_mujoco(q), 0.0]  # + servo angle
+        spec.add_key(name=name, qpos=qpos)
+
+
+def build_scene(cfg: RunConfig, world: World | None = None, start: Pose2D | None = None) -> Scene:
+    spec, world, start = build_spec(cfg, world, start)
+    with warnings.catch_warnings():
+        # The robot is attached without a name prefix on purpose: joint/motor names stay Unitree's.
+        warnings.filterwarnings("ignore", message="Attaching a spec with an empty prefix")
+        model = spec.compile()
+    # near/far clipping relative to the model extent: keep 5 cm .. 40 m whatever the world size
+    model.vis.map.znear = 0.05 / model.stat.extent
+    model.vis.map.zfar = 40.0 / model.stat.extent
+    return Scene(spec=spec, model=model, world=world, start=start)
