@@ -92,11 +92,14 @@ def _add_foot(calf: mujoco.MjsBody, leg: str, cfg: RobotConfig, add_geom: bool =
     calf.add_site(name=f"{leg}_foot", pos=foot_pos, group=4)
 
 
-def build_builtin(cfg: RobotConfig) -> mujoco.MjSpec:
-    spec = mujoco.MjSpec()
+def build_builtin(cfg: RobotConfig, spec: mujoco.MjSpec | None = None, parent=None) -> mujoco.MjSpec:
+    """Add the built-in Go2 to ``spec`` under ``parent`` (a body or frame; a new spec if None)."""
+    if spec is None:
+        spec = mujoco.MjSpec()
+        spec.modelname = "go2"
     spec.compiler.degree = False  # every angle in this package is in radians
-    spec.modelname = "go2"
-    base = spec.worldbody.add_body(name="base", pos=[0, 0, go2.STAND_BASE_HEIGHT])
+    parent = parent if parent is not None else spec.worldbody
+    base = parent.add_body(name="base", pos=[0, 0, go2.STAND_BASE_HEIGHT])
     _set_inertial(base, go2.BASE_MASS, go2.BASE_INERTIAL)
     base.add_freejoint(name="root")
     base.add_geom(name="base_col", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1881, 0.04675, 0.057], rgba=_BLACK,
@@ -169,7 +172,15 @@ def _menagerie_go2_xml() -> Path:
         ) from None
 
 
-def build_go2(cfg: RobotConfig) -> mujoco.MjSpec:
+def add_go2(cfg: RobotConfig, spec: mujoco.MjSpec, frame: mujoco.MjsFrame) -> None:
+    """Put the configured Go2 into ``spec`` at ``frame`` (built in place, or attached from Menagerie)."""
     if cfg.model == "builtin":
-        return build_builtin(cfg)
-    return build_menagerie(cfg)
+        build_builtin(cfg, spec, frame)
+        return
+    import warnings
+
+    robot = build_menagerie(cfg)
+    with warnings.catch_warnings():
+        # No name prefix on purpose: joint/motor names stay Unitree's.
+        warnings.filterwarnings("ignore", message="Attaching a spec with an empty prefix")
+        frame.attach_body(robot.body("base"), "", "")

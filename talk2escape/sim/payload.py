@@ -35,6 +35,7 @@ def payload_mass(servo: ServoConfig, camera: CameraConfig) -> float:
 
 
 def add_servo_camera(spec: mujoco.MjSpec, servo: ServoConfig, camera: CameraConfig) -> None:
+    """Add the payload to the robot's ``base`` body in ``spec`` (motors and sensors included)."""
     base = spec.body("base")
     mount = go2.SERVO_MOUNT_POS
     h = go2.SERVO_AXIS_HEIGHT

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import mujoco
@@ -11,7 +10,7 @@ import numpy as np
 
 from talk2escape.config import RunConfig
 from talk2escape.robot import go2
-from talk2escape.sim.go2_model import build_go2
+from talk2escape.sim.go2_model import add_go2
 from talk2escape.sim.payload import add_servo_camera
 from talk2escape.sim.worlds import Pose2D, World, make_world
 
@@ -39,11 +38,10 @@ def build_spec(cfg: RunConfig, world: World | None = None, start: Pose2D | None 
     spec.visual.quality.shadowsize = 0 if not cfg.camera.shadows else 2048
     world.add_to(spec)
 
-    robot = build_go2(cfg.robot)
-    add_servo_camera(robot, cfg.servo, cfg.camera)
     frame = spec.worldbody.add_frame(pos=[start.x, start.y, 0.0],
                                      quat=[math.cos(start.yaw / 2), 0, 0, math.sin(start.yaw / 2)])
-    frame.attach_body(robot.body("base"), "", "")
+    add_go2(cfg.robot, spec, frame)
+    add_servo_camera(spec, cfg.servo, cfg.camera)
     _add_keyframes(spec, start, cfg)
     return spec, world, start
 
@@ -57,10 +55,7 @@ def _add_keyframes(spec: mujoco.MjSpec, start: Pose2D, cfg: RunConfig) -> None:
 
 def build_scene(cfg: RunConfig, world: World | None = None, start: Pose2D | None = None) -> Scene:
     spec, world, start = build_spec(cfg, world, start)
-    with warnings.catch_warnings():
-        # The robot is attached without a name prefix on purpose: joint/motor names stay Unitree's.
-        warnings.filterwarnings("ignore", message="Attaching a spec with an empty prefix")
-        model = spec.compile()
+    model = spec.compile()
     # near/far clipping relative to the model extent: keep 5 cm .. 40 m whatever the world size
     model.vis.map.znear = 0.05 / model.stat.extent
     model.vis.map.zfar = 40.0 / model.stat.extent

@@ -1,0 +1,63 @@
+"""``t2e sim``: export the scene, render the four views, videos."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from talk2escape.cli.common import ConfigOpt, SetOpt, build_config
+
+app = typer.Typer(no_args_is_help=True)
+
+
+@app.command("export")
+def export(
+    out: Path = typer.Option(..., "--out", help="Folder for scene.xml, assets and config.yaml."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """Write the composed scene as standalone MJCF (open it with `python -m mujoco.viewer --mjcf=...`)."""
+    from talk2escape.sim.export import export_scene
+
+    cfg = build_config(config, set_)
+    path = export_scene(cfg, out)
+    typer.echo(f"wrote {path}  (view it: python -m mujoco.viewer --mjcf={path})")
+
+
+@app.command("views")
+def views(
+    out: Path = typer.Option(..., "--out", help="Folder for the PNG files."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+    settle: float = typer.Option(0.5, help="Seconds of simulated standing before the sweep."),
+) -> None:
+    """Sweep the servo camera to 0/90/180/270 deg and save RGB, depth, labels and a contact sheet."""
+    import imageio.v3 as iio
+    import numpy as np
+
+    from talk2escape.robot.capture import capture_views
+    from talk2escape.robot.sim import SimGo2
+    from talk2escape.sim.views import contact_sheet, depth_to_color, segmentation_to_color
+
+    cfg = build_config(config, set_)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg.save(out)
+    robot = SimGo2(cfg)
+    for _ in range(int(settle / robot.dt)):
+        robot.step()
+    start = robot.ground_truth().matrix()  # odometry frame = where the robot stood when it started
+    views_ = capture_views(robot, cfg.servo, np.linalg.inv(start) @ robot.ground_truth().matrix())
+    for v in views_:
+        stem = out / f"view_{v.heading_deg:03d}"
+        iio.imwrite(f"{stem}_rgb.png", v.rgb)
+        iio.imwrite(f"{stem}_depth.png", depth_to_color(v.depth, cfg.camera.depth_max))
+        iio.imwrite(f"{stem}_labels.png", segmentation_to_color(v.segmentation))
+        np.save(f"{stem}_depth_m.npy", v.depth)
+        labels = [v.frame.labels[i] for i in np.unique(v.segmentation) if i]
+        typer.echo(f"{v.heading_deg:3d} deg: servo {np.degrees(v.servo_angle):6.1f} deg, t={v.time:.3f} s, "
+                   f"labels: {', '.join(labels)}")
+    iio.imwrite(out / "contact_sheet.png", contact_sheet(views_, cfg.camera.depth_max))
+    typer.echo(f"wrote {out}/contact_sheet.png")
+    robot.close()
