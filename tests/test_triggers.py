@@ -146,3 +146,17 @@ def test_monitor_counts_and_rate():
     assert m.count == 2 and m.fired_steps == [4, 5]
     assert m.rate == pytest.approx(2 / 6)
     assert m.positions[0] == (0.0, 0.0)
+
+
+def test_dialogue_package_does_not_import_the_simulator():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "import talk2escape.dialogue.triggers, talk2escape.dialogue.oracle, talk2escape.dialogue.assistance\n"
+        "import talk2escape.dialogue.translator, talk2escape.dialogue.human\n"
+        "print(sorted(m for m in sys.modules if m.startswith('talk2escape.sim') or m == 'mujoco'))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
