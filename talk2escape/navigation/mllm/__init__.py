@@ -15,6 +15,7 @@ from talk2escape.navigation.mllm.prompt import (
     Prompt,
     RecordedCallError,
     TextBlock,
+    describe_exception,
     prompt_digest,
 )
 from talk2escape.navigation.mllm.replay import ReplayClient, ReplayMissError
@@ -32,6 +33,6 @@ __all__ = [
     "ANSWER_FORMAT", "RUN_CACHE_FILE", "VIEW_HEADINGS", "VIEW_NAMES", "AnswerCache", "AnswerError", "AskResult",
     "Attempt", "CachingClient", "ImageBlock", "LatencyModel", "MllmClient", "MllmConfigError", "MllmError",
     "NavAnswer", "Prompt", "RecordedCallError", "ReplayClient", "ReplayMissError", "TextBlock", "ask_validated",
-    "cache_key", "key_var", "make_backend", "make_client", "parse_model", "parse_nav_answer", "prompt_digest",
+    "cache_key", "describe_exception", "key_var", "make_backend", "make_client", "parse_model", "parse_nav_answer", "prompt_digest",
     "reask_prompt", "redact", "redact_obj",
 ]
