@@ -138,6 +138,30 @@ class MllmConfig(_Section):
         return value
 
 
+class FaultConfig(_Section):
+    """Fault injection (simulation only). ``preset`` fills every field left as null; see sim/faults.py
+    for the presets and where their numbers come from."""
+
+    preset: Literal["none", "mild", "field"] = "none"
+    seed: int | None = None  # None: the run seed
+    gyro_bias_init_dps: float | None = Field(None, ge=0.0, description="deg/s, std of the initial yaw-rate bias")
+    gyro_bias_walk_dps_rt_s: float | None = Field(None, ge=0.0, description="deg/s/sqrt(s), yaw-bias random walk")
+    leg_odom_scale_error: float | None = Field(None, ge=-0.5, le=0.5, description="fractional joint-velocity scale error")
+    slip_patches: int | None = Field(None, ge=0, description="low-friction floor patches near the start")
+    slip_patch_friction: float | None = Field(None, gt=0.0)
+    slip_patch_size_m: float | None = Field(None, gt=0.0)
+    slip_event_rate_hz: float | None = Field(None, ge=0.0, description="random one-foot slip events per second")
+    slip_event_friction: float | None = Field(None, gt=0.0)
+    slip_event_duration_s: float | None = Field(None, gt=0.0)
+    push_interval_s: float | None = Field(None, ge=0.0, description="mean s between random lateral pushes (0: none)")
+    push_force_n: float | None = Field(None, ge=0.0)
+    push_duration_s: float | None = Field(None, gt=0.0)
+    depth_noise_coeff: float | None = Field(None, ge=0.0, description="depth noise std = coeff * z^2 (m)")
+    depth_hole_fraction: float | None = Field(None, ge=0.0, lt=1.0, description="share of pixels lost in holes")
+    dropped_frame_prob: float | None = Field(None, ge=0.0, lt=1.0)
+    camera_latency_s: float | None = Field(None, ge=0.0, le=0.2)
+
+
 class RunConfig(_Section):
     seed: int = 0
     robot: RobotConfig = RobotConfig()
@@ -145,6 +169,7 @@ class RunConfig(_Section):
     camera: CameraConfig = CameraConfig()
     sim: SimConfig = SimConfig()
     world: WorldConfig = WorldConfig()
+    faults: FaultConfig = FaultConfig()
     dialogue: DialogueConfig = DialogueConfig()
     mllm: MllmConfig = MllmConfig()
 

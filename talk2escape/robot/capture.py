@@ -49,6 +49,29 @@ def settle_servo(robot: Robot, angle: float, cfg: ServoConfig, on_tick: TickCall
         robot.step()
 
 
+FRAME_PERIOD = 1.0 / 30.0  # the D435 streams at 30 Hz: a lost frame costs one frame period
+
+
+def run_ticks(robot: Robot, seconds: float, on_tick: TickCallback | None = None) -> None:
+    """Run the control loop for ``seconds`` (at least one tick)."""
+    for _ in range(max(1, round(seconds / robot.dt))):
+        if on_tick is not None:
+            cmd = on_tick(robot.read_state())
+            if cmd is not None:
+                robot.write_command(cmd)
+        robot.step()
+
+
+def grab_valid_frame(robot: Robot, on_tick: TickCallback | None = None, tries: int = 10):
+    """Grab a frame, waiting for the next one while the driver drops them."""
+    for _ in range(tries):
+        frame = robot.grab_frame()
+        if not frame.dropped:
+            return frame
+        run_ticks(robot, FRAME_PERIOD, on_tick)
+    raise ServoSweepTimeout(f"camera dropped {tries} frames in a row")
+
+
 def capture_views(
     robot: Robot,
     cfg: ServoConfig,
@@ -65,7 +88,7 @@ def capture_views(
     views = []
     for heading in headings_deg:
         settle_servo(robot, math.radians(heading), cfg, on_tick)
-        frame = robot.grab_frame()
+        frame = grab_valid_frame(robot, on_tick)
         T_base = _pose(odom_T_base)
         views.append(View(heading_deg=int(heading), frame=frame,
                           pose_odom=T_base @ go2.base_T_camera(frame.servo_angle), base_pose_odom=T_base))

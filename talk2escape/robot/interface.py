@@ -93,6 +93,7 @@ class CameraFrame:
     servo_angle: float  # measured, rad
     time: float
     pose_world: np.ndarray | None  # (4, 4) or None
+    dropped: bool = False  # the driver lost this frame: depth is all zeros, do not use it
 
 
 @dataclass

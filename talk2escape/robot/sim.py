@@ -9,6 +9,7 @@ torque limit enforced by the position actuator's force range.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import Callable
 
@@ -18,6 +19,7 @@ import numpy as np
 from talk2escape.config import RunConfig
 from talk2escape.robot import go2
 from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, LowCmd, LowState, ServoState, lowcmd_torque
+from talk2escape.sim.faults import FaultInjector, resolve_faults
 from talk2escape.sim.payload import CAMERA_NAME, SERVO_ACTUATOR, SERVO_JOINT, SERVO_RANGE, camera_intrinsics_px
 from talk2escape.sim.scene import Scene, build_scene
 from talk2escape.sim.worlds import Pose2D, World
@@ -89,7 +91,13 @@ class SimGo2:
         self._servo_setpoint = 0.0
         self._tick = 0
         self._renderer = None
-        self.pre_step_hooks: list[StepHook] = []  # fault injection, perturbations (sim only)
+        self.pre_step_hooks: list[StepHook] = []  # perturbations and test probes (sim only)
+        self.fault_params = resolve_faults(self.cfg.faults, self.cfg.seed)
+        self.faults = FaultInjector(self.fault_params, m, [m.geom(leg).id for leg in go2.UNITREE_LEGS], self._base) \
+            if self.fault_params.any else None
+        # qpos history for camera latency: a frame shows the world as it was `latency` ago
+        self._latency_ticks = round(self.fault_params.camera_latency_s / CONTROL_PERIOD)
+        self._qpos_history: deque[np.ndarray] = deque(maxlen=self._latency_ticks + 1)
         self.reset()
 
     # ---- lifecycle ----------------------------------------------------------------------------
@@ -102,6 +110,7 @@ class SimGo2:
         self._servo_goal = self._servo_setpoint = float(self.data.qpos[self._servo_qadr])
         self.data.ctrl[self._servo_act] = self._servo_setpoint
         self._tick = 0
+        self._qpos_history.clear()
 
     @property
     def time(self) -> float:
@@ -111,12 +120,17 @@ class SimGo2:
     def read_state(self) -> LowState:
         d = self.data
         forces = np.array([self._read(f"{leg}_touch")[0] for leg in go2.UNITREE_LEGS])
+        quat, gyro = self._read("imu_quat").copy(), self._read("imu_gyro").copy()
+        dq = d.qvel[self._vadr].copy()
+        if self.faults is not None:
+            quat, gyro = self.faults.corrupt_imu(quat, gyro)
+            dq = self.faults.corrupt_joint_velocity(dq)
         return LowState(
             q=d.qpos[self._qadr].copy(),
-            dq=d.qvel[self._vadr].copy(),
+            dq=dq,
             tau_est=d.actuator_force[self._act].copy(),
-            imu_quat=self._read("imu_quat").copy(),
-            imu_gyro=self._read("imu_gyro").copy(),
+            imu_quat=quat,
+            imu_gyro=gyro,
             imu_accel=self._read("imu_accel").copy(),
             foot_force=forces,
             foot_contact=forces > CONTACT_THRESHOLD,
@@ -135,8 +149,11 @@ class SimGo2:
         m, d = self.model, self.data
         servo_step = self.cfg.servo.max_speed * m.opt.timestep
         for _ in range(self._substeps):
+            if self.faults is not None:
+                self.faults.pre_step(m, d)
             for hook in self.pre_step_hooks:
                 hook(self)
+            # the motor drivers see the true encoder velocity; only the reported one is corrupted
             d.ctrl[self._act] = lowcmd_torque(self._cmd, d.qpos[self._qadr], d.qvel[self._vadr])
             # profile velocity: the setpoint travels toward the goal no faster than max_speed
             err = self._servo_goal - self._servo_setpoint
@@ -144,6 +161,8 @@ class SimGo2:
             d.ctrl[self._servo_act] = self._servo_setpoint
             mujoco.mj_step(m, d)
         self._tick += 1
+        if self._latency_ticks:
+            self._qpos_history.append(d.qpos.copy())
 
     def command_servo(self, angle: float) -> None:
         lo, hi = SERVO_RANGE
@@ -161,10 +180,29 @@ class SimGo2:
         )
 
     def grab_frame(self) -> CameraFrame:
+        """The newest camera frame. With latency it shows the world as it was ``latency`` ago; a
+        dropped frame comes back with ``dropped=True`` and no depth (as a USB hiccup would)."""
         r = self.renderer
-        rgb, depth, seg = r.render(self.data)
+        m, d = self.model, self.data
+        past = self._qpos_history[0] if self._latency_ticks and self._qpos_history else None
+        if past is not None:
+            now = d.qpos.copy()
+            d.qpos[:] = past
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_camlight(m, d)
+        rgb, depth, seg = r.render(d)
+        pose_world = r.camera_pose_world(d)
+        if past is not None:
+            d.qpos[:] = now
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_camlight(m, d)
+        dropped = False
+        if self.faults is not None:
+            dropped = self.faults.drop_frame()
+            depth = np.zeros_like(depth) if dropped else self.faults.corrupt_depth(depth)
         fx, fy, cx, cy = camera_intrinsics_px(self.cfg.camera)
         return CameraFrame(
+            dropped=dropped,
             rgb=rgb,
             depth=depth,
             segmentation=seg,
@@ -172,7 +210,7 @@ class SimGo2:
             intrinsics=CameraIntrinsics(self.cfg.camera.width, self.cfg.camera.height, fx, fy, cx, cy),
             servo_angle=float(self._read("servo_pos")[0]),
             time=self.time,
-            pose_world=r.camera_pose_world(self.data),
+            pose_world=pose_world,
         )
 
     # ---- simulation-only ----------------------------------------------------------------------

@@ -10,6 +10,7 @@ import numpy as np
 
 from talk2escape.config import RunConfig
 from talk2escape.robot import go2
+from talk2escape.sim.faults import add_slip_patches, resolve_faults
 from talk2escape.sim.go2_model import add_go2
 from talk2escape.sim.payload import add_servo_camera
 from talk2escape.sim.worlds import Pose2D, World, make_world
@@ -37,6 +38,8 @@ def build_spec(cfg: RunConfig, world: World | None = None, start: Pose2D | None 
     spec.visual.global_.offheight = max(480, cfg.camera.height)
     spec.visual.quality.shadowsize = 0 if not cfg.camera.shadows else 2048
     world.add_to(spec)
+    params = resolve_faults(cfg.faults, cfg.seed)
+    add_slip_patches(spec, params, around=(start.x, start.y))
 
     frame = spec.worldbody.add_frame(pos=[start.x, start.y, 0.0],
                                      quat=[math.cos(start.yaw / 2), 0, 0, math.sin(start.yaw / 2)])
