@@ -65,6 +65,49 @@ class SimConfig(_Section):
     gravity: float = 9.81
 
 
+class LocomotionConfig(_Section):
+    """Convex-MPC trot controller (talk2escape.control; see docs/locomotion.md for tuning)."""
+
+    estimator: Literal["kalman", "ground_truth"] = "kalman"  # ground_truth: debugging only
+    # MPC
+    mpc_horizon: int = Field(10, ge=2, le=30, description="steps")
+    mpc_dt: float = Field(0.025, gt=0.0, le=0.05, description="s per MPC step")
+    mpc_every_ticks: int = Field(12, ge=1, description="500 Hz ticks between MPC solves (12: 41.7 Hz)")
+    mu: float = Field(0.4, gt=0.0, le=2.0, description="friction coefficient of the MPC's pyramid")
+    fz_max: float = Field(150.0, gt=0.0, description="N, largest normal force per foot")
+    q_weights: tuple[float, float, float, float, float, float, float, float, float, float, float, float] = (
+        25.0, 25.0, 10.0, 5.0, 5.0, 50.0, 0.5, 0.5, 1.0, 5.0, 5.0, 1.0)  # roll pitch yaw, xyz, wxyz, vxyz
+    r_weight: float = Field(1e-5, gt=0.0, description="force weight")
+    osqp_eps: float = Field(1e-4, gt=0.0)
+    osqp_max_iter: int = Field(100, ge=10)
+    inertia_scale: float = Field(1.0, gt=0.0, description="scales the locked-joint composite inertia")
+    payload_mass: float = Field(0.166, ge=0.0, description="kg on the back (servo + camera)")
+    # reference
+    body_height: float = Field(0.28, gt=0.1, lt=0.4, description="m, base origin above the ground")
+    max_pos_error: float = Field(0.1, ge=0.0, description="m, clamp of the integrated desired position")
+    max_yaw_error: float = Field(0.2, ge=0.0, description="rad, clamp of the integrated desired yaw")
+    lin_accel_limit: float = Field(2.0, gt=0.0, description="m/s^2, command ramp")
+    yaw_accel_limit: float = Field(4.0, gt=0.0, description="rad/s^2, command ramp")
+    max_vx: float = Field(1.0, gt=0.0)
+    max_vy: float = Field(0.5, gt=0.0)
+    max_wz: float = Field(1.5, gt=0.0)
+    # gait and swing
+    gait_period: float = Field(0.4, gt=0.1, description="s per trot cycle")
+    step_height: float = Field(0.08, gt=0.0, description="m, swing apex above the ground")
+    raibert_k: float = Field(0.08, ge=0.0, description="s, foothold velocity feedback gain")
+    swing_kp: tuple[float, float, float] = (600.0, 600.0, 600.0)  # N/m, Cartesian swing PD (base frame)
+    swing_kd: tuple[float, float, float] = (15.0, 15.0, 15.0)  # N s/m
+    stance_kd: float = Field(0.0, ge=0.0, description="N m s/rad joint damping added on stance legs")
+    # stand up / safety
+    stand_up_time: float = Field(1.2, gt=0.0, description="s, lying -> standing joint interpolation")
+    stand_up_kp: float = Field(60.0, gt=0.0)
+    stand_up_kd: float = Field(2.0, ge=0.0)
+    fall_angle: float = Field(1.0, gt=0.0, description="rad of roll/pitch beyond which the legs go limp-damped")
+    # Kalman filter
+    kf_accel_noise: float = Field(0.5, gt=0.0, description="m/s^2 IMU acceleration noise")
+    kf_foot_vel_noise: float = Field(0.05, gt=0.0, description="m/s stance-foot velocity noise")
+
+
 class WorldConfig(_Section):
     """Which world the robot is dropped into (procedural houses come from the worlds layer)."""
 
@@ -169,6 +212,7 @@ class RunConfig(_Section):
     camera: CameraConfig = CameraConfig()
     sim: SimConfig = SimConfig()
     world: WorldConfig = WorldConfig()
+    locomotion: LocomotionConfig = LocomotionConfig()
     faults: FaultConfig = FaultConfig()
     dialogue: DialogueConfig = DialogueConfig()
     mllm: MllmConfig = MllmConfig()

@@ -1,0 +1,144 @@
+"""Gait scheduling, Raibert footholds and swing-foot trajectories (all legs in Unitree order FR, FL, RR, RL).
+
+* :class:`GaitScheduler`: a phase clock with per-leg offsets and a duty factor. ``stand`` keeps every
+  foot down; ``trot`` moves the diagonal pairs (FR+RL, FL+RR) half a period apart. Switching to
+  ``stand`` waits for the next touchdown of a pair so that no foot is left in the air.
+* :func:`raibert_foothold`: where a swing foot should land, from the hip's predicted position at
+  touchdown, the desired velocity (``T_stance / 2 * v``), velocity feedback ``k (v - v_des)`` and the
+  centrifugal term ``h / g * (v x omega)``.
+* :class:`SwingTrajectory`: minimum-jerk in x/y, two minimum-jerk halves in z (up to the step
+  height, back down to the ground), with its analytic velocity for the feed-forward term.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from talk2escape.robot import go2
+
+GAITS = {
+    # name: (offsets per leg FR, FL, RR, RL, duty factor)
+    "stand": (np.zeros(4), 1.0),
+    "trot": (np.array([0.0, 0.5, 0.5, 0.0]), 0.5),
+}
+
+NOMINAL_FOOT_XY = np.array([
+    [go2.HIP_OFFSETS[leg][0], go2.HIP_OFFSETS[leg][1] + (go2.THIGH_OFFSET if leg.endswith("L") else -go2.THIGH_OFFSET)]
+    for leg in go2.UNITREE_LEGS
+])  # (4, 2): under the thigh joint, base frame
+
+
+def min_jerk(s):
+    """Minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5 and its derivative, s clipped to [0, 1]."""
+    s = np.clip(s, 0.0, 1.0)
+    return s ** 3 * (10 - 15 * s + 6 * s * s), 30 * s * s * (1 - s) ** 2
+
+
+class GaitScheduler:
+    def __init__(self, period: float = 0.4, gait: str = "stand"):
+        self.period = float(period)
+        self.phase = 0.0  # master phase in [0, 1)
+        self.name = "stand"
+        self.offsets, self.duty = GAITS["stand"]
+        self._pending: str | None = None
+        self._prev_contact = np.ones(4, bool)
+        self.set_gait(gait)
+
+    @property
+    def swing_time(self) -> float:
+        return (1.0 - self.duty) * self.period
+
+    @property
+    def stance_time(self) -> float:
+        return self.duty * self.period if self.duty < 1.0 else 0.5 * self.period
+
+    def set_gait(self, name: str) -> None:
+        if name not in GAITS:
+            raise ValueError(f"unknown gait {name!r} (known: {', '.join(GAITS)})")
+        if name == self.name:
+            self._pending = None
+            return
+        if name == "stand" and self.name != "stand":
+            self._pending = "stand"  # switch at the next touchdown
+            return
+        self.offsets, self.duty = GAITS[name]
+        self.name = name
+        self._pending = None
+        # start with the first pair just lifting off (its leg phase = duty)
+        self.phase = self.duty % 1.0
+
+    def leg_phases(self, phase: float | None = None) -> np.ndarray:
+        p = self.phase if phase is None else phase
+        return (p + self.offsets) % 1.0
+
+    def contact(self, phase: float | None = None) -> np.ndarray:
+        if self.duty >= 1.0:
+            return np.ones(4, bool)
+        return self.leg_phases(phase) < self.duty
+
+    def swing_progress(self) -> np.ndarray:
+        """(4,) progress through swing in [0, 1] (0 for stance legs)."""
+        if self.duty >= 1.0:
+            return np.zeros(4)
+        lp = self.leg_phases()
+        return np.where(lp >= self.duty, (lp - self.duty) / (1.0 - self.duty), 0.0)
+
+    def advance(self, dt: float) -> np.ndarray:
+        """Advance the clock; returns (4,) bool of legs that touched down this step."""
+        if self.duty >= 1.0:
+            self._prev_contact = np.ones(4, bool)
+            return np.zeros(4, bool)
+        self.phase = (self.phase + dt / self.period) % 1.0
+        c = self.contact()
+        touchdown = c & ~self._prev_contact
+        self._prev_contact = c
+        if self._pending == "stand" and touchdown.any():
+            self.offsets, self.duty = GAITS["stand"]
+            self.name = "stand"
+            self._pending = None
+            self._prev_contact = np.ones(4, bool)
+        return touchdown
+
+    def schedule(self, horizon: int, dt: float) -> np.ndarray:
+        """(horizon, 4) planned stance flags at t + k dt, k = 0 .. horizon-1."""
+        if self.duty >= 1.0:
+            return np.ones((horizon, 4), bool)
+        phases = self.phase + np.arange(horizon)[:, None] * dt / self.period
+        return ((phases + self.offsets[None, :]) % 1.0) < self.duty
+
+
+def raibert_foothold(p_hip_td: np.ndarray, v_hip: np.ndarray, v_hip_des: np.ndarray, stance_time: float,
+                     k_v: float, height: float, v_des: np.ndarray, wz_des: float, max_offset: float = 0.15,
+                     g: float = 9.81) -> np.ndarray:
+    """World xy of the foothold for one leg (hip position at touchdown + Raibert terms)."""
+    off = 0.5 * stance_time * v_hip_des[:2] + k_v * (v_hip[:2] - v_hip_des[:2])
+    # centrifugal term: h/g (v x omega), omega = (0, 0, wz)
+    off = off + (height / g) * np.array([v_des[1] * wz_des, -v_des[0] * wz_des])
+    n = np.linalg.norm(off)
+    if n > max_offset:
+        off *= max_offset / n
+    return p_hip_td[:2] + off
+
+
+@dataclass
+class SwingTrajectory:
+    start: np.ndarray  # (3,) world, at liftoff
+    height: float  # apex height above the start/end, m
+
+    def evaluate(self, s: float, target: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity (world) at swing progress ``s`` towards ``target`` (3,) over ``duration`` s."""
+        b, db = min_jerk(s)
+        p = self.start + (target - self.start) * b
+        v = (target - self.start) * db / duration
+        apex = max(self.start[2], target[2]) + self.height
+        if s < 0.5:
+            bz, dbz = min_jerk(2 * s)
+            p[2] = self.start[2] + (apex - self.start[2]) * bz
+            v[2] = (apex - self.start[2]) * dbz * 2 / duration
+        else:
+            bz, dbz = min_jerk(2 * s - 1)
+            p[2] = apex + (target[2] - apex) * bz
+            v[2] = (target[2] - apex) * dbz * 2 / duration
+        return p, v

@@ -1,0 +1,237 @@
+"""Convex model-predictive control of the trunk (Di Carlo et al., "Dynamic Locomotion in the MIT Cheetah 3
+Through Convex Model-Predictive Control", IROS 2018), solved with OSQP.
+
+Model: one rigid body, state ``x = [roll, pitch, yaw, p, omega_world, v]`` (12), inputs the twelve
+ground-reaction forces (world frame, Unitree foot order FR, FL, RR, RL). Linearised about the
+reference yaw of each horizon step (roll, pitch small)::
+
+    d/dt Theta = Rz(yaw)^T omega
+    d/dt p     = v
+    d/dt omega = I_w^-1 sum_i r_i x f_i,   I_w = Rz I_b Rz^T
+    d/dt v     = sum_i f_i / m + g
+
+discretised with forward Euler at ``dt``. The QP is *sparse*: the decision vector is
+``[x_1 .. x_N, u_0 .. u_{N-1}]``, the dynamics are equality rows. The cost Hessian is constant;
+only the dynamics values (yaw, foot lever arms), the linear cost (reference) and the bounds
+(initial state, contact schedule) change, so the sparsity pattern never changes and every cycle
+is an in-place ``update(q=, l=, u=, Ax=)`` of a solver that was set up once, warm-started from the
+previous solution.
+
+Constraints per foot and step: friction pyramid ``|fx|, |fy| <= mu fz`` and ``0 <= fz <= fz_max``
+for a stance foot, ``fz = 0`` (hence ``f = 0``) for a swing foot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+NX = 12
+NU = 12
+GRAVITY = 9.81
+
+
+def skew(r: np.ndarray) -> np.ndarray:
+    """(..., 3) -> (..., 3, 3) cross-product matrices."""
+    r = np.asarray(r)
+    S = np.zeros(r.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -r[..., 2], r[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = r[..., 2], -r[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -r[..., 1], r[..., 0]
+    return S
+
+
+@dataclass
+class MpcSolution:
+    forces: np.ndarray  # (N, 4, 3) world-frame ground-reaction forces per step
+    states: np.ndarray  # (N, 12) predicted x_1 .. x_N
+    status: str
+    iterations: int
+
+    @property
+    def first(self) -> np.ndarray:
+        """(4, 3) forces to apply now."""
+        return self.forces[0]
+
+
+class ConvexMpc:
+    """Single-rigid-body convex MPC; the OSQP problem is built once in ``__init__``."""
+
+    def __init__(self, mass: float, inertia_body: np.ndarray, horizon: int = 10, dt: float = 0.025,
+                 mu: float = 0.4, fz_max: float = 160.0, q_weights=None, r_weight: float = 1e-5,
+                 max_iter: int = 100, eps: float = 1e-3):
+        self.N, self.dt, self.mass = int(horizon), float(dt), float(mass)
+        self.I_body = np.asarray(inertia_body, float)
+        self.I_body_inv = np.linalg.inv(self.I_body)
+        self.mu, self.fz_max = float(mu), float(fz_max)
+        q_weights = np.asarray(q_weights if q_weights is not None else
+                               [20, 20, 5, 0, 0, 50, 0.5, 0.5, 1, 5, 5, 1], float)
+        self.Q = q_weights
+        self.r_weight = float(r_weight)
+        N = self.N
+        self.nz = NX * N + NU * N
+        self._xcol = lambda k: NX * k  # column of x_{k+1}
+        self._ucol = lambda k: NX * N + NU * k  # column of u_k
+        self._build_pattern()
+        P = sp.diags(np.concatenate([np.tile(2.0 * self.Q, N), np.full(NU * N, 2.0 * self.r_weight)])).tocsc()
+        self._q = np.zeros(self.nz)
+        self._l, self._u = self._bounds(np.zeros(NX), np.ones((N, 4), bool))
+        # non-zero placeholder values so that no structural entry is zero at setup
+        r_nom = np.array([[0.19, -0.13, -0.27], [0.19, 0.13, -0.27], [-0.19, -0.13, -0.27], [-0.19, 0.13, -0.27]])
+        self._Ax = self._values(np.full(N, 0.3), np.tile(r_nom, (N, 1, 1)))
+        A = sp.csc_matrix((self._Ax[self._perm], self._A_pattern.indices, self._A_pattern.indptr),
+                          shape=self._A_pattern.shape)
+        self.solver = osqp.OSQP()
+        self.solver.setup(P=P, q=self._q, A=A, l=self._l, u=self._u, verbose=False, warm_starting=True,
+                          polishing=False, eps_abs=eps, eps_rel=eps, max_iter=max_iter, check_termination=10,
+                          adaptive_rho=True, scaling=10)
+        self._last = None
+
+    # ---- structure (once) --------------------------------------------------------------------------
+    def _build_pattern(self) -> None:
+        N = self.N
+        rows, cols = [], []
+
+        def add(r, c):
+            rows.append(r)
+            cols.append(c)
+
+        # slot order (must match _values): identity | -1 diag (k>=1) | Rz^T (k>=1) | p-v (k>=1) |
+        # omega-B (k, foot, a, b) | v-B (k, foot, a) | friction (k, foot, 9)
+        for k in range(N):
+            for a in range(NX):
+                add(NX * k + a, self._xcol(k) + a)
+        for k in range(1, N):
+            for a in range(NX):
+                add(NX * k + a, self._xcol(k - 1) + a)
+        self._rz_entries = [(0, 0), (0, 1), (1, 0), (1, 1), (2, 2)]
+        for k in range(1, N):
+            for a, b in self._rz_entries:
+                add(NX * k + a, self._xcol(k - 1) + 6 + b)
+        for k in range(1, N):
+            for a in range(3):
+                add(NX * k + 3 + a, self._xcol(k - 1) + 9 + a)
+        for k in range(N):
+            for j in range(4):
+                for a in range(3):
+                    for b in range(3):
+                        add(NX * k + 6 + a, self._ucol(k) + 3 * j + b)
+        for k in range(N):
+            for j in range(4):
+                for a in range(3):
+                    add(NX * k + 9 + a, self._ucol(k) + 3 * j + a)
+        r0 = NX * N
+        for k in range(N):
+            for j in range(4):
+                base, c = r0 + 20 * k + 5 * j, self._ucol(k) + 3 * j
+                for r, (cx, cz) in enumerate([(c, c + 2), (c, c + 2), (c + 1, c + 2), (c + 1, c + 2)]):
+                    add(base + r, cx)
+                    add(base + r, cz)
+                add(base + 4, c + 2)
+        self.n_con = r0 + 20 * N
+        nnz = len(rows)
+        slot = np.arange(1, nnz + 1, dtype=float)
+        M = sp.csc_matrix((slot, (np.array(rows), np.array(cols))), shape=(self.n_con, self.nz))
+        M.sort_indices()
+        assert M.nnz == nnz, "duplicate entries in the MPC constraint pattern"
+        self._perm = M.data.astype(int) - 1  # CSC position -> slot
+        self._A_pattern = M
+        # constant slot values
+        n_id = NX * N
+        n_diag = NX * (N - 1)
+        n_rz = 5 * (N - 1)
+        n_pv = 3 * (N - 1)
+        n_wb = 36 * N
+        n_vb = 12 * N
+        self._sl = {}
+        o = 0
+        for name, n in (("id", n_id), ("diag", n_diag), ("rz", n_rz), ("pv", n_pv), ("wb", n_wb), ("vb", n_vb),
+                        ("fr", 36 * N)):
+            self._sl[name] = slice(o, o + n)
+            o += n
+        self._slots = np.zeros(o)
+        self._slots[self._sl["id"]] = 1.0
+        self._slots[self._sl["diag"]] = -1.0
+        self._slots[self._sl["pv"]] = -self.dt
+        self._slots[self._sl["vb"]] = -self.dt / self.mass
+        self._set_mu(self.mu)
+
+    def _set_mu(self, mu: float) -> None:
+        self.mu = float(mu)
+        block = np.array([1.0, -mu, 1.0, mu, 1.0, -mu, 1.0, mu, 1.0])
+        self._slots[self._sl["fr"]] = np.tile(block, 4 * self.N)
+
+    # ---- per-cycle values --------------------------------------------------------------------------
+    def _values(self, yaw: np.ndarray, r_feet: np.ndarray) -> np.ndarray:
+        """Slot values for reference yaws (N,) and CoM->foot lever arms (N, 4, 3) in the world frame."""
+        dt = self.dt
+        c, s = np.cos(yaw), np.sin(yaw)
+        rzt = np.stack([c, s, -s, c, np.ones_like(c)], axis=1)  # Rz^T entries per step
+        self._slots[self._sl["rz"]] = (-dt * rzt[1:]).ravel()
+        # I_w^-1 = Rz I_b^-1 Rz^T per step
+        Rz = np.zeros((self.N, 3, 3))
+        Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
+        Iinv = Rz @ self.I_body_inv @ Rz.transpose(0, 2, 1)
+        M = np.einsum("kab,kjbc->kjac", Iinv, skew(r_feet))  # (N, 4, 3, 3)
+        self._slots[self._sl["wb"]] = (-dt * M).ravel()
+        return self._slots
+
+    def _bounds(self, x0: np.ndarray, contact: np.ndarray, A0x0: np.ndarray | None = None):
+        N = self.N
+        l = np.empty(self.n_con)
+        u = np.empty(self.n_con)
+        c = np.zeros(NX)
+        c[11] = -GRAVITY * self.dt
+        dyn = np.tile(c, N)
+        if A0x0 is not None:
+            dyn[:NX] += A0x0
+        l[:NX * N] = dyn
+        u[:NX * N] = dyn
+        fl = np.tile(np.array([-np.inf, 0.0, -np.inf, 0.0, 0.0]), 4 * N)
+        fu = np.tile(np.array([0.0, np.inf, 0.0, np.inf, self.fz_max]), 4 * N)
+        fu[4::5] = np.where(np.asarray(contact, bool).ravel(), self.fz_max, 0.0)
+        l[NX * N:] = fl
+        u[NX * N:] = fu
+        return l, u
+
+    def _A0(self, x0: np.ndarray, yaw0: float) -> np.ndarray:
+        dt = self.dt
+        x = x0.copy()
+        c, s = np.cos(yaw0), np.sin(yaw0)
+        RzT = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        x[0:3] += dt * RzT @ x0[6:9]
+        x[3:6] += dt * x0[9:12]
+        return x
+
+    # ---- the cycle ---------------------------------------------------------------------------------
+    def solve(self, x0: np.ndarray, x_ref: np.ndarray, r_feet: np.ndarray, contact: np.ndarray,
+              mu: float | None = None) -> MpcSolution:
+        """One MPC cycle.
+
+        x0: (12,) current state; x_ref: (N, 12) reference for x_1..x_N; r_feet: (N, 4, 3) CoM -> foot
+        vectors (world) at each step u_k acts; contact: (N, 4) bool stance schedule.
+        """
+        N = self.N
+        if mu is not None and mu != self.mu:
+            self._set_mu(mu)
+        yaw = x_ref[:, 2].copy()
+        yaw_steps = np.concatenate([[x0[2]], yaw[:-1]])  # A_k and B_k use the yaw at x_k
+        vals = self._values(yaw_steps, r_feet)
+        self._l, self._u = self._bounds(x0, contact, self._A0(x0, x0[2]))
+        self._q = (-2.0 * np.tile(self.Q, N) * x_ref.ravel())
+        self._q = np.concatenate([self._q, np.zeros(NU * N)])
+        self.solver.update(q=self._q, l=self._l, u=self._u, Ax=vals[self._perm])
+        res = self.solver.solve()
+        z = res.x
+        status = res.info.status
+        if z is None or not np.all(np.isfinite(z)):
+            if self._last is not None:
+                return self._last
+            z = np.zeros(self.nz)
+        sol = MpcSolution(forces=z[NX * N:].reshape(N, 4, 3), states=z[:NX * N].reshape(N, NX),
+                          status=str(status), iterations=int(res.info.iter))
+        self._last = sol
+        return sol
