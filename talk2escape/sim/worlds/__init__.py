@@ -6,10 +6,12 @@ from typing import Callable
 
 from talk2escape.config import WorldConfig
 from talk2escape.sim.worlds.base import DemoRoom, EmptyWorld, Pose2D, World
+from talk2escape.sim.worlds.house import HouseWorld
 
 _REGISTRY: dict[str, Callable[[WorldConfig], World]] = {
     "empty": lambda cfg: EmptyWorld(),
     "demo_room": lambda cfg: DemoRoom(),
+    "house": lambda cfg: HouseWorld(seed=cfg.seed),
 }
 
 
@@ -25,4 +27,18 @@ def make_world(cfg: WorldConfig) -> World:
     return factory(cfg)
 
 
-__all__ = ["World", "Pose2D", "EmptyWorld", "DemoRoom", "make_world", "register_world"]
+def world_for_scene(scene_id: str) -> World:
+    """The world an episode's ``scene_id`` names (``t2e/house_s0007`` -> house seed 7).
+
+    Raises :class:`talk2escape.navigation.episodes.UnknownSceneError` for scenes from other datasets.
+    """
+    from talk2escape.navigation.episodes import UnknownSceneError, scene_world_config
+
+    cfg = scene_world_config(scene_id)
+    if cfg.name not in _REGISTRY:
+        raise UnknownSceneError(f"scene {scene_id!r}: no world named {cfg.name!r} (known: {', '.join(sorted(_REGISTRY))})")
+    return make_world(cfg)
+
+
+__all__ = ["World", "Pose2D", "EmptyWorld", "DemoRoom", "HouseWorld", "make_world", "register_world",
+           "world_for_scene"]
