@@ -153,7 +153,8 @@ class MllmConfig(_Section):
     """Which multimodal LLM answers the navigation prompts (see docs/mllm.md).
 
     API keys are never part of the configuration: ``api_key_env`` names the environment variable that
-    holds the key (``None``: the backend's default variable, OPENAI_API_KEY or GEMINI_API_KEY).
+    holds the key (``None``: the backend's default variable, OPENAI_API_KEY or GEMINI_API_KEY;
+    ``""``: no key at all, for a server without authentication).
     """
 
     backend: Literal["offline", "openai", "gemini", "replay"] = "offline"
@@ -171,7 +172,7 @@ class MllmConfig(_Section):
     @field_validator("api_key_env")
     @classmethod
     def _names_a_variable(cls, value: str | None) -> str | None:
-        if value is None:
+        if value is None or value == "":  # "": a server without authentication, never send a key
             return value
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", value) or value.startswith(("sk-", "AIza")):
             raise ValueError(

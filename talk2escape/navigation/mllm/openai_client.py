@@ -92,7 +92,7 @@ class OpenAIChatClient:
                 raise MllmConfigError(
                     f"the OpenAI-compatible server {self.base_url} needs an API key: set the environment "
                     f"variable {api_key_env} (or mllm.api_key_env to the variable holding it; "
-                    "set it to null for a remote server without authentication)"
+                    "set it to an empty string for a server without authentication)"
                 )
             key = NO_KEY
         # Pass the key explicitly: the SDK would otherwise fall back to OPENAI_API_KEY and could send
