@@ -206,6 +206,36 @@ class FaultConfig(_Section):
     camera_latency_s: float | None = Field(None, ge=0.0, le=0.2)
 
 
+class TrackerConfig(_Section):
+    """Point-to-point tracker: receding-horizon planner (CasADi/IPOPT) + ruckig velocity smoothing."""
+
+    rate_hz: float = Field(10.0, ge=1.0, le=50.0, description="replanning rate")
+    horizon: int = Field(12, ge=3, le=50, description="planner steps")
+    horizon_dt: float = Field(0.15, gt=0.0, description="s per planner step")
+    max_vx: float = Field(0.6, gt=0.0, description="m/s forward")
+    min_vx: float = Field(-0.2, le=0.0, description="m/s (negative: backing up allowed)")
+    max_vy: float = Field(0.25, ge=0.0, description="m/s sideways")
+    max_wz: float = Field(1.0, gt=0.0, description="rad/s")
+    max_accel: float = Field(0.8, gt=0.0, description="m/s^2")
+    max_yaw_accel: float = Field(2.0, gt=0.0, description="rad/s^2")
+    max_jerk: float = Field(4.0, gt=0.0, description="m/s^3 (ruckig)")
+    max_yaw_jerk: float = Field(8.0, gt=0.0, description="rad/s^3 (ruckig)")
+    goal_tolerance: float = Field(0.12, gt=0.0, description="m; arrival radius in the odometry frame")
+    yaw_tolerance: float = Field(0.15, gt=0.0, description="rad, when a goal yaw is given")
+    face_target_beyond: float = Field(0.5, gt=0.0, description="m; farther than this the robot faces the target")
+    w_pos: float = 4.0
+    w_terminal: float = 20.0
+    w_heading: float = 3.0
+    w_u: float = 0.05
+    w_du: float = 2.0
+    lateral_penalty: float = Field(4.0, ge=0.0, description="sideways motion costs this much more than forward")
+    stop_distance: float = Field(0.35, ge=0.0, description="m free space ahead below which forward motion stops")
+    safety_half_width: float = Field(0.22, gt=0.0, description="m, half width of the swept corridor")
+    body_front: float = Field(0.33, ge=0.0, description="m from the base origin to the nose")
+    obstacle_min_height: float = Field(0.05, description="m above the base frame's floor projection")
+    obstacle_max_height: float = Field(0.6, description="m")
+
+
 class RunConfig(_Section):
     seed: int = 0
     robot: RobotConfig = RobotConfig()
@@ -215,6 +245,7 @@ class RunConfig(_Section):
     world: WorldConfig = WorldConfig()
     locomotion: LocomotionConfig = LocomotionConfig()
     faults: FaultConfig = FaultConfig()
+    tracker: TrackerConfig = TrackerConfig()
     dialogue: DialogueConfig = DialogueConfig()
     mllm: MllmConfig = MllmConfig()
 

@@ -1,0 +1,227 @@
+"""Point-to-point tracker: a target (x, y[, yaw]) in the odometry frame -> body velocity commands.
+
+Two layers, as on the robot's native navigation stack:
+
+* a receding-horizon controller (CasADi + IPOPT, built once, warm-started) over a holonomic
+  base model in the odometry frame, with body-frame velocity and acceleration limits, replanned
+  at ``rate_hz`` (10-20 Hz);
+* ruckig, which turns the planner's first command into a jerk-limited velocity profile that the
+  500 Hz locomotion loop follows, so commands never step.
+
+A new target may arrive at any moment (the MLLM loop replaces waypoints asynchronously): it
+preempts the old one at the next tick. A depth-based safety stop zeroes forward motion when
+points from the forward camera lie closer than ``stop_distance`` along the direction of motion.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import casadi as ca
+import numpy as np
+from ruckig import ControlInterface, InputParameter, OutputParameter, Ruckig
+
+from talk2escape.config import TrackerConfig
+
+
+class TrackerStatus(str, Enum):
+    IDLE = "idle"  # no target
+    ACTIVE = "active"  # moving toward the target
+    ARRIVED = "arrived"  # within tolerance; commands are zero
+    BLOCKED = "blocked"  # safety stop: obstacle ahead in the direction of motion
+
+
+def wrap(a: float) -> float:
+    return math.remainder(a, math.tau)
+
+
+@dataclass
+class Target:
+    x: float
+    y: float
+    yaw: float | None = None
+
+
+class RecedingHorizonPlanner:
+    """min sum ||p_k - p*||^2_Q + heading + ||u_k||^2_R + ||u_k - u_{k-1}||^2_S over a holonomic model.
+
+    State (x, y, yaw) in the odometry frame; input (vx, vy, wz) in the body frame.
+    """
+
+    def __init__(self, cfg: TrackerConfig):
+        self.cfg = cfg
+        N, dt = cfg.horizon, cfg.horizon_dt
+        opti = ca.Opti()
+        X = opti.variable(3, N + 1)
+        U = opti.variable(3, N)
+        x0 = opti.parameter(3)
+        goal = opti.parameter(2)
+        yaw_ref = opti.parameter()
+        w_yaw = opti.parameter()
+        u_prev = opti.parameter(3)
+        opti.subject_to(X[:, 0] == x0)
+        cost = 0
+        for k in range(N):
+            c, s = ca.cos(X[2, k]), ca.sin(X[2, k])
+            vx, vy, wz = U[0, k], U[1, k], U[2, k]
+            opti.subject_to(X[0, k + 1] == X[0, k] + dt * (c * vx - s * vy))
+            opti.subject_to(X[1, k + 1] == X[1, k] + dt * (s * vx + c * vy))
+            opti.subject_to(X[2, k + 1] == X[2, k] + dt * wz)
+            du = U[:, k] - (u_prev if k == 0 else U[:, k - 1])
+            opti.subject_to(opti.bounded(-cfg.max_accel * dt, du[0], cfg.max_accel * dt))
+            opti.subject_to(opti.bounded(-cfg.max_accel * dt, du[1], cfg.max_accel * dt))
+            opti.subject_to(opti.bounded(-cfg.max_yaw_accel * dt, du[2], cfg.max_yaw_accel * dt))
+            e = X[0:2, k + 1] - goal
+            cost += cfg.w_pos * ca.sumsqr(e)
+            cost += w_yaw * (1 - ca.cos(X[2, k + 1] - yaw_ref))
+            cost += cfg.w_u * (vx**2 + cfg.lateral_penalty * vy**2 + 0.1 * wz**2)
+            cost += cfg.w_du * ca.sumsqr(du)
+        cost += cfg.w_terminal * ca.sumsqr(X[0:2, N] - goal)
+        opti.subject_to(opti.bounded(cfg.min_vx, U[0, :], cfg.max_vx))
+        opti.subject_to(opti.bounded(-cfg.max_vy, U[1, :], cfg.max_vy))
+        opti.subject_to(opti.bounded(-cfg.max_wz, U[2, :], cfg.max_wz))
+        opti.minimize(cost)
+        opti.solver("ipopt", {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                              "ipopt.max_iter": 60, "ipopt.tol": 1e-4, "ipopt.acceptable_tol": 1e-3,
+                              "ipopt.warm_start_init_point": "yes"})
+        self._opti, self._X, self._U = opti, X, U
+        self._p = dict(x0=x0, goal=goal, yaw_ref=yaw_ref, w_yaw=w_yaw, u_prev=u_prev)
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+        self.failures = 0
+
+    def solve(self, pose: np.ndarray, goal: np.ndarray, yaw_ref: float, w_yaw: float,
+              u_prev: np.ndarray) -> np.ndarray:
+        o, p = self._opti, self._p
+        o.set_value(p["x0"], pose)
+        o.set_value(p["goal"], goal)
+        o.set_value(p["yaw_ref"], pose[2] + wrap(yaw_ref - pose[2]))  # nearest branch of the angle
+        o.set_value(p["w_yaw"], w_yaw)
+        o.set_value(p["u_prev"], u_prev)
+        if self._last is not None:
+            Xg, Ug = self._last
+            Xg = Xg.copy()
+            Xg[:, 0] = pose
+            o.set_initial(self._X, Xg)
+            o.set_initial(self._U, Ug)
+        else:
+            o.set_initial(self._X, np.tile(pose.reshape(3, 1), (1, self.cfg.horizon + 1)))
+        try:
+            sol = o.solve()
+            Xs, Us = np.array(sol.value(self._X)), np.array(sol.value(self._U)).reshape(3, -1)
+        except RuntimeError:  # not converged in max_iter: use the best iterate, it is feasible-ish
+            self.failures += 1
+            Xs, Us = np.array(o.debug.value(self._X)), np.array(o.debug.value(self._U)).reshape(3, -1)
+        # shift for the next warm start
+        self._last = (np.hstack([Xs[:, 1:], Xs[:, -1:]]), np.hstack([Us[:, 1:], Us[:, -1:]]))
+        return Us[:, 0]
+
+    def reset(self) -> None:
+        self._last = None
+
+
+class PointToPointTracker:
+    """Few verbs: ``set_target``, ``cancel``, ``update_obstacles``, then ``step`` every control tick."""
+
+    def __init__(self, cfg: TrackerConfig | None = None, control_dt: float = 0.002):
+        self.cfg = cfg or TrackerConfig()
+        self.control_dt = control_dt
+        self.planner = RecedingHorizonPlanner(self.cfg)
+        self._otg = Ruckig(3, control_dt)
+        self._inp = InputParameter(3)
+        self._out = OutputParameter(3)
+        self._inp.control_interface = ControlInterface.Velocity
+        self._inp.max_velocity = [self.cfg.max_vx, self.cfg.max_vy, self.cfg.max_wz]
+        self._inp.max_acceleration = [self.cfg.max_accel, self.cfg.max_accel, self.cfg.max_yaw_accel]
+        self._inp.max_jerk = [self.cfg.max_jerk, self.cfg.max_jerk, self.cfg.max_yaw_jerk]
+        self._inp.current_position = [0.0, 0.0, 0.0]
+        self._inp.current_velocity = [0.0, 0.0, 0.0]
+        self._inp.current_acceleration = [0.0, 0.0, 0.0]
+        self._inp.target_velocity = [0.0, 0.0, 0.0]
+        self.target: Target | None = None
+        self.status = TrackerStatus.IDLE
+        self._next_plan_t = -math.inf
+        self._plan_cmd = np.zeros(3)
+        self._obstacle_dist = math.inf
+        self.replans = 0
+        self.safety_stops = 0
+        self.plan_ms: list[float] = []
+
+    # ---- verbs -------------------------------------------------------------------------------
+    def set_target(self, x: float, y: float, yaw: float | None = None) -> None:
+        """Go to (x, y[, yaw]) in the odometry frame, preempting any current target."""
+        self.target = Target(float(x), float(y), None if yaw is None else float(yaw))
+        self.status = TrackerStatus.ACTIVE
+        self._next_plan_t = -math.inf  # replan at the very next tick
+
+    def cancel(self) -> None:
+        """Stop where you are (the robot pauses: dialogue, MLLM hold)."""
+        self.target = None
+        self.status = TrackerStatus.IDLE
+        self.planner.reset()
+
+    def update_obstacles(self, points_body: np.ndarray | None) -> None:
+        """Body-frame points (N, 3) from the forward depth view; None clears them."""
+        if points_body is None or len(points_body) == 0:
+            self._obstacle_dist = math.inf
+            return
+        p = np.asarray(points_body, float)
+        c = self.cfg
+        in_height = (p[:, 2] > c.obstacle_min_height) & (p[:, 2] < c.obstacle_max_height)
+        ahead = p[in_height & (p[:, 0] > c.body_front) & (np.abs(p[:, 1]) < c.safety_half_width)]
+        self._obstacle_dist = float(ahead[:, 0].min() - c.body_front) if len(ahead) else math.inf
+
+    @property
+    def obstacle_distance(self) -> float:
+        """Free distance ahead of the body's front, m."""
+        return self._obstacle_dist
+
+    def step(self, pose: np.ndarray, t: float) -> np.ndarray:
+        """Pose (x, y, yaw) in the odometry frame at time t -> (vx, vy, wz) body command."""
+        pose = np.asarray(pose, float)
+        desired = self._desired(pose, t)
+        if desired[0] > 0 and self._obstacle_dist < self.cfg.stop_distance:
+            if self.status != TrackerStatus.BLOCKED:
+                self.safety_stops += 1
+            self.status = TrackerStatus.BLOCKED
+            desired = np.array([0.0, 0.0, desired[2]])  # may still turn away
+        elif self.status == TrackerStatus.BLOCKED:
+            self.status = TrackerStatus.ACTIVE
+        return self._smooth(desired)
+
+    # ---- internals -----------------------------------------------------------------------------
+    def _desired(self, pose: np.ndarray, t: float) -> np.ndarray:
+        tgt = self.target
+        if tgt is None:
+            return np.zeros(3)
+        dx, dy = tgt.x - pose[0], tgt.y - pose[1]
+        dist = math.hypot(dx, dy)
+        yaw_ok = tgt.yaw is None or abs(wrap(tgt.yaw - pose[2])) < self.cfg.yaw_tolerance
+        if dist < self.cfg.goal_tolerance and yaw_ok:
+            self.status = TrackerStatus.ARRIVED
+            self.target = None
+            self.planner.reset()
+            return np.zeros(3)
+        if t >= self._next_plan_t:
+            import time
+
+            # far away: face the target (Go2 walks best forward); close: the requested yaw, if any
+            if dist > self.cfg.face_target_beyond or tgt.yaw is None:
+                yaw_ref = math.atan2(dy, dx) if dist > 0.05 else pose[2]
+                w_yaw = self.cfg.w_heading * min(1.0, dist / self.cfg.face_target_beyond)
+            else:
+                yaw_ref, w_yaw = tgt.yaw, self.cfg.w_heading
+            t0 = time.perf_counter()
+            self._plan_cmd = self.planner.solve(pose, np.array([tgt.x, tgt.y]), yaw_ref, w_yaw,
+                                                np.array(self._inp.current_velocity))
+            self.plan_ms.append(1e3 * (time.perf_counter() - t0))
+            self.replans += 1
+            self._next_plan_t = t + 1.0 / self.cfg.rate_hz
+        return self._plan_cmd
+
+    def _smooth(self, desired: np.ndarray) -> np.ndarray:
+        self._inp.target_velocity = [float(v) for v in desired]
+        self._otg.update(self._inp, self._out)
+        self._out.pass_to_input(self._inp)
+        return np.array(self._out.new_velocity)

@@ -1,0 +1,96 @@
+"""Point-to-point tracker on an ideal holonomic plant (the closed loop under MPC is in test_goto.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from talk2escape.config import TrackerConfig
+from talk2escape.control.tracker import PointToPointTracker, TrackerStatus
+
+
+def _integrate(pose, v, dt):
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return pose + dt * np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+
+
+_clock = {"t": 0.0}  # one continuous time line per test, as on the robot
+
+
+@pytest.fixture(autouse=True)
+def _reset_clock():
+    _clock["t"] = 0.0
+
+
+def _run(tracker, pose, seconds, dt=0.002, until_arrived=True, on_tick=None):
+    t0 = t = _clock["t"]
+    cmds = []
+    while t - t0 < seconds:
+        v = tracker.step(pose, t)
+        cmds.append(v)
+        pose = _integrate(pose, v, dt)
+        t += dt
+        if on_tick:
+            on_tick(t, pose)
+        if until_arrived and tracker.status == TrackerStatus.ARRIVED and np.linalg.norm(v) < 1e-3:
+            break
+    _clock["t"] = t
+    return pose, t - t0, np.array(cmds)
+
+
+def test_reaches_target_and_respects_limits():
+    cfg = TrackerConfig()
+    tr = PointToPointTracker(cfg)
+    tr.set_target(3.0, -1.0)
+    pose, t, cmds = _run(tr, np.zeros(3), 15.0)
+    assert tr.status == TrackerStatus.ARRIVED
+    assert math.hypot(pose[0] - 3.0, pose[1] + 1.0) < 0.2
+    assert t < 15.0
+    assert np.all(cmds[:, 0] <= cfg.max_vx + 1e-6) and np.all(np.abs(cmds[:, 2]) <= cfg.max_wz + 1e-6)
+    acc = np.diff(cmds, axis=0) / 0.002
+    assert np.abs(acc[:, 0]).max() <= cfg.max_accel + 1e-3  # ruckig keeps the acceleration limit
+
+
+def test_goal_yaw_is_reached_when_given():
+    tr = PointToPointTracker(TrackerConfig())
+    tr.set_target(1.0, 0.0, yaw=math.pi / 2)
+    pose, _, _ = _run(tr, np.zeros(3), 15.0)
+    assert abs(math.remainder(pose[2] - math.pi / 2, math.tau)) < 0.2
+
+
+def test_preemption_turns_toward_the_new_target():
+    tr = PointToPointTracker(TrackerConfig())
+    tr.set_target(4.0, 0.0)
+    pose, _, _ = _run(tr, np.zeros(3), 2.0, until_arrived=False)
+    assert pose[0] > 0.3 and abs(pose[2]) < 0.2
+    tr.set_target(pose[0], pose[1] + 3.0)  # now to the left
+    pose2, _, _ = _run(tr, pose, 2.0, until_arrived=False)
+    assert pose2[2] > pose[2] + 0.5  # turned counter-clockwise, toward +y
+    assert pose2[1] > pose[1]
+
+
+def test_safety_stop_blocks_forward_motion_but_not_turning():
+    cfg = TrackerConfig()
+    tr = PointToPointTracker(cfg)
+    tr.set_target(3.0, 0.0)
+    wall = np.array([[cfg.body_front + 0.2, y, 0.2] for y in np.linspace(-0.3, 0.3, 20)])
+    tr.update_obstacles(wall)
+    assert tr.obstacle_distance == pytest.approx(0.2)
+    pose, _, cmds = _run(tr, np.zeros(3), 3.0, until_arrived=False)
+    assert tr.status == TrackerStatus.BLOCKED and tr.safety_stops == 1
+    assert np.all(cmds[:, 0] < 0.05) and abs(pose[0]) < 0.05
+    tr.update_obstacles(None)
+    pose, _, cmds = _run(tr, pose, 2.0, until_arrived=False)
+    assert tr.status == TrackerStatus.ACTIVE and cmds[-1, 0] > 0.2
+
+
+def test_cancel_stops_smoothly():
+    tr = PointToPointTracker(TrackerConfig())
+    tr.set_target(5.0, 0.0)
+    pose, _, _ = _run(tr, np.zeros(3), 3.0, until_arrived=False)
+    tr.cancel()
+    _, _, cmds = _run(tr, pose, 2.0, until_arrived=False)
+    assert tr.status == TrackerStatus.IDLE
+    assert np.linalg.norm(cmds[-1]) < 1e-6 and np.abs(np.diff(cmds[:, 0])).max() < 0.01
