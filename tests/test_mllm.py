@@ -29,6 +29,7 @@ from talk2escape.navigation.mllm import (
     TextBlock,
     ask_validated,
     cache_key,
+    make_backend,
     make_client,
     parse_nav_answer,
     prompt_digest,
@@ -179,6 +180,9 @@ def test_remote_server_without_key_is_a_clear_configuration_error(monkeypatch):
     monkeypatch.delenv("OPENAI_API_KEY", raising=False)
     with pytest.raises(MllmConfigError, match="OPENAI_API_KEY"):
         OpenAIChatClient("gpt-4o-mini", base_url="https://api.openai.com/v1", api_key_env="OPENAI_API_KEY")
+    # api_key_env "" means: a server without authentication, never send a key
+    cfg = MllmConfig(backend="openai", base_url="https://vlm.example.org/v1", api_key_env="")
+    assert make_backend(cfg).base_url == "https://vlm.example.org/v1"
     assert is_local_url("http://localhost:11434/v1") and is_local_url("http://192.168.1.7:8000/v1")
     assert not is_local_url("https://generativelanguage.googleapis.com/v1beta/openai/")
 

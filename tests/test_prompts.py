@@ -36,6 +36,7 @@ from talk2escape.perception.prompt_views import (
     encode_png,
     grid_position,
     grid_view_png,
+    view_for_prompt,
     visible_labels,
 )
 
@@ -243,6 +244,21 @@ def test_visible_labels_from_segmentation():
     assert door.u == pytest.approx((150 + 199) / 2 / 199, abs=1e-3) and door.u_range[0] > 0.74
     assert vis[1].v == pytest.approx(49.5 / 99, abs=1e-3)
     assert "door (around u=0.88" in str(door)
+
+
+def test_view_for_prompt_from_a_robot_view():
+    from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, View
+
+    seg = np.zeros((48, 64), np.int32)
+    seg[10:40, 40:60] = 1
+    frame = CameraFrame(rgb=np.zeros((48, 64, 3), np.uint8), depth=np.ones((48, 64), np.float32), segmentation=seg,
+                        labels=("background", "fridge"), intrinsics=CameraIntrinsics(64, 48, 40, 40, 32, 24),
+                        servo_angle=1.57, time=0.0, pose_world=None)
+    heading, png, labels = view_for_prompt(View(90, frame, np.eye(4), np.eye(4)))
+    assert heading == 90 and decode_png(png).shape == (96, 128, 3)
+    assert len(labels) == 1 and labels[0].startswith("fridge (around u=0.79")
+    p = build_navgpt_prompt("Find the fridge.", [], None, [(heading, png, labels)])
+    assert "fridge (around u=0.79" in p.render_text()
 
 
 def test_navigation_and_perception_never_import_the_simulator():

@@ -226,3 +226,11 @@ def contact_sheet(
 
 def contact_sheet_png(views, title: str | None = None, grid: bool = False, tile_width: int | None = None) -> bytes:
     return encode_png(contact_sheet(views, title=title, grid=grid, tile_width=tile_width))
+
+
+def view_for_prompt(view, min_fraction: float = 0.005, ignore: Iterable[str] = DEFAULT_IGNORED_LABELS,
+                    scale: int | None = None) -> tuple[int, bytes, list[str]]:
+    """``(heading, gridded PNG, visible-label texts)`` of a :class:`talk2escape.robot.interface.View`,
+    the tuple the navigation prompt builders take."""
+    labels = visible_labels(view.segmentation, view.frame.labels, min_fraction=min_fraction, ignore=ignore)
+    return int(view.heading_deg), grid_view_png(view.rgb, scale=scale), [str(l) for l in labels]
