@@ -236,6 +236,44 @@ class TrackerConfig(_Section):
     obstacle_max_height: float = Field(0.6, description="m")
 
 
+class OdometryConfig(_Section):
+    """Depth odometry: kiss-icp on the forward depth view, fused with leg/IMU odometry (docs/odometry.md)."""
+
+    rate_hz: float = Field(10.0, gt=0.0, description="Hz of simulated time at which forward frames are registered")
+    # point cloud (perception/pointcloud.py)
+    min_range: float = Field(0.3, ge=0.0, description="m from the optical centre")
+    max_range: float = Field(5.0, gt=0.0, description="m; depth noise grows with z^2, far points hurt")
+    stride: int = Field(2, ge=1, description="pixel stride in u and v")
+    cloud_voxel: float = Field(0.04, ge=0.0, description="m, voxel downsampling before kiss-icp (0: off)")
+    min_height: float | None = Field(None, description="m in the base frame below which points are dropped; None keeps the floor")
+    # kiss-icp
+    voxel_size: float = Field(0.08, gt=0.0, description="m, kiss-icp map voxel")
+    max_points_per_voxel: int = Field(20, ge=1)
+    initial_threshold: float = Field(0.3, gt=0.0, description="m, kiss-icp adaptive threshold before it has samples")
+    min_motion_th: float = Field(0.01, ge=0.0, description="m, model deviations below this do not update the threshold")
+    fixed_threshold: float | None = Field(None, gt=0.0, description="m; set to disable the adaptive threshold")
+    max_iterations: int = Field(100, ge=1)
+    convergence: float = Field(1e-4, gt=0.0)
+    threads: int = Field(1, ge=0, description="kiss-icp threads (0: all cores)")
+    # degenerate frames
+    min_points: int = Field(200, ge=1, description="fewer points after filtering: skip the frame")
+    max_speed: float = Field(1.5, gt=0.0, description="m/s; an ICP step implying more is a jump no Go2 can make")
+    max_yaw_rate: float = Field(3.0, gt=0.0, description="rad/s; likewise for turning")
+    gate_chi2: float = Field(60.0, gt=0.0, description="Mahalanobis gate of the ICP step against the prediction")
+    # EKF (planar x, y, yaw + leg scale + yaw-rate bias, one cloned pose for relative ICP steps)
+    leg_trans_noise: float = Field(0.05, gt=0.0, description="std of leg translation, per m travelled")
+    leg_yaw_noise: float = Field(0.05, gt=0.0, description="std of leg yaw, per rad turned")
+    leg_yaw_rate_noise: float = Field(0.005, ge=0.0, description="rad/sqrt(s), white yaw noise of the IMU")
+    icp_trans_noise: float = Field(0.01, gt=0.0, description="std of an ICP step's translation, per m")
+    icp_trans_floor: float = Field(0.004, gt=0.0, description="m, std of an ICP step's translation at rest")
+    icp_yaw_noise: float = Field(0.003, gt=0.0, description="rad, std of an ICP step's yaw")
+    estimate_leg_bias: bool = True  # estimate the leg scale error and the gyro yaw-rate bias online
+    scale_walk: float = Field(0.002, ge=0.0, description="1/sqrt(s), random walk of the leg scale correction")
+    bias_walk: float = Field(0.0005, ge=0.0, description="rad/s/sqrt(s), random walk of the yaw-rate bias")
+    scale_prior: float = Field(0.1, gt=0.0, description="std of the initial leg scale correction")
+    bias_prior: float = Field(0.01, gt=0.0, description="rad/s, std of the initial yaw-rate bias")
+
+
 class RunConfig(_Section):
     seed: int = 0
     robot: RobotConfig = RobotConfig()
@@ -248,6 +286,7 @@ class RunConfig(_Section):
     tracker: TrackerConfig = TrackerConfig()
     dialogue: DialogueConfig = DialogueConfig()
     mllm: MllmConfig = MllmConfig()
+    odometry: OdometryConfig = OdometryConfig()
 
     # ---- persistence -------------------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:
