@@ -1,0 +1,261 @@
+"""From the MLLM's (view, u, v) to a waypoint the tracker can reach, using only what the robot sees.
+
+1. The pixel is back-projected through that view's depth and its camera pose in the odometry frame.
+   A pixel with no depth return (too far, a hole) or above the horizon is taken along its ray to
+   the floor, or to ``max_range``.
+2. The robot's own free-space map for this step is built from the four views' depth: points
+   between ``obstacle_min_height`` and ``obstacle_max_height`` above the floor are obstacles, the
+   rays up to them (and to floor returns) are free; obstacles are inflated by the robot radius.
+3. The waypoint is moved to the reachable free cell nearest to the back-projected point and cut
+   to ``max_step`` metres of path from the robot.
+
+Nothing here knows the world: it runs on the real robot's frames the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse.csgraph import dijkstra
+
+from talk2escape.navigation.geodesic import OccupancyGrid, _grid_graph
+from talk2escape.perception.pointcloud import backproject, camera_to_body, remove_self, transform_points
+from talk2escape.robot.interface import View
+
+
+@dataclass(frozen=True)
+class WaypointParams:
+    max_range: float = 6.0  # m, cap for a pixel with no depth return
+    max_step: float = 3.0  # m of path from the robot per reasoning step
+    resolution: float = 0.05  # m per free-space cell
+    window: float = 9.0  # m, side of the square free-space map around the robot
+    robot_radius: float = 0.25  # m, obstacle inflation
+    obstacle_min_height: float = 0.08  # m above the floor
+    obstacle_max_height: float = 0.7  # m above the floor (the Go2 is ~0.4 m tall)
+    stride: int = 4  # pixel stride when building the free-space map
+    nominal_base_height: float = 0.27  # m, fallback floor estimate below the base
+    blind_radius: float = 0.8  # m around the robot that the camera cannot see but is free
+    path_weight: float = 0.2  # m of target gap one metre of extra path is worth
+
+
+@dataclass
+class Waypoint:
+    xy: np.ndarray  # (2,) odometry frame, where the tracker is sent
+    raw: np.ndarray  # (3,) back-projected point before the reachability fix
+    view: int
+    u: float
+    v: float
+    depth_hit: bool  # the pixel had a depth return
+    moved_m: float  # how far the reachability fix moved it
+    path_m: float  # free-space path length from the robot
+
+
+def pixel_of(view: View, u: float, v: float) -> tuple[int, int]:
+    K = view.intrinsics
+    col = int(np.clip(round(u * K.width - 0.5), 0, K.width - 1))
+    row = int(np.clip(round(v * K.height - 0.5), 0, K.height - 1))
+    return row, col
+
+
+def floor_height(views: Sequence[View], params: WaypointParams = WaypointParams()) -> float:
+    """Floor z in the odometry frame: the dominant low surface in the views (no labels needed)."""
+    zs = []
+    for v in views:
+        pts = transform_points(v.pose_odom, backproject(v.depth, v.intrinsics, stride=8))
+        base_z = v.base_pose_odom[2, 3]
+        low = pts[(pts[:, 2] < base_z - 0.12) & (pts[:, 2] > base_z - 0.6)]
+        if len(low):
+            zs.append(low[:, 2])
+    if not zs:
+        return float(views[0].base_pose_odom[2, 3] - params.nominal_base_height)
+    return float(np.median(np.concatenate(zs)))
+
+
+def backproject_uv(view: View, u: float, v: float, floor_z: float,
+                   params: WaypointParams = WaypointParams()) -> tuple[np.ndarray, bool]:
+    """Odometry-frame 3D point seen at normalised pixel (u, v) of ``view``; and whether depth hit."""
+    if not (0.0 <= u <= 1.0 and 0.0 <= v <= 1.0):
+        raise ValueError(f"(u, v) = ({u}, {v}) outside [0, 1]")
+    K = view.intrinsics
+    row, col = pixel_of(view, u, v)
+    # a small window tolerates a hole right at the chosen pixel
+    r0, r1 = max(0, row - 2), min(K.height, row + 3)
+    c0, c1 = max(0, col - 2), min(K.width, col + 3)
+    patch = view.depth[r0:r1, c0:c1]
+    hits = patch[patch > 0]
+    T = view.pose_odom
+    ray_cam = np.array([(col + 0.5 - K.cx) / K.fx, (row + 0.5 - K.cy) / K.fy, 1.0])
+    if len(hits):
+        d = float(view.depth[row, col]) if view.depth[row, col] > 0 else float(np.median(hits))
+        return T[:3, :3] @ (ray_cam * d) + T[:3, 3], True
+    ray = T[:3, :3] @ ray_cam
+    origin = T[:3, 3]
+    if ray[2] < -1e-6:  # looking down: meet the floor
+        t = (floor_z - origin[2]) / ray[2]
+        p = origin + t * ray
+        horiz = p[:2] - origin[:2]
+        dist = np.linalg.norm(horiz)
+        if dist <= params.max_range:
+            return p, False
+    horiz = ray[:2] / (np.linalg.norm(ray[:2]) + 1e-9)
+    return np.array([*(origin[:2] + params.max_range * horiz), floor_z]), False
+
+
+class FreeSpace:
+    """The robot's own 2D free-space map around it, from one four-view capture."""
+
+    def __init__(self, views: Sequence[View], robot_xy: np.ndarray, params: WaypointParams = WaypointParams()):
+        self.params = params
+        p = params
+        self.floor_z = floor_height(views, p)
+        n = int(round(p.window / p.resolution))
+        origin = (float(robot_xy[0] - p.window / 2), float(robot_xy[1] - p.window / 2))
+        occ = np.zeros((n, n), bool)
+        seen = np.zeros((n, n), bool)
+        self.grid_origin = origin
+        for view in views:
+            body = remove_self(camera_to_body(backproject(view.depth, view.intrinsics, stride=p.stride),
+                                              view.servo_angle))
+            pts = transform_points(view.base_pose_odom, body)
+            if not len(pts):
+                continue
+            h = pts[:, 2] - self.floor_z
+            cam = view.pose_odom[:3, 3]
+            obstacle = (h > p.obstacle_min_height) & (h < p.obstacle_max_height)
+            # only a ray that reached the floor proves the floor under it free (a ray to the back of
+            # a sofa passes over its seat)
+            floor = h <= p.obstacle_min_height
+            self._mark_rays(seen, origin, cam[:2], pts[floor, :2])
+            rc = self._cells(pts[obstacle, :2], origin, n)
+            occ[rc[:, 0], rc[:, 1]] = True
+        # The camera cannot see the floor within ~0.8 m of the robot (it looks over the body): that
+        # ring, where the robot has just walked or stands, counts as seen.
+        rr, cc = self._cells(np.array([robot_xy]), origin, n)[0]
+        yy, xx = np.ogrid[:n, :n]
+        near = (yy - rr) ** 2 + (xx - cc) ** 2 <= (p.blind_radius / p.resolution) ** 2
+        inflated = ndimage.binary_dilation(occ, structure=_disk(int(math.ceil(p.robot_radius / p.resolution))))
+        self.obstacles = occ
+        # paths may cross unseen gaps between views, never an (inflated) obstacle ...
+        self.traversable = ~inflated
+        self.traversable[max(0, rr - 1):rr + 2, max(0, cc - 1):cc + 2] = True  # never trapped in its own cell
+        # ... but a waypoint is only placed where the robot has seen free floor
+        self.free = self.traversable & (seen | near)
+        self.grid = OccupancyGrid(~self.free, origin, p.resolution)
+
+    @staticmethod
+    def _cells(xy: np.ndarray, origin: tuple[float, float], n: int) -> np.ndarray:
+        return np.empty((0, 2), int) if len(xy) == 0 else _to_cells(xy, origin, n)
+
+    def _mark_rays(self, seen: np.ndarray, origin, cam_xy: np.ndarray, ends: np.ndarray) -> None:
+        """Cells between the camera and each return were seen through: free unless occupied."""
+        if not len(ends):
+            return
+        n = seen.shape[0]
+        res = self.params.resolution
+        d = np.linalg.norm(ends - cam_xy, axis=1)
+        steps = np.maximum(1, (d / res).astype(int))
+        for frac in np.linspace(0.0, 1.0, int(steps.max()) + 1):
+            pts = cam_xy + frac * (ends - cam_xy)
+            rc = _to_cells(pts, origin, n)
+            seen[rc[:, 0], rc[:, 1]] = True
+
+    def reachable_waypoint(self, robot_xy: np.ndarray, target_xy: np.ndarray) -> tuple[np.ndarray, float]:
+        """The reachable free point nearest to ``target_xy``, cut to ``max_step`` of path."""
+        p = self.params
+        n = self.free.shape[0]
+        graph, index = _grid_graph(self.traversable, p.resolution)
+        start = _to_cells(np.array([robot_xy]), self.grid_origin, n)[0]
+        s_idx = index[start[0], start[1]]
+        dist = dijkstra(graph, indices=int(s_idx), return_predecessors=True)
+        d_all, pred = dist
+        rows, cols = np.nonzero(self.free)
+        ids = index[rows, cols]
+        ok = np.isfinite(d_all[ids])
+        rows, cols, ids = rows[ok], cols[ok], ids[ok]
+        xy = np.column_stack([self.grid_origin[0] + (cols + 0.5) * p.resolution,
+                              self.grid_origin[1] + (rows + 0.5) * p.resolution])
+        gap = np.linalg.norm(xy - target_xy, axis=1)
+        # nearest to the chosen point; among near-equals, the one on the robot's side of it
+        best = int(np.argmin(gap + p.path_weight * d_all[ids]))
+        # walk the path back from the best cell; keep the point max_step along it
+        chain = [int(ids[best])]
+        while chain[-1] != s_idx and pred[chain[-1]] >= 0:
+            chain.append(int(pred[chain[-1]]))
+        chain.reverse()
+        # graph node k is the k-th traversable cell in row-major order
+        flat = np.flatnonzero(self.traversable)[np.array(chain)]
+        r, c = np.divmod(flat, n)
+        pts = np.column_stack([self.grid_origin[0] + (c + 0.5) * p.resolution,
+                               self.grid_origin[1] + (r + 0.5) * p.resolution])
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1) if len(pts) > 1 else np.zeros(0)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        if cum[-1] > p.max_step:
+            k = int(np.searchsorted(cum, p.max_step))
+            return pts[k], float(cum[k])
+        return pts[-1], float(cum[-1])
+
+
+def _to_cells(xy: np.ndarray, origin, n: int) -> np.ndarray:
+    res = _to_cells.res
+    c = np.clip(((xy[:, 0] - origin[0]) / res).astype(int), 0, n - 1)
+    r = np.clip(((xy[:, 1] - origin[1]) / res).astype(int), 0, n - 1)
+    return np.column_stack([r, c])
+
+
+_to_cells.res = WaypointParams().resolution
+
+
+def _disk(r: int) -> np.ndarray:
+    y, x = np.ogrid[-r:r + 1, -r:r + 1]
+    return x * x + y * y <= r * r
+
+
+def waypoint_from_answer(views: Sequence[View], view_heading: int, u: float, v: float, robot_xy: np.ndarray,
+                         params: WaypointParams = WaypointParams(), free: FreeSpace | None = None) -> Waypoint:
+    """The whole chain: pixel -> 3D point -> reachable waypoint in the odometry frame."""
+    _to_cells.res = params.resolution
+    by_heading = {vw.heading_deg: vw for vw in views}
+    if view_heading not in by_heading:
+        raise ValueError(f"view {view_heading} is not among the captured views {sorted(by_heading)}")
+    free = free or FreeSpace(views, robot_xy, params)
+    raw, hit = backproject_uv(by_heading[view_heading], u, v, free.floor_z, params)
+    xy, path_m = free.reachable_waypoint(np.asarray(robot_xy, float), raw[:2])
+    return Waypoint(xy=xy, raw=raw, view=view_heading, u=u, v=v, depth_hit=hit,
+                    moved_m=float(np.linalg.norm(xy - raw[:2])), path_m=path_m)
+
+
+class TopologicalGraph:
+    """Visited places: a new node unless within ``delta`` of an existing one (then merged)."""
+
+    def __init__(self, delta: float = 0.5):
+        self.delta = delta
+        self.nodes: list[np.ndarray] = []
+        self.visits: dict[int, int] = {}
+        self.edges: set[tuple[int, int]] = set()
+        self.current: int | None = None
+
+    def visit(self, xy: Sequence[float]) -> int:
+        xy = np.asarray(xy, float)[:2]
+        if self.nodes:
+            d = np.linalg.norm(np.array(self.nodes) - xy, axis=1)
+            k = int(np.argmin(d))
+            if d[k] < self.delta:
+                node = k
+            else:
+                node = len(self.nodes)
+                self.nodes.append(xy)
+        else:
+            node = 0
+            self.nodes.append(xy)
+        self.visits[node] = self.visits.get(node, 0) + 1
+        if self.current is not None and self.current != node:
+            self.edges.add((min(self.current, node), max(self.current, node)))
+        self.current = node
+        return node
+
+    def as_prompt_data(self) -> tuple[list[tuple[int, float, float]], list[tuple[int, int]]]:
+        return [(i, float(p[0]), float(p[1])) for i, p in enumerate(self.nodes)], sorted(self.edges)
