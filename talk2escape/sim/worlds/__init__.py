@@ -7,11 +7,13 @@ from typing import Callable
 from talk2escape.config import WorldConfig
 from talk2escape.sim.worlds.base import DemoRoom, EmptyWorld, Pose2D, World
 from talk2escape.sim.worlds.house import HouseWorld
+from talk2escape.sim.worlds.corridor import CorridorWorld
 
 _REGISTRY: dict[str, Callable[[WorldConfig], World]] = {
     "empty": lambda cfg: EmptyWorld(),
     "demo_room": lambda cfg: DemoRoom(),
     "house": lambda cfg: HouseWorld(seed=cfg.seed),
+    "corridor": lambda cfg: CorridorWorld(),
 }
 
 
@@ -40,5 +42,5 @@ def world_for_scene(scene_id: str) -> World:
     return make_world(cfg)
 
 
-__all__ = ["World", "Pose2D", "EmptyWorld", "DemoRoom", "HouseWorld", "make_world", "register_world",
+__all__ = ["World", "Pose2D", "EmptyWorld", "DemoRoom", "HouseWorld", "CorridorWorld", "make_world", "register_world",
            "world_for_scene"]

@@ -1,0 +1,391 @@
+"""Depth odometry: kiss-icp on body-frame clouds from the servo camera, fused with leg/IMU odometry.
+
+Pipeline (see docs/odometry.md)
+-------------------------------
+1. The caller feeds the leg/IMU odometry pose (the locomotion estimator's ``odom <- base``, 4x4) as
+   often as it likes with :meth:`DepthOdometry.update_leg`. Perception never talks to the
+   estimator or the simulator itself: it only sees poses and camera frames.
+2. At ``rate_hz`` of simulated time (:meth:`DepthOdometry.due`) the caller hands over the forward
+   depth frame (:meth:`DepthOdometry.update_frame`). Its valid pixels become a base-frame cloud
+   (measured servo angle, self-box and range crop, voxel downsampling), which kiss-icp registers
+   against its local map. kiss-icp's initial guess is the filter's predicted motion since the last
+   registered frame (leg odometry corrected by the estimated scale and gyro bias), not kiss-icp's
+   own constant-velocity model, which fits a trotting robot badly.
+3. Degenerate frames -- dropped by the driver, too few points, an ICP step no Go2 could make
+   (speed or turn rate beyond the limits), or one the filter finds inconsistent (Mahalanobis gate) --
+   are skipped: the estimate runs on leg odometry alone until the next good frame, and each is
+   counted by reason. After a rejected step the kiss-icp map (which already absorbed the frame) is
+   dropped and rebuilt from the next frame.
+4. An EKF over the planar pose (x, y, yaw), the leg scale correction ``k`` and the gyro yaw-rate bias
+   ``b``, with one cloned pose (stochastic cloning) at the last registered frame, takes the leg
+   increments as its process model and each ICP step (relative pose between two registered frames)
+   as a measurement. ICP thus corrects the drifting IMU yaw and the leg scale error, and learns
+   them, so that the leg-only fallback during degenerate stretches drifts less.
+5. At reasoning steps the caller may pass all four views (:meth:`DepthOdometry.update_views`):
+   they are merged into one 360-degree base-frame cloud and registered as one denser frame.
+
+The fused estimate is :attr:`DepthOdometry.odom_T_base` (4x4; planar part fused, height, roll and
+pitch from the leg/IMU pose), the pose the dialogue monitor uses.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from talk2escape.config import OdometryConfig
+from talk2escape.perception.pointcloud import CloudParams, depth_to_body_cloud, transform_points, voxel_downsample
+from talk2escape.robot.interface import CameraFrame, View
+
+DEGENERATE_REASONS = ("dropped", "too_few_points", "jump", "inconsistent")
+
+
+# ---- planar helpers ---------------------------------------------------------------------------------
+def wrap(a: float) -> float:
+    return math.remainder(a, math.tau)
+
+
+def planar(T: np.ndarray) -> np.ndarray:
+    """(x, y, yaw) of a 4x4 pose (yaw of the x axis projected on the ground plane)."""
+    T = np.asarray(T, float)
+    return np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
+
+
+def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Planar pose of ``b`` in the frame of ``a`` (a^-1 * b)."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy, wrap(b[2] - a[2])])
+
+
+def compose(a: np.ndarray, d: np.ndarray) -> np.ndarray:
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return np.array([a[0] + c * d[0] - s * d[1], a[1] + s * d[0] + c * d[1], wrap(a[2] + d[2])])
+
+
+def pose2d_to_matrix(p: np.ndarray, z: float = 0.0) -> np.ndarray:
+    c, s = math.cos(p[2]), math.sin(p[2])
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, 3] = [p[0], p[1], z]
+    return T
+
+
+def _rz(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+# ---- results and counters ---------------------------------------------------------------------------
+@dataclass
+class FrameResult:
+    """What happened to one frame."""
+
+    time: float
+    used: bool  # an ICP step was fused
+    reason: str | None  # degenerate reason, or "seed" for the first frame of a (re)built map, or None
+    points: int
+    icp_ms: float | None
+    icp_step: np.ndarray | None  # (dx, dy, dyaw) kiss-icp measured since the last registered frame
+
+
+@dataclass
+class OdometryStats:
+    frames: int = 0  # frames handed in (views merged into one count as one)
+    fused: int = 0  # ICP steps fused into the estimate
+    seeds: int = 0  # frames that (re)started a kiss-icp map
+    map_resets: int = 0  # kiss-icp maps dropped after a rejected step
+    degenerate: dict[str, int] = field(default_factory=lambda: {r: 0 for r in DEGENERATE_REASONS})
+    icp_ms: list[float] = field(default_factory=list)
+
+    @property
+    def degenerate_frames(self) -> int:
+        return int(sum(self.degenerate.values()))
+
+    def icp_ms_p50(self) -> float | None:
+        return float(np.percentile(self.icp_ms, 50)) if self.icp_ms else None
+
+
+# ---- the filter -------------------------------------------------------------------------------------
+class _PlanarEkf:
+    """x = [px, py, yaw, k, b] (k: leg translation scale correction, b: yaw-rate bias, rad/s) and a
+    clone c = [px, py, yaw] of the pose at the last registered frame."""
+
+    def __init__(self, cfg: OdometryConfig, pose: np.ndarray):
+        self.cfg = cfg
+        self.x = np.array([pose[0], pose[1], pose[2], 1.0, 0.0])
+        self.c = self.x[:3].copy()
+        P = np.zeros((8, 8))
+        P[3, 3] = cfg.scale_prior ** 2 if cfg.estimate_leg_bias else 0.0
+        P[4, 4] = cfg.bias_prior ** 2 if cfg.estimate_leg_bias else 0.0
+        self.P = P
+
+    @property
+    def pose(self) -> np.ndarray:
+        return self.x[:3].copy()
+
+    def predict(self, d_leg: np.ndarray, dt: float) -> None:
+        """Propagate with a leg increment (dx, dy, dyaw in the previous body frame) over ``dt`` s."""
+        cfg = self.cfg
+        px, py, th, k, b = self.x
+        dx, dy, dth = d_leg
+        c, s = math.cos(th), math.sin(th)
+        ux, uy = k * dx, k * dy
+        self.x = np.array([px + c * ux - s * uy, py + s * ux + c * uy, wrap(th + dth - b * dt), k, b])
+        F = np.eye(8)
+        F[0, 2], F[1, 2] = -s * ux - c * uy, c * ux - s * uy
+        F[0, 3], F[1, 3] = c * dx - s * dy, s * dx + c * dy
+        F[2, 4] = -dt
+        G = np.zeros((8, 3))  # w.r.t. the leg increment's noise
+        G[0, 0], G[0, 1], G[1, 0], G[1, 1] = c * k, -s * k, s * k, c * k
+        G[2, 2] = 1.0
+        dist = math.hypot(dx, dy)
+        st = cfg.leg_trans_noise * dist + 1e-4 * dt
+        sy = cfg.leg_yaw_noise * abs(dth) + cfg.leg_yaw_rate_noise * math.sqrt(max(dt, 0.0)) + 1e-6
+        Q = np.diag([st * st, st * st, sy * sy])
+        P = F @ self.P @ F.T + G @ Q @ G.T
+        if cfg.estimate_leg_bias:
+            P[3, 3] += cfg.scale_walk ** 2 * dt
+            P[4, 4] += cfg.bias_walk ** 2 * dt
+        self.P = 0.5 * (P + P.T)
+
+    def predicted_step(self) -> np.ndarray:
+        return between(self.c, self.x[:3])
+
+    def _h(self) -> tuple[np.ndarray, np.ndarray]:
+        cth, sth = math.cos(self.c[2]), math.sin(self.c[2])
+        dpx, dpy = self.x[0] - self.c[0], self.x[1] - self.c[1]
+        H = np.zeros((3, 8))
+        H[0, 0], H[0, 1], H[1, 0], H[1, 1] = cth, sth, -sth, cth
+        H[0, 5], H[0, 6], H[1, 5], H[1, 6] = -cth, -sth, sth, -cth
+        H[0, 7] = -sth * dpx + cth * dpy
+        H[1, 7] = -cth * dpx - sth * dpy
+        H[2, 2], H[2, 7] = 1.0, -1.0
+        return self.predicted_step(), H
+
+    def step_noise(self, z: np.ndarray) -> np.ndarray:
+        cfg = self.cfg
+        st = cfg.icp_trans_floor + cfg.icp_trans_noise * math.hypot(z[0], z[1])
+        sy = cfg.icp_yaw_noise
+        return np.diag([st * st, st * st, sy * sy])
+
+    def mahalanobis(self, z: np.ndarray) -> float:
+        zhat, H = self._h()
+        r = z - zhat
+        r[2] = wrap(r[2])
+        S = H @ self.P @ H.T + self.step_noise(z)
+        return float(r @ np.linalg.solve(S, r))
+
+    def update(self, z: np.ndarray) -> None:
+        zhat, H = self._h()
+        r = z - zhat
+        r[2] = wrap(r[2])
+        S = H @ self.P @ H.T + self.step_noise(z)
+        K = self.P @ H.T @ np.linalg.inv(S)
+        self.x = self.x + K @ r
+        self.x[2] = wrap(self.x[2])
+        I_KH = np.eye(8) - K @ H
+        self.P = I_KH @ self.P @ I_KH.T + K @ self.step_noise(z) @ K.T  # Joseph form
+        self.P = 0.5 * (self.P + self.P.T)
+
+    def clone(self) -> None:
+        """Make the current pose the reference of the next relative measurement."""
+        self.c = self.x[:3].copy()
+        P = self.P
+        P[5:8, :] = P[0:3, :]
+        P[:, 5:8] = P[:, 0:3]
+        self.P = 0.5 * (P + P.T)
+
+
+# ---- the pipeline -----------------------------------------------------------------------------------
+class DepthOdometry:
+    """kiss-icp depth odometry fused with leg/IMU odometry into ``odom_T_base``.
+
+    Typical loop (any robot)::
+
+        odo = DepthOdometry(cfg.odometry)
+        every tick:   odo.update_leg(leg_odom_T_base, t)        # from the locomotion estimator
+        if odo.due(t): odo.update_frame(robot.grab_frame())      # forward view, >= 10 Hz
+        pose = odo.odom_T_base
+    """
+
+    def __init__(self, cfg: OdometryConfig | None = None, initial_pose: np.ndarray | None = None):
+        self.cfg = cfg or OdometryConfig()
+        self.cloud_params = CloudParams(min_range=self.cfg.min_range, max_range=self.cfg.max_range,
+                                        stride=self.cfg.stride, voxel_size=self.cfg.cloud_voxel,
+                                        min_height=self.cfg.min_height)
+        self.stats = OdometryStats()
+        self._initial = None if initial_pose is None else np.asarray(initial_pose, float)
+        self._ekf: _PlanarEkf | None = None
+        self._leg_T: np.ndarray | None = None  # newest leg/IMU pose, 4x4
+        self._leg_time: float | None = None
+        self._leg_at_prop: np.ndarray | None = None  # leg planar pose at the last propagation
+        self._time_at_prop: float | None = None
+        self._icp = None
+        self._icp_pose_prev: np.ndarray | None = None  # kiss-icp planar pose at the last registered frame
+        self._icp_time_prev: float | None = None
+        self._last_attempt: float | None = None
+        self.history: list[FrameResult] = []
+        self.keep_history = False
+
+    # ---- leg/IMU input ------------------------------------------------------------------------------
+    def update_leg(self, leg_T_base: np.ndarray, time: float) -> None:
+        """The leg/IMU odometry's current ``odom <- base`` pose (4x4) at ``time`` (s)."""
+        leg_T_base = np.asarray(leg_T_base, float)
+        if leg_T_base.shape != (4, 4):
+            raise ValueError(f"leg pose: expected a 4x4 matrix, got shape {leg_T_base.shape}")
+        self._leg_T, self._leg_time = leg_T_base.copy(), float(time)
+        if self._ekf is None:
+            start = planar(leg_T_base) if self._initial is None else (
+                planar(self._initial) if self._initial.shape == (4, 4) else self._initial[:3].astype(float))
+            self._ekf = _PlanarEkf(self.cfg, start)
+            self._leg_at_prop, self._time_at_prop = planar(leg_T_base), float(time)
+
+    def _propagate(self) -> None:
+        if self._ekf is None:
+            raise RuntimeError("DepthOdometry: call update_leg(pose, time) before anything else")
+        leg = planar(self._leg_T)
+        d = between(self._leg_at_prop, leg)
+        dt = self._leg_time - self._time_at_prop
+        if dt > 0 or np.any(d != 0):
+            self._ekf.predict(d, max(dt, 0.0))
+        self._leg_at_prop, self._time_at_prop = leg, self._leg_time
+
+    # ---- outputs ------------------------------------------------------------------------------------
+    @property
+    def pose2d(self) -> np.ndarray:
+        """Fused (x, y, yaw) in the odometry frame."""
+        self._propagate()
+        return self._ekf.pose
+
+    @property
+    def odom_T_base(self) -> np.ndarray:
+        """Fused ``odom <- base`` (4x4): planar x, y, yaw fused; z, roll, pitch from the leg/IMU pose."""
+        p = self.pose2d
+        L = self._leg_T
+        T = np.eye(4)
+        T[:3, :3] = _rz(p[2]) @ _rz(-planar(L)[2]) @ L[:3, :3]
+        T[:3, 3] = [p[0], p[1], L[2, 3]]
+        return T
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """3x3 covariance of the fused (x, y, yaw)."""
+        self._propagate()
+        return self._ekf.P[:3, :3].copy()
+
+    @property
+    def leg_scale(self) -> float:
+        """Estimated correction factor of the leg translation (true = k * leg)."""
+        return float(self._ekf.x[3]) if self._ekf is not None else 1.0
+
+    @property
+    def yaw_rate_bias(self) -> float:
+        """Estimated yaw-rate bias of the leg/IMU odometry, rad/s."""
+        return float(self._ekf.x[4]) if self._ekf is not None else 0.0
+
+    # ---- frames -------------------------------------------------------------------------------------
+    def due(self, time: float) -> bool:
+        """Whether a forward frame should be registered at ``time`` (``rate_hz`` of simulated time)."""
+        return self._last_attempt is None or time - self._last_attempt >= 1.0 / self.cfg.rate_hz - 1e-9
+
+    def cloud_from_frame(self, frame: CameraFrame) -> np.ndarray:
+        return depth_to_body_cloud(frame.depth, frame.intrinsics, frame.servo_angle, self.cloud_params)
+
+    def update_frame(self, frame: CameraFrame) -> FrameResult:
+        """Register one depth frame (normally the forward view) and fuse the ICP step."""
+        if frame.dropped:
+            return self._degenerate(frame.time, "dropped", 0)
+        return self.update_cloud(self.cloud_from_frame(frame), frame.time)
+
+    def update_views(self, views: Sequence[View]) -> FrameResult:
+        """All four views of a sweep as one denser 360-degree frame, expressed in the base frame of the
+        last view through each view's ``base_pose_odom`` (the robot barely moves during a sweep)."""
+        good = [v for v in views if not v.frame.dropped]
+        if not good:
+            return self._degenerate(views[-1].time if views else 0.0, "dropped", 0)
+        ref_inv = np.linalg.inv(good[-1].base_pose_odom)
+        clouds = [transform_points(ref_inv @ v.base_pose_odom, self.cloud_from_frame(v.frame)) for v in good]
+        cloud = voxel_downsample(np.concatenate(clouds), self.cfg.cloud_voxel)
+        return self.update_cloud(cloud, good[-1].time)
+
+    def update_cloud(self, points_body: np.ndarray, time: float) -> FrameResult:
+        """Register a base-frame cloud (N, 3) taken at ``time`` and fuse the ICP step."""
+        self.stats.frames += 1
+        self._last_attempt = float(time)
+        self._propagate()
+        points_body = np.ascontiguousarray(points_body, dtype=np.float64)
+        n = len(points_body)
+        if n < self.cfg.min_points:
+            return self._degenerate(time, "too_few_points", n)
+        if self._icp is None:
+            self._icp = self._new_icp()
+        seeding = self._icp_pose_prev is None
+        if not seeding:
+            # initial guess: the filter's predicted motion since the last registered frame
+            guess = self._ekf.predicted_step()
+            self._icp.last_delta = pose2d_to_matrix(guess)
+        t0 = _time.perf_counter()
+        self._icp.register_frame(points_body, np.zeros(n))
+        ms = (_time.perf_counter() - t0) * 1e3
+        self.stats.icp_ms.append(ms)
+        icp_pose = planar(self._icp.last_pose)
+        if seeding:
+            self._icp_pose_prev, self._icp_time_prev = icp_pose, float(time)
+            self._ekf.clone()
+            self.stats.seeds += 1
+            return self._result(time, False, "seed", n, ms, None)
+        z = between(self._icp_pose_prev, icp_pose)
+        dt = max(float(time) - self._icp_time_prev, 1e-3)
+        reason = None
+        if math.hypot(z[0], z[1]) > self.cfg.max_speed * dt or abs(z[2]) > self.cfg.max_yaw_rate * dt:
+            reason = "jump"
+        elif self._ekf.mahalanobis(z) > self.cfg.gate_chi2:
+            reason = "inconsistent"
+        if reason is not None:
+            # kiss-icp already put the frame into its map at the wrong pose: start a fresh map
+            self._icp, self._icp_pose_prev = None, None
+            self.stats.map_resets += 1
+            return self._degenerate(time, reason, n, ms, z)
+        self._ekf.update(z)
+        self._ekf.clone()
+        self._icp_pose_prev, self._icp_time_prev = icp_pose, float(time)
+        self.stats.fused += 1
+        return self._result(time, True, None, n, ms, z)
+
+    # ---- internals ----------------------------------------------------------------------------------
+    def _new_icp(self):
+        from kiss_icp.config import KISSConfig
+        from kiss_icp.kiss_icp import KissICP
+
+        c = self.cfg
+        kc = KISSConfig()
+        kc.data.deskew = False  # a global-shutter-like depth frame, not a spinning lidar
+        kc.data.min_range = c.min_range
+        kc.data.max_range = c.max_range + 1.0  # points are range-cropped already; the map keeps a margin
+        kc.mapping.voxel_size = c.voxel_size
+        kc.mapping.max_points_per_voxel = c.max_points_per_voxel
+        kc.adaptive_threshold.initial_threshold = c.initial_threshold
+        kc.adaptive_threshold.min_motion_th = c.min_motion_th
+        kc.adaptive_threshold.fixed_threshold = c.fixed_threshold
+        kc.registration.max_num_iterations = c.max_iterations
+        kc.registration.convergence_criterion = c.convergence
+        kc.registration.max_num_threads = c.threads
+        return KissICP(kc)
+
+    def _degenerate(self, time: float, reason: str, n: int, ms: float | None = None, z=None) -> FrameResult:
+        if reason == "dropped":
+            self.stats.frames += 1
+            self._last_attempt = float(time)
+        self.stats.degenerate[reason] += 1
+        return self._result(time, False, reason, n, ms, z)
+
+    def _result(self, time, used, reason, n, ms, z) -> FrameResult:
+        r = FrameResult(time=float(time), used=used, reason=reason, points=int(n), icp_ms=ms, icp_step=z)
+        if self.keep_history:
+            self.history.append(r)
+        return r
