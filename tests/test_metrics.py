@@ -112,3 +112,25 @@ def test_precomputed_distances_and_sampling_invariance():
         episode_metrics(coarse, ref, goal, d_c[:2])
     agg = aggregate([m1, m2])
     assert agg["episodes"] == 2 and agg["sr"] == 1.0
+
+
+def test_metrics_for_a_default_episode_following_its_reference():
+    from talk2escape.navigation.episodes import gt_path_for, load_default_episodes, load_gt, default_dataset_path
+    from talk2escape.navigation.metrics import metrics_for_episode
+    from talk2escape.sim.worlds import world_for_scene
+
+    ep = load_default_episodes()[0]
+    gt = load_gt(gt_path_for(default_dataset_path()))
+    gm = world_for_scene(ep.scene_id).geodesic()
+    goal = ep.goal_ours[:2]
+    follow = ep.reference_path_ours[:, :2]
+    m = metrics_for_episode(ep, follow, lambda p: gm.distance(p, goal), gt=gt)
+    assert m.sr == 1.0 and m.ne < 1e-3 and m.spl == pytest.approx(1.0, abs=1e-3) and m.ndtw > 0.99
+    # stopping at the look-alike room's twin landmark fails
+    if ep.info.get("aliased"):
+        from talk2escape.navigation.episodes import habitat_to_ours
+
+        trap = habitat_to_ours(ep.info["distractor_position"])[:2]
+        wrong = np.vstack([gm.path(follow[0], trap)])
+        m2 = metrics_for_episode(ep, wrong, lambda p: gm.distance(p, goal), gt=gt)
+        assert m2.sr == 0.0 and m2.ne > 3.0 and m2.ndtw < m.ndtw

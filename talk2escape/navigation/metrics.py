@@ -22,11 +22,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from talk2escape.navigation.geodesic import path_length, resample_path
+
+if TYPE_CHECKING:
+    from talk2escape.navigation.episodes import Episode
 
 SUCCESS_DISTANCE = 3.0
 
@@ -171,3 +174,26 @@ def aggregate(results: Iterable[EpisodeMetrics | Mapping[str, float]]) -> dict[s
     for k in keys:
         out[k] = float(np.mean([float(r[k]) for r in rows]))
     return out
+
+
+def metrics_for_episode(
+    episode: "Episode",
+    trajectory: np.ndarray | Sequence[Sequence[float]],
+    distance_to_goal: GeodesicFn | Sequence[float],
+    gt: Mapping[str, Mapping] | None = None,
+    stop_called: bool = True,
+    interventions: int = 0,
+    reasoning_steps: int = 0,
+) -> EpisodeMetrics:
+    """:func:`episode_metrics` for an R2R-CE episode: trajectory in our (MuJoCo) frame, floor points
+    (N, 2) or (N, 3); reference = the gt ``locations`` if given, else ``reference_path``; d0 = the
+    episode's ``info.geodesic_distance`` when present; success distance = the goal radius."""
+    from talk2escape.navigation.episodes import reference_locations
+
+    ref = reference_locations(episode, dict(gt) if gt is not None else None)[:, :2]
+    traj = np.asarray(trajectory, dtype=float)[:, :2]
+    return episode_metrics(
+        traj, ref, episode.goal_ours[:2], distance_to_goal, d0=episode.geodesic_distance,
+        stop_called=stop_called, interventions=interventions, reasoning_steps=reasoning_steps,
+        success_distance=episode.success_radius,
+    )
