@@ -76,12 +76,15 @@ class LocomotionConfig(_Section):
     mu: float = Field(0.4, gt=0.0, le=2.0, description="friction coefficient of the MPC's pyramid")
     fz_max: float = Field(150.0, gt=0.0, description="N, largest normal force per foot")
     q_weights: tuple[float, float, float, float, float, float, float, float, float, float, float, float] = (
-        25.0, 25.0, 10.0, 5.0, 5.0, 50.0, 0.5, 0.5, 1.0, 5.0, 5.0, 1.0)  # roll pitch yaw, xyz, wxyz, vxyz
+        25.0, 25.0, 10.0, 20.0, 20.0, 50.0, 1.0, 1.0, 1.0, 10.0, 10.0, 5.0)  # roll pitch yaw, xyz, wxyz, vxyz
     r_weight: float = Field(1e-5, gt=0.0, description="force weight")
+    terminal_weight: float = Field(5.0, ge=0.0, description="factor on the state weights of the last MPC step")
     osqp_eps: float = Field(1e-4, gt=0.0)
     osqp_max_iter: int = Field(100, ge=10)
     inertia_scale: float = Field(1.0, gt=0.0, description="scales the locked-joint composite inertia")
     payload_mass: float = Field(0.166, ge=0.0, description="kg on the back (servo + camera)")
+    disturbance_tau: float = Field(0.5, ge=0.0, description="s, disturbance-observer time constant (0: off)")
+    disturbance_max: float = Field(3.0, ge=0.0, description="m/s^2, clamp of the estimated trunk acceleration bias")
     # reference
     body_height: float = Field(0.28, gt=0.1, lt=0.4, description="m, base origin above the ground")
     max_pos_error: float = Field(0.1, ge=0.0, description="m, clamp of the integrated desired position")
@@ -94,10 +97,16 @@ class LocomotionConfig(_Section):
     # gait and swing
     gait_period: float = Field(0.4, gt=0.1, description="s per trot cycle")
     step_height: float = Field(0.08, gt=0.0, description="m, swing apex above the ground")
-    raibert_k: float = Field(0.08, ge=0.0, description="s, foothold velocity feedback gain")
-    swing_kp: tuple[float, float, float] = (600.0, 600.0, 600.0)  # N/m, Cartesian swing PD (base frame)
-    swing_kd: tuple[float, float, float] = (15.0, 15.0, 15.0)  # N s/m
+    raibert_k: float = Field(0.15, ge=0.0, description="s, foothold velocity feedback gain")
+    swing_kp: tuple[float, float, float] = (3000.0, 3000.0, 3000.0)  # N/m, Cartesian swing PD (base frame)
+    swing_kd: tuple[float, float, float] = (60.0, 60.0, 60.0)  # N s/m
     stance_kd: float = Field(0.0, ge=0.0, description="N m s/rad joint damping added on stance legs")
+    joint_damping_comp: float = Field(0.2, ge=0.0, description="N m s/rad viscous joint friction fed forward")
+    joint_friction_comp: float = Field(0.2, ge=0.0, description="N m Coulomb joint friction fed forward")
+    touchdown_depth: float = Field(0.003, ge=0.0, description="m, swing ends this far below the ground")
+    touchdown_speed: float = Field(0.3, ge=0.0, description="m/s, a late foot keeps reaching down this fast")
+    late_contact_phase: float = Field(0.25, ge=0.0, le=1.0,
+                                      description="stance share after which a foot is loaded even without contact")
     # stand up / safety
     stand_up_time: float = Field(1.2, gt=0.0, description="s, lying -> standing joint interpolation")
     stand_up_kp: float = Field(60.0, gt=0.0)
@@ -274,6 +283,20 @@ class OdometryConfig(_Section):
     bias_prior: float = Field(0.01, gt=0.0, description="rad/s, std of the initial yaw-rate bias")
 
 
+class NavigationConfig(_Section):
+    """The zero-shot navigation agent and its asynchronous waypoint loop."""
+
+    agent: Literal["navgpt", "mapgpt"] = "navgpt"
+    max_steps: int = Field(25, ge=1, description="reasoning steps before the episode ends")
+    step_timeout_s: float = Field(15.0, gt=0.0, description="s of simulated time to reach one waypoint")
+    while_thinking: Literal["hold", "continue"] = "hold"  # robot behaviour while the MLLM call runs
+    depth_odometry: bool = True  # fuse kiss-icp depth odometry into the pose estimate
+    settle_s: float = Field(1.0, ge=0.0, description="s of standing before the first step")
+    max_step_m: float = Field(3.0, gt=0.0, description="m of path per waypoint")
+    topo_merge_m: float = Field(0.5, gt=0.0, description="delta: visited places closer than this merge")
+    max_wall_s: float = Field(1800.0, gt=0.0, description="s of wall time before an episode is abandoned")
+
+
 class RunConfig(_Section):
     seed: int = 0
     robot: RobotConfig = RobotConfig()
@@ -284,6 +307,7 @@ class RunConfig(_Section):
     locomotion: LocomotionConfig = LocomotionConfig()
     faults: FaultConfig = FaultConfig()
     tracker: TrackerConfig = TrackerConfig()
+    navigation: NavigationConfig = NavigationConfig()
     dialogue: DialogueConfig = DialogueConfig()
     mllm: MllmConfig = MllmConfig()
     odometry: OdometryConfig = OdometryConfig()

@@ -85,6 +85,13 @@ class GaitScheduler:
         lp = self.leg_phases()
         return np.where(lp >= self.duty, (lp - self.duty) / (1.0 - self.duty), 0.0)
 
+    def stance_progress(self) -> np.ndarray:
+        """(4,) progress through stance in [0, 1] (1 while standing, 0 for swing legs)."""
+        if self.duty >= 1.0:
+            return np.ones(4)
+        lp = self.leg_phases()
+        return np.where(lp < self.duty, lp / self.duty, 0.0)
+
     def advance(self, dt: float) -> np.ndarray:
         """Advance the clock; returns (4,) bool of legs that touched down this step."""
         if self.duty >= 1.0:

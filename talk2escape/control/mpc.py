@@ -62,7 +62,7 @@ class ConvexMpc:
 
     def __init__(self, mass: float, inertia_body: np.ndarray, horizon: int = 10, dt: float = 0.025,
                  mu: float = 0.4, fz_max: float = 160.0, q_weights=None, r_weight: float = 1e-5,
-                 max_iter: int = 100, eps: float = 1e-3):
+                 max_iter: int = 100, eps: float = 1e-3, terminal_weight: float = 1.0):
         self.N, self.dt, self.mass = int(horizon), float(dt), float(mass)
         self.I_body = np.asarray(inertia_body, float)
         self.I_body_inv = np.linalg.inv(self.I_body)
@@ -76,7 +76,11 @@ class ConvexMpc:
         self._xcol = lambda k: NX * k  # column of x_{k+1}
         self._ucol = lambda k: NX * N + NU * k  # column of u_k
         self._build_pattern()
-        P = sp.diags(np.concatenate([np.tile(2.0 * self.Q, N), np.full(NU * N, 2.0 * self.r_weight)])).tocsc()
+        # state weights per step, the last one (x_N) scaled by terminal_weight: it stands for the future
+        self._Qs = np.tile(self.Q, (N, 1))
+        self._Qs[-1] *= float(terminal_weight)
+        self._Qs = self._Qs.ravel()
+        P = sp.diags(np.concatenate([2.0 * self._Qs, np.full(NU * N, 2.0 * self.r_weight)])).tocsc()
         self._q = np.zeros(self.nz)
         self._l, self._u = self._bounds(np.zeros(NX), np.ones((N, 4), bool))
         # non-zero placeholder values so that no structural entry is zero at setup
@@ -179,12 +183,15 @@ class ConvexMpc:
         self._slots[self._sl["wb"]] = (-dt * M).ravel()
         return self._slots
 
-    def _bounds(self, x0: np.ndarray, contact: np.ndarray, A0x0: np.ndarray | None = None):
+    def _bounds(self, x0: np.ndarray, contact: np.ndarray, A0x0: np.ndarray | None = None,
+                accel_bias: np.ndarray | None = None):
         N = self.N
         l = np.empty(self.n_con)
         u = np.empty(self.n_con)
         c = np.zeros(NX)
         c[11] = -GRAVITY * self.dt
+        if accel_bias is not None:  # a known (estimated) extra acceleration of the trunk, world frame
+            c[9:12] += np.asarray(accel_bias, float) * self.dt
         dyn = np.tile(c, N)
         if A0x0 is not None:
             dyn[:NX] += A0x0
@@ -208,11 +215,12 @@ class ConvexMpc:
 
     # ---- the cycle ---------------------------------------------------------------------------------
     def solve(self, x0: np.ndarray, x_ref: np.ndarray, r_feet: np.ndarray, contact: np.ndarray,
-              mu: float | None = None) -> MpcSolution:
+              mu: float | None = None, accel_bias: np.ndarray | None = None) -> MpcSolution:
         """One MPC cycle.
 
         x0: (12,) current state; x_ref: (N, 12) reference for x_1..x_N; r_feet: (N, 4, 3) CoM -> foot
-        vectors (world) at each step u_k acts; contact: (N, 4) bool stance schedule.
+        vectors (world) at each step u_k acts; contact: (N, 4) bool stance schedule; accel_bias: (3,)
+        estimated unmodelled linear acceleration (world) that the forces must also compensate.
         """
         N = self.N
         if mu is not None and mu != self.mu:
@@ -220,8 +228,8 @@ class ConvexMpc:
         yaw = x_ref[:, 2].copy()
         yaw_steps = np.concatenate([[x0[2]], yaw[:-1]])  # A_k and B_k use the yaw at x_k
         vals = self._values(yaw_steps, r_feet)
-        self._l, self._u = self._bounds(x0, contact, self._A0(x0, x0[2]))
-        self._q = (-2.0 * np.tile(self.Q, N) * x_ref.ravel())
+        self._l, self._u = self._bounds(x0, contact, self._A0(x0, x0[2]), accel_bias)
+        self._q = -2.0 * self._Qs * x_ref.ravel()
         self._q = np.concatenate([self._q, np.zeros(NU * N)])
         self.solver.update(q=self._q, l=self._l, u=self._u, Ax=vals[self._perm])
         res = self.solver.solve()
