@@ -98,6 +98,7 @@ class LocomotionConfig(_Section):
     gait_period: float = Field(0.4, gt=0.1, description="s per trot cycle")
     step_height: float = Field(0.08, gt=0.0, description="m, swing apex above the ground")
     raibert_k: float = Field(0.15, ge=0.0, description="s, foothold velocity feedback gain")
+    max_foothold_offset: float = Field(0.15, gt=0.0, description="m, largest Raibert offset from the hip")
     swing_kp: tuple[float, float, float] = (3000.0, 3000.0, 3000.0)  # N/m, Cartesian swing PD (base frame)
     swing_kd: tuple[float, float, float] = (60.0, 60.0, 60.0)  # N s/m
     stance_kd: float = Field(0.0, ge=0.0, description="N m s/rad joint damping added on stance legs")

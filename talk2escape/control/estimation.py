@@ -49,14 +49,30 @@ def rpy_from_R(R: np.ndarray) -> np.ndarray:
     return np.array([roll, pitch, yaw])
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors or row-stacks (..., 3) (np.cross is slow on small arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 class KalmanEstimator:
-    """Linear Kalman filter over leg kinematics and IMU acceleration (18 states, up to 28 measurements)."""
+    """Linear Kalman filter over leg kinematics and IMU acceleration.
+
+    The 18-state filter ``[p, v, p_foot x 4]`` is block-diagonal by axis once the orientation is taken
+    from the IMU (every model and measurement matrix acts on x, y and z separately), so it runs as
+    three exactly equivalent 6-state filters ``[p_a, v_a, p_foot1_a .. p_foot4_a]``, batched.
+    Measurements per axis: 4 relative foot positions, 4 stance-foot velocities, 4 stance-foot heights
+    (z only; the x/y rows get an infinite variance).
+    """
 
     name = "kalman"
+    _INF = 1e6
 
     def __init__(self, dt: float = 0.002, accel_noise: float = 0.5, foot_process_noise: float = 0.002,
                  swing_noise: float = 1e3, foot_pos_noise: float = 0.002, foot_vel_noise: float = 0.05,
-                 foot_height_noise: float = 0.005, imu_pos=(-0.02557, 0.0, 0.04232)):
+                 foot_height_noise: float = 0.005, ground_z: float = go2.FOOT_RADIUS,
+                 imu_pos=(-0.02557, 0.0, 0.04232)):
         self.dt = dt
         self.accel_noise = accel_noise
         self.foot_process_noise = foot_process_noise
@@ -65,81 +81,101 @@ class KalmanEstimator:
         self.foot_vel_noise = foot_vel_noise
         self.foot_height_noise = foot_height_noise
         self.imu_pos = np.asarray(imu_pos, float)
-        n = 18
-        A = np.eye(n)
-        A[0:3, 3:6] = dt * np.eye(3)
+        A = np.eye(6)
+        A[0, 1] = dt
         self.A = A
-        self.Bu = np.zeros((n, 3))
-        self.Bu[0:3] = 0.5 * dt * dt * np.eye(3)
-        self.Bu[3:6] = dt * np.eye(3)
-        # measurements: 12 relative foot positions (p_f - p), 12 foot velocities (-v), 4 foot heights
-        H = np.zeros((28, n))
+        self.b = np.array([0.5 * dt * dt, dt, 0.0, 0.0, 0.0, 0.0])
+        H = np.zeros((12, 6))
         for i in range(4):
-            H[3 * i:3 * i + 3, 0:3] = -np.eye(3)
-            H[3 * i:3 * i + 3, 6 + 3 * i:9 + 3 * i] = np.eye(3)
-            H[12 + 3 * i:15 + 3 * i, 3:6] = -np.eye(3)  # measured: R (J dq + w x r) = -v for a still foot
-            H[24 + i, 8 + 3 * i] = 1.0
+            H[i, 0], H[i, 2 + i] = -1.0, 1.0  # p_f - p
+            H[4 + i, 1] = -1.0  # a still stance foot: R (J dq + w x r) = -v
+            H[8 + i, 2 + i] = 1.0  # stance foot height = ground
         self.H = H
-        self.x = np.zeros(n)
-        self.P = np.eye(n) * 0.01
+        self.Ht = H.T.copy()
+        self.x = np.zeros((3, 6))  # per axis
+        self.P = np.tile(np.eye(6) * 0.01, (3, 1, 1))
         self.initialized = False
-        self.ground_z = go2.FOOT_RADIUS
+        self.ground_z = ground_z
         self.estimate: BaseEstimate | None = None
+        self._diag6 = np.diag_indices(6)
+        self._diag12 = np.diag_indices(12)
+        self._q_base = np.zeros(6)
+        self._q_base[0] = (0.5 * dt * dt * accel_noise) ** 2 + 1e-8
+        self._q_base[1] = (dt * accel_noise) ** 2
+        self._q_foot_stance = foot_process_noise ** 2 * dt
+        self._q_foot_swing = swing_noise ** 2 * dt
 
     def reset(self, pos=(0.0, 0.0, go2.STAND_BASE_HEIGHT)) -> None:
         self.x[:] = 0.0
-        self.x[0:3] = pos
-        self.P = np.eye(18) * 0.01
+        self.x[:, 0] = pos
+        self.P = np.tile(np.eye(6) * 0.01, (3, 1, 1))
         self.initialized = False
+
+    @property
+    def pos(self) -> np.ndarray:
+        return self.x[:, 0].copy()
+
+    @property
+    def vel(self) -> np.ndarray:
+        return self.x[:, 1].copy()
 
     def update(self, state: LowState, legs: LegState, contact: np.ndarray | None = None) -> BaseEstimate:
         """One filter step; ``contact`` (4,) bool overrides the measured foot contacts (e.g. AND-ed with the plan)."""
         R = _quat_wxyz_to_mat(state.imu_quat)
         w = np.asarray(state.imu_gyro, float)
         contact = np.asarray(state.foot_contact if contact is None else contact, bool)
-        feet_world_rel = legs.foot_pos @ R.T  # (4, 3) R r_i
+        feet_rel = legs.foot_pos @ R.T  # (4, 3): R r_i
         if not self.initialized:
-            # start over the feet: height from the lowest feet, horizontal position kept
-            z = self.ground_z - float(np.min(feet_world_rel[:, 2]))
-            self.x[2] = z
-            self.x[3:6] = 0.0
-            for i in range(4):
-                self.x[6 + 3 * i:9 + 3 * i] = self.x[0:3] + feet_world_rel[i]
+            # start over the feet: height from the lowest foot, horizontal position kept
+            self.x[2, 0] = self.ground_z - float(np.min(feet_rel[:, 2]))
+            self.x[:, 1] = 0.0
+            self.x[:, 2:] = self.x[:, 0:1] + feet_rel.T
             self.initialized = True
-        # ---- predict with the IMU specific force (rotated to the world, gravity added back) ------------
-        acc = R @ np.asarray(state.imu_accel, float) + np.array([0.0, 0.0, -GRAVITY])
-        # the IMU is off the base origin: remove the centripetal term w x (w x r_imu) (small)
-        acc -= R @ np.cross(w, np.cross(w, self.imu_pos))
-        x = self.A @ self.x + self.Bu @ acc
-        dt = self.dt
-        q_diag = np.empty(18)
-        q_diag[0:3] = (0.5 * dt * dt * self.accel_noise) ** 2 + 1e-8
-        q_diag[3:6] = (dt * self.accel_noise) ** 2
-        fq = np.where(contact, self.foot_process_noise, self.swing_noise) ** 2 * dt
-        q_diag[6:] = np.repeat(fq, 3)
-        P = self.A @ self.P @ self.A.T
-        P[np.diag_indices(18)] += q_diag
-        # ---- measurements ------------------------------------------------------------------------------
-        vel_rel = (legs.foot_vel + np.cross(w, legs.foot_pos)) @ R.T  # R (J dq + w x r)
-        y = np.concatenate([feet_world_rel.ravel(), vel_rel.ravel(), np.full(4, self.ground_z)])
-        big = self.swing_noise
-        r_pos = np.repeat(np.where(contact, self.foot_pos_noise, big), 3) ** 2
-        r_vel = np.repeat(np.where(contact, self.foot_vel_noise, big), 3) ** 2
-        r_h = np.where(contact, self.foot_height_noise, big) ** 2
-        Rm = np.concatenate([r_pos, r_vel, r_h])
-        H = self.H
-        PHt = P @ H.T
-        S = H @ PHt
-        S[np.diag_indices(28)] += Rm
-        innov = y - H @ x
-        # K = P H^T S^-1 via one Cholesky solve of the symmetric S
-        L = np.linalg.cholesky(S)
-        Kt = np.linalg.solve(L.T, np.linalg.solve(L, PHt.T))  # (28, 18) = S^-1 H P
-        x = x + Kt.T @ innov
+        # ---- predict with the IMU specific force (rotated to the world, gravity added back) -------------
+        # the IMU sits off the base origin: remove the centripetal term w x (w x r_imu)
+        w0, w1, w2 = float(w[0]), float(w[1]), float(w[2])
+        r0, r1, r2 = self.imu_pos
+        c0, c1, c2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
+        cc = np.array([w1 * c2 - w2 * c1, w2 * c0 - w0 * c2, w0 * c1 - w1 * c0])
+        acc = R @ (np.asarray(state.imu_accel, float) - cc)
+        acc[2] -= GRAVITY
+        x = self.x @ self.A.T + acc[:, None] * self.b[None, :]
+        # x and y share one covariance (identical models and noises); z has the ground-height rows too
+        P = self.A @ self.P[1:] @ self.A.T  # (2, 6, 6): [x/y, z]
+        q = self._q_base.copy()
+        q[2:] = np.where(contact, self._q_foot_stance, self._q_foot_swing)
+        P[:, self._diag6[0], self._diag6[1]] += q
+        # ---- measurements (per axis) -------------------------------------------------------------------
+        fp = legs.foot_pos
+        wxr = np.empty((4, 3))
+        wxr[:, 0] = w1 * fp[:, 2] - w2 * fp[:, 1]
+        wxr[:, 1] = w2 * fp[:, 0] - w0 * fp[:, 2]
+        wxr[:, 2] = w0 * fp[:, 1] - w1 * fp[:, 0]
+        vel_rel = (legs.foot_vel + wxr) @ R.T  # R (J dq + w x r)
+        y = np.empty((3, 12))
+        y[:, 0:4] = feet_rel.T
+        y[:, 4:8] = vel_rel.T
+        y[:, 8:12] = self.ground_z
+        big = self._INF
+        r = np.empty((2, 12))
+        r[:, 0:4] = np.where(contact, self.foot_pos_noise ** 2, big)
+        r[:, 4:8] = np.where(contact, self.foot_vel_noise ** 2, big)
+        r[0, 8:12] = big
+        r[1, 8:12] = np.where(contact, self.foot_height_noise ** 2, big)
+        PHt = P @ self.Ht  # (2, 6, 12)
+        S = self.H @ PHt  # (2, 12, 12)
+        S[:, self._diag12[0], self._diag12[1]] += r
+        Kt = np.linalg.solve(S, PHt.transpose(0, 2, 1))  # (2, 12, 6) = S^-1 H P
+        innov = y - x @ self.Ht  # (3, 12)
+        x[0] += innov[0] @ Kt[0]
+        x[1] += innov[1] @ Kt[0]
+        x[2] += innov[2] @ Kt[1]
         P = P - PHt @ Kt
         self.x = x
-        self.P = 0.5 * (P + P.T)
-        self.estimate = BaseEstimate(pos=x[0:3].copy(), vel=x[3:6].copy(), R=R, omega_body=w.copy(), rpy=rpy_from_R(R))
+        P = 0.5 * (P + P.transpose(0, 2, 1))
+        self.P = np.stack([P[0], P[0], P[1]])
+        self.estimate = BaseEstimate(pos=x[:, 0].copy(), vel=x[:, 1].copy(), R=R, omega_body=w.copy(),
+                                     rpy=rpy_from_R(R))
         return self.estimate
 
 

@@ -44,6 +44,7 @@ class GaitScheduler:
         self.offsets, self.duty = GAITS["stand"]
         self._pending: str | None = None
         self._prev_contact = np.ones(4, bool)
+        self._refresh()
         self.set_gait(gait)
 
     @property
@@ -68,37 +69,48 @@ class GaitScheduler:
         self._pending = None
         # start with the first pair just lifting off (its leg phase = duty)
         self.phase = self.duty % 1.0
+        self._refresh()
 
     def leg_phases(self, phase: float | None = None) -> np.ndarray:
         p = self.phase if phase is None else phase
         return (p + self.offsets) % 1.0
 
+    def _refresh(self) -> None:
+        if self.duty >= 1.0:
+            self._contact = np.ones(4, bool)
+            self._stance_s = np.ones(4)
+            self._swing_s = np.zeros(4)
+            return
+        lp = self.leg_phases()
+        self._contact = lp < self.duty
+        self._stance_s = np.where(self._contact, lp / self.duty, 0.0)
+        self._swing_s = np.where(self._contact, 0.0, (lp - self.duty) / (1.0 - self.duty))
+
     def contact(self, phase: float | None = None) -> np.ndarray:
+        """(4,) planned stance flags now (or at master ``phase``)."""
+        if phase is None:
+            return self._contact
         if self.duty >= 1.0:
             return np.ones(4, bool)
         return self.leg_phases(phase) < self.duty
 
     def swing_progress(self) -> np.ndarray:
         """(4,) progress through swing in [0, 1] (0 for stance legs)."""
-        if self.duty >= 1.0:
-            return np.zeros(4)
-        lp = self.leg_phases()
-        return np.where(lp >= self.duty, (lp - self.duty) / (1.0 - self.duty), 0.0)
+        return self._swing_s
 
     def stance_progress(self) -> np.ndarray:
         """(4,) progress through stance in [0, 1] (1 while standing, 0 for swing legs)."""
-        if self.duty >= 1.0:
-            return np.ones(4)
-        lp = self.leg_phases()
-        return np.where(lp < self.duty, lp / self.duty, 0.0)
+        return self._stance_s
 
     def advance(self, dt: float) -> np.ndarray:
         """Advance the clock; returns (4,) bool of legs that touched down this step."""
         if self.duty >= 1.0:
             self._prev_contact = np.ones(4, bool)
+            self._refresh()
             return np.zeros(4, bool)
         self.phase = (self.phase + dt / self.period) % 1.0
-        c = self.contact()
+        self._refresh()
+        c = self._contact
         touchdown = c & ~self._prev_contact
         self._prev_contact = c
         if self._pending == "stand" and touchdown.any():
@@ -106,6 +118,7 @@ class GaitScheduler:
             self.name = "stand"
             self._pending = None
             self._prev_contact = np.ones(4, bool)
+            self._refresh()
         return touchdown
 
     def schedule(self, horizon: int, dt: float) -> np.ndarray:
@@ -149,3 +162,24 @@ class SwingTrajectory:
             p[2] = apex + (target[2] - apex) * bz
             v[2] = (target[2] - apex) * dbz * 2 / duration
         return p, v
+
+
+def swing_reference(start: np.ndarray, target: np.ndarray, s: np.ndarray, duration: float,
+                    height: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised :meth:`SwingTrajectory.evaluate` for all legs: start, target (L, 3), progress s (L,)."""
+    s = np.clip(np.asarray(s, float), 0.0, 1.0)
+    b = s ** 3 * (10 - 15 * s + 6 * s * s)
+    db = 30 * s * s * (1 - s) ** 2
+    d = target - start
+    p = start + d * b[:, None]
+    v = d * (db / duration)[:, None]
+    apex = np.maximum(start[:, 2], target[:, 2]) + height
+    up = s < 0.5
+    u = np.where(up, 2 * s, 2 * s - 1)
+    bz = u ** 3 * (10 - 15 * u + 6 * u * u)
+    dbz = 30 * u * u * (1 - u) ** 2 * 2 / duration
+    z0 = np.where(up, start[:, 2], apex)
+    z1 = np.where(up, apex, target[:, 2])
+    p[:, 2] = z0 + (z1 - z0) * bz
+    v[:, 2] = (z1 - z0) * dbz
+    return p, v

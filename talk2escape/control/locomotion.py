@@ -28,7 +28,7 @@ import numpy as np
 
 from talk2escape.config import LocomotionConfig
 from talk2escape.control.estimation import BaseEstimate, make_estimator
-from talk2escape.control.gait import NOMINAL_FOOT_XY, GaitScheduler, SwingTrajectory, min_jerk, raibert_foothold
+from talk2escape.control.gait import NOMINAL_FOOT_XY, GaitScheduler, min_jerk, swing_reference
 from talk2escape.control.kinematics import GRAVITY, LegKinematics
 from talk2escape.control.mpc import ConvexMpc
 from talk2escape.robot import go2
@@ -40,6 +40,15 @@ TICK = 0.002
 def _rotz(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def cross_rows(w: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """w x r_i for one 3-vector w and rows r (L, 3)."""
+    out = np.empty_like(r)
+    out[:, 0] = w[1] * r[:, 2] - w[2] * r[:, 1]
+    out[:, 1] = w[2] * r[:, 0] - w[0] * r[:, 2]
+    out[:, 2] = w[0] * r[:, 1] - w[1] * r[:, 0]
+    return out
 
 
 def _wrap(a: float) -> float:
@@ -81,7 +90,9 @@ class LocomotionController:
         self._q0 = None
         self._prev_contact = np.ones(4, bool)
         self._prev_loaded = np.ones(4, bool)
-        self._swing: list[SwingTrajectory | None] = [None] * 4
+        self._zeros12 = np.zeros(12)
+        self._swing_start = np.zeros((4, 3))
+        self._swing_active = np.zeros(4, bool)
         self._targets = np.zeros((4, 3))
         self._yaw = 0.0  # unwrapped yaw
         self._yaw_raw = 0.0
@@ -166,111 +177,127 @@ class LocomotionController:
     # ---- balance: gait + MPC + leg control -------------------------------------------------------
     def _balance(self, state: LowState, legs, est: BaseEstimate) -> LowCmd:
         c, dt = self.cfg, self.dt
-        # command ramp
-        lim = np.array([c.lin_accel_limit, c.lin_accel_limit, c.yaw_accel_limit]) * dt
-        self.command_smooth += np.clip(self.command - self.command_smooth, -lim, lim)
-        vx, vy, wz = self.command_smooth
+        # command ramp (acceleration limits)
+        cs, cmd = self.command_smooth, self.command
+        for j, lim in ((0, c.lin_accel_limit), (1, c.lin_accel_limit), (2, c.yaw_accel_limit)):
+            step = lim * dt
+            cs[j] += min(step, max(-step, cmd[j] - cs[j]))
+        vx, vy, wz = float(cs[0]), float(cs[1]), float(cs[2])
         # gait selection
-        moving_cmd = np.abs(self.command[:2]).max() > 0.02 or abs(self.command[2]) > 0.05
-        still = np.abs(self.command_smooth).max() < 0.02 and np.linalg.norm(est.vel[:2]) < 0.15
-        if self.gait_request == "trot" or (self.gait_request == "auto" and (moving_cmd or not still)):
-            want = "trot"
-        else:
-            want = "stand"
+        moving_cmd = max(abs(cmd[0]), abs(cmd[1])) > 0.02 or abs(cmd[2]) > 0.05
+        vel = est.vel
+        still = max(abs(vx), abs(vy), abs(wz)) < 0.02 and math.hypot(vel[0], vel[1]) < 0.15
+        trot = self.gait_request == "trot" or (self.gait_request == "auto" and (moving_cmd or not still))
+        want = "trot" if trot else "stand"
         if want != self.gait.name:
             self.gait.set_gait(want)
         self.gait.advance(dt)
         contact = self.gait.contact()
-        measured = np.asarray(state.foot_contact, bool)
         stance_s = self.gait.stance_progress()
         # a planned stance foot that has not touched down yet keeps reaching down and gets no force
-        loaded = contact & (measured | (stance_s > c.late_contact_phase))
+        loaded = contact & (state.foot_contact | (stance_s > c.late_contact_phase))
         liftoff = self._prev_contact & ~contact
         touchdown = contact & ~self._prev_contact
         self._prev_contact = contact
 
-        R = est.R
-        pos, vel = est.pos, est.vel
-        w_world = R @ est.omega_body
-        Rz = _rotz(self._yaw)
-        v_des = Rz @ np.array([vx, vy, 0.0])
+        R, pos = est.R, est.pos
+        cy, sy = math.cos(self._yaw), math.sin(self._yaw)
+        v_des = np.array([cy * vx - sy * vy, sy * vx + cy * vy, 0.0])
         # integrated desired position / yaw, clamped near the estimate (an integral action on velocity)
-        self._p_des[:2] += v_des[:2] * dt
-        err = self._p_des[:2] - pos[:2]
-        n = np.linalg.norm(err)
+        pd = self._p_des
+        pd[0] += v_des[0] * dt
+        pd[1] += v_des[1] * dt
+        ex, ey = pd[0] - pos[0], pd[1] - pos[1]
+        n = math.hypot(ex, ey)
         if n > c.max_pos_error:
-            self._p_des[:2] = pos[:2] + err * (c.max_pos_error / n)
+            k = c.max_pos_error / n
+            pd[0], pd[1] = pos[0] + ex * k, pos[1] + ey * k
         self._yaw_des += wz * dt
-        self._yaw_des = self._yaw + float(np.clip(self._yaw_des - self._yaw, -c.max_yaw_error, c.max_yaw_error))
+        self._yaw_des = self._yaw + min(c.max_yaw_error, max(-c.max_yaw_error, self._yaw_des - self._yaw))
 
         feet_w = pos + legs.foot_pos @ R.T  # (4, 3)
-        # swing bookkeeping and footholds
-        swing_s = self.gait.swing_progress()
-        t_sw, t_st = self.gait.swing_time, self.gait.stance_time
-        for i in np.flatnonzero(liftoff):
-            self._swing[i] = SwingTrajectory(start=feet_w[i].copy(), height=c.step_height)
-        for i in range(4):
-            if contact[i]:
-                continue
-            if self._swing[i] is None:
-                self._swing[i] = SwingTrajectory(start=feet_w[i].copy(), height=c.step_height)
-            t_rem = (1.0 - swing_s[i]) * t_sw
-            hip_b = np.array([NOMINAL_FOOT_XY[i, 0], NOMINAL_FOOT_XY[i, 1], 0.0])
-            p_hip_td = pos + v_des * t_rem + _rotz(self._yaw + wz * t_rem) @ hip_b
-            r_hip = Rz @ hip_b
-            v_hip = vel + np.cross(w_world, r_hip)
-            v_hip_des = v_des + np.array([-wz * r_hip[1], wz * r_hip[0], 0.0])
-            xy = raibert_foothold(p_hip_td, v_hip, v_hip_des, t_st, c.raibert_k, c.body_height, v_des, wz)
-            self._targets[i] = (xy[0], xy[1], self.ground_z - c.touchdown_depth)
+        swinging = ~contact
+        new_swing = liftoff | (swinging & ~self._swing_active)
+        if new_swing.any():
+            self._swing_start[new_swing] = feet_w[new_swing]
+        self._swing_active = (self._swing_active | new_swing) & swinging
 
         # disturbance observer: measured trunk acceleration minus what the applied forces explain
-        if c.disturbance_tau > 0.0 and self._prev_vel is not None:
-            a_meas = (vel - self._prev_vel) / dt
-            alpha = dt / c.disturbance_tau
-            self.accel_bias += alpha * (a_meas - self._applied_accel - self.accel_bias)
-            np.clip(self.accel_bias, -c.disturbance_max, c.disturbance_max, out=self.accel_bias)
-        self._prev_vel = vel.copy()
+        if c.disturbance_tau > 0.0:
+            if self._prev_vel is not None:
+                alpha = dt / c.disturbance_tau
+                ab = self.accel_bias
+                ab += alpha * ((vel - self._prev_vel) / dt - self._applied_accel - ab)
+                np.minimum(ab, c.disturbance_max, out=ab)
+                np.maximum(ab, -c.disturbance_max, out=ab)
+            self._prev_vel = vel.copy()
 
-        # MPC, at its rate and at every contact change
+        # footholds and MPC, at the MPC rate and at every contact change
         self._ticks_since_mpc += 1
         new_load = loaded & ~self._prev_loaded
         self._prev_loaded = loaded
         if (self._force_mpc or self._ticks_since_mpc >= c.mpc_every_ticks or liftoff.any() or touchdown.any()
                 or new_load.any()):
+            self._update_footholds(est, v_des, wz, swinging)
             self._run_mpc(est, feet_w, contact, loaded, v_des, wz)
             self._ticks_since_mpc = 0
             self._force_mpc = False
 
-        # leg torques
-        g_base = R.T @ np.array([0.0, 0.0, -GRAVITY])
-        tau = self.kin.leg_gravity(state.q, g_base)
-        kd = np.zeros(12)
-        for i in range(4):
-            J = legs.jac[i]
-            sl = slice(3 * i, 3 * i + 3)
-            if contact[i] and loaded[i]:
-                tau[sl] -= J.T @ (R.T @ self.forces[i])
-                kd[sl] = c.stance_kd
-            elif contact[i]:
-                # late touchdown: hold the foothold in x/y (world) and keep reaching down slowly
-                target = self._targets[i] if self._swing[i] is not None else feet_w[i]
-                p_b = R.T @ (np.array([target[0], target[1], feet_w[i, 2]]) - pos)
-                v_b = R.T @ (np.array([0.0, 0.0, -c.touchdown_speed]) - vel) - np.cross(est.omega_body, p_b)
-                F = self.swing_kp * (p_b - legs.foot_pos[i]) + self.swing_kd * (v_b - legs.foot_vel[i])
-                tau[sl] += J.T @ F
-            else:
-                p_w, v_w = self._swing[i].evaluate(float(swing_s[i]), self._targets[i], t_sw)
-                p_b = R.T @ (p_w - pos)
-                v_b = R.T @ (v_w - vel) - np.cross(est.omega_body, p_b)
-                F = self.swing_kp * (p_b - legs.foot_pos[i]) + self.swing_kd * (v_b - legs.foot_vel[i])
-                tau[sl] += J.T @ F
+        # leg torques: stance -J^T R^T f, swing Cartesian PD + feed-forward, both plus leg gravity
+        tau = self.kin.leg_gravity(state.q, R[2] * -GRAVITY)  # g in the base frame = R^T (0, 0, -g)
+        stance = contact & loaded
+        F = -(self.forces @ R)  # rows: R^T f_i
+        if not stance.all():
+            late = contact & ~loaded
+            self._targets[stance] = feet_w[stance]  # a late foot holds the last known foothold
+            p_w, v_w = swing_reference(self._swing_start, self._targets, self.gait.swing_progress(),
+                                       self.gait.swing_time, c.step_height)
+            if late.any():  # hold the foothold in x/y and keep reaching down at touchdown_speed
+                p_w[late, :2] = self._targets[late, :2]
+                p_w[late, 2] = feet_w[late, 2]
+                v_w[late] = (0.0, 0.0, -c.touchdown_speed)
+            p_b = (p_w - pos) @ R
+            v_b = (v_w - vel) @ R - cross_rows(est.omega_body, p_b)
+            F_sw = self.swing_kp * (p_b - legs.foot_pos) + self.swing_kd * (v_b - legs.foot_vel)
+            F = np.where(stance[:, None], F, F_sw)
+        tau += np.einsum("lij,li->lj", legs.jac, F).ravel()
         # motor/joint friction feed-forward (viscous + smoothed Coulomb)
-        dq = np.asarray(state.dq, float)
-        tau += c.joint_damping_comp * dq + c.joint_friction_comp * np.tanh(dq / 0.05)
-        self.tau = np.clip(tau, -go2.TORQUE_LIMITS, go2.TORQUE_LIMITS)
-        f_applied = (self.forces * (contact & loaded)[:, None]).sum(axis=0)
-        self._applied_accel = f_applied / self.mass + np.array([0.0, 0.0, -GRAVITY])
-        return LowCmd(q=np.zeros(12), dq=np.zeros(12), kp=np.zeros(12), kd=kd, tau=self.tau)
+        dq = state.dq
+        tau += c.joint_damping_comp * dq + c.joint_friction_comp * np.tanh(dq * 20.0)
+        self.tau = np.minimum(np.maximum(tau, -go2.TORQUE_LIMITS), go2.TORQUE_LIMITS)
+        f = self.forces[stance].sum(axis=0) if stance.any() else np.zeros(3)
+        self._applied_accel = f / self.mass
+        self._applied_accel[2] -= GRAVITY
+        kd = np.repeat(np.where(stance, c.stance_kd, 0.0), 3) if c.stance_kd > 0.0 else self._zeros12
+        z = self._zeros12
+        return LowCmd(q=z, dq=z, kp=z, kd=kd, tau=self.tau)
+
+    def _update_footholds(self, est: BaseEstimate, v_des: np.ndarray, wz: float, swinging: np.ndarray) -> None:
+        """Raibert footholds (world) for the swing legs: hip at touchdown + T_st/2 v + k (v - v_des) + h/g v x w."""
+        if not swinging.any():
+            return
+        c = self.cfg
+        pos, vel = est.pos, est.vel
+        t_rem = (1.0 - self.gait.swing_progress()) * self.gait.swing_time
+        t_st = self.gait.stance_time
+        yaw_td = self._yaw + wz * t_rem
+        cy, sy = np.cos(yaw_td), np.sin(yaw_td)
+        nx, ny = NOMINAL_FOOT_XY[:, 0], NOMINAL_FOOT_XY[:, 1]
+        hip_x = pos[0] + v_des[0] * t_rem + cy * nx - sy * ny
+        hip_y = pos[1] + v_des[1] * t_rem + sy * nx + cy * ny
+        c0, s0 = math.cos(self._yaw), math.sin(self._yaw)
+        r_x, r_y = c0 * nx - s0 * ny, s0 * nx + c0 * ny  # hip offsets now, world
+        w_z = float((est.R @ est.omega_body)[2])
+        v_hip_x, v_hip_y = vel[0] - w_z * r_y, vel[1] + w_z * r_x  # v + w x r
+        vd_x, vd_y = v_des[0] - wz * r_y, v_des[1] + wz * r_x
+        hg = c.body_height / GRAVITY
+        off_x = 0.5 * t_st * vd_x + c.raibert_k * (v_hip_x - vd_x) + hg * v_des[1] * wz
+        off_y = 0.5 * t_st * vd_y + c.raibert_k * (v_hip_y - vd_y) - hg * v_des[0] * wz
+        n = np.hypot(off_x, off_y)
+        scale = np.minimum(1.0, c.max_foothold_offset / np.maximum(n, 1e-9))
+        self._targets[swinging, 0] = (hip_x + off_x * scale)[swinging]
+        self._targets[swinging, 1] = (hip_y + off_y * scale)[swinging]
+        self._targets[swinging, 2] = self.ground_z - c.touchdown_depth
 
     def _run_mpc(self, est: BaseEstimate, feet_w: np.ndarray, contact_now: np.ndarray, loaded: np.ndarray,
                  v_des: np.ndarray, wz: float) -> None:
