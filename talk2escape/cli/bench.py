@@ -24,3 +24,21 @@ def capture(
 
     result = run_capture_bench(build_config(config, set_), captures)
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("locomotion")
+def locomotion(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    push: bool = typer.Option(False, "--push", help="30 N lateral pushes for 0.2 s every 3 s (reported)."),
+    friction: Optional[float] = typer.Option(None, "--friction", help="Floor (and foot) friction, e.g. 0.35."),
+    estimator: Optional[str] = typer.Option(None, "--estimator", help="kalman | ground_truth (debugging)."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """Convex-MPC trot on the issue-3 command profile: real-time factor, MPC time, velocity RMSE, falls."""
+    from talk2escape.bench.locomotion import run_locomotion_bench
+
+    if estimator not in (None, "kalman", "ground_truth"):
+        raise typer.BadParameter("--estimator: kalman | ground_truth")
+    result = run_locomotion_bench(build_config(config, set_), push=push, friction=friction, estimator=estimator)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))

@@ -61,3 +61,23 @@ def views(
     iio.imwrite(out / "contact_sheet.png", contact_sheet(views_, cfg.camera.depth_max))
     typer.echo(f"wrote {out}/contact_sheet.png")
     robot.close()
+
+
+@app.command("walk")
+def walk(
+    out: Path = typer.Option(..., "--out", help="Video file: .mp4 or .gif."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+    fps: int = typer.Option(30, help="Frames per second of the video."),
+    width: int = typer.Option(640),
+    height: int = typer.Option(480),
+) -> None:
+    """Render the MPC trot offscreen (stand, walk forward, turn, stop) with a camera that tracks the base."""
+    from talk2escape.bench.locomotion import render_walk
+
+    if out.suffix.lower() not in (".mp4", ".gif"):
+        raise typer.BadParameter("--out must end in .mp4 or .gif")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    info = render_walk(build_config(config, set_), str(out), fps=fps, width=width, height=height)
+    typer.echo(f"wrote {info['out']}: {info['frames']} frames, {info['sim_time_s']:.1f} s simulated, "
+               f"final pose {info['final_pose']}, mode {info['final_mode']}")

@@ -1,0 +1,235 @@
+"""``t2e bench locomotion``: the convex-MPC trot controller on a fixed command profile.
+
+Profile (issue 3): stand 2 s; vx 0.5 m/s for 5 s; wz 1.0 rad/s for 3 s; vy 0.3 m/s for 3 s;
+vx -0.3 m/s for 3 s; stop 2 s. Everything goes through the robot interface (read_state /
+write_command / step); the controller sees only LowState. MuJoCo ground truth is used for the metrics
+(and, with ``--estimator ground_truth``, fed to the debugging estimator).
+
+Metrics: ``real_time_factor`` (simulated s per wall s, this process, no rendering; controller,
+simulator and metric bookkeeping all included), ``mpc_ms_p50/p99`` (build + solve per MPC cycle),
+``vx/vy/wz_rmse`` (ground-truth base velocity in the body frame against the command, every segment
+after 0.5 s of settling), ``falls`` (base below 0.15 m or |roll| or |pitch| above 0.8 rad),
+``max_abs_roll/pitch``.
+
+``--push``: 30 N lateral (body y, alternating sign) for 0.2 s every 3 s, through
+``SimGo2.apply_perturbation``, listed in ``pushes``.
+``--friction MU``: floor friction MU. The Go2's foot geoms have ``priority=1``, and for a contact
+between geoms of different priority MuJoCo takes the friction of the higher-priority geom (not the
+max of the two), so the floor value alone would be ignored: the benchmark sets the foot friction
+(``robot.foot_friction``) to MU as well and reports the friction MuJoCo actually used in the
+foot-floor contacts (``friction.contact_measured``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from talk2escape.config import RunConfig
+from talk2escape.control.locomotion import LocomotionController
+from talk2escape.robot import go2
+from talk2escape.robot.sim import SimGo2
+from talk2escape.sim.worlds import EmptyWorld
+
+PROFILE: tuple[tuple[str, float, tuple[float, float, float]], ...] = (
+    ("stand", 2.0, (0.0, 0.0, 0.0)),
+    ("forward", 5.0, (0.5, 0.0, 0.0)),
+    ("turn", 3.0, (0.0, 0.0, 1.0)),
+    ("lateral", 3.0, (0.0, 0.3, 0.0)),
+    ("backward", 3.0, (-0.3, 0.0, 0.0)),
+    ("stop", 2.0, (0.0, 0.0, 0.0)),
+)
+SETTLE_S = 0.5
+FALL_HEIGHT = 0.15
+FALL_ANGLE = 0.8
+PUSH_FORCE = 30.0
+PUSH_DURATION = 0.2
+PUSH_PERIOD = 3.0
+
+
+@dataclass
+class Push:
+    start: float
+    force_world: np.ndarray
+
+    def as_dict(self) -> dict:
+        return {"t": round(self.start, 3), "duration_s": PUSH_DURATION,
+                "force_world_N": [round(float(f), 2) for f in self.force_world]}
+
+
+def make_sim(cfg: RunConfig, friction: float | None = None) -> SimGo2:
+    """A SimGo2 standing on an empty floor; ``friction`` sets both floor and foot friction (see module doc)."""
+    if friction is not None:
+        cfg = cfg.model_copy(deep=True)
+        cfg.robot.foot_friction = float(friction)
+    world = EmptyWorld(floor_friction=float(friction)) if friction is not None else EmptyWorld()
+    cfg = cfg.model_copy(deep=True)
+    cfg.robot.start = "standing"
+    return SimGo2(cfg, world=world)
+
+
+def _foot_floor_friction(sim: SimGo2, feet: set[int]) -> list[float]:
+    d = sim.data
+    return [float(d.contact[i].friction[0]) for i in range(d.ncon)
+            if d.contact[i].geom1 in feet or d.contact[i].geom2 in feet]
+
+
+def run_locomotion_bench(cfg: RunConfig, push: bool = False, friction: float | None = None,
+                         estimator: str | None = None, profile=PROFILE) -> dict:
+    cfg = cfg.model_copy(deep=True)
+    if estimator is not None:
+        cfg.locomotion.estimator = estimator
+    sim = make_sim(cfg, friction)
+    ctrl = LocomotionController(cfg.locomotion, dt=sim.dt)
+    feet = {sim.model.geom(leg).id for leg in go2.UNITREE_LEGS}
+    use_truth = cfg.locomotion.estimator == "ground_truth"
+
+    seg_bounds = np.cumsum([0.0] + [d for _, d, _ in profile])
+    total = float(seg_bounds[-1])
+    n_ticks = int(round(total / sim.dt))
+    errs = {name: [] for name, _, _ in profile}
+    est_err = []
+    max_roll = max_pitch = 0.0
+    falls, fallen = 0, False
+    pushes: list[Push] = []
+    contact_mu: list[float] = []
+    push_sign = 1.0
+    push_every, push_len, push_tick = int(round(PUSH_PERIOD / sim.dt)), int(round(PUSH_DURATION / sim.dt)), -1
+    seg = -1
+    t0 = time.perf_counter()
+    for k in range(n_ticks):
+        t = k * sim.dt
+        while seg + 1 < len(profile) and t >= seg_bounds[seg + 1] - 1e-9:
+            seg += 1
+            ctrl.set_command(*profile[seg][2])
+        name, _, cmd = profile[seg]
+        if push:
+            if k > 0 and k % push_every == 0:
+                yaw = sim.ground_truth().yaw
+                f = PUSH_FORCE * push_sign * np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+                pushes.append(Push(t, f))
+                push_tick = k
+                push_sign = -push_sign
+            active = bool(pushes) and k - push_tick < push_len
+            sim.apply_perturbation(pushes[-1].force_world if active else np.zeros(3))
+        gt = sim.ground_truth()
+        if use_truth:
+            ctrl.estimator.feed(gt)
+        state = sim.read_state()
+        sim.write_command(ctrl.update(state))
+        sim.step()
+        # metrics on the state the step produced
+        gt = sim.ground_truth()
+        roll, pitch = abs(float(gt.rpy[0])), abs(float(gt.rpy[1]))
+        max_roll, max_pitch = max(max_roll, roll), max(max_pitch, pitch)
+        down = gt.pos[2] < FALL_HEIGHT or roll > FALL_ANGLE or pitch > FALL_ANGLE
+        if down and not fallen:
+            falls += 1
+        fallen = down
+        t_seg = t + sim.dt - seg_bounds[seg]
+        if t_seg > SETTLE_S:
+            errs[name].append((gt.lin_vel_body[0] - cmd[0], gt.lin_vel_body[1] - cmd[1], gt.ang_vel_body[2] - cmd[2]))
+        if ctrl.estimate is not None:
+            est_err.append(ctrl.estimate.vel - gt.lin_vel_world)
+        if friction is not None and k % 50 == 0:
+            contact_mu += _foot_floor_friction(sim, feet)
+    wall = time.perf_counter() - t0
+
+    all_err = np.array([e for v in errs.values() for e in v])
+    rmse = np.sqrt(np.mean(all_err ** 2, axis=0))
+    per_seg = {}
+    for name, _, cmd in profile:
+        e = np.array(errs[name])
+        r = np.sqrt(np.mean(e ** 2, axis=0)) if len(e) else np.full(3, np.nan)
+        per_seg[name] = {"command": list(cmd), "vx_rmse": round(float(r[0]), 4), "vy_rmse": round(float(r[1]), 4),
+                         "wz_rmse": round(float(r[2]), 4)}
+    mpc = np.array(ctrl.mpc_ms)
+    est_err = np.array(est_err)
+    gt = sim.ground_truth()
+    result = {
+        "real_time_factor": round(total / wall, 2),
+        "mpc_ms_p50": round(float(np.percentile(mpc, 50)), 3),
+        "mpc_ms_p99": round(float(np.percentile(mpc, 99)), 3),
+        "vx_rmse": round(float(rmse[0]), 4),
+        "vy_rmse": round(float(rmse[1]), 4),
+        "wz_rmse": round(float(rmse[2]), 4),
+        "falls": falls,
+        "max_abs_roll": round(max_roll, 4),
+        "max_abs_pitch": round(max_pitch, 4),
+        "estimator": cfg.locomotion.estimator,
+        "pushes": {"enabled": push, "count": len(pushes), "force_N": PUSH_FORCE if push else 0.0,
+                   "duration_s": PUSH_DURATION, "period_s": PUSH_PERIOD,
+                   "list": [p.as_dict() for p in pushes],
+                   "note": "external force via SimGo2.apply_perturbation (xfrc_applied on the base); "
+                           "the only external force in the run"},
+        "friction": {"floor": friction if friction is not None else 0.8,
+                     "foot": friction if friction is not None else cfg.robot.foot_friction,
+                     "contact_measured": ([round(min(contact_mu), 4), round(max(contact_mu), 4)]
+                                          if contact_mu else None),
+                     "mpc_mu": cfg.locomotion.mu},
+        "segments": per_seg,
+        "estimator_vel_rmse": [round(float(x), 4) for x in np.sqrt(np.mean(est_err ** 2, axis=0))],
+        "sim_time_s": round(total, 3),
+        "wall_time_s": round(wall, 3),
+        "mpc_solves": int(len(mpc)),
+        "mpc_rate_hz": round(len(mpc) / total, 1),
+        "mpc": {"horizon": cfg.locomotion.mpc_horizon, "dt": cfg.locomotion.mpc_dt,
+                "every_ticks": cfg.locomotion.mpc_every_ticks},
+        "final_pose": {"x": round(float(gt.pos[0]), 3), "y": round(float(gt.pos[1]), 3),
+                       "yaw": round(float(gt.yaw), 3)},
+        "final_mode": ctrl.mode,
+        "final_gait": ctrl.gait.name,
+    }
+    return result
+
+
+def render_walk(cfg: RunConfig, out: str, fps: int = 30, width: int = 640, height: int = 480,
+                profile=((("stand", 1.0, (0.0, 0.0, 0.0)), ("forward", 3.0, (0.5, 0.0, 0.0)),
+                          ("turn", 2.0, (0.3, 0.0, 0.8)), ("stop", 1.0, (0.0, 0.0, 0.0))))) -> dict:
+    """An offscreen video (MP4 or GIF by the file suffix) of the trot, with a camera that tracks the base."""
+    import imageio.v2 as imageio
+
+    cfg = cfg.model_copy(deep=True)
+    sim = make_sim(cfg)
+    ctrl = LocomotionController(cfg.locomotion, dt=sim.dt)
+    use_truth = cfg.locomotion.estimator == "ground_truth"
+    m = sim.model
+    m.vis.global_.offwidth = max(m.vis.global_.offwidth, width)
+    m.vis.global_.offheight = max(m.vis.global_.offheight, height)
+    renderer = mujoco.Renderer(m, height=height, width=width)
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.distance, cam.elevation, cam.azimuth = 1.6, -20.0, 135.0
+    every = max(1, int(round(1.0 / (fps * sim.dt))))
+    total = sum(d for _, d, _ in profile)
+    bounds = np.cumsum([0.0] + [d for _, d, _ in profile])
+    kw = {"fps": fps} if str(out).lower().endswith(".mp4") else {"duration": 1.0 / fps, "loop": 0}
+    if str(out).lower().endswith(".mp4"):
+        kw.update(codec="libx264", quality=7, macro_block_size=8)
+    frames = 0
+    with imageio.get_writer(out, **kw) as writer:
+        seg = -1
+        for k in range(int(round(total / sim.dt))):
+            t = k * sim.dt
+            while seg + 1 < len(profile) and t >= bounds[seg + 1] - 1e-9:
+                seg += 1
+                ctrl.set_command(*profile[seg][2])
+            if use_truth:
+                ctrl.estimator.feed(sim.ground_truth())
+            sim.write_command(ctrl.update(sim.read_state()))
+            sim.step()
+            if k % every == 0:
+                cam.lookat[:] = sim.data.qpos[0:3]
+                cam.lookat[2] = 0.2
+                renderer.update_scene(sim.data, camera=cam)
+                writer.append_data(renderer.render())
+                frames += 1
+    renderer.close()
+    gt = sim.ground_truth()
+    return {"out": str(out), "frames": frames, "fps": fps, "sim_time_s": total,
+            "final_pose": [round(float(gt.pos[0]), 3), round(float(gt.pos[1]), 3), round(float(gt.yaw), 3)],
+            "final_mode": ctrl.mode}
