@@ -254,11 +254,13 @@ class OdometryConfig(_Section):
     min_range: float = Field(0.3, ge=0.0, description="m from the optical centre")
     max_range: float = Field(5.0, gt=0.0, description="m; depth noise grows with z^2, far points hurt")
     stride: int = Field(2, ge=1, description="pixel stride in u and v")
-    cloud_voxel: float = Field(0.04, ge=0.0, description="m, voxel downsampling before kiss-icp (0: off)")
-    min_height: float | None = Field(None, description="m in the base frame below which points are dropped; None keeps the floor")
+    cloud_voxel: float = Field(0.03, ge=0.0, description="m, voxel downsampling before kiss-icp (0: off)")
+    depth_median: Literal[0, 3, 5] = Field(5, description="median filter on the depth image (0: off); cuts range noise ~4x")
+    floor_clearance: float | None = Field(0.12, description="m; drop points lower than this above the floor (gravity-"
+                                          "aligned through the leg/IMU attitude); None keeps the floor")
     # kiss-icp
-    voxel_size: float = Field(0.08, gt=0.0, description="m, kiss-icp map voxel")
-    max_points_per_voxel: int = Field(20, ge=1)
+    voxel_size: float = Field(0.04, gt=0.0, description="m, kiss-icp map voxel")
+    max_points_per_voxel: int = Field(6, ge=1)
     initial_threshold: float = Field(0.3, gt=0.0, description="m, kiss-icp adaptive threshold before it has samples")
     min_motion_th: float = Field(0.01, ge=0.0, description="m, model deviations below this do not update the threshold")
     fixed_threshold: float | None = Field(None, gt=0.0, description="m; set to disable the adaptive threshold")

@@ -41,6 +41,7 @@ from talk2escape.config import OdometryConfig
 from talk2escape.perception.pointcloud import CloudParams, depth_to_body_cloud, transform_points, voxel_downsample
 from talk2escape.robot.interface import CameraFrame, View
 
+_USE_FILTER_GUESS = True
 DEGENERATE_REASONS = ("dropped", "too_few_points", "jump", "inconsistent")
 
 
@@ -186,8 +187,10 @@ class _PlanarEkf:
         r[2] = wrap(r[2])
         S = H @ self.P @ H.T + self.step_noise(z)
         K = self.P @ H.T @ np.linalg.inv(S)
-        self.x = self.x + K @ r
-        self.x[2] = wrap(self.x[2])
+        dx = K @ r
+        self.x = self.x + dx[:5]
+        self.c = self.c + dx[5:]
+        self.x[2], self.c[2] = wrap(self.x[2]), wrap(self.c[2])
         I_KH = np.eye(8) - K @ H
         self.P = I_KH @ self.P @ I_KH.T + K @ self.step_noise(z) @ K.T  # Joseph form
         self.P = 0.5 * (self.P + self.P.T)
@@ -217,7 +220,7 @@ class DepthOdometry:
         self.cfg = cfg or OdometryConfig()
         self.cloud_params = CloudParams(min_range=self.cfg.min_range, max_range=self.cfg.max_range,
                                         stride=self.cfg.stride, voxel_size=self.cfg.cloud_voxel,
-                                        min_height=self.cfg.min_height)
+                                        median=self.cfg.depth_median)
         self.stats = OdometryStats()
         self._initial = None if initial_pose is None else np.asarray(initial_pose, float)
         self._ekf: _PlanarEkf | None = None
@@ -294,7 +297,20 @@ class DepthOdometry:
         return self._last_attempt is None or time - self._last_attempt >= 1.0 / self.cfg.rate_hz - 1e-9
 
     def cloud_from_frame(self, frame: CameraFrame) -> np.ndarray:
-        return depth_to_body_cloud(frame.depth, frame.intrinsics, frame.servo_angle, self.cloud_params)
+        """The frame's base-frame cloud, self box, ranges and (with ``floor_clearance``) the floor removed."""
+        return self.remove_floor(depth_to_body_cloud(frame.depth, frame.intrinsics, frame.servo_angle, self.cloud_params))
+
+    def remove_floor(self, points_body: np.ndarray) -> np.ndarray:
+        """Drop points within ``floor_clearance`` of the floor. The floor is a featureless plane: it only
+        pins height, roll and pitch and, under range noise, drags ICP toward zero motion. The test is
+        made in a gravity-aligned frame (leg/IMU roll and pitch, base height from the leg pose) so the
+        body's pitching while trotting does not lift far floor points above the cut."""
+        if self.cfg.floor_clearance is None or self._leg_T is None or len(points_body) == 0:
+            return points_body
+        L = self._leg_T
+        tilt = _rz(-planar(L)[2]) @ L[:3, :3]  # level <- base (roll and pitch only)
+        z = points_body @ tilt[2]  # height relative to the base origin, gravity-aligned
+        return points_body[z >= -L[2, 3] + self.cfg.floor_clearance]
 
     def update_frame(self, frame: CameraFrame) -> FrameResult:
         """Register one depth frame (normally the forward view) and fuse the ICP step."""
@@ -325,7 +341,7 @@ class DepthOdometry:
         if self._icp is None:
             self._icp = self._new_icp()
         seeding = self._icp_pose_prev is None
-        if not seeding:
+        if not seeding and _USE_FILTER_GUESS:
             # initial guess: the filter's predicted motion since the last registered frame
             guess = self._ekf.predicted_step()
             self._icp.last_delta = pose2d_to_matrix(guess)

@@ -41,6 +41,7 @@ class CloudParams:
     self_box_min: tuple[float, float, float] = SELF_BOX_MIN
     self_box_max: tuple[float, float, float] = SELF_BOX_MAX
     min_height: float | None = None  # m in the base frame; drop points below (e.g. the floor), None = keep
+    median: int = 0  # median filter kernel on the depth image before back-projection (0: off, 3 or 5)
 
 
 def backproject(depth: np.ndarray, intrinsics: CameraIntrinsics, stride: int = 1, min_range: float = 0.0,
@@ -69,6 +70,19 @@ def backproject(depth: np.ndarray, intrinsics: CameraIntrinsics, stride: int = 1
         r = np.linalg.norm(pts, axis=1)
         pts = pts[(r >= min_range) & (r <= max_range)]
     return pts
+
+
+def median_depth(depth: np.ndarray, ksize: int = 5) -> np.ndarray:
+    """Median-filter a depth image: per-pixel range noise drops ~4x (5x5) while edges stay sharp.
+
+    No-return pixels (0) take part in the median, so a pixel whose window is mostly holes becomes a
+    hole itself instead of borrowing depth from far away.
+    """
+    import cv2
+
+    if ksize not in (3, 5):
+        raise ValueError(f"median kernel must be 3 or 5 for float depth, got {ksize}")
+    return cv2.medianBlur(np.ascontiguousarray(depth, dtype=np.float32), ksize)
 
 
 def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -109,6 +123,8 @@ def depth_to_body_cloud(depth: np.ndarray, intrinsics: CameraIntrinsics, servo_a
                         params: CloudParams = CloudParams()) -> np.ndarray:
     """The whole chain: valid pixels -> optical frame -> base frame, self and (optionally) floor removed,
     downsampled. Returns (N, 3) float64 base-frame points (N may be 0)."""
+    if params.median:
+        depth = median_depth(depth, params.median)
     pts = backproject(depth, intrinsics, params.stride, params.min_range, params.max_range)
     pts = camera_to_body(pts, servo_angle)
     pts = remove_self(pts, params.self_box_min, params.self_box_max)
