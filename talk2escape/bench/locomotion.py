@@ -100,7 +100,7 @@ def run_locomotion_bench(cfg: RunConfig, push: bool = False, friction: float | N
     push_sign = 1.0
     push_every, push_len, push_tick = int(round(PUSH_PERIOD / sim.dt)), int(round(PUSH_DURATION / sim.dt)), -1
     seg = -1
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(n_ticks):
         t = k * sim.dt
         while seg + 1 < len(profile) and t >= seg_bounds[seg + 1] - 1e-9:
@@ -137,7 +137,7 @@ def run_locomotion_bench(cfg: RunConfig, push: bool = False, friction: float | N
             est_err.append(ctrl.estimate.vel - gt.lin_vel_world)
         if friction is not None and k % 50 == 0:
             contact_mu += _foot_floor_friction(sim, feet)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
 
     all_err = np.array([e for v in errs.values() for e in v])
     rmse = np.sqrt(np.mean(all_err ** 2, axis=0))
@@ -175,6 +175,8 @@ def run_locomotion_bench(cfg: RunConfig, push: bool = False, friction: float | N
         "estimator_vel_rmse": [round(float(x), 4) for x in np.sqrt(np.mean(est_err ** 2, axis=0))],
         "sim_time_s": round(total, 3),
         "wall_time_s": round(wall, 3),
+        "cpu_time_s": round(cpu, 3),
+        "real_time_factor_cpu": round(total / cpu, 2),  # simulated s per CPU s of this process (less load noise)
         "mpc_solves": int(len(mpc)),
         "mpc_rate_hz": round(len(mpc) / total, 1),
         "mpc": {"horizon": cfg.locomotion.mpc_horizon, "dt": cfg.locomotion.mpc_dt,

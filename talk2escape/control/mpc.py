@@ -232,7 +232,7 @@ class ConvexMpc:
         self._q = -2.0 * self._Qs * x_ref.ravel()
         self._q = np.concatenate([self._q, np.zeros(NU * N)])
         self.solver.update(q=self._q, l=self._l, u=self._u, Ax=vals[self._perm])
-        res = self.solver.solve()
+        res = self.solver.solve(raise_error=False)
         z = res.x
         status = res.info.status
         if z is None or not np.all(np.isfinite(z)):
