@@ -1,0 +1,100 @@
+"""Everything below the MLLM that runs on the robot at 500 Hz: locomotion (with its leg/IMU
+estimator), depth odometry fused into the pose estimate, and the point-to-point tracker.
+
+Robot-agnostic: it only talks to the :class:`~talk2escape.robot.interface.Robot` ports, so the
+same stack drives the MuJoCo Go2 and the real one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from talk2escape.config import RunConfig
+from talk2escape.control.locomotion import LocomotionController
+from talk2escape.control.tracker import PointToPointTracker, TrackerStatus
+from talk2escape.perception.depth_odometry import DepthOdometry, planar
+from talk2escape.perception.pointcloud import depth_to_body_cloud
+from talk2escape.robot.interface import LowCmd, LowState, Robot
+
+FRONT_TOLERANCE = math.radians(3.0)  # the camera counts as looking forward within this
+
+
+class RobotStack:
+    """Locomotion + odometry + tracker behind one ``control_tick``; ``tick`` also steps the robot."""
+
+    def __init__(self, robot: Robot, cfg: RunConfig):
+        self.robot = robot
+        self.cfg = cfg
+        self.loco = LocomotionController(cfg.locomotion, robot.dt)
+        self.odometry = DepthOdometry(cfg.odometry) if cfg.navigation.depth_odometry else None
+        self.tracker = PointToPointTracker(cfg.tracker, robot.dt)
+        self.sweeping = False  # the camera is busy with a four-view sweep: no odometry frames
+        self.frames_used = 0
+        self._leg_T = np.eye(4)
+
+    # ---- pose ---------------------------------------------------------------------------------
+    @property
+    def leg_T_base(self) -> np.ndarray:
+        """Leg/IMU odometry pose (odom <- base) from the locomotion estimator."""
+        return self._leg_T
+
+    @property
+    def odom_T_base(self) -> np.ndarray:
+        """The fused pose estimate (leg/IMU odometry alone when depth odometry is off)."""
+        return self.odometry.odom_T_base if self.odometry is not None and self.odometry._ekf is not None else self._leg_T
+
+    @property
+    def pose2d(self) -> np.ndarray:
+        return planar(self.odom_T_base)
+
+    # ---- the 500 Hz tick ----------------------------------------------------------------------
+    def control_tick(self, state: LowState) -> LowCmd:
+        cmd = self.loco.update(state)
+        est = self.loco.estimate
+        if est is not None:
+            T = np.eye(4)
+            T[:3, :3] = est.R
+            T[:3, 3] = est.pos
+            self._leg_T = T
+        if self.odometry is not None:
+            self.odometry.update_leg(self._leg_T, state.time)
+            if not self.sweeping and self.odometry.due(state.time):
+                servo = self.robot.read_servo()
+                if abs(servo.angle) < FRONT_TOLERANCE:
+                    frame = self.robot.grab_frame()
+                    self.odometry.update_frame(frame)
+                    self.frames_used += 1
+                    if not frame.dropped:
+                        self.tracker.update_obstacles(depth_to_body_cloud(
+                            frame.depth, frame.intrinsics, frame.servo_angle, self.odometry.cloud_params))
+        if self.sweeping:
+            self.loco.set_command(0.0, 0.0, 0.0)
+        else:
+            v = self.tracker.step(self.pose2d, state.time)
+            self.loco.set_command(*v)
+        return cmd
+
+    def tick(self) -> None:
+        self.robot.write_command(self.control_tick(self.robot.read_state()))
+        self.robot.step()
+
+    def run_for(self, seconds: float) -> None:
+        for _ in range(max(1, round(seconds / self.robot.dt))):
+            self.tick()
+
+    # ---- goals --------------------------------------------------------------------------------
+    def go_to(self, x: float, y: float, yaw: float | None = None) -> None:
+        self.tracker.set_target(x, y, yaw)
+
+    def hold(self) -> None:
+        self.tracker.cancel()
+
+    @property
+    def arrived(self) -> bool:
+        return self.tracker.status in (TrackerStatus.ARRIVED, TrackerStatus.IDLE)
+
+    @property
+    def fallen(self) -> bool:
+        return self.loco.mode == "fallen"

@@ -1,0 +1,208 @@
+"""The run folder: everything needed to read, replay and reproduce one episode.
+
+    config.yaml         the run configuration (reproduce the run from it)
+    metrics.json        NE, OSR, SR, SPL, TL, nDTW, steps, MLLM calls, fallbacks, latency, Count, Rate
+    transcript.jsonl    one record per reasoning step: prompt (images by reference), answers, trigger,
+                        question and hint, waypoint
+    views/step_NNN_view_HHH.png    the gridded images the model saw
+    sheets/step_NNN.png            four-view contact sheet per reasoning step
+    map.png             top-down map: reference path, ground-truth and estimated trajectories,
+                        waypoints, where triggers fired
+    trajectory.npz      t, x, y, yaw of ground truth and estimate
+    log.mcap            Foxglove-readable log (poses, views, dialogue)
+    mllm_cache.sqlite   every answer used (``--mllm replay`` re-runs the folder with zero calls)
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+from mcap.writer import Writer
+
+from talk2escape.config import RunConfig
+from talk2escape.perception.prompt_views import grid_view_png
+from talk2escape.sim.views import contact_sheet
+
+_SCHEMAS = {
+    "foxglove.PoseInFrame": {
+        "type": "object",
+        "properties": {
+            "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+            "frame_id": {"type": "string"},
+            "pose": {"type": "object", "properties": {
+                "position": {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}},
+                "orientation": {"type": "object", "properties": {k: {"type": "number"} for k in "xyzw"}}}},
+        },
+    },
+    "foxglove.CompressedImage": {
+        "type": "object",
+        "properties": {
+            "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+            "frame_id": {"type": "string"},
+            "data": {"type": "string", "contentEncoding": "base64"},
+            "format": {"type": "string"},
+        },
+    },
+    "foxglove.Log": {
+        "type": "object",
+        "properties": {
+            "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+            "level": {"type": "integer"},
+            "message": {"type": "string"},
+            "name": {"type": "string"},
+        },
+    },
+}
+
+
+def _stamp(t: float) -> dict:
+    sec = int(math.floor(t))
+    return {"sec": sec, "nsec": int(round((t - sec) * 1e9)) % 1_000_000_000}
+
+
+class McapLog:
+    """A small JSON-encoded MCAP writer with Foxglove schemas."""
+
+    def __init__(self, path: Path):
+        self._f = open(path, "wb")
+        self._w = Writer(self._f)
+        self._w.start(profile="", library="talk2escape")
+        self._schema_ids = {name: self._w.register_schema(name=name, encoding="jsonschema",
+                                                          data=json.dumps(s).encode()) for name, s in _SCHEMAS.items()}
+        self._channels: dict[str, int] = {}
+        self._seq = 0
+
+    def _channel(self, topic: str, schema: str) -> int:
+        if topic not in self._channels:
+            self._channels[topic] = self._w.register_channel(topic=topic, message_encoding="json",
+                                                             schema_id=self._schema_ids[schema])
+        return self._channels[topic]
+
+    def write(self, topic: str, schema: str, t: float, msg: dict) -> None:
+        ns = int(round(t * 1e9))
+        self._seq += 1
+        self._w.add_message(channel_id=self._channel(topic, schema), log_time=ns, publish_time=ns,
+                            data=json.dumps(msg).encode(), sequence=self._seq)
+
+    def pose(self, topic: str, t: float, x: float, y: float, yaw: float) -> None:
+        self.write(topic, "foxglove.PoseInFrame", t, {
+            "timestamp": _stamp(t), "frame_id": "world",
+            "pose": {"position": {"x": x, "y": y, "z": 0.0},
+                     "orientation": {"x": 0.0, "y": 0.0, "z": math.sin(yaw / 2), "w": math.cos(yaw / 2)}}})
+
+    def image(self, topic: str, t: float, png: bytes) -> None:
+        self.write(topic, "foxglove.CompressedImage", t, {
+            "timestamp": _stamp(t), "frame_id": "camera", "data": base64.b64encode(png).decode(), "format": "png"})
+
+    def log(self, t: float, message: str, level: int = 2) -> None:
+        self.write("/dialogue", "foxglove.Log", t, {"timestamp": _stamp(t), "level": level, "message": message,
+                                                     "name": "talk2escape"})
+
+    def close(self) -> None:
+        if self._f is not None:
+            self._w.finish()
+            self._f.close()
+            self._f = None
+
+
+class RunRecorder:
+    def __init__(self, run_dir: Path, cfg: RunConfig):
+        self.dir = run_dir
+        self.dir.mkdir(parents=True, exist_ok=True)
+        (self.dir / "views").mkdir(exist_ok=True)
+        (self.dir / "sheets").mkdir(exist_ok=True)
+        cfg.save(self.dir)
+        self._transcript = open(self.dir / "transcript.jsonl", "w")
+        self.mcap = McapLog(self.dir / "log.mcap")
+        self._image_refs: dict[str, str] = {}
+
+    def start(self, episode) -> None:
+        self.mcap.log(0.0, f"episode {episode.episode_id}: {episode.text}")
+
+    def log_pose(self, t: float, gt: np.ndarray, est: np.ndarray) -> None:
+        self.mcap.pose("/pose/ground_truth", t, float(gt[0]), float(gt[1]), float(gt[2]))
+        self.mcap.pose("/pose/estimate", t, float(est[0]), float(est[1]), float(est[2]))
+
+    def view_paths(self, step: int) -> list[str]:
+        return [str(self.dir / "views" / f"step_{step:03d}_view_{h:03d}.png") for h in (0, 90, 180, 270)]
+
+    def save_views(self, step: int, views) -> None:
+        for v in views:
+            png = grid_view_png(v.rgb)
+            path = self.dir / "views" / f"step_{step:03d}_view_{v.heading_deg:03d}.png"
+            path.write_bytes(png)
+            self.mcap.image(f"/camera/view_{v.heading_deg:03d}", v.time, png)
+        sheet = contact_sheet(views)
+        cv2.imwrite(str(self.dir / "sheets" / f"step_{step:03d}.png"), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+
+    def prompt_record(self, step: int, prompt) -> dict:
+        """The prompt with its images replaced by the paths of the saved view files."""
+        refs = {}
+        for v_path in self.view_paths(step):
+            p = Path(v_path)
+            if p.exists():
+                import hashlib
+
+                refs[hashlib.sha256(p.read_bytes()).hexdigest()] = str(p.relative_to(self.dir))
+        return prompt.to_record(lambda im: refs.get(im.sha256, f"sha256:{im.sha256}"))
+
+    def transcript(self, record: dict) -> None:
+        self._transcript.write(json.dumps(record, default=_json_default) + "\n")
+        self._transcript.flush()
+        t = float(record.get("time", 0.0))
+        ex = record.get("exchange")
+        trig = record.get("trigger") or {}
+        if trig.get("fire"):
+            self.mcap.log(t, f"trigger {trig.get('kind')}: {trig.get('reason')}")
+        if ex:
+            self.mcap.log(t, f"Q: {ex['question']}  A: {ex['hint']}")
+        if record.get("answer"):
+            self.mcap.log(t, f"answer: {json.dumps(record['answer'])}")
+
+    def finish(self, episode, metrics: dict, gt: np.ndarray, est: np.ndarray, waypoints, triggers, world) -> None:
+        (self.dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        np.savez(self.dir / "trajectory.npz", ground_truth=gt, estimate=est,
+                 waypoints=np.array(waypoints), triggers=np.array(triggers))
+        self._transcript.close()
+        self.mcap.close()
+        self.draw_map(episode, gt, est, waypoints, triggers, world)
+
+    def draw_map(self, episode, gt, est, waypoints, triggers, world) -> None:
+        from talk2escape.sim.worlds.topdown import draw_map
+
+        scale, pad = 60.0, 40
+        img = draw_map(world.layout, episode, scale=scale, trajectory=gt[:, 1:3] if len(gt) else None)
+        h = img.shape[0]
+
+        def px(x, y):
+            return int(round(pad + x * scale)), int(round(h - 30 - pad - y * scale))
+
+        if len(est):
+            pts = np.array([px(*p) for p in est[:, 1:3]], np.int32)
+            cv2.polylines(img, [pts], False, (0, 160, 255), 1, cv2.LINE_AA)  # estimate: orange
+        for w in waypoints:
+            cv2.drawMarker(img, px(*w), (120, 60, 0), cv2.MARKER_DIAMOND, 10, 2)
+        for tp in triggers:
+            cv2.drawMarker(img, px(*tp), (0, 0, 255), cv2.MARKER_STAR, 18, 2)
+        legend = [("reference", (200, 90, 20)), ("ground truth", (160, 40, 160)), ("estimate", (0, 160, 255)),
+                  ("waypoint", (120, 60, 0)), ("trigger", (0, 0, 255))]
+        for i, (name, col) in enumerate(legend):
+            y = 16 + 16 * i
+            cv2.line(img, (8, y - 4), (28, y - 4), col, 3)
+            cv2.putText(img, name, (34, y), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
+        cv2.imwrite(str(self.dir / "map.png"), img)
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
