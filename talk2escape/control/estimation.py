@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,9 +44,10 @@ class BaseEstimate:
 
 
 def rpy_from_R(R: np.ndarray) -> np.ndarray:
-    roll = np.arctan2(R[2, 1], R[2, 2])
-    pitch = -np.arcsin(np.clip(R[2, 0], -1.0, 1.0))
-    yaw = np.arctan2(R[1, 0], R[0, 0])
+    r20 = float(R[2, 0])
+    roll = math.atan2(float(R[2, 1]), float(R[2, 2]))
+    pitch = -math.asin(min(1.0, max(-1.0, r20)))
+    yaw = math.atan2(float(R[1, 0]), float(R[0, 0]))
     return np.array([roll, pitch, yaw])
 
 

@@ -167,7 +167,7 @@ class SwingTrajectory:
 def swing_reference(start: np.ndarray, target: np.ndarray, s: np.ndarray, duration: float,
                     height: float) -> tuple[np.ndarray, np.ndarray]:
     """Vectorised :meth:`SwingTrajectory.evaluate` for all legs: start, target (L, 3), progress s (L,)."""
-    s = np.clip(np.asarray(s, float), 0.0, 1.0)
+    s = np.minimum(np.maximum(s, 0.0), 1.0)
     b = s ** 3 * (10 - 15 * s + 6 * s * s)
     db = 30 * s * s * (1 - s) ** 2
     d = target - start
