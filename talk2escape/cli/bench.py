@@ -42,3 +42,24 @@ def locomotion(
         raise typer.BadParameter("--estimator: kalman | ground_truth")
     result = run_locomotion_bench(build_config(config, set_), push=push, friction=friction, estimator=estimator)
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("odometry")
+def odometry(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    faults: str = typer.Option("field", help="Fault preset (none | mild | field)."),
+    details: bool = typer.Option(False, help="Add a 'details' entry (arrival, falls, counters, estimated biases)."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """Leg-only vs kiss-icp-fused odometry walking the corridor route under faults (drift vs ground truth)."""
+    from talk2escape.bench.odometry import BenchUnavailable, run_odometry_bench
+
+    cfg = build_config(config, set_)
+    cfg = cfg.with_overrides({"faults.preset": faults})
+    try:
+        result = run_odometry_bench(cfg, details=details)
+    except BenchUnavailable as exc:
+        typer.echo(f"bench odometry: {exc}", err=True)
+        raise typer.Exit(2)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
