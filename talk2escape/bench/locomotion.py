@@ -78,6 +78,21 @@ def _foot_floor_friction(sim: SimGo2, feet: set[int]) -> list[float]:
             if d.contact[i].geom1 in feet or d.contact[i].geom2 in feet]
 
 
+def mujoco_alone_rtf(cfg: RunConfig, seconds: float = 2.0) -> float:
+    """Real-time factor of the simulator alone (PD stand, no controller) in this process right now: a
+    yardstick for how loaded the machine is while the benchmark runs."""
+    from talk2escape.robot.interface import LowCmd
+
+    sim = make_sim(cfg)
+    sim.write_command(LowCmd.hold(go2.STAND_Q, kp=40.0, kd=1.0))
+    n = int(round(seconds / sim.dt))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        sim.read_state()
+        sim.step()
+    return n * sim.dt / (time.perf_counter() - t0)
+
+
 def run_locomotion_bench(cfg: RunConfig, push: bool = False, friction: float | None = None,
                          estimator: str | None = None, profile=PROFILE) -> dict:
     cfg = cfg.model_copy(deep=True)
@@ -88,6 +103,7 @@ def run_locomotion_bench(cfg: RunConfig, push: bool = False, friction: float | N
     feet = {sim.model.geom(leg).id for leg in go2.UNITREE_LEGS}
     use_truth = cfg.locomotion.estimator == "ground_truth"
 
+    yardstick_before = mujoco_alone_rtf(cfg)
     seg_bounds = np.cumsum([0.0] + [d for _, d, _ in profile])
     total = float(seg_bounds[-1])
     n_ticks = int(round(total / sim.dt))
@@ -176,6 +192,7 @@ def run_locomotion_bench(cfg: RunConfig, push: bool = False, friction: float | N
         "sim_time_s": round(total, 3),
         "wall_time_s": round(wall, 3),
         "cpu_time_s": round(cpu, 3),
+        "mujoco_alone_real_time_factor": round(0.5 * (yardstick_before + mujoco_alone_rtf(cfg)), 1),
         "real_time_factor_cpu": round(total / cpu, 2),  # simulated s per CPU s of this process (less load noise)
         "mpc_solves": int(len(mpc)),
         "mpc_rate_hz": round(len(mpc) / total, 1),

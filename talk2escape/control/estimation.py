@@ -95,7 +95,7 @@ class KalmanEstimator:
         self.H = H
         self.Ht = H.T.copy()
         self.x = np.zeros((3, 6))  # per axis
-        self.P = np.tile(np.eye(6) * 0.01, (3, 1, 1))
+        self.P = np.tile(np.eye(6) * 0.01, (2, 1, 1))  # [x and y, z]
         self.initialized = False
         self.ground_z = ground_z
         self.estimate: BaseEstimate | None = None
@@ -110,7 +110,7 @@ class KalmanEstimator:
     def reset(self, pos=(0.0, 0.0, go2.STAND_BASE_HEIGHT)) -> None:
         self.x[:] = 0.0
         self.x[:, 0] = pos
-        self.P = np.tile(np.eye(6) * 0.01, (3, 1, 1))
+        self.P = np.tile(np.eye(6) * 0.01, (2, 1, 1))
         self.initialized = False
 
     @property
@@ -143,10 +143,10 @@ class KalmanEstimator:
         acc[2] -= GRAVITY
         x = self.x @ self.A.T + acc[:, None] * self.b[None, :]
         # x and y share one covariance (identical models and noises); z has the ground-height rows too
-        P = self.A @ self.P[1:] @ self.A.T  # (2, 6, 6): [x/y, z]
+        P = self.A @ self.P @ self.A.T  # (2, 6, 6): [x/y, z]
         q = self._q_base.copy()
         q[2:] = np.where(contact, self._q_foot_stance, self._q_foot_swing)
-        P[:, self._diag6[0], self._diag6[1]] += q
+        P.reshape(2, 36)[:, ::7] += q
         # ---- measurements (per axis) -------------------------------------------------------------------
         fp = legs.foot_pos
         wxr = np.empty((4, 3))
@@ -164,18 +164,17 @@ class KalmanEstimator:
         r[:, 4:8] = np.where(contact, self.foot_vel_noise ** 2, big)
         r[0, 8:12] = big
         r[1, 8:12] = np.where(contact, self.foot_height_noise ** 2, big)
-        PHt = P @ self.Ht  # (2, 6, 12)
-        S = self.H @ PHt  # (2, 12, 12)
-        S[:, self._diag12[0], self._diag12[1]] += r
-        Kt = np.linalg.solve(S, PHt.transpose(0, 2, 1))  # (2, 12, 6) = S^-1 H P
+        HP = self.H @ P  # (2, 12, 6)
+        S = HP @ self.Ht  # (2, 12, 12)
+        S.reshape(2, 144)[:, ::13] += r
+        Kt = np.linalg.solve(S, HP)  # (2, 12, 6) = S^-1 H P
         innov = y - x @ self.Ht  # (3, 12)
         x[0] += innov[0] @ Kt[0]
         x[1] += innov[1] @ Kt[0]
         x[2] += innov[2] @ Kt[1]
-        P = P - PHt @ Kt
+        P = P - HP.transpose(0, 2, 1) @ Kt
         self.x = x
-        P = 0.5 * (P + P.transpose(0, 2, 1))
-        self.P = np.stack([P[0], P[0], P[1]])
+        self.P = 0.5 * (P + P.transpose(0, 2, 1))
         self.estimate = BaseEstimate(pos=x[:, 0].copy(), vel=x[:, 1].copy(), R=R, omega_body=w.copy(),
                                      rpy=rpy_from_R(R))
         return self.estimate

@@ -183,3 +183,22 @@ def swing_reference(start: np.ndarray, target: np.ndarray, s: np.ndarray, durati
     p[:, 2] = z0 + (z1 - z0) * bz
     v[:, 2] = (z1 - z0) * dbz
     return p, v
+
+
+def swing_point(start, target, s: float, duration: float, height: float) -> tuple[list, list]:
+    """One leg of :func:`swing_reference` in plain floats (cheaper for the 500 Hz loop)."""
+    s = min(1.0, max(0.0, float(s)))
+    b = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+    db = 30.0 * s * s * (1.0 - s) ** 2 / duration
+    sx, sy, sz = float(start[0]), float(start[1]), float(start[2])
+    tx, ty, tz = float(target[0]), float(target[1]), float(target[2])
+    apex = max(sz, tz) + height
+    if s < 0.5:
+        u, z0, z1 = 2.0 * s, sz, apex
+    else:
+        u, z0, z1 = 2.0 * s - 1.0, apex, tz
+    bz = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+    dbz = 60.0 * u * u * (1.0 - u) ** 2 / duration
+    p = [sx + (tx - sx) * b, sy + (ty - sy) * b, z0 + (z1 - z0) * bz]
+    v = [(tx - sx) * db, (ty - sy) * db, (z1 - z0) * dbz]
+    return p, v

@@ -22,8 +22,8 @@ GRAVITY = 9.81
 
 
 def _quat_wxyz_to_mat(q) -> np.ndarray:
-    w, x, y, z = q
-    n = np.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else q
+    n = (w * w + x * x + y * y + z * z) ** 0.5
     w, x, y, z = w / n, x / n, y / n, z / n
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],

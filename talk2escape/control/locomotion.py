@@ -28,7 +28,7 @@ import numpy as np
 
 from talk2escape.config import LocomotionConfig
 from talk2escape.control.estimation import BaseEstimate, make_estimator
-from talk2escape.control.gait import NOMINAL_FOOT_XY, GaitScheduler, min_jerk, swing_reference
+from talk2escape.control.gait import NOMINAL_FOOT_XY, GaitScheduler, min_jerk, swing_point
 from talk2escape.control.kinematics import GRAVITY, LegKinematics
 from talk2escape.control.mpc import ConvexMpc
 from talk2escape.robot import go2
@@ -250,16 +250,22 @@ class LocomotionController:
         if not stance.all():
             late = contact & ~loaded
             self._targets[stance] = feet_w[stance]  # a late foot holds the last known foothold
-            p_w, v_w = swing_reference(self._swing_start, self._targets, self.gait.swing_progress(),
-                                       self.gait.swing_time, c.step_height)
-            if late.any():  # hold the foothold in x/y and keep reaching down at touchdown_speed
-                p_w[late, :2] = self._targets[late, :2]
-                p_w[late, 2] = feet_w[late, 2]
-                v_w[late] = (0.0, 0.0, -c.touchdown_speed)
-            p_b = (p_w - pos) @ R
-            v_b = (v_w - vel) @ R - cross_rows(est.omega_body, p_b)
-            F_sw = self.swing_kp * (p_b - legs.foot_pos) + self.swing_kd * (v_b - legs.foot_vel)
-            F = np.where(stance[:, None], F, F_sw)
+            swing_s = self.gait.swing_progress()
+            t_sw = self.gait.swing_time
+            wb = est.omega_body
+            for i in np.flatnonzero(~stance):
+                if late[i]:  # hold the foothold in x/y and keep reaching down at touchdown_speed
+                    p_w = np.array([self._targets[i, 0], self._targets[i, 1], feet_w[i, 2]])
+                    v_w = np.array([0.0, 0.0, -c.touchdown_speed])
+                else:
+                    pl, vl = swing_point(self._swing_start[i], self._targets[i], swing_s[i], t_sw, c.step_height)
+                    p_w, v_w = np.array(pl), np.array(vl)
+                p_b = (p_w - pos) @ R
+                v_b = (v_w - vel) @ R
+                v_b[0] -= wb[1] * p_b[2] - wb[2] * p_b[1]  # minus omega x p_b (frame rotation)
+                v_b[1] -= wb[2] * p_b[0] - wb[0] * p_b[2]
+                v_b[2] -= wb[0] * p_b[1] - wb[1] * p_b[0]
+                F[i] = self.swing_kp * (p_b - legs.foot_pos[i]) + self.swing_kd * (v_b - legs.foot_vel[i])
         tau += np.einsum("lij,li->lj", legs.jac, F).ravel()
         # motor/joint friction feed-forward (viscous + smoothed Coulomb)
         dq = state.dq
@@ -349,7 +355,8 @@ class LocomotionController:
         r = feet - com_w[:, None, :]
         sched = sched.copy()
         sched[0] &= loaded
-        sol = self.mpc.solve(x0, x_ref, r, sched, accel_bias=self.accel_bias)
+        sol = self.mpc.solve(x0, x_ref, r, sched, accel_bias=self.accel_bias,
+                             shift=self._ticks_since_mpc >= self.cfg.mpc_every_ticks // 2)
         self.forces = sol.first.copy()
         self.mpc_status = sol.status
         self.mpc_ms.append((time.perf_counter() - t0) * 1e3)

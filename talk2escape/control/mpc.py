@@ -93,6 +93,8 @@ class ConvexMpc:
                           polishing=False, eps_abs=eps, eps_rel=eps, max_iter=max_iter, check_termination=10,
                           adaptive_rho=True, scaling=10)
         self._last = None
+        self._z: np.ndarray | None = None
+        self._y: np.ndarray | None = None
 
     # ---- structure (once) --------------------------------------------------------------------------
     def _build_pattern(self) -> None:
@@ -185,23 +187,22 @@ class ConvexMpc:
 
     def _bounds(self, x0: np.ndarray, contact: np.ndarray, A0x0: np.ndarray | None = None,
                 accel_bias: np.ndarray | None = None):
+        """Constraint bounds (l, u): dynamics offsets (gravity, estimated bias, A_0 x_0) and the stance schedule."""
         N = self.N
-        l = np.empty(self.n_con)
-        u = np.empty(self.n_con)
+        if not hasattr(self, "_l_tpl"):
+            self._l_tpl = np.concatenate([np.zeros(NX * N), np.tile([-np.inf, 0.0, -np.inf, 0.0, 0.0], 4 * N)])
+            self._u_tpl = np.concatenate([np.zeros(NX * N), np.tile([0.0, np.inf, 0.0, np.inf, self.fz_max], 4 * N)])
+        l, u = self._l_tpl.copy(), self._u_tpl.copy()
         c = np.zeros(NX)
         c[11] = -GRAVITY * self.dt
         if accel_bias is not None:  # a known (estimated) extra acceleration of the trunk, world frame
             c[9:12] += np.asarray(accel_bias, float) * self.dt
-        dyn = np.tile(c, N)
+        dyn = l[:NX * N].reshape(N, NX)
+        dyn[:] = c
         if A0x0 is not None:
-            dyn[:NX] += A0x0
-        l[:NX * N] = dyn
-        u[:NX * N] = dyn
-        fl = np.tile(np.array([-np.inf, 0.0, -np.inf, 0.0, 0.0]), 4 * N)
-        fu = np.tile(np.array([0.0, np.inf, 0.0, np.inf, self.fz_max]), 4 * N)
-        fu[4::5] = np.where(np.asarray(contact, bool).ravel(), self.fz_max, 0.0)
-        l[NX * N:] = fl
-        u[NX * N:] = fu
+            dyn[0] += A0x0
+        u[:NX * N] = l[:NX * N]
+        u[NX * N + 4::5] = np.where(np.asarray(contact, bool).ravel(), self.fz_max, 0.0)
         return l, u
 
     def _A0(self, x0: np.ndarray, yaw0: float) -> np.ndarray:
@@ -215,23 +216,31 @@ class ConvexMpc:
 
     # ---- the cycle ---------------------------------------------------------------------------------
     def solve(self, x0: np.ndarray, x_ref: np.ndarray, r_feet: np.ndarray, contact: np.ndarray,
-              mu: float | None = None, accel_bias: np.ndarray | None = None) -> MpcSolution:
+              mu: float | None = None, accel_bias: np.ndarray | None = None, shift: bool = False) -> MpcSolution:
         """One MPC cycle.
 
         x0: (12,) current state; x_ref: (N, 12) reference for x_1..x_N; r_feet: (N, 4, 3) CoM -> foot
         vectors (world) at each step u_k acts; contact: (N, 4) bool stance schedule; accel_bias: (3,)
-        estimated unmodelled linear acceleration (world) that the forces must also compensate.
+        estimated unmodelled linear acceleration (world) that the forces must also compensate; shift:
+        warm-start from the previous solution advanced by one step (else from it as it is).
         """
         N = self.N
         if mu is not None and mu != self.mu:
             self._set_mu(mu)
-        yaw = x_ref[:, 2].copy()
-        yaw_steps = np.concatenate([[x0[2]], yaw[:-1]])  # A_k and B_k use the yaw at x_k
+        yaw_steps = np.empty(N)
+        yaw_steps[0] = x0[2]
+        yaw_steps[1:] = x_ref[:-1, 2]  # A_k and B_k use the yaw at x_k
         vals = self._values(yaw_steps, r_feet)
         self._l, self._u = self._bounds(x0, contact, self._A0(x0, x0[2]), accel_bias)
-        self._q = -2.0 * self._Qs * x_ref.ravel()
-        self._q = np.concatenate([self._q, np.zeros(NU * N)])
+        self._q[:NX * N] = -2.0 * self._Qs * x_ref.ravel()
         self.solver.update(q=self._q, l=self._l, u=self._u, Ax=vals[self._perm])
+        if shift and self._z is not None:
+            # warm start from the previous plan moved one step on (the solve period is about one step)
+            z, y = self._z, self._y
+            zs = np.concatenate([z[NX:NX * N], z[NX * (N - 1):NX * N], z[NX * N + NU:], z[-NU:]])
+            nd = NX * N
+            ys = np.concatenate([y[NX:nd], y[nd - NX:nd], y[nd + 20:], y[-20:]])
+            self.solver.warm_start(x=zs, y=ys)
         res = self.solver.solve(raise_error=False)
         z = res.x
         status = res.info.status
@@ -239,6 +248,8 @@ class ConvexMpc:
             if self._last is not None:
                 return self._last
             z = np.zeros(self.nz)
+        else:
+            self._z, self._y = z.copy(), res.y.copy()
         sol = MpcSolution(forces=z[NX * N:].reshape(N, 4, 3), states=z[:NX * N].reshape(N, NX),
                           status=str(status), iterations=int(res.info.iter))
         self._last = sol
