@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from talk2escape.cli import bench, data, sim
+from talk2escape.cli.run import run
 
 app = typer.Typer(
     help="talk2escape: Unitree Go2 vision-and-language navigation with proactive dialogue.",
@@ -15,6 +16,7 @@ app = typer.Typer(
 app.add_typer(sim.app, name="sim", help="Simulator tools: export the scene, render views, videos.")
 app.add_typer(bench.app, name="bench", help="Benchmarks that print JSON.")
 app.add_typer(data.app, name="data", help="Worlds and R2R-CE-format episodes.")
+app.command("run")(run)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -200,15 +200,22 @@ class EpisodeRunner:
 
         worker = threading.Thread(target=work, name="mllm-call", daemon=True)
         t_sim0 = self.robot.time
+        lat = self.cfg.mllm.latency
+        # Ticks before the answer is back never exceed what the call will be charged, so the total
+        # simulated time of a call is exactly its charged latency (deterministic, replayable):
+        # measured -> paced by the wall clock; fixed/uniform -> at most the smallest possible charge.
+        cap = {"measured": math.inf, "fixed": lat.fixed_s, "uniform": lat.uniform_s[0]}[lat.mode]
+        wall0 = time.monotonic()
         worker.start()
         if self.cfg.navigation.while_thinking == "hold":
             self.stack.hold()
         # the robot keeps running its control loop while the model thinks
-        while worker.is_alive():
-            self._tick()
-            if self.fell:
-                break
-            time.sleep(0)
+        while worker.is_alive() and not self.fell:
+            elapsed = self.robot.time - t_sim0
+            if elapsed + self.robot.dt <= min(cap, time.monotonic() - wall0):
+                self._tick()
+            else:
+                worker.join(timeout=0.001)
         worker.join()
         if "error" in box:
             raise box["error"]
@@ -322,6 +329,8 @@ class EpisodeRunner:
             "ne": round(d["ne"], 3), "osr": d["osr"], "sr": d["sr"], "spl": round(d["spl"], 4),
             "tl": round(d["tl"], 3), "ndtw": round(d["ndtw"], 4), "sdtw": round(d["sdtw"], 4),
             "steps": len(steps), "mllm_calls": self.mllm_calls, "fallbacks": self.fallbacks,
+            "api_calls": int(getattr(self.client, "api_calls", 0 if self.cfg.mllm.backend in ("offline", "replay")
+                                     else self.mllm_calls)),
             "mllm_latency_s_mean": round(float(lat.mean()), 3),
             "trigger": self.cfg.dialogue.trigger, "count": d["count"], "rate": round(d["rate"], 4),
             "stop_called": stop_called, "fell": self.fell,

@@ -1,0 +1,73 @@
+"""``t2e run``: one Talk2Escape episode, end to end, with a run folder."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from talk2escape.cli.common import ConfigOpt, SetOpt, build_config, print_json
+
+
+def run(
+    episode: str = typer.Option("1", "--episode", "-e", help="Episode id in the dataset."),
+    agent: Optional[str] = typer.Option(None, "--agent", help="navgpt | mapgpt"),
+    mllm: Optional[str] = typer.Option(None, "--mllm", help="offline | openai | gemini | replay"),
+    faults: Optional[str] = typer.Option(None, "--faults", help="none | mild | field"),
+    trigger: Optional[str] = typer.Option(None, "--trigger", help="none | repeat | deviation | hybrid | periodic | human"),
+    replay_from: Optional[Path] = typer.Option(None, "--replay-from", help="Run folder to replay (with --mllm replay)."),
+    data: Optional[Path] = typer.Option(None, "--data", help="R2R-CE episodes file (default: the built-in dataset)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Run folder (default: runs/<time>_ep<ID>_<trigger>)."),
+    json_: bool = typer.Option(False, "--json", help="Print one JSON object with the metrics."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """Run one episode: the Go2 walks under MPC, the MLLM picks waypoints, the dialogue rescues it."""
+    from talk2escape.navigation.episodes import (EpisodeFormatError, UnknownSceneError, find_episode,
+                                                 load_default_episodes, load_episodes)
+    from talk2escape.navigation.mllm.prompt import MllmError
+    from talk2escape.runner.episode import EpisodeRunner
+
+    extra = {"navigation.agent": agent, "mllm.backend": mllm, "faults.preset": faults, "dialogue.trigger": trigger,
+             "mllm.replay_from": str(replay_from) if replay_from else None}
+    if mllm == "replay" and replay_from is None:
+        typer.echo("--mllm replay needs --replay-from RUN_DIR", err=True)
+        raise typer.Exit(2)
+    if replay_from is not None and config is None and (replay_from / "config.yaml").exists():
+        config = replay_from / "config.yaml"  # a replay reproduces the recorded run's configuration
+        extra["mllm.backend"] = "replay"
+    cfg = build_config(config, set_, **extra)
+    try:
+        episodes = load_episodes(data) if data else load_default_episodes()
+        ep = find_episode(episodes, episode)
+    except (EpisodeFormatError, KeyError, FileNotFoundError, ValueError) as exc:
+        typer.echo(f"episode: {exc}", err=True)
+        raise typer.Exit(2) from None
+    run_dir = out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}_ep{ep.episode_id}_{cfg.dialogue.trigger}"
+    human = None
+    if cfg.dialogue.trigger == "human":
+        from talk2escape.dialogue.human import HumanChannel
+
+        human = HumanChannel(timeout_s=cfg.dialogue.human_timeout_s, intervene_timeout_s=cfg.dialogue.human_poll_timeout_s)
+
+    def progress(msg: str) -> None:
+        print(f"[t2e run ep{ep.episode_id}] {msg}", file=sys.stderr, flush=True)
+
+    try:
+        runner = EpisodeRunner(cfg, ep, run_dir, human=human, progress=progress)
+        outcome = runner.run()
+    except UnknownSceneError as exc:
+        typer.echo(str(exc), err=True)
+        raise typer.Exit(2) from None
+    except MllmError as exc:
+        typer.echo(f"mllm: {exc}", err=True)
+        raise typer.Exit(3) from None
+    m = outcome.metrics
+    if json_:
+        print_json(m)
+    else:
+        typer.echo(f"episode {m['episode_id']}: SR={m['sr']:.0f} NE={m['ne']:.2f} m SPL={m['spl']:.3f} "
+                   f"nDTW={m['ndtw']:.3f} steps={m['steps']} triggers={m['count']} -> {m['run_dir']}")
