@@ -71,8 +71,8 @@ class LocomotionConfig(_Section):
     estimator: Literal["kalman", "ground_truth"] = "kalman"  # ground_truth: debugging only
     # MPC
     mpc_horizon: int = Field(10, ge=2, le=30, description="steps")
-    mpc_dt: float = Field(0.025, gt=0.0, le=0.05, description="s per MPC step")
-    mpc_every_ticks: int = Field(12, ge=1, description="500 Hz ticks between MPC solves (12: 41.7 Hz)")
+    mpc_dt: float = Field(0.028, gt=0.0, le=0.05, description="s per MPC step")
+    mpc_every_ticks: int = Field(14, ge=1, description="500 Hz ticks between MPC solves (14: 35.7 Hz)")
     mu: float = Field(0.4, gt=0.0, le=2.0, description="friction coefficient of the MPC's pyramid")
     fz_max: float = Field(150.0, gt=0.0, description="N, largest normal force per foot")
     q_weights: tuple[float, float, float, float, float, float, float, float, float, float, float, float] = (
@@ -250,6 +250,8 @@ class OdometryConfig(_Section):
     """Depth odometry: kiss-icp on the forward depth view, fused with leg/IMU odometry (docs/odometry.md)."""
 
     rate_hz: float = Field(10.0, gt=0.0, description="Hz of simulated time at which forward frames are registered")
+    frame_latency_s: float = Field(0.0, ge=0.0, le=0.5, description="s from a frame's capture to its time stamp (0 when "
+                                   "the driver stamps capture time; the simulator stamps grab time: its camera latency)")
     # point cloud (perception/pointcloud.py)
     min_range: float = Field(0.3, ge=0.0, description="m from the optical centre")
     max_range: float = Field(5.0, gt=0.0, description="m; depth noise grows with z^2, far points hurt")
@@ -275,10 +277,10 @@ class OdometryConfig(_Section):
     # EKF (planar x, y, yaw + leg scale + yaw-rate bias, one cloned pose for relative ICP steps)
     leg_trans_noise: float = Field(0.05, gt=0.0, description="std of leg translation, per m travelled")
     leg_yaw_noise: float = Field(0.05, gt=0.0, description="std of leg yaw, per rad turned")
-    leg_yaw_rate_noise: float = Field(0.005, ge=0.0, description="rad/sqrt(s), white yaw noise of the IMU")
+    leg_yaw_rate_noise: float = Field(0.01, ge=0.0, description="rad/sqrt(s), white yaw noise of the IMU")
     icp_trans_noise: float = Field(0.01, gt=0.0, description="std of an ICP step's translation, per m")
     icp_trans_floor: float = Field(0.004, gt=0.0, description="m, std of an ICP step's translation at rest")
-    icp_yaw_noise: float = Field(0.003, gt=0.0, description="rad, std of an ICP step's yaw")
+    icp_yaw_noise: float = Field(0.0015, gt=0.0, description="rad, std of an ICP step's yaw")
     estimate_leg_bias: bool = True  # estimate the leg scale error and the gyro yaw-rate bias online
     scale_walk: float = Field(0.002, ge=0.0, description="1/sqrt(s), random walk of the leg scale correction")
     bias_walk: float = Field(0.0005, ge=0.0, description="rad/s/sqrt(s), random walk of the yaw-rate bias")

@@ -101,11 +101,26 @@ class KalmanEstimator:
         self.estimate: BaseEstimate | None = None
         self._diag6 = np.diag_indices(6)
         self._diag12 = np.diag_indices(12)
-        self._q_base = np.zeros(6)
-        self._q_base[0] = (0.5 * dt * dt * accel_noise) ** 2 + 1e-8
-        self._q_base[1] = (dt * accel_noise) ** 2
-        self._q_foot_stance = foot_process_noise ** 2 * dt
-        self._q_foot_swing = swing_noise ** 2 * dt
+        self.At = A.T.copy()
+        self._imu_pos_f = tuple(float(v) for v in self.imu_pos)
+        self._bits = np.array([1, 2, 4, 8])
+        self._axis_block = np.array([0, 0, 1])  # x and y use covariance block 0, z block 1
+        self._y = np.zeros((3, 12))
+        self._y[:, 8:12] = ground_z
+        self._n = 0
+        # process and measurement noise for each of the 16 contact patterns
+        self._q_tab = np.zeros((16, 6))
+        self._r_tab = np.zeros((16, 2, 12))
+        big = self._INF
+        for code in range(16):
+            c = np.array([(code >> i) & 1 for i in range(4)], bool)
+            self._q_tab[code, 0] = (0.5 * dt * dt * accel_noise) ** 2 + 1e-8
+            self._q_tab[code, 1] = (dt * accel_noise) ** 2
+            self._q_tab[code, 2:] = np.where(c, foot_process_noise, swing_noise) ** 2 * dt
+            self._r_tab[code, :, 0:4] = np.where(c, foot_pos_noise ** 2, big)
+            self._r_tab[code, :, 4:8] = np.where(c, foot_vel_noise ** 2, big)
+            self._r_tab[code, 0, 8:12] = big
+            self._r_tab[code, 1, 8:12] = np.where(c, foot_height_noise ** 2, big)
 
     def reset(self, pos=(0.0, 0.0, go2.STAND_BASE_HEIGHT)) -> None:
         self.x[:] = 0.0
@@ -135,46 +150,33 @@ class KalmanEstimator:
             self.initialized = True
         # ---- predict with the IMU specific force (rotated to the world, gravity added back) -------------
         # the IMU sits off the base origin: remove the centripetal term w x (w x r_imu)
-        w0, w1, w2 = float(w[0]), float(w[1]), float(w[2])
-        r0, r1, r2 = self.imu_pos
+        w0, w1, w2 = w.tolist()
+        r0, r1, r2 = self._imu_pos_f
         c0, c1, c2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
-        cc = np.array([w1 * c2 - w2 * c1, w2 * c0 - w0 * c2, w0 * c1 - w1 * c0])
-        acc = R @ (np.asarray(state.imu_accel, float) - cc)
+        acc = R @ (state.imu_accel - np.array([w1 * c2 - w2 * c1, w2 * c0 - w0 * c2, w0 * c1 - w1 * c0]))
         acc[2] -= GRAVITY
-        x = self.x @ self.A.T + acc[:, None] * self.b[None, :]
+        x = self.x @ self.At + acc[:, None] * self.b
         # x and y share one covariance (identical models and noises); z has the ground-height rows too
-        P = self.A @ self.P @ self.A.T  # (2, 6, 6): [x/y, z]
-        q = self._q_base.copy()
-        q[2:] = np.where(contact, self._q_foot_stance, self._q_foot_swing)
-        P.reshape(2, 36)[:, ::7] += q
-        # ---- measurements (per axis) -------------------------------------------------------------------
+        code = int(contact @ self._bits)  # contact pattern -> precomputed noise tables
+        P = self.A @ self.P @ self.At  # (2, 6, 6): [x/y, z]
+        P.reshape(2, 36)[:, ::7] += self._q_tab[code]
+        # ---- measurements (per axis): R r_i, R (J dq + w x r_i), ground height ---------------------------
         fp = legs.foot_pos
-        wxr = np.empty((4, 3))
-        wxr[:, 0] = w1 * fp[:, 2] - w2 * fp[:, 1]
-        wxr[:, 1] = w2 * fp[:, 0] - w0 * fp[:, 2]
-        wxr[:, 2] = w0 * fp[:, 1] - w1 * fp[:, 0]
-        vel_rel = (legs.foot_vel + wxr) @ R.T  # R (J dq + w x r)
-        y = np.empty((3, 12))
-        y[:, 0:4] = feet_rel.T
-        y[:, 4:8] = vel_rel.T
-        y[:, 8:12] = self.ground_z
-        big = self._INF
-        r = np.empty((2, 12))
-        r[:, 0:4] = np.where(contact, self.foot_pos_noise ** 2, big)
-        r[:, 4:8] = np.where(contact, self.foot_vel_noise ** 2, big)
-        r[0, 8:12] = big
-        r[1, 8:12] = np.where(contact, self.foot_height_noise ** 2, big)
+        Wt = np.array([[0.0, w2, -w1], [-w2, 0.0, w0], [w1, -w0, 0.0]])  # r @ Wt = w x r
+        y = self._y
+        y[:, 0:8] = (np.concatenate([fp, legs.foot_vel + fp @ Wt]) @ R.T).T
         HP = self.H @ P  # (2, 12, 6)
         S = HP @ self.Ht  # (2, 12, 12)
-        S.reshape(2, 144)[:, ::13] += r
+        S.reshape(2, 144)[:, ::13] += self._r_tab[code]
         Kt = np.linalg.solve(S, HP)  # (2, 12, 6) = S^-1 H P
         innov = y - x @ self.Ht  # (3, 12)
-        x[0] += innov[0] @ Kt[0]
-        x[1] += innov[1] @ Kt[0]
-        x[2] += innov[2] @ Kt[1]
-        P = P - HP.transpose(0, 2, 1) @ Kt
+        x += np.einsum("ai,aij->aj", innov, Kt[self._axis_block])
+        P -= HP.transpose(0, 2, 1) @ Kt
         self.x = x
-        self.P = 0.5 * (P + P.transpose(0, 2, 1))
+        self._n += 1
+        if self._n % 64 == 0:
+            P = 0.5 * (P + P.transpose(0, 2, 1))
+        self.P = P
         self.estimate = BaseEstimate(pos=x[:, 0].copy(), vel=x[:, 1].copy(), R=R, omega_body=w.copy(),
                                      rpy=rpy_from_R(R))
         return self.estimate

@@ -102,8 +102,7 @@ class LegKinematics:
         """Kinematics of all four legs at joint positions ``q`` (Unitree order)."""
         m, d = self.model, self.data
         self._q[7:] = q
-        pin.forwardKinematics(m, d, self._q)
-        pin.computeJointJacobians(m, d, self._q)
+        pin.computeJointJacobians(m, d, self._q)  # runs the forward kinematics too
         pin.updateFramePlacements(m, d)
         pos = np.empty((4, 3))
         jac = np.empty((4, 3, 3))

@@ -81,7 +81,8 @@ class LocomotionController:
         self.gait_request = "auto"
         self.estimate: BaseEstimate | None = None
         self.forces = np.zeros((4, 3))  # last MPC forces (world), Unitree foot order
-        self.mpc_ms: list[float] = []  # build + solve time per MPC cycle
+        self.mpc_ms: list[float] = []  # build + solve time per MPC cycle (wall clock)
+        self.mpc_cpu_ms: list[float] = []  # the same in CPU time of this thread (no preemption by other load)
         self.mpc_status: str = ""
         self.tau = np.zeros(12)
         self._ticks = 0
@@ -252,20 +253,21 @@ class LocomotionController:
             self._targets[stance] = feet_w[stance]  # a late foot holds the last known foothold
             swing_s = self.gait.swing_progress()
             t_sw = self.gait.swing_time
-            wb = est.omega_body
-            for i in np.flatnonzero(~stance):
+            idx = np.flatnonzero(~stance)
+            pts, vels = [], []
+            for i in idx.tolist():
                 if late[i]:  # hold the foothold in x/y and keep reaching down at touchdown_speed
-                    p_w = np.array([self._targets[i, 0], self._targets[i, 1], feet_w[i, 2]])
-                    v_w = np.array([0.0, 0.0, -c.touchdown_speed])
+                    pts.append([self._targets[i, 0], self._targets[i, 1], feet_w[i, 2]])
+                    vels.append([0.0, 0.0, -c.touchdown_speed])
                 else:
                     pl, vl = swing_point(self._swing_start[i], self._targets[i], swing_s[i], t_sw, c.step_height)
-                    p_w, v_w = np.array(pl), np.array(vl)
-                p_b = (p_w - pos) @ R
-                v_b = (v_w - vel) @ R
-                v_b[0] -= wb[1] * p_b[2] - wb[2] * p_b[1]  # minus omega x p_b (frame rotation)
-                v_b[1] -= wb[2] * p_b[0] - wb[0] * p_b[2]
-                v_b[2] -= wb[0] * p_b[1] - wb[1] * p_b[0]
-                F[i] = self.swing_kp * (p_b - legs.foot_pos[i]) + self.swing_kd * (v_b - legs.foot_vel[i])
+                    pts.append(pl)
+                    vels.append(vl)
+            w0, w1, w2 = est.omega_body.tolist()
+            Wt = np.array([[0.0, w2, -w1], [-w2, 0.0, w0], [w1, -w0, 0.0]])  # r @ Wt = omega x r
+            p_b = (np.array(pts) - pos) @ R
+            v_b = (np.array(vels) - vel) @ R - p_b @ Wt  # foot velocity relative to the rotating base
+            F[idx] = self.swing_kp * (p_b - legs.foot_pos[idx]) + self.swing_kd * (v_b - legs.foot_vel[idx])
         tau += np.einsum("lij,li->lj", legs.jac, F).ravel()
         # motor/joint friction feed-forward (viscous + smoothed Coulomb)
         dq = state.dq
@@ -307,7 +309,7 @@ class LocomotionController:
 
     def _run_mpc(self, est: BaseEstimate, feet_w: np.ndarray, contact_now: np.ndarray, loaded: np.ndarray,
                  v_des: np.ndarray, wz: float) -> None:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         c = self.cfg
         N, h = c.mpc_horizon, c.mpc_dt
         sched = self.gait.schedule(N, h)  # (N, 4), row k: step acting from t + k h
@@ -360,3 +362,4 @@ class LocomotionController:
         self.forces = sol.first.copy()
         self.mpc_status = sol.status
         self.mpc_ms.append((time.perf_counter() - t0) * 1e3)
+        self.mpc_cpu_ms.append((time.thread_time() - c0) * 1e3)

@@ -62,7 +62,7 @@ class ConvexMpc:
 
     def __init__(self, mass: float, inertia_body: np.ndarray, horizon: int = 10, dt: float = 0.025,
                  mu: float = 0.4, fz_max: float = 160.0, q_weights=None, r_weight: float = 1e-5,
-                 max_iter: int = 100, eps: float = 1e-3, terminal_weight: float = 1.0):
+                 max_iter: int = 100, eps: float = 1e-3, terminal_weight: float = 1.0, **osqp_settings):
         self.N, self.dt, self.mass = int(horizon), float(dt), float(mass)
         self.I_body = np.asarray(inertia_body, float)
         self.I_body_inv = np.linalg.inv(self.I_body)
@@ -91,7 +91,7 @@ class ConvexMpc:
         self.solver = osqp.OSQP()
         self.solver.setup(P=P, q=self._q, A=A, l=self._l, u=self._u, verbose=False, warm_starting=True,
                           polishing=False, eps_abs=eps, eps_rel=eps, max_iter=max_iter, check_termination=10,
-                          adaptive_rho=True, scaling=10)
+                          **{**dict(adaptive_rho=True, scaling=10), **osqp_settings})
         self._last = None
         self._z: np.ndarray | None = None
         self._y: np.ndarray | None = None
