@@ -210,3 +210,18 @@ def test_stands_up_from_lying_then_balances():
     gt = sim.ground_truth()
     assert abs(gt.pos[2] - cfg.locomotion.body_height) < 0.03
     assert np.abs(gt.rpy[:2]).max() < 0.05
+
+
+def test_bench_short_profile_reports_fields_and_effective_low_friction():
+    from talk2escape.bench.locomotion import run_locomotion_bench
+
+    profile = (("stand", 0.5, (0.0, 0.0, 0.0)), ("forward", 2.0, (0.5, 0.0, 0.0)), ("stop", 1.0, (0.0, 0.0, 0.0)))
+    r = run_locomotion_bench(RunConfig(), push=True, friction=0.35, profile=profile)
+    for key in ("real_time_factor", "mpc_ms_p50", "mpc_ms_p99", "vx_rmse", "vy_rmse", "wz_rmse", "falls",
+                "max_abs_roll", "max_abs_pitch", "estimator", "pushes", "friction"):
+        assert key in r
+    assert r["estimator"] == "kalman" and r["falls"] == 0
+    assert r["friction"]["contact_measured"] == [0.35, 0.35]  # the foot-floor contacts really use 0.35
+    assert r["pushes"]["count"] == 1 and r["pushes"]["list"][0]["t"] == 3.0  # 30 N for 0.2 s at 3 s
+    assert abs(np.linalg.norm(r["pushes"]["list"][0]["force_world_N"]) - 30.0) < 0.1
+    assert r["vx_rmse"] < 0.15 and r["mpc_solves"] > 0
