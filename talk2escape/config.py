@@ -230,7 +230,8 @@ class TrackerConfig(_Section):
     max_yaw_accel: float = Field(2.0, gt=0.0, description="rad/s^2")
     max_jerk: float = Field(4.0, gt=0.0, description="m/s^3 (ruckig)")
     max_yaw_jerk: float = Field(8.0, gt=0.0, description="rad/s^3 (ruckig)")
-    goal_tolerance: float = Field(0.12, gt=0.0, description="m; arrival radius in the odometry frame")
+    goal_tolerance: float = Field(0.08, gt=0.0, description="m; arrival radius in the odometry frame")
+    arrive_speed: float = Field(0.06, gt=0.0, description="m/s; arrival also needs the command this slow")
     yaw_tolerance: float = Field(0.15, gt=0.0, description="rad, when a goal yaw is given")
     face_target_beyond: float = Field(0.5, gt=0.0, description="m; farther than this the robot faces the target")
     w_pos: float = 4.0

@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 from talk2escape.config import RunConfig
-from talk2escape.perception.depth_odometry import DepthOdometry, between, planar, wrap
+from talk2escape.perception.depth_odometry import DepthOdometry, between, compose, planar, wrap
 
 STAND_S = 1.0  # s standing before the odometry starts (the controller settles)
 SETTLE_S = 1.0  # s standing after arrival before the final pose is taken
@@ -117,6 +117,10 @@ def run_odometry_bench(cfg: RunConfig, details: bool = False) -> dict:
     sim = SimGo2(cfg, world=world)
     ctrl = Controller(cfg.locomotion, dt=sim.dt)
     faults = resolve_faults(cfg.faults, cfg.seed)
+    if cfg.odometry.frame_latency_s == 0.0:
+        # SimGo2 stamps a frame when it is grabbed, not when it was "captured" (camera latency earlier);
+        # a RealSense driver stamps capture time, which is what the odometry expects
+        cfg.odometry.frame_latency_s = faults.camera_latency_s
     path = np.array([(world.spawn.x, world.spawn.y)] + [tuple(w) for w in world.route], float)
 
     def step() -> None:
@@ -129,6 +133,7 @@ def run_odometry_bench(cfg: RunConfig, details: bool = False) -> dict:
     leg0 = planar(_matrix(est.pos, est.R))
     gt0 = planar(sim.ground_truth().matrix())
     odo = DepthOdometry(cfg.odometry)
+    odo.keep_history = details
     odo.update_leg(_matrix(est.pos, est.R), sim.time)
     odo.update_frame(sim.grab_frame())  # seeds the kiss-icp map while standing
     fused0 = odo.pose2d
@@ -181,7 +186,12 @@ def run_odometry_bench(cfg: RunConfig, details: bool = False) -> dict:
         "faults": {"preset": faults.preset, "seed": faults.seed},
     }
     if details:
+        icp_only = fused0.copy()  # kiss-icp's own steps composed (diagnostic; valid without map resets)
+        for r in odo.history:
+            if r.used:
+                icp_only = compose(icp_only, r.icp_step)
         result["details"] = {
+            "icp_only": _errors(fused0, icp_only, gt0, gt1, distance),
             "arrived": arrived_at is not None, "falls": falls, "sim_time_s": round(sim.time, 2),
             "wall_time_s": round(time.perf_counter() - wall0, 1), "frames": odo.stats.frames,
             "fused_steps": odo.stats.fused, "degenerate": odo.stats.degenerate, "map_resets": odo.stats.map_resets,

@@ -30,8 +30,10 @@ pitch from the leg/IMU pose), the pose the dialogue monitor uses.
 
 from __future__ import annotations
 
+import copy
 import math
 import time as _time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -41,7 +43,7 @@ from talk2escape.config import OdometryConfig
 from talk2escape.perception.pointcloud import CloudParams, depth_to_body_cloud, transform_points, voxel_downsample
 from talk2escape.robot.interface import CameraFrame, View
 
-_USE_FILTER_GUESS = True
+_LEG_HISTORY = 500  # leg poses kept for matching frames to their capture time
 DEGENERATE_REASONS = ("dropped", "too_few_points", "jump", "inconsistent")
 
 
@@ -226,8 +228,9 @@ class DepthOdometry:
         self._ekf: _PlanarEkf | None = None
         self._leg_T: np.ndarray | None = None  # newest leg/IMU pose, 4x4
         self._leg_time: float | None = None
-        self._leg_at_prop: np.ndarray | None = None  # leg planar pose at the last propagation
-        self._time_at_prop: float | None = None
+        self._leg_at_prop: np.ndarray | None = None  # leg planar pose at the filter's time
+        self._time_at_prop: float | None = None  # the filter's time: capture time of the last frame
+        self._leg_hist: deque[tuple[float, np.ndarray]] = deque(maxlen=_LEG_HISTORY)  # (time, planar leg pose)
         self._icp = None
         self._icp_pose_prev: np.ndarray | None = None  # kiss-icp planar pose at the last registered frame
         self._icp_time_prev: float | None = None
@@ -242,28 +245,53 @@ class DepthOdometry:
         if leg_T_base.shape != (4, 4):
             raise ValueError(f"leg pose: expected a 4x4 matrix, got shape {leg_T_base.shape}")
         self._leg_T, self._leg_time = leg_T_base.copy(), float(time)
+        self._leg_hist.append((float(time), planar(leg_T_base)))
         if self._ekf is None:
             start = planar(leg_T_base) if self._initial is None else (
                 planar(self._initial) if self._initial.shape == (4, 4) else self._initial[:3].astype(float))
             self._ekf = _PlanarEkf(self.cfg, start)
             self._leg_at_prop, self._time_at_prop = planar(leg_T_base), float(time)
 
-    def _propagate(self) -> None:
+    def _leg_at(self, t: float) -> np.ndarray:
+        """Leg planar pose at time ``t``, interpolated in the recent history (clamped at its ends)."""
+        hist = self._leg_hist
+        if t >= hist[-1][0]:
+            return hist[-1][1]
+        if t <= hist[0][0]:
+            return hist[0][1]
+        for (t0, p0), (t1, p1) in zip(reversed(list(hist)[:-1]), reversed(list(hist)[1:])):
+            if t0 <= t <= t1:
+                a = (t - t0) / (t1 - t0) if t1 > t0 else 1.0
+                return compose(p0, a * between(p0, p1))
+        return hist[-1][1]
+
+    def _propagate(self, t: float | None = None) -> None:
+        """Move the filter to time ``t`` (default: the newest leg pose) with the leg increment."""
         if self._ekf is None:
             raise RuntimeError("DepthOdometry: call update_leg(pose, time) before anything else")
-        leg = planar(self._leg_T)
+        t = self._leg_time if t is None else float(t)
+        if t < self._time_at_prop:  # never backwards (a frame older than the last one)
+            return
+        leg = self._leg_at(t)
         d = between(self._leg_at_prop, leg)
-        dt = self._leg_time - self._time_at_prop
-        if dt > 0 or np.any(d != 0):
-            self._ekf.predict(d, max(dt, 0.0))
-        self._leg_at_prop, self._time_at_prop = leg, self._leg_time
+        self._ekf.predict(d, t - self._time_at_prop)
+        self._leg_at_prop, self._time_at_prop = leg, t
+
+    def _now(self) -> _PlanarEkf:
+        """The filter predicted from its time (the last frame's capture) to the newest leg pose."""
+        if self._ekf is None:
+            raise RuntimeError("DepthOdometry: call update_leg(pose, time) before anything else")
+        ekf = copy.copy(self._ekf)
+        ekf.x, ekf.c, ekf.P = self._ekf.x.copy(), self._ekf.c.copy(), self._ekf.P.copy()
+        leg = planar(self._leg_T)
+        ekf.predict(between(self._leg_at_prop, leg), max(self._leg_time - self._time_at_prop, 0.0))
+        return ekf
 
     # ---- outputs ------------------------------------------------------------------------------------
     @property
     def pose2d(self) -> np.ndarray:
-        """Fused (x, y, yaw) in the odometry frame."""
-        self._propagate()
-        return self._ekf.pose
+        """Fused (x, y, yaw) in the odometry frame, now (the newest leg pose)."""
+        return self._now().pose
 
     @property
     def odom_T_base(self) -> np.ndarray:
@@ -277,9 +305,8 @@ class DepthOdometry:
 
     @property
     def covariance(self) -> np.ndarray:
-        """3x3 covariance of the fused (x, y, yaw)."""
-        self._propagate()
-        return self._ekf.P[:3, :3].copy()
+        """3x3 covariance of the fused (x, y, yaw), now."""
+        return self._now().P[:3, :3].copy()
 
     @property
     def leg_scale(self) -> float:
@@ -333,7 +360,8 @@ class DepthOdometry:
         """Register a base-frame cloud (N, 3) taken at ``time`` and fuse the ICP step."""
         self.stats.frames += 1
         self._last_attempt = float(time)
-        self._propagate()
+        # the filter moves to the frame's capture time; the newest leg increment is added on output
+        self._propagate(float(time) - self.cfg.frame_latency_s)
         points_body = np.ascontiguousarray(points_body, dtype=np.float64)
         n = len(points_body)
         if n < self.cfg.min_points:
@@ -341,7 +369,7 @@ class DepthOdometry:
         if self._icp is None:
             self._icp = self._new_icp()
         seeding = self._icp_pose_prev is None
-        if not seeding and _USE_FILTER_GUESS:
+        if not seeding:
             # initial guess: the filter's predicted motion since the last registered frame
             guess = self._ekf.predicted_step()
             self._icp.last_delta = pose2d_to_matrix(guess)
