@@ -63,3 +63,24 @@ def odometry(
         typer.echo(f"bench odometry: {exc}", err=True)
         raise typer.Exit(2)
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("goto")
+def goto(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    targets: int = typer.Option(20, help="Number of random reachable targets."),
+    faults: str = typer.Option("mild", "--faults", help="none | mild | field"),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """Point-to-point tracker: random targets in an open room; success = within 0.25 m in ground truth."""
+    import sys
+
+    from talk2escape.bench.goto import run_goto_bench
+
+    cfg = build_config(config, set_, **{"faults.preset": faults})
+    result = run_goto_bench(cfg, targets, progress=lambda m: print(m, file=sys.stderr, flush=True))
+    if json_:
+        print_json({k: v for k, v in result.items() if k != "per_target"})
+    else:
+        typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))

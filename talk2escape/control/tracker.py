@@ -198,7 +198,10 @@ class PointToPointTracker:
         dx, dy = tgt.x - pose[0], tgt.y - pose[1]
         dist = math.hypot(dx, dy)
         yaw_ok = tgt.yaw is None or abs(wrap(tgt.yaw - pose[2])) < self.cfg.yaw_tolerance
-        if dist < self.cfg.goal_tolerance and yaw_ok:
+        # arrived only once there *and* nearly still: passing through the tolerance at speed would
+        # coast past the goal while the jerk-limited profile brakes
+        slow = float(np.linalg.norm(self._inp.current_velocity[:2])) < self.cfg.arrive_speed
+        if dist < self.cfg.goal_tolerance and yaw_ok and slow:
             self.status = TrackerStatus.ARRIVED
             self.target = None
             self.planner.reset()
