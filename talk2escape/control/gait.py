@@ -3,16 +3,14 @@
 * :class:`GaitScheduler`: a phase clock with per-leg offsets and a duty factor. ``stand`` keeps every
   foot down; ``trot`` moves the diagonal pairs (FR+RL, FL+RR) half a period apart. Switching to
   ``stand`` waits for the next touchdown of a pair so that no foot is left in the air.
-* :func:`raibert_foothold`: where a swing foot should land, from the hip's predicted position at
-  touchdown, the desired velocity (``T_stance / 2 * v``), velocity feedback ``k (v - v_des)`` and the
-  centrifugal term ``h / g * (v x omega)``.
-* :class:`SwingTrajectory`: minimum-jerk in x/y, two minimum-jerk halves in z (up to the step
-  height, back down to the ground), with its analytic velocity for the feed-forward term.
+* :func:`swing_reference` / :func:`swing_point`: minimum-jerk in x/y, two minimum-jerk halves in z
+  (up to the step height, back down to the ground), with the analytic velocity for the feed-forward
+  term. Raibert footholds are computed in ``LocomotionController._update_footholds`` (hip position at
+  touchdown + ``T_stance / 2 * v_des`` + ``k (v - v_des)`` + ``h / g * (v x omega)``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -129,44 +127,9 @@ class GaitScheduler:
         return ((phases + self.offsets[None, :]) % 1.0) < self.duty
 
 
-def raibert_foothold(p_hip_td: np.ndarray, v_hip: np.ndarray, v_hip_des: np.ndarray, stance_time: float,
-                     k_v: float, height: float, v_des: np.ndarray, wz_des: float, max_offset: float = 0.15,
-                     g: float = 9.81) -> np.ndarray:
-    """World xy of the foothold for one leg (hip position at touchdown + Raibert terms)."""
-    off = 0.5 * stance_time * v_hip_des[:2] + k_v * (v_hip[:2] - v_hip_des[:2])
-    # centrifugal term: h/g (v x omega), omega = (0, 0, wz)
-    off = off + (height / g) * np.array([v_des[1] * wz_des, -v_des[0] * wz_des])
-    n = np.linalg.norm(off)
-    if n > max_offset:
-        off *= max_offset / n
-    return p_hip_td[:2] + off
-
-
-@dataclass
-class SwingTrajectory:
-    start: np.ndarray  # (3,) world, at liftoff
-    height: float  # apex height above the start/end, m
-
-    def evaluate(self, s: float, target: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray]:
-        """Position and velocity (world) at swing progress ``s`` towards ``target`` (3,) over ``duration`` s."""
-        b, db = min_jerk(s)
-        p = self.start + (target - self.start) * b
-        v = (target - self.start) * db / duration
-        apex = max(self.start[2], target[2]) + self.height
-        if s < 0.5:
-            bz, dbz = min_jerk(2 * s)
-            p[2] = self.start[2] + (apex - self.start[2]) * bz
-            v[2] = (apex - self.start[2]) * dbz * 2 / duration
-        else:
-            bz, dbz = min_jerk(2 * s - 1)
-            p[2] = apex + (target[2] - apex) * bz
-            v[2] = (target[2] - apex) * dbz * 2 / duration
-        return p, v
-
-
 def swing_reference(start: np.ndarray, target: np.ndarray, s: np.ndarray, duration: float,
                     height: float) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised :meth:`SwingTrajectory.evaluate` for all legs: start, target (L, 3), progress s (L,)."""
+    """Swing position and velocity (world) for legs: start, target (L, 3), progress s (L,) over ``duration``."""
     s = np.minimum(np.maximum(s, 0.0), 1.0)
     b = s ** 3 * (10 - 15 * s + 6 * s * s)
     db = 30 * s * s * (1 - s) ** 2
