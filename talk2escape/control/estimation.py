@@ -65,7 +65,9 @@ class KalmanEstimator:
     from the IMU (every model and measurement matrix acts on x, y and z separately), so it runs as
     three exactly equivalent 6-state filters ``[p_a, v_a, p_foot1_a .. p_foot4_a]``, batched.
     Measurements per axis: 4 relative foot positions, 4 stance-foot velocities, 4 stance-foot heights
-    (z only; the x/y rows get an infinite variance).
+    (z only; the x/y rows get an infinite variance). Once the gain has converged for the current
+    contact pattern (change below ``freeze_tol``) it is reused until the pattern changes
+    (``freeze_tol=0``: recompute every tick).
     """
 
     name = "kalman"
@@ -73,7 +75,7 @@ class KalmanEstimator:
 
     def __init__(self, dt: float = 0.002, accel_noise: float = 0.5, foot_process_noise: float = 0.002,
                  swing_noise: float = 1e3, foot_pos_noise: float = 0.002, foot_vel_noise: float = 0.05,
-                 foot_height_noise: float = 0.005, ground_z: float = go2.FOOT_RADIUS,
+                 foot_height_noise: float = 0.005, ground_z: float = go2.FOOT_RADIUS, freeze_tol: float = 1e-4,
                  imu_pos=(-0.02557, 0.0, 0.04232)):
         self.dt = dt
         self.accel_noise = accel_noise
@@ -108,6 +110,9 @@ class KalmanEstimator:
         self._y = np.zeros((3, 12))
         self._y[:, 8:12] = ground_z
         self._n = 0
+        self.freeze_tol = freeze_tol
+        self._code, self._same, self._frozen = -1, 0, False
+        self._Kt = np.zeros((2, 12, 6))
         # process and measurement noise for each of the 16 contact patterns
         self._q_tab = np.zeros((16, 6))
         self._r_tab = np.zeros((16, 2, 12))
@@ -127,6 +132,7 @@ class KalmanEstimator:
         self.x[:, 0] = pos
         self.P = np.tile(np.eye(6) * 0.01, (2, 1, 1))
         self.initialized = False
+        self._code, self._same, self._frozen = -1, 0, False
 
     @property
     def pos(self) -> np.ndarray:
@@ -158,25 +164,36 @@ class KalmanEstimator:
         x = self.x @ self.At + acc[:, None] * self.b
         # x and y share one covariance (identical models and noises); z has the ground-height rows too
         code = int(contact @ self._bits)  # contact pattern -> precomputed noise tables
-        P = self.A @ self.P @ self.At  # (2, 6, 6): [x/y, z]
-        P.reshape(2, 36)[:, ::7] += self._q_tab[code]
+        if code != self._code:
+            self._code, self._same, self._frozen = code, 0, False
+        self._same += 1
+        if not self._frozen:
+            P = self.A @ self.P @ self.At  # (2, 6, 6): [x/y, z]
+            P.reshape(2, 36)[:, ::7] += self._q_tab[code]
         # ---- measurements (per axis): R r_i, R (J dq + w x r_i), ground height ---------------------------
         fp = legs.foot_pos
         Wt = np.array([[0.0, w2, -w1], [-w2, 0.0, w0], [w1, -w0, 0.0]])  # r @ Wt = w x r
         y = self._y
         y[:, 0:8] = (np.concatenate([fp, legs.foot_vel + fp @ Wt]) @ R.T).T
-        HP = self.H @ P  # (2, 12, 6)
-        S = HP @ self.Ht  # (2, 12, 12)
-        S.reshape(2, 144)[:, ::13] += self._r_tab[code]
-        Kt = np.linalg.solve(S, HP)  # (2, 12, 6) = S^-1 H P
+        if not self._frozen:
+            HP = self.H @ P  # (2, 12, 6)
+            S = HP @ self.Ht  # (2, 12, 12)
+            S.reshape(2, 144)[:, ::13] += self._r_tab[code]
+            Kt = np.linalg.solve(S, HP)  # (2, 12, 6) = S^-1 H P
+            P -= HP.transpose(0, 2, 1) @ Kt
+            self._n += 1
+            if self._n % 64 == 0:
+                P = 0.5 * (P + P.transpose(0, 2, 1))
+            self.P = P
+            # Steady state: with the contact pattern unchanged the gain converges (the unobservable
+            # common translation of base and feet only grows P along a direction H does not see);
+            # once it has stopped changing, reuse it until the pattern changes.
+            if self.freeze_tol > 0.0 and self._same >= 8 and np.abs(Kt - self._Kt).max() < self.freeze_tol:
+                self._frozen = True
+            self._Kt = Kt
         innov = y - x @ self.Ht  # (3, 12)
-        x += np.einsum("ai,aij->aj", innov, Kt[self._axis_block])
-        P -= HP.transpose(0, 2, 1) @ Kt
+        x += np.einsum("ai,aij->aj", innov, self._Kt[self._axis_block])
         self.x = x
-        self._n += 1
-        if self._n % 64 == 0:
-            P = 0.5 * (P + P.transpose(0, 2, 1))
-        self.P = P
         self.estimate = BaseEstimate(pos=x[:, 0].copy(), vel=x[:, 1].copy(), R=R, omega_body=w.copy(),
                                      rpy=rpy_from_R(R))
         return self.estimate

@@ -70,7 +70,8 @@ class LocomotionController:
                              terminal_weight=cfg.terminal_weight)
         self.gait = GaitScheduler(cfg.gait_period, "stand")
         self.estimator = make_estimator(cfg.estimator, dt, accel_noise=cfg.kf_accel_noise,
-                                        foot_vel_noise=cfg.kf_foot_vel_noise) if cfg.estimator == "kalman" \
+                                        foot_vel_noise=cfg.kf_foot_vel_noise,
+                                        freeze_tol=cfg.kf_gain_freeze_tol) if cfg.estimator == "kalman" \
             else make_estimator(cfg.estimator, dt)
         self.ground_z = go2.FOOT_RADIUS  # foot-centre height of a foot on the ground (estimator frame)
         self.swing_kp = np.asarray(cfg.swing_kp, float)
