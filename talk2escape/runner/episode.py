@@ -112,6 +112,7 @@ class EpisodeRunner:
         self._next_sample = 0.0
         self._blocked_ticks = 0
         self.fell = False
+        self.fall_info: dict | None = None
         self.fallbacks = 0
         self.mllm_calls = 0
         self.mllm_latency: list[float] = []
@@ -139,8 +140,12 @@ class EpisodeRunner:
             self.est_track.append([t, *e])
             self.recorder.log_pose(t, g, e)
         gt = self.robot.ground_truth()
-        if gt.pos[2] < FALL_HEIGHT or abs(gt.rpy[0]) > FALL_ANGLE or abs(gt.rpy[1]) > FALL_ANGLE:
+        if not self.fell and (gt.pos[2] < FALL_HEIGHT or abs(gt.rpy[0]) > FALL_ANGLE or abs(gt.rpy[1]) > FALL_ANGLE):
             self.fell = True
+            v = self.stack.loco.command
+            self.fall_info = {"time": round(t, 3), "pos": gt.pos.round(3).tolist(), "rpy": gt.rpy.round(3).tolist(),
+                              "command": np.round(v, 3).tolist(), "tracker": self.stack.tracker.status.value,
+                              "obstacle_ahead_m": round(self.stack.tracker.obstacle_distance, 3)}
 
     def _step_done(self) -> bool:
         """Arrived, or the safety stop has held the robot for a while (the next step re-plans)."""
@@ -333,7 +338,7 @@ class EpisodeRunner:
                                      else self.mllm_calls)),
             "mllm_latency_s_mean": round(float(lat.mean()), 3),
             "trigger": self.cfg.dialogue.trigger, "count": d["count"], "rate": round(d["rate"], 4),
-            "stop_called": stop_called, "fell": self.fell,
+            "stop_called": stop_called, "fell": self.fell, "fall": self.fall_info,
             "agent": self.cfg.navigation.agent, "mllm": self.cfg.mllm.backend, "faults": self.cfg.faults.preset,
             "pose_source": self.cfg.dialogue.pose_source,
             "final_est_error_m": round(float(np.linalg.norm(est[-1] - gt[-1])), 3),
