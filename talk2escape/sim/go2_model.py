@@ -136,7 +136,7 @@ def build_menagerie(cfg: RobotConfig) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(path))
     for j in spec.joints:
         if j.type == mujoco.mjtJoint.mjJNT_HINGE:
-            j.damping = cfg.joint_damping
+            j.damping = [cfg.joint_damping, 0.0, 0.0]  # MuJoCo 4: linear term of the damping polynomial
             j.armature = cfg.joint_armature
             j.frictionloss = cfg.joint_frictionloss
     base = spec.body("base")
