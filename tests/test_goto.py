@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from talk2escape.bench.goto import OpenRoom
+from talk2escape.sim.worlds.base import OpenRoom
 from talk2escape.config import RunConfig
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.robot.sim import SimGo2

@@ -36,7 +36,7 @@ from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.prompts import build_nav_prompt, describe_action, format_topological_map
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.navigation.waypoints import FreeSpace, TopologicalGraph, WaypointParams, waypoint_from_answer
-from talk2escape.perception.depth_odometry import planar
+from talk2escape.perception.depth_odometry import planar, pose2d_to_matrix
 from talk2escape.perception.prompt_views import contact_sheet_png, view_for_prompt
 from talk2escape.robot.capture import capture_views
 from talk2escape.robot.sim import SimGo2
@@ -67,14 +67,6 @@ class EpisodeOutcome:
     metrics: dict
     steps: list[StepLog] = field(default_factory=list)
     run_dir: Path | None = None
-
-
-def _world_T(x: float, y: float, yaw: float) -> np.ndarray:
-    T = np.eye(4)
-    c, s = math.cos(yaw), math.sin(yaw)
-    T[:2, :2] = [[c, -s], [s, c]]
-    T[:2, 3] = [x, y]
-    return T
 
 
 class EpisodeRunner:
@@ -123,7 +115,7 @@ class EpisodeRunner:
     def est_world(self) -> np.ndarray:
         if self.world_T_odom is None:
             gt = self.gt_world()
-            self.world_T_odom = _world_T(*gt) @ np.linalg.inv(_world_T(*planar(self.stack.odom_T_base)))
+            self.world_T_odom = pose2d_to_matrix(gt) @ np.linalg.inv(pose2d_to_matrix(planar(self.stack.odom_T_base)))
         return planar(self.world_T_odom @ self.stack.odom_T_base)
 
     def gt_world(self) -> np.ndarray:

@@ -5,13 +5,14 @@ from __future__ import annotations
 from typing import Callable
 
 from talk2escape.config import WorldConfig
-from talk2escape.sim.worlds.base import DemoRoom, EmptyWorld, Pose2D, World
+from talk2escape.sim.worlds.base import DemoRoom, EmptyWorld, OpenRoom, Pose2D, World
 from talk2escape.sim.worlds.house import HouseWorld
 from talk2escape.sim.worlds.corridor import CorridorWorld
 
 _REGISTRY: dict[str, Callable[[WorldConfig], World]] = {
     "empty": lambda cfg: EmptyWorld(),
     "demo_room": lambda cfg: DemoRoom(),
+    "open_room": lambda cfg: OpenRoom(),
     "house": lambda cfg: HouseWorld(seed=cfg.seed),
     "corridor": lambda cfg: CorridorWorld(),
 }

@@ -130,3 +130,24 @@ class DemoRoom:
                     size=[0.35, 0, 0], rgba=[0.15, 0.6, 0.2, 1])
         add_box(wb, "bookshelf", 0, pos=(-2.75, 0, 0.9), half=(0.2, 0.6, 0.9), rgba=(0.2, 0.3, 0.75, 1))
         add_box(wb, "table", 0, pos=(0, -2.3, 0.37), half=(0.5, 0.35, 0.37), rgba=(0.85, 0.75, 0.2, 1))
+
+
+@dataclass
+class OpenRoom:
+    """An empty 8 m x 8 m room: walls only (they give the depth odometry something to see)."""
+
+    name: str = "open_room"
+    half: float = 4.0
+    spawn: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
+
+    def add_to(self, spec: mujoco.MjSpec) -> None:
+        add_floor(spec)
+        add_lights(spec, [(0, 0, 3.0), (2.5, 2.5, 3.0), (-2.5, -2.5, 3.0), (2.5, -2.5, 3.0), (-2.5, 2.5, 3.0)])
+        h = self.half
+        colours = [(0.85, 0.8, 0.7, 1), (0.7, 0.8, 0.85, 1), (0.8, 0.85, 0.7, 1), (0.85, 0.7, 0.75, 1)]
+        for i, (pos, size) in enumerate([((h, 0, 1.2), (0.05, h, 1.2)), ((-h, 0, 1.2), (0.05, h, 1.2)),
+                                         ((0, h, 1.2), (h, 0.05, 1.2)), ((0, -h, 1.2), (h, 0.05, 1.2))]):
+            add_box(spec.worldbody, "wall", i, pos=pos, half=size, rgba=colours[i])
+        # a few pillars break the symmetry of the room for the odometry
+        for i, (x, y) in enumerate([(3.2, 3.2), (-3.2, 2.6), (2.4, -3.3)]):
+            add_box(spec.worldbody, "pillar", i, pos=(x, y, 0.6), half=(0.15, 0.15, 0.6), rgba=(0.4, 0.4, 0.45, 1))
