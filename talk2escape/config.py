@@ -271,7 +271,7 @@ class OdometryConfig(_Section):
     max_iterations: int = Field(100, ge=1)
     convergence: float = Field(1e-4, gt=0.0)
     threads: int = Field(1, ge=0, description="kiss-icp threads (0: all cores)")
-    grid_jitter: bool = True  # hand kiss-icp each cloud in a randomly turned/shifted frame (see docs/odometry.md)
+    grid_jitter: bool = False  # hand kiss-icp each cloud in a randomly turned/shifted frame (see docs/odometry.md)
     # degenerate frames
     min_points: int = Field(200, ge=1, description="fewer points after filtering: skip the frame")
     max_speed: float = Field(1.5, gt=0.0, description="m/s; an ICP step implying more is a jump no Go2 can make")

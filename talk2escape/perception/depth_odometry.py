@@ -235,6 +235,8 @@ class DepthOdometry:
         self._icp_pose_prev: np.ndarray | None = None  # kiss-icp planar pose at the last registered frame
         self._icp_time_prev: float | None = None
         self._last_attempt: float | None = None
+        self._rng = np.random.default_rng(0)
+        self._jitter_prev = np.eye(4)
         self.history: list[FrameResult] = []
         self.keep_history = False
 
@@ -369,15 +371,20 @@ class DepthOdometry:
         if self._icp is None:
             self._icp = self._new_icp()
         seeding = self._icp_pose_prev is None
+        # kiss-icp sees the cloud in a frame F turned and shifted at random (F <- base, known): its voxel
+        # grids are axis-aligned in the frame it is handed, and a grid fixed to the sensor makes
+        # point-to-point ICP stick to zero motion (most visibly under-rotating in turns)
+        jitter = self._grid_jitter()
         if not seeding:
             # initial guess: the filter's predicted motion since the last registered frame
-            guess = self._ekf.predicted_step()
-            self._icp.last_delta = pose2d_to_matrix(guess)
+            guess = pose2d_to_matrix(self._ekf.predicted_step())
+            self._icp.last_delta = self._jitter_prev @ guess @ np.linalg.inv(jitter)
         t0 = _time.perf_counter()
-        self._icp.register_frame(points_body, np.zeros(n))
+        self._icp.register_frame(transform_points(jitter, points_body), np.zeros(n))
         ms = (_time.perf_counter() - t0) * 1e3
         self.stats.icp_ms.append(ms)
-        icp_pose = planar(self._icp.last_pose)
+        icp_pose = planar(self._icp.last_pose @ jitter)  # map <- F <- base
+        self._jitter_prev = jitter
         if seeding:
             self._icp_pose_prev, self._icp_time_prev = icp_pose, float(time)
             self._ekf.clone()
@@ -402,6 +409,13 @@ class DepthOdometry:
         return self._result(time, True, None, n, ms, z)
 
     # ---- internals ----------------------------------------------------------------------------------
+    def _grid_jitter(self) -> np.ndarray:
+        if not self.cfg.grid_jitter:
+            return np.eye(4)
+        v = self.cfg.voxel_size
+        return pose2d_to_matrix(np.array([self._rng.uniform(-v, v), self._rng.uniform(-v, v),
+                                          self._rng.uniform(-math.pi, math.pi)]), z=self._rng.uniform(-v, v))
+
     def _new_icp(self):
         from kiss_icp.config import KISSConfig
         from kiss_icp.kiss_icp import KissICP
@@ -409,7 +423,7 @@ class DepthOdometry:
         c = self.cfg
         kc = KISSConfig()
         kc.data.deskew = False  # a global-shutter-like depth frame, not a spinning lidar
-        kc.data.min_range = c.min_range
+        kc.data.min_range = 0.0  # ranges are cropped from the optical centre already
         kc.data.max_range = c.max_range + 1.0  # points are range-cropped already; the map keeps a margin
         kc.mapping.voxel_size = c.voxel_size
         kc.mapping.max_points_per_voxel = c.max_points_per_voxel

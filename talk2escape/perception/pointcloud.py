@@ -8,8 +8,9 @@ Conventions
 -----------
 * Depth is planar (metres along the optical axis, as a RealSense reports it); 0 means no return.
 * Optical frame (OpenCV): x right, y down, z forward. A pixel (u, v) with depth z back-projects to
-  ``((u - cx) z / fx, (v - cy) z / fy, z)`` -- pixel centres at integer coordinates, which is how
-  the renderer's intrinsics (cx = W/2) are defined.
+  ``((u - cx) z / fx, (v - cy) z / fy, z)``: OpenCV's convention, pixel centres at integer
+  coordinates. (The simulator's intrinsics put cx = W/2 while its pixel centres sit at u + 0.5, half
+  a pixel off this convention: a constant ~0.17 deg rotation of the cloud, harmless for odometry.)
 * Base frame: x forward, y left, z up, origin at the base body origin (about 0.28 m above the
   floor when standing).
 """
