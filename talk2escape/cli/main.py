@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from talk2escape.cli import bench, data, sim
+from talk2escape.cli.evaluate import evaluate
 from talk2escape.cli.run import run
 
 app = typer.Typer(
@@ -17,6 +18,7 @@ app.add_typer(sim.app, name="sim", help="Simulator tools: export the scene, rend
 app.add_typer(bench.app, name="bench", help="Benchmarks that print JSON.")
 app.add_typer(data.app, name="data", help="Worlds and R2R-CE-format episodes.")
 app.command("run")(run)
+app.command("eval")(evaluate)
 
 
 if __name__ == "__main__":  # pragma: no cover
