@@ -115,95 +115,122 @@ class OdometryStats:
 
 # ---- the filter -------------------------------------------------------------------------------------
 class _PlanarEkf:
-    """x = [px, py, yaw, k, b] (k: leg translation scale correction, b: yaw-rate bias, rad/s) and a
-    clone c = [px, py, yaw] of the pose at the last registered frame."""
+    """Error-state-free EKF over s = [px, py, yaw, k, b | clone (3) | map origin (3)].
+
+    ``k`` corrects the leg translation (true = k * leg), ``b`` is the yaw-rate bias (rad/s). The clone
+    is the pose at the last registered frame (for the relative ICP yaw step); the map origin is the
+    pose at which the current kiss-icp map was seeded (for kiss-icp's map-anchored position).
+    """
+
+    N = 11
+    POSE, CLONE, MAP = 0, 5, 8
 
     def __init__(self, cfg: OdometryConfig, pose: np.ndarray):
         self.cfg = cfg
-        self.x = np.array([pose[0], pose[1], pose[2], 1.0, 0.0])
-        self.c = self.x[:3].copy()
-        P = np.zeros((8, 8))
+        self.s = np.zeros(self.N)
+        self.s[0:3], self.s[3] = pose, 1.0
+        self.s[5:8] = self.s[8:11] = pose
+        P = np.zeros((self.N, self.N))
         P[3, 3] = cfg.scale_prior ** 2 if cfg.estimate_leg_bias else 0.0
         P[4, 4] = cfg.bias_prior ** 2 if cfg.estimate_leg_bias else 0.0
         self.P = P
 
+    def copy(self) -> "_PlanarEkf":
+        e = copy.copy(self)
+        e.s, e.P = self.s.copy(), self.P.copy()
+        return e
+
     @property
     def pose(self) -> np.ndarray:
-        return self.x[:3].copy()
+        return self.s[0:3].copy()
+
+    @property
+    def x(self) -> np.ndarray:  # [px, py, yaw, k, b]
+        return self.s[0:5]
 
     def predict(self, d_leg: np.ndarray, dt: float) -> None:
         """Propagate with a leg increment (dx, dy, dyaw in the previous body frame) over ``dt`` s."""
         cfg = self.cfg
-        px, py, th, k, b = self.x
+        px, py, th, k, b = self.s[0:5]
         dx, dy, dth = d_leg
         c, s = math.cos(th), math.sin(th)
         ux, uy = k * dx, k * dy
-        self.x = np.array([px + c * ux - s * uy, py + s * ux + c * uy, wrap(th + dth - b * dt), k, b])
-        F = np.eye(8)
+        self.s[0:3] = [px + c * ux - s * uy, py + s * ux + c * uy, wrap(th + dth - b * dt)]
+        F = np.eye(self.N)
         F[0, 2], F[1, 2] = -s * ux - c * uy, c * ux - s * uy
         F[0, 3], F[1, 3] = c * dx - s * dy, s * dx + c * dy
         F[2, 4] = -dt
-        G = np.zeros((8, 3))  # w.r.t. the leg increment's noise
+        G = np.zeros((self.N, 3))  # w.r.t. the leg increment's noise
         G[0, 0], G[0, 1], G[1, 0], G[1, 1] = c * k, -s * k, s * k, c * k
         G[2, 2] = 1.0
-        dist = math.hypot(dx, dy)
-        st = cfg.leg_trans_noise * dist + 1e-4 * dt
+        st = cfg.leg_trans_noise * math.hypot(dx, dy) + 1e-4 * dt
         sy = cfg.leg_yaw_noise * abs(dth) + cfg.leg_yaw_rate_noise * math.sqrt(max(dt, 0.0)) + 1e-6
-        Q = np.diag([st * st, st * st, sy * sy])
-        P = F @ self.P @ F.T + G @ Q @ G.T
+        P = F @ self.P @ F.T + G @ np.diag([st * st, st * st, sy * sy]) @ G.T
         if cfg.estimate_leg_bias:
             P[3, 3] += cfg.scale_walk ** 2 * dt
             P[4, 4] += cfg.bias_walk ** 2 * dt
         self.P = 0.5 * (P + P.T)
 
-    def predicted_step(self) -> np.ndarray:
-        return between(self.c, self.x[:3])
-
-    def _h(self) -> tuple[np.ndarray, np.ndarray]:
-        cth, sth = math.cos(self.c[2]), math.sin(self.c[2])
-        dpx, dpy = self.x[0] - self.c[0], self.x[1] - self.c[1]
-        H = np.zeros((3, 8))
+    def _between(self, ref: int) -> tuple[np.ndarray, np.ndarray]:
+        """between(state[ref:ref+3], pose) and its Jacobian (3 x N)."""
+        r = self.s[ref:ref + 3]
+        cth, sth = math.cos(r[2]), math.sin(r[2])
+        dpx, dpy = self.s[0] - r[0], self.s[1] - r[1]
+        H = np.zeros((3, self.N))
         H[0, 0], H[0, 1], H[1, 0], H[1, 1] = cth, sth, -sth, cth
-        H[0, 5], H[0, 6], H[1, 5], H[1, 6] = -cth, -sth, sth, -cth
-        H[0, 7] = -sth * dpx + cth * dpy
-        H[1, 7] = -cth * dpx - sth * dpy
-        H[2, 2], H[2, 7] = 1.0, -1.0
-        return self.predicted_step(), H
+        H[0, ref], H[0, ref + 1], H[1, ref], H[1, ref + 1] = -cth, -sth, sth, -cth
+        H[0, ref + 2] = -sth * dpx + cth * dpy
+        H[1, ref + 2] = -cth * dpx - sth * dpy
+        H[2, 2], H[2, ref + 2] = 1.0, -1.0
+        return between(r, self.s[0:3]), H
 
-    def step_noise(self, z: np.ndarray) -> np.ndarray:
+    def predicted_step(self) -> np.ndarray:
+        return between(self.s[5:8], self.s[0:3])
+
+    def _measurement(self, z_map: np.ndarray, z_step: np.ndarray, travelled: float):
+        """Position in the map frame (kiss-icp, since the seed) and the yaw step since the last frame."""
         cfg = self.cfg
-        st = cfg.icp_trans_floor + cfg.icp_trans_noise * math.hypot(z[0], z[1])
-        sy = cfg.icp_yaw_noise
-        return np.diag([st * st, st * st, sy * sy])
-
-    def mahalanobis(self, z: np.ndarray) -> float:
-        zhat, H = self._h()
-        r = z - zhat
+        h_map, H_map = self._between(self.MAP)
+        h_step, H_step = self._between(self.CLONE)
+        h = np.array([h_map[0], h_map[1], h_step[2]])
+        H = np.vstack([H_map[0:2], H_step[2:3]])
+        z = np.array([z_map[0], z_map[1], z_step[2]])
+        r = z - h
         r[2] = wrap(r[2])
-        S = H @ self.P @ H.T + self.step_noise(z)
-        return float(r @ np.linalg.solve(S, r))
+        sp = cfg.icp_trans_floor + cfg.icp_trans_noise * travelled
+        sy = cfg.icp_yaw_noise + cfg.icp_yaw_scale_noise * abs(z_step[2])
+        R = np.diag([sp * sp, sp * sp, sy * sy])
+        return r, H, R
 
-    def update(self, z: np.ndarray) -> None:
-        zhat, H = self._h()
-        r = z - zhat
-        r[2] = wrap(r[2])
-        S = H @ self.P @ H.T + self.step_noise(z)
+    def mahalanobis(self, z_map: np.ndarray, z_step: np.ndarray, travelled: float) -> float:
+        r, H, R = self._measurement(z_map, z_step, travelled)
+        return float(r @ np.linalg.solve(H @ self.P @ H.T + R, r))
+
+    def update(self, z_map: np.ndarray, z_step: np.ndarray, travelled: float) -> None:
+        r, H, R = self._measurement(z_map, z_step, travelled)
+        S = H @ self.P @ H.T + R
         K = self.P @ H.T @ np.linalg.inv(S)
-        dx = K @ r
-        self.x = self.x + dx[:5]
-        self.c = self.c + dx[5:]
-        self.x[2], self.c[2] = wrap(self.x[2]), wrap(self.c[2])
-        I_KH = np.eye(8) - K @ H
-        self.P = I_KH @ self.P @ I_KH.T + K @ self.step_noise(z) @ K.T  # Joseph form
+        self.s = self.s + K @ r
+        for i in (2, 7, 10):
+            self.s[i] = wrap(self.s[i])
+        I_KH = np.eye(self.N) - K @ H
+        self.P = I_KH @ self.P @ I_KH.T + K @ R @ K.T  # Joseph form
         self.P = 0.5 * (self.P + self.P.T)
 
-    def clone(self) -> None:
-        """Make the current pose the reference of the next relative measurement."""
-        self.c = self.x[:3].copy()
+    def _copy_pose_into(self, ref: int) -> None:
+        self.s[ref:ref + 3] = self.s[0:3]
         P = self.P
-        P[5:8, :] = P[0:3, :]
-        P[:, 5:8] = P[:, 0:3]
+        P[ref:ref + 3, :] = P[0:3, :]
+        P[:, ref:ref + 3] = P[:, 0:3]
         self.P = 0.5 * (P + P.T)
+
+    def clone(self) -> None:
+        """Make the current pose the reference of the next yaw step."""
+        self._copy_pose_into(self.CLONE)
+
+    def set_map_origin(self) -> None:
+        """A kiss-icp map is seeded here: its frame is the current pose."""
+        self._copy_pose_into(self.MAP)
 
 
 # ---- the pipeline -----------------------------------------------------------------------------------
@@ -233,6 +260,8 @@ class DepthOdometry:
         self._leg_hist: deque[tuple[float, np.ndarray]] = deque(maxlen=_LEG_HISTORY)  # (time, planar leg pose)
         self._icp = None
         self._icp_pose_prev: np.ndarray | None = None  # kiss-icp planar pose at the last registered frame
+        self._icp_seed: np.ndarray | None = None  # kiss-icp planar pose when its map was seeded
+        self._icp_travelled = 0.0  # m of ICP steps since the seed (the map-anchored pose's error grows with it)
         self._icp_time_prev: float | None = None
         self._last_attempt: float | None = None
         self._rng = np.random.default_rng(0)
@@ -283,8 +312,7 @@ class DepthOdometry:
         """The filter predicted from its time (the last frame's capture) to the newest leg pose."""
         if self._ekf is None:
             raise RuntimeError("DepthOdometry: call update_leg(pose, time) before anything else")
-        ekf = copy.copy(self._ekf)
-        ekf.x, ekf.c, ekf.P = self._ekf.x.copy(), self._ekf.c.copy(), self._ekf.P.copy()
+        ekf = self._ekf.copy()
         leg = planar(self._leg_T)
         ekf.predict(between(self._leg_at_prop, leg), max(self._leg_time - self._time_at_prop, 0.0))
         return ekf
@@ -387,7 +415,9 @@ class DepthOdometry:
         self._jitter_prev = jitter
         if seeding:
             self._icp_pose_prev, self._icp_time_prev = icp_pose, float(time)
+            self._icp_seed, self._icp_travelled = icp_pose, 0.0
             self._ekf.clone()
+            self._ekf.set_map_origin()
             self.stats.seeds += 1
             return self._result(time, False, "seed", n, ms, None)
         z = between(self._icp_pose_prev, icp_pose)
@@ -395,15 +425,18 @@ class DepthOdometry:
         reason = None
         if math.hypot(z[0], z[1]) > self.cfg.max_speed * dt or abs(z[2]) > self.cfg.max_yaw_rate * dt:
             reason = "jump"
-        elif self._ekf.mahalanobis(z) > self.cfg.gate_chi2:
+        z_map = between(self._icp_seed, icp_pose)  # kiss-icp's map-anchored pose since the seed
+        travelled = self._icp_travelled + math.hypot(z[0], z[1])
+        if reason is None and self._ekf.mahalanobis(z_map, z, travelled) > self.cfg.gate_chi2:
             reason = "inconsistent"
         if reason is not None:
             # kiss-icp already put the frame into its map at the wrong pose: start a fresh map
             self._icp, self._icp_pose_prev = None, None
             self.stats.map_resets += 1
             return self._degenerate(time, reason, n, ms, z)
-        self._ekf.update(z)
+        self._ekf.update(z_map, z, travelled)
         self._ekf.clone()
+        self._icp_travelled = travelled
         self._icp_pose_prev, self._icp_time_prev = icp_pose, float(time)
         self.stats.fused += 1
         return self._result(time, True, None, n, ms, z)
