@@ -2,19 +2,31 @@
 MLLM reads and answers in the same JSON.
 
 What it sees is exactly the prompt: the instruction, the action history, any Navigation Assistance
-block, and for each of the four views the list of recognised objects with their image positions
-(the simulator's segmentation standing in for an MLLM's recognition). It never sees the goal
-position, the reference path or the house layout. It remembers only its own previous prompts and
-answers within the episode, as a chat-based MLLM would.
+block, the topological map when the agent is MapGPT-style, and for each of the four views the list
+of recognised objects with their image positions (the simulator's segmentation standing in for an
+MLLM's recognition). It never sees the goal position, the reference path or the house layout. It
+remembers only its own previous prompts and answers within the episode, as a chat-based MLLM would.
+
+It keeps a rough idea of where it is from its own answers ("walked toward u in view V, travelled
+D m": dead reckoning in its own frame; the map's coordinates and heading when the prompt has a map),
+so that a guide's hint ("the goal is on your right, turn right about 60 degrees, 6.5 m") can be
+remembered as a place, and later compared with where it is.
 
 Policy, in order:
 1. A fresh hint from the guide: "very close" -> approach the goal object if seen, else stop;
-   otherwise turn the way the hint says and walk in that direction.
-2. The instruction's final object is in view and the instruction has been followed far enough:
-   walk to the floor in front of it; stop once it is close in front.
-3. The next landmark of the instruction is in view: walk toward it.
-4. A door on the side the current sentence names: walk through it.
-5. Otherwise explore: the direction the current sentence says, else straight ahead.
+   otherwise turn the way the hint says and walk that way (and remember where the goal should be).
+2. The instruction's final object in view once the route part of the instruction is done: walk to
+   the floor in front of it; stop once it is close in front -- unless the guide's hint says the goal
+   is still far from here, in which case this is the wrong room: leave it again and go on.
+3. The current sentence:
+   - leave a room: walk through a door (first on the side the sentence names);
+   - walk down a hallway and take a door on the named side: the first door seen on that side (it
+     cannot count doors reliably), skipping a door the guide's hint says is short of the goal and a
+     door already found to lead to the wrong room;
+   - go into a room: through the door ahead;
+   - a landmark to walk toward (not one merely passed): walk to it.
+4. Otherwise explore: the side the sentence names, else the most open floor, avoiding places
+   already visited.
 """
 
 from __future__ import annotations
@@ -36,14 +48,18 @@ KNOWN_OBJECTS = (
 SYNONYMS = {"television": "tv", "couch": "sofa", "doorway": "door", "picture": "painting", "bookcase": "bookshelf",
             "tub": "bathtub", "refrigerator": "fridge"}
 VIEW_FOR_SIDE = {"left": 90, "right": 270, "around": 180, "back": 180, "straight": 0, "ahead": 0}
+ROOM_WORDS = ("living room", "hallway", "bedroom", "kitchen", "bathroom", "office", "corridor", "room")
 
 _LABEL_RE = re.compile(r"([a-z][a-z ]*?) \(around u=([0-9.]+), v=([0-9.]+); u ([0-9.]+)-([0-9.]+); (\d+)% of the view\)")
 _VIEW_RE = re.compile(r"^View (\d+) \(\w+\): Recognised objects: (.*)$", re.S)
-_HISTORY_RE = re.compile(r"in the (\w+) view \((\d+)\)")
+_MOVE_RE = re.compile(r"u=([0-9.]+), v=([0-9.]+) in the \w+ view \((\d+)\)(?:, travelled ([0-9.]+) m)?")
+_HERE_RE = re.compile(r"- P\d+: \((-?[0-9.]+), (-?[0-9.]+)\) \([^)]*you are here")
+_HEADING_RE = re.compile(r"Your current heading: (-?[0-9.]+) degrees")
 
 CAMERA_HEIGHT = 0.41  # m above the floor (what the robot's description says about its camera)
 VFOV_DEG = 58.0
 HFOV_DEG = 87.0
+_TAN_H = math.tan(math.radians(HFOV_DEG / 2))
 
 
 @dataclass
@@ -59,9 +75,11 @@ class Seen:
 @dataclass
 class Sentence:
     text: str
-    landmarks: list[str]
+    landmarks: list[str]  # objects to walk to / enter by (not the ones merely passed)
+    passing: list[str]  # objects the route passes by
     side: str | None  # left / right / around / straight
     is_goal: bool
+    kind: str  # leave | hall | side_door | into | toward | goal
 
 
 @dataclass
@@ -70,13 +88,28 @@ class _Memory:
     plan: list[Sentence] = field(default_factory=list)
     phase: int = 0
     steps_in_phase: int = 0
-    approached: str | None = None  # label walked toward at the last step
-    last_hint_step: int | None = None
-    hint_heading: int | None = None  # view to keep walking after a hint
-    hint_steps_left: int = 0
-    hint_far_m: float = 0.0  # the last hint said the goal is this far: do not stop before walking it
-    travel_since_hint: float = 0.0
     steps: int = 0
+    history_len: int = 0
+    # own pose, dead-reckoned from its own answers (or read off the map), in its own frame
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+    visited: list[tuple[float, float]] = field(default_factory=list)
+    travel_dir: float | None = None  # direction (own frame) of my last real move
+    last_answer: dict | None = None
+    approached: str | None = None  # what the last step walked toward
+    door_heading: int | None = None  # view of the door walked toward at the last step
+    door_from: tuple[float, float] | None = None  # where I stood when I headed for that door
+    door_bearing: float | None = None  # its direction then (own frame)
+    # the guide
+    last_hint_step: int | None = None
+    goal_est: tuple[float, float] | None = None  # where the guide's last hint puts the goal
+    very_close: bool = False
+    # doors and objects found to be wrong
+    entered_doors: list[tuple[float, float]] = field(default_factory=list)
+    rejected: list[tuple[float, float]] = field(default_factory=list)
+    wrong_room: bool = False  # inside a room the hint says is not the goal's: leave it
+    hall_dir: float | None = None  # heading (own frame) to keep along the hallway after a wrong room
 
 
 def _norm(word: str) -> str:
@@ -84,30 +117,56 @@ def _norm(word: str) -> str:
     return SYNONYMS.get(w, w)
 
 
+def _objects(text: str) -> list[str]:
+    found = []
+    for w in re.findall(r"[a-z]+(?: machine)?", text.lower()):
+        n = _norm(w)
+        if n in KNOWN_OBJECTS and n not in found:
+            found.append(n)
+    return found
+
+
 def parse_plan(instruction: str) -> list[Sentence]:
     sentences = [s.strip() for s in re.split(r"(?<=[.!?])\s+", instruction.strip()) if s.strip()]
     plan = []
     for i, s in enumerate(sentences):
         low = s.lower()
-        words = re.findall(r"[a-z]+(?: machine)?", low)
-        found = []
-        for w in words:
-            n = _norm(w)
-            if n in KNOWN_OBJECTS and n not in found:
-                found.append(n)
+        # "..., passing the X on your right and the Y ahead" -> X, Y are passed, not targets
+        parts = re.split(r",?\s*passing\b", low, maxsplit=1)
+        main, passed = parts[0], (parts[1] if len(parts) > 1 else "")
+        passed = re.split(r"\band (?:stop|walk|go|turn)\b", passed)[0]
+        landmarks = [o for o in _objects(main) if o != "door"]
+        passing = [o for o in _objects(passed) if o not in landmarks]
         side = None
-        m = re.search(r"turn (left|right|around)", low) or re.search(r"door on your (left|right)", low)
+        m = re.search(r"door on your (left|right)", low) or re.search(r"turn (left|right|around)", low)
         if m:
             side = m.group(1)
         elif "straight" in low:
             side = "straight"
         is_goal = low.startswith("stop") or i == len(sentences) - 1
-        plan.append(Sentence(s, found, side, is_goal))
+        if low.startswith("stop") or " stop " in low:
+            kind = "goal"
+        elif re.search(r"door on your (left|right)", low):
+            kind = "side_door"
+        elif re.search(r"\b(walk out of|leave|exit)\b", low):
+            kind = "leave"
+        elif "hallway" in low or "corridor" in low:
+            kind = "hall"
+        elif re.search(r"\binto the\b", low) or "doorway" in low:
+            kind = "into"
+        else:
+            kind = "toward"
+        plan.append(Sentence(s, landmarks, passing, side, is_goal, kind))
     return plan
 
 
 def parse_prompt(prompt: Prompt) -> tuple[str, list[str], str, dict[int, list[Seen]]]:
-    instruction, history, assistance = "", [], ""
+    instruction, history, assistance, _, views = parse_prompt_full(prompt)
+    return instruction, history, assistance, views
+
+
+def parse_prompt_full(prompt: Prompt):
+    instruction, history, assistance, map_text = "", [], "", ""
     views: dict[int, list[Seen]] = {}
     for b in prompt.blocks:
         if not isinstance(b, TextBlock):
@@ -119,13 +178,15 @@ def parse_prompt(prompt: Prompt) -> tuple[str, list[str], str, dict[int, list[Se
             history = [ln for ln in t.splitlines()[1:] if re.match(r"^\d+\.", ln)]
         elif t.startswith("## Navigation Assistance"):
             assistance = t
+        elif t.startswith("## Map of visited places"):
+            map_text = t
         else:
             m = _VIEW_RE.match(t.strip())
             if m:
                 heading = int(m.group(1))
                 views[heading] = [Seen(g[0].strip(), float(g[1]), float(g[2]), float(g[3]), float(g[4]), float(g[5]))
                                   for g in _LABEL_RE.findall(m.group(2))]
-    return instruction, history, assistance, views
+    return instruction, history, assistance, map_text, views
 
 
 def latest_hint(assistance: str) -> tuple[int, str] | None:
@@ -142,9 +203,9 @@ def latest_hint(assistance: str) -> tuple[int, str] | None:
 def last_move(history: list[str]) -> tuple[int, float] | None:
     """(view, metres travelled) of the most recent walking step in the history, if any."""
     for line in reversed(history):
-        m = re.search(r"in the \w+ view \((\d+)\)(?:, travelled ([0-9.]+) m)?", line)
+        m = _MOVE_RE.search(line)
         if m:
-            return int(m.group(1)), float(m.group(2) or 0.0)
+            return int(m.group(3)), float(m.group(4) or 0.0)
         if "stop" in line.lower() or "stayed in place" in line.lower():
             return None
     return None
@@ -157,116 +218,366 @@ def v_for_distance(d: float) -> float:
     return float(min(0.97, 0.5 + 0.5 * math.tan(below) / math.tan(half)))
 
 
+def u_angle(u: float) -> float:
+    """Angle (rad, left positive) of image column u off the view's centre."""
+    return math.atan((0.5 - u) * 2.0 * _TAN_H)
+
+
+def _wrap(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
 class OfflineMllm:
     """Deterministic stand-in for an MLLM (backend ``offline``). One instance per episode."""
 
     name = "offline"
-    model = "offline-rules-v1"
+    model = "offline-rules-v2"
 
-    def __init__(self, stop_percent: float = 12.0, approach_percent: float = 6.0, phase_patience: int = 2):
+    def __init__(self, stop_percent: float = 12.0, approach_percent: float = 6.0, phase_patience: int = 3,
+                 far_goal_m: float = 2.6):
         self.stop_percent = stop_percent
         self.approach_percent = approach_percent
         self.phase_patience = phase_patience
+        self.far_goal_m = far_goal_m  # the hint's goal farther than this from here: not the goal
         self.mem = _Memory()
         self.last_latency_s = 0.0
 
     def complete(self, prompt: Prompt) -> str:
-        instruction, history, assistance, views = parse_prompt(prompt)
+        instruction, history, assistance, map_text, views = parse_prompt_full(prompt)
         if not views:
             return json.dumps({"reasoning": "No views in the prompt; holding.", "view": 0, "u": 0.5, "v": 0.9})
         mem = self.mem
         if instruction != mem.instruction:
             self.mem = mem = _Memory(instruction=instruction, plan=parse_plan(instruction))
         mem.steps += 1
-        self._last_move = last_move(history)
-        if self._last_move is not None:
-            mem.travel_since_hint += self._last_move[1]
+        self._last_move = last_move(history) if len(history) > mem.history_len else None
+        self._update_pose(mem, history, map_text)
         answer = self._decide(mem, views, latest_hint(assistance))
+        mem.last_answer = answer
+        mem.door_heading = answer.get("_door")
+        if mem.door_heading is not None:
+            mem.door_from = (mem.x, mem.y)
+            mem.door_bearing = _wrap(mem.yaw + math.radians(answer["view"]) + u_angle(answer["u"]))
+        else:
+            mem.door_from = mem.door_bearing = None
+        answer = {k: v for k, v in answer.items() if not k.startswith("_")}
         return json.dumps(answer)
+
+    # ---- where am I (own frame) -------------------------------------------------------------------
+    def _update_pose(self, mem: _Memory, history: list[str], map_text: str) -> None:
+        if len(history) > mem.history_len and mem.last_answer is not None and not mem.last_answer.get("stop"):
+            m = _MOVE_RE.search(history[-1])
+            if m:
+                u, view, d = float(m.group(1)), int(m.group(3)), float(m.group(4) or 0.0)
+                bearing = mem.yaw + math.radians(view) + u_angle(u)
+                mem.x += d * math.cos(bearing)
+                mem.y += d * math.sin(bearing)
+                if d > 0.3 or view != 0:
+                    mem.yaw = _wrap(bearing)  # the robot turns to face its target
+        mem.history_len = len(history)
+        here, head = _HERE_RE.search(map_text or ""), _HEADING_RE.search(map_text or "")
+        if here and head:  # a map in the prompt: its (odometry) coordinates are better than my guess
+            mem.x, mem.y, mem.yaw = float(here.group(1)), float(here.group(2)), math.radians(float(head.group(1)))
+        if mem.visited:
+            px, py = mem.visited[-1]
+            if math.hypot(mem.x - px, mem.y - py) >= 0.6:
+                mem.travel_dir = math.atan2(mem.y - py, mem.x - px)
+        mem.visited.append((mem.x, mem.y))
+
+    def _to_local(self, mem: _Memory, p: tuple[float, float]) -> tuple[float, float]:
+        """(distance, bearing left-positive) of an own-frame point from where I stand."""
+        dx, dy = p[0] - mem.x, p[1] - mem.y
+        return math.hypot(dx, dy), _wrap(math.atan2(dy, dx) - mem.yaw)
+
+    def _ahead(self, mem: _Memory, bearing: float, dist: float) -> tuple[float, float]:
+        a = mem.yaw + bearing
+        return mem.x + dist * math.cos(a), mem.y + dist * math.sin(a)
+
+    def _goal_far(self, mem: _Memory) -> float | None:
+        """How far the guide's goal is from here (None without a directional hint)."""
+        if mem.goal_est is None or mem.very_close:
+            return None
+        return self._to_local(mem, mem.goal_est)[0]
 
     # ---- policy --------------------------------------------------------------------------------
     def _decide(self, mem: _Memory, views: dict[int, list[Seen]], hint) -> dict:
         goal = next((s for s in mem.plan if s.is_goal), mem.plan[-1] if mem.plan else None)
-        goal_label = goal.landmarks[-1] if goal and goal.landmarks else None
+        goal_label = goal.landmarks[-1] if goal and goal.landmarks else (goal.passing[-1] if goal and goal.passing else None)
 
         # 1. a new hint from the guide
         if hint is not None and hint[0] != mem.last_hint_step:
             mem.last_hint_step = hint[0]
             h = parse_hint(hint[1])
             if h is not None and h.very_close:
+                mem.very_close, mem.goal_est = True, (mem.x, mem.y)
+                mem.phase = len(mem.plan) - 1
                 seen = self._best(views, goal_label)
-                if seen and seen[1].percent < self.stop_percent:
+                if seen and not (seen[0] == 0 and seen[1].percent >= self.stop_percent):
                     return self._go_to(mem, seen, goal_label, "The guide says I am very close; approaching the goal.")
                 return {"reasoning": "The guide says I am very close to the goal; stopping.", "stop": True}
             if h is not None and h.turn_deg is not None:
-                mem.phase = max(mem.phase, len(mem.plan) - 1)  # the guide overrides the instruction
-                mem.steps_in_phase = 0
+                mem.very_close = False
+                turn = math.radians(h.turn_deg)
+                dist = h.distance_m if h.distance_m is not None else 3.0
+                mem.goal_est = self._ahead(mem, turn, dist)
                 view, u = self._heading_to_view(h.turn_deg)
-                d = min(h.distance_m or 2.0, 2.5)
-                mem.hint_heading, mem.hint_steps_left = 0, 1
-                mem.hint_far_m = h.distance_m or 0.0
-                mem.travel_since_hint = 0.0
+                d = min(dist, 2.5)
                 mem.approached = None
-                return {"reasoning": f"Following the guide: turn {h.direction} about {h.angle_deg:.0f} degrees "
-                                     f"and walk about {d:.1f} m.", "view": view, "u": u, "v": v_for_distance(d)}
-
-        # 2. the goal object
-        final_phase = mem.phase >= len(mem.plan) - 1
-        seen_goal = self._best(views, goal_label)
-        if goal_label and seen_goal and (final_phase or mem.phase >= len(mem.plan) - 2):
-            heading, s = seen_goal
-            near = heading == 0 and (s.percent >= self.stop_percent or mem.approached == goal_label and s.percent >= 4)
-            # the guide said the goal is farther than what I have walked since: this one is not it
-            doubt = mem.hint_far_m > 3.0 and mem.travel_since_hint < mem.hint_far_m - 2.5
-            if near and not doubt:
-                return {"reasoning": f"The {goal_label} is right in front of me; the instruction ends here.", "stop": True}
-            if near and doubt:
-                mem.approached = None
-                return self._explore(mem, None, views)
-            mem.phase = len(mem.plan) - 1
-            return self._go_to(mem, seen_goal, goal_label, f"I can see the {goal_label} where the instruction ends.")
-
-        # keep going the way the guide pointed for a step
-        if mem.hint_steps_left > 0 and not self._stuck_on(0):
-            mem.hint_steps_left -= 1
-            mem.approached = None
-            return {"reasoning": "Continuing in the direction the guide gave.", "view": 0, "u": 0.5, "v": v_for_distance(2.0)}
+                if dist > self.far_goal_m:
+                    mem.wrong_room = self._near_goal_object(views, goal_label)
+                return {"reasoning": f"Following the guide: turn {h.direction} about {h.angle_deg or 0:.0f} degrees "
+                                     f"and walk; the goal should be about {dist:.1f} m that way.",
+                        "view": view, "u": u, "v": v_for_distance(d)}
 
         if not mem.plan:
             return self._explore(mem, None, views)
+        far = self._goal_far(mem)
+
+        # 2. the goal object, once the route part is done (or the sentence walks right to it)
         sentence = mem.plan[min(mem.phase, len(mem.plan) - 1)]
-        # 3. the current sentence's landmarks (the first not yet reached)
+        route_done = sentence.kind in ("goal", "toward") or mem.phase >= len(mem.plan) - 1
+        seen_goal = self._best(views, goal_label, exclude=self._rejected_views(mem, views, goal_label))
+        if goal_label and seen_goal and route_done and not mem.wrong_room:
+            heading, s = seen_goal
+            near = heading == 0 and (s.percent >= self.stop_percent or (mem.approached == goal_label and s.percent >= 4))
+            if near and (far is None or far <= self.far_goal_m):
+                return {"reasoning": f"The {goal_label} is right in front of me; the instruction ends here.", "stop": True}
+            if near:
+                # the guide said the goal is farther: a look-alike room; go back out and on
+                mem.rejected.append(self._ahead(mem, 0.0, 1.0))
+                mem.wrong_room = True
+            else:
+                mem.phase = len(mem.plan) - 1
+                return self._go_to(mem, seen_goal, goal_label, f"I can see the {goal_label} where the instruction ends.")
+
+        if mem.wrong_room:
+            return self._leave_wrong_room(mem, views, far)
+
+        # 3. the current sentence
+        if sentence.kind in ("leave", "into"):
+            return self._through_door(mem, sentence, views)
+        if sentence.kind in ("hall", "side_door"):
+            nxt = mem.plan[mem.phase + 1] if mem.phase + 1 < len(mem.plan) else None
+            if sentence.kind == "hall":
+                if mem.steps_in_phase == 0 and sentence.side in ("left", "right"):
+                    mem.steps_in_phase += 1
+                    return self._turn_to_open(mem, views, VIEW_FOR_SIDE[sentence.side], "Turning into the hallway.")
+                if nxt is not None and nxt.kind == "side_door":
+                    self._advance(mem)  # walk down the hallway while looking for the door
+                    return self._side_door(mem, nxt, views, far)
+                if nxt is not None and nxt.kind == "into":
+                    mem.steps_in_phase += 1
+                    if mem.steps_in_phase > self.phase_patience:
+                        self._advance(mem)
+                    return self._walk_hall(mem, views, "Walking down the hallway.")
+                mem.steps_in_phase += 1
+                if mem.steps_in_phase > self.phase_patience:
+                    self._advance(mem)
+                return self._walk_hall(mem, views, "Walking down the hallway.")
+            return self._side_door(mem, sentence, views, far)
+        # toward / goal: the sentence's landmarks, else explore
         for label in sentence.landmarks:
-            if label == "door":
-                continue
             seen = self._best(views, label)
             if seen:
                 if mem.approached == label and (seen[1].percent >= self.approach_percent or seen[0] != 0):
-                    self._advance(mem)  # reached / passing it: next sentence
-                    return self._decide_next(mem, views)
+                    self._advance(mem)
+                    return self._decide(mem, views, None)
                 return self._go_to(mem, seen, label, f"Heading to the {label} mentioned in: '{sentence.text}'")
-        # 4. a door, when the sentence leaves or enters a room (on the named side if it names one)
-        low = sentence.text.lower()
-        if any(k in low for k in ("door", "walk out", "leave", "exit", "into the")):
-            side_view = VIEW_FOR_SIDE.get(sentence.side or "", None)
-            order = [h for h in (side_view, 0, 90, 270) if h is not None] if sentence.side in ("left", "right") else [0, 90, 270]
-            for heading in dict.fromkeys(order):
-                doors = [s for s in views.get(heading, []) if s.name == "door" and s.percent >= 1]
-                if doors and not self._stuck_on(heading):
-                    d = max(doors, key=lambda s: s.percent)
-                    mem.steps_in_phase += 1
-                    if d.percent >= 8 or mem.approached == "door":
-                        self._advance(mem)  # at the door: through it, on to the next sentence
-                    mem.approached = "door"
-                    return {"reasoning": f"Heading for the door: '{sentence.text}'",
-                            "view": heading, "u": d.u, "v": min(0.97, max(v_for_distance(2.0), d.v + 0.25))}
         mem.steps_in_phase += 1
-        if mem.steps_in_phase > self.phase_patience:
+        if mem.steps_in_phase > self.phase_patience and not sentence.is_goal:
             self._advance(mem)
         return self._explore(mem, sentence, views)
 
-    def _decide_next(self, mem: _Memory, views) -> dict:
-        return self._decide(mem, views, None)
+    # ---- doors ---------------------------------------------------------------------------------
+    def _doors(self, views, headings, min_percent: float = 1.0) -> list[tuple[int, Seen]]:
+        out = []
+        for h in headings:
+            for s in views.get(h, []):
+                if s.name == "door" and s.percent >= min_percent:
+                    out.append((h, s))
+        return out
+
+    def _door_target(self, heading: int, s: Seen, why: str, beyond: float = 3.0) -> dict:
+        u = 0.5 * (s.u_lo + s.u_hi) if s.u_hi - s.u_lo < 0.5 else s.u
+        return {"reasoning": why, "view": heading, "u": round(min(0.97, max(0.03, u)), 3),
+                "v": round(v_for_distance(beyond), 3), "_door": heading}
+
+    def _passed_door(self, mem: _Memory, views, min_travel: float = 1.0) -> bool:
+        """Walked toward the door of the last step and it is no longer ahead that way: through it."""
+        if mem.door_from is None or mem.door_bearing is None:
+            return False
+        dx, dy = mem.x - mem.door_from[0], mem.y - mem.door_from[1]
+        if math.hypot(dx, dy) < min_travel or math.cos(math.atan2(dy, dx) - mem.door_bearing) < 0.5:
+            return False
+        for h, s in self._doors(views, (0, 90, 270, 180), 2.0):
+            if abs(_wrap(mem.yaw + math.radians(h) + u_angle(s.u) - mem.door_bearing)) < math.radians(35):
+                return False  # still ahead
+        return True
+
+    def _through_door(self, mem: _Memory, sentence: Sentence, views) -> dict:
+        """Leave (or enter) a room through a door, then go on with the next sentence."""
+        # went through the door I was heading for
+        if self._passed_door(mem, views):
+            mem.entered_doors.append((mem.x, mem.y))
+            self._advance(mem)
+            mem.door_from = mem.door_bearing = None
+            return self._decide(mem, views, None)
+        mem.steps_in_phase += 1
+        if mem.steps_in_phase > 8:
+            self._advance(mem)
+            return self._decide(mem, views, None)
+        first = mem.steps_in_phase <= 2
+        side_view = VIEW_FOR_SIDE.get(sentence.side or "", 0)
+        if sentence.kind == "into":
+            order = (0, 90, 270)
+        elif first and sentence.side in ("left", "right", "around"):
+            order = (side_view, 0, 90, 270, 180)
+        else:
+            order = (0, 90, 270, 180)
+        cands = []
+        for h, s in self._doors(views, order):
+            if self._stuck_on(h) or self._near_entered(mem, h, s):
+                continue
+            score = s.percent + (6 if h == order[0] else 0) + (3 if h == mem.door_heading else 0) - (4 if h == 180 else 0)
+            if mem.goal_est is not None:
+                _, gb = self._to_local(mem, mem.goal_est)
+                db = math.radians(h) + u_angle(s.u)
+                score += 6 * math.cos(_wrap(db - gb))
+            cands.append((score, h, s))
+        if cands:
+            _, h, s = max(cands, key=lambda c: c[0])
+            return self._door_target(h, s, f"Heading through the door: '{sentence.text}'")
+        return self._explore(mem, sentence, views)
+
+    def _near_entered(self, mem: _Memory, heading: int, s: Seen) -> bool:
+        """A door in this direction is one I already went through into a wrong room."""
+        if not mem.rejected or not mem.entered_doors:
+            return False
+        p = self._ahead(mem, math.radians(heading) + u_angle(s.u), 1.5)
+        return any(math.dist(p, q) < 1.3 for q in mem.entered_doors[-1:]) and not mem.wrong_room
+
+    def _side_door(self, mem: _Memory, sentence: Sentence, views, far: float | None) -> dict:
+        """Walk down the hallway and turn through the first door on the named side."""
+        if mem.approached == "side door" and self._passed_door(mem, views, 1.2):
+            mem.entered_doors.append((mem.x, mem.y))
+            self._advance(mem)
+            mem.hall_dir = None
+            return self._decide(mem, views, None)
+        side = sentence.side if sentence.side in ("left", "right") else None
+        if side is None and mem.goal_est is not None:
+            side = "left" if self._to_local(mem, mem.goal_est)[1] > 0 else "right"
+        mem.steps_in_phase += 1
+        walk = mem.travel_dir if mem.travel_dir is not None else mem.yaw
+        sign = -1.0 if side == "right" else 1.0
+        cands: list[tuple[int, Seen]] = []
+        if side is not None:
+            for h, d in self._doors(views, (0, 90, 270, 180), 1.0):
+                if not 0.08 < d.u < 0.92:
+                    continue
+                rel = _wrap(mem.yaw + math.radians(h) + u_angle(d.u) - walk) * sign  # > 0: toward the side
+                if math.radians(50) <= rel <= math.radians(130) or (math.radians(20) <= rel < math.radians(50) and d.percent >= 2.5):
+                    cands.append((h, d))
+        for h, s in sorted(cands, key=lambda c: -c[1].percent):
+            bearing = math.radians(h) + u_angle(s.u)
+            door_xy = self._ahead(mem, bearing, 1.5)
+            if mem.rejected and any(math.dist(door_xy, q) < 1.6 for q in mem.entered_doors):
+                continue  # the door to the look-alike room I came out of
+            if mem.goal_est is not None and far is not None and far > self.far_goal_m:
+                # the guide's goal lies farther along the hallway than this door: not this one
+                gd, gb = self._to_local(mem, mem.goal_est)
+                along = gd * math.cos(gb)
+                if along > 2.0:
+                    continue
+            if self._stuck_on(h):
+                continue
+            mem.approached = "side door"
+            t = self._door_target(h, s, f"Taking the door on my {side}: '{sentence.text}'", beyond=2.5)
+            return t
+        mem.approached = None
+        return self._walk_hall(mem, views, f"Walking down the hallway, looking for the door on my {side or 'side'}.")
+
+    def _walk_hall(self, mem: _Memory, views, why: str) -> dict:
+        """Keep going along the open floor ahead (the hallway), or the way I decided to go."""
+        if mem.hall_dir is not None:
+            rel = _wrap(mem.hall_dir - mem.yaw)
+            if abs(rel) > math.radians(50):
+                view, u = self._heading_to_view(math.degrees(rel))
+                return {"reasoning": why, "view": view, "u": u, "v": v_for_distance(2.0)}
+        if mem.travel_dir is not None:
+            rel = math.degrees(_wrap(mem.travel_dir - mem.yaw))
+            view, u = self._heading_to_view(rel)
+            floor = next((s for s in views.get(view, []) if s.name == "floor"), None)
+            if floor is not None and floor.percent >= 8 and not self._stuck_on(view):
+                return {"reasoning": why, "view": view, "u": round(u, 3), "v": round(v_for_distance(3.0), 3)}
+        heads = (0, 90, 270) if not self._stuck_on(0) else (90, 270, 180)
+        best, best_score = None, -1e9
+        for h in heads:
+            floor = next((s for s in views.get(h, []) if s.name == "floor"), None)
+            if floor is None or self._stuck_on(h):
+                continue
+            far_floor = 0.5 - floor.v  # floor reaching high in the image: a long open stretch
+            score = floor.percent + 60 * far_floor + (25 if h == 0 else 0)
+            if score > best_score:
+                best, best_score = (h, floor), score
+        if best is None:
+            return self._explore(mem, None, views)
+        h, floor = best
+        return {"reasoning": why, "view": h, "u": round(min(0.9, max(0.1, floor.u)), 3),
+                "v": round(v_for_distance(3.0), 3)}
+
+    def _turn_to_open(self, mem: _Memory, views, heading: int, why: str) -> dict:
+        floor = next((s for s in views.get(heading, []) if s.name == "floor"), None)
+        u = floor.u if floor else 0.5
+        return {"reasoning": why, "view": heading, "u": round(min(0.9, max(0.1, u)), 3), "v": round(v_for_distance(2.5), 3)}
+
+    def _leave_wrong_room(self, mem: _Memory, views, far: float | None) -> dict:
+        """In a look-alike room: back out through its door toward the guide's goal, then on along the hallway."""
+        if self._passed_door(mem, views, 1.2):
+            if True:
+                mem.wrong_room = False
+                # out in the hallway: go on the way the guide's goal lies, take the next door on that side
+                if mem.goal_est is not None:
+                    gd, gb = self._to_local(mem, mem.goal_est)
+                    along = round(gb / (math.pi / 2)) * (math.pi / 2)
+                    mem.hall_dir = _wrap(mem.yaw + (along if abs(_wrap(gb - along)) < math.radians(60) else 0.0))
+                # back to the door sentence of the instruction
+                idx = next((i for i, s in enumerate(mem.plan) if s.kind == "side_door"),
+                           next((i for i, s in enumerate(mem.plan) if s.kind == "into"), mem.phase))
+                mem.phase, mem.steps_in_phase = idx, 1
+                return self._walk_hall(mem, views, "Back in the hallway; going on toward where the guide said the goal is.")
+        cands = []
+        for h, s in self._doors(views, (0, 90, 270, 180)):
+            if self._stuck_on(h):
+                continue
+            score = s.percent + (3 if h == mem.door_heading else 0)
+            if mem.goal_est is not None:
+                _, gb = self._to_local(mem, mem.goal_est)
+                score += 2 * math.cos(_wrap(math.radians(h) + u_angle(s.u) - gb))
+            cands.append((score, h, s))
+        if cands:
+            _, h, s = max(cands, key=lambda c: c[0])
+            return self._door_target(h, s, f"The guide says the goal is about {far or 0:.1f} m away, not here: "
+                                           "this is a look-alike room. Leaving it through the door.")
+        return self._explore(mem, None, views, avoid_goal_object=True)
+
+    # ---- helpers -------------------------------------------------------------------------------
+    def _near_goal_object(self, views, label: str | None) -> bool:
+        seen = self._best(views, label)
+        return bool(seen and seen[1].percent >= 4)
+
+    def _rejected_views(self, mem: _Memory, views, label: str | None) -> set[int]:
+        """Views whose goal-label object lies where I already found a look-alike."""
+        out = set()
+        if not mem.rejected or not label:
+            return out
+        for h, lst in views.items():
+            for s in lst:
+                if _norm(s.name) == label:
+                    for dist in (1.0, 2.0, 3.0):
+                        p = self._ahead(mem, math.radians(h) + u_angle(s.u), dist)
+                        if any(math.dist(p, q) < 1.2 for q in mem.rejected):
+                            out.add(h)
+        return out
 
     def _advance(self, mem: _Memory) -> None:
         mem.phase = min(mem.phase + 1, max(0, len(mem.plan) - 1))
@@ -278,7 +589,8 @@ class OfflineMllm:
         lm = getattr(self, "_last_move", None)
         return lm is not None and lm[0] == heading and lm[1] < 0.3
 
-    def _explore(self, mem: _Memory, sentence: Sentence | None, views: dict[int, list[Seen]] | None = None) -> dict:
+    def _explore(self, mem: _Memory, sentence: Sentence | None, views: dict[int, list[Seen]] | None = None,
+                 avoid_goal_object: bool = False) -> dict:
         mem.approached = None
         wanted = VIEW_FOR_SIDE.get(sentence.side, 0) if sentence and sentence.side and mem.steps_in_phase <= 1 else 0
         best, best_score = None, -1e9
@@ -286,7 +598,13 @@ class OfflineMllm:
             floor = next((s for s in (views or {}).get(heading, []) if s.name == "floor"), None)
             if floor is None or self._stuck_on(heading):
                 continue
-            score = floor.percent + (15 if heading == wanted else 0) + (5 if heading == 0 else 0) - (10 if heading == 180 else 0)
+            target = self._ahead(mem, math.radians(heading) + u_angle(floor.u), 2.0)
+            novelty = min((math.dist(target, p) for p in mem.visited[:-1]), default=3.0)
+            score = (floor.percent + (15 if heading == wanted else 0) + (5 if heading == 0 else 0)
+                     - (10 if heading == 180 else 0) + 6 * min(novelty, 2.0))
+            if mem.goal_est is not None:
+                _, gb = self._to_local(mem, mem.goal_est)
+                score += 10 * math.cos(_wrap(math.radians(heading) + u_angle(floor.u) - gb))
             if score > best_score:
                 best, best_score = (heading, floor), score
         if best is None:
@@ -295,8 +613,8 @@ class OfflineMllm:
                     "v": v_for_distance(1.5)}
         heading, floor = best
         why = (f"The instruction says to go {sentence.side}; walking into the open floor that way."
-               if heading == wanted and heading != 0 else "Nothing from the instruction in sight; walking into the open floor.")
-        return {"reasoning": why, "view": heading, "u": round(floor.u, 3),
+               if sentence and heading == wanted and heading != 0 else "Nothing from the instruction in sight; walking into the open floor.")
+        return {"reasoning": why, "view": heading, "u": round(min(0.9, max(0.1, floor.u)), 3),
                 "v": round(max(v_for_distance(3.0), floor.v - 0.12), 3)}
 
     def _go_to(self, mem: _Memory, seen: tuple[int, Seen], label: str, why: str) -> dict:
@@ -307,11 +625,13 @@ class OfflineMllm:
         return {"reasoning": why, "view": heading, "u": round(s.u, 3), "v": round(v, 3)}
 
     @staticmethod
-    def _best(views: dict[int, list[Seen]], label: str | None) -> tuple[int, Seen] | None:
+    def _best(views: dict[int, list[Seen]], label: str | None, exclude: set[int] = frozenset()) -> tuple[int, Seen] | None:
         if not label:
             return None
         best = None
         for heading in (0, 90, 270, 180):  # prefer what is ahead, then the sides
+            if heading in exclude:
+                continue
             for s in views.get(heading, []):
                 if _norm(s.name) == label and (best is None or s.percent > best[1].percent + (2 if heading else 0)):
                     best = (heading, s)
@@ -325,6 +645,6 @@ class OfflineMllm:
             rel = (t - heading + 180.0) % 360.0 - 180.0
             if abs(rel) <= 45.0:
                 # u grows to the right: a direction to the left of the view centre has u < 0.5
-                u = 0.5 - 0.5 * math.tan(math.radians(rel)) / math.tan(math.radians(HFOV_DEG / 2))
+                u = 0.5 - 0.5 * math.tan(math.radians(rel)) / _TAN_H
                 return heading, float(min(0.95, max(0.05, u)))
         return 0, 0.5
