@@ -286,6 +286,8 @@ class OdometryConfig(_Section):
     icp_yaw_noise: float = Field(0.002, gt=0.0, description="rad, std of an ICP step's yaw")
     icp_yaw_scale_noise: float = Field(0.05, ge=0.0, description="std of an ICP step's yaw per rad turned (noisy "
                                        "depth makes ICP under-rotate in turns)")
+    reanchor_distance: float = Field(20.0, gt=0.0, description="m of ICP travel after which its map-anchored position "
+                                     "is re-referenced (long baselines carry heading: 5 m cost 0.6 deg on the bench)")
     estimate_leg_bias: bool = True  # estimate the leg scale error and the gyro yaw-rate bias online
     scale_walk: float = Field(0.002, ge=0.0, description="1/sqrt(s), random walk of the leg scale correction")
     bias_walk: float = Field(0.0005, ge=0.0, description="rad/s/sqrt(s), random walk of the yaw-rate bias")

@@ -17,10 +17,15 @@ Pipeline (see docs/odometry.md)
    counted by reason. After a rejected step the kiss-icp map (which already absorbed the frame) is
    dropped and rebuilt from the next frame.
 4. An EKF over the planar pose (x, y, yaw), the leg scale correction ``k`` and the gyro yaw-rate bias
-   ``b``, with one cloned pose (stochastic cloning) at the last registered frame, takes the leg
-   increments as its process model and each ICP step (relative pose between two registered frames)
-   as a measurement. ICP thus corrects the drifting IMU yaw and the leg scale error, and learns
-   them, so that the leg-only fallback during degenerate stretches drifts less.
+   ``b`` takes the leg increments as its process model. Two more poses ride along: a clone of the
+   pose at the last registered frame and the pose at which the current kiss-icp map was seeded.
+   Each registered frame gives one 3-D measurement: kiss-icp's position *in its map* since the
+   seed (map-anchored, so it does not accumulate step errors, and over a long baseline it also pins
+   the heading) and kiss-icp's yaw *step* since the last frame (noise growing with the angle turned:
+   under range noise ICP under-rotates in turns, where the gyro is better). ICP thus corrects the
+   drifting IMU yaw and the leg scale error, and the filter learns both, so that the leg-only
+   fallback during degenerate stretches drifts less. The filter runs at frame capture time
+   (``frame_latency_s``); outputs add the newest leg increment.
 5. At reasoning steps the caller may pass all four views (:meth:`DepthOdometry.update_views`):
    they are merged into one 360-degree base-frame cloud and registered as one denser frame.
 
@@ -437,6 +442,10 @@ class DepthOdometry:
         self._ekf.update(z_map, z, travelled)
         self._ekf.clone()
         self._icp_travelled = travelled
+        if travelled >= self.cfg.reanchor_distance:
+            # bound the growth of the map-anchored position's noise on long runs: re-reference it here
+            self._icp_seed, self._icp_travelled = icp_pose, 0.0
+            self._ekf.set_map_origin()
         self._icp_pose_prev, self._icp_time_prev = icp_pose, float(time)
         self.stats.fused += 1
         return self._result(time, True, None, n, ms, z)
