@@ -217,9 +217,9 @@ def test_under_drift_the_fused_estimate_beats_leg_only():
         err = lambda e: (np.linalg.norm(e[:2] - truth[:2]), abs(math.degrees(math.remainder(e[2] - truth[2], math.tau))))
         (ep_f, ey_f), (ep_l, ey_l) = err(fused), err(legp)
         assert ep_l > 0.1 and ey_l > 1.0  # the injected drift is real
-        assert ep_f < 0.5 * ep_l and ey_f < 0.5 * ey_l, (fused, legp, truth)
+        assert ep_f < 0.3 * ep_l and ey_f < 0.3 * ey_l, (fused, legp, truth)
         assert odo.stats.fused >= len(poses) - 1 - odo.stats.degenerate_frames - 1
-        assert odo.leg_scale < 1.0  # it learnt that the legs over-report distance
+        assert odo.leg_scale == pytest.approx(1 / 1.05, abs=0.02)  # it learnt that the legs over-report distance
     finally:
         sim.close()
 
