@@ -7,6 +7,7 @@ The walking robot is what ``t2e bench odometry`` measures.
 
 from __future__ import annotations
 
+import itertools
 import math
 import subprocess
 import sys
@@ -16,9 +17,20 @@ import numpy as np
 import pytest
 
 from talk2escape.config import OdometryConfig, RunConfig
-from talk2escape.perception.depth_odometry import DepthOdometry, between, compose, planar, pose2d_to_matrix
-from talk2escape.perception.pointcloud import (CloudParams, backproject, camera_to_body, depth_to_body_cloud,
-                                               remove_self, voxel_downsample)
+from talk2escape.perception.depth_odometry import (
+    DepthOdometry,
+    between,
+    compose,
+    pose2d_to_matrix,
+)
+from talk2escape.perception.pointcloud import (
+    CloudParams,
+    backproject,
+    camera_to_body,
+    depth_to_body_cloud,
+    remove_self,
+    voxel_downsample,
+)
 from talk2escape.robot.interface import CameraIntrinsics, View
 from talk2escape.robot.sim import SimGo2
 from talk2escape.sim.payload import SERVO_JOINT
@@ -56,7 +68,7 @@ def frame_at(sim: SimGo2, pose, t: float, servo: float = 0.0):
 
 def scripted_path(length: float = 3.0, step: float = 0.1, turn_deg: float = 20.0) -> list[np.ndarray]:
     """Down the corridor from x = 1 m, turning gently left over the last third (10 Hz at <= 1 m/s)."""
-    poses, n = [], int(round(length / step))
+    poses, n = [], round(length / step)
     p = np.array([1.0, 0.0, 0.0])
     for i in range(n + 1):
         poses.append(p.copy())
@@ -68,7 +80,7 @@ def scripted_path(length: float = 3.0, step: float = 0.1, turn_deg: float = 20.0
 def drifting_leg(poses: list[np.ndarray], scale: float, yaw_bias: float, dt: float) -> list[np.ndarray]:
     """Leg odometry that integrates the true increments with a scale error and a yaw-rate bias."""
     leg = [poses[0].copy()]
-    for a, b in zip(poses[:-1], poses[1:]):
+    for a, b in itertools.pairwise(poses):
         d = between(a, b)
         leg.append(compose(leg[-1], np.array([scale * d[0], scale * d[1], d[2] + yaw_bias * dt])))
     return leg
@@ -136,7 +148,7 @@ def test_kiss_icp_recovers_a_scripted_camera_trajectory(sim):
         else:
             assert r.used, r
             icp_traj = compose(icp_traj, r.icp_step)
-    dist = sum(np.linalg.norm(b[:2] - a[:2]) for a, b in zip(poses[:-1], poses[1:]))
+    dist = sum(np.linalg.norm(b[:2] - a[:2]) for a, b in itertools.pairwise(poses))
     err = np.linalg.norm(icp_traj[:2] - poses[-1][:2])
     assert err / dist < 0.03, (icp_traj, poses[-1])
     assert abs(math.degrees(icp_traj[2] - poses[-1][2])) < 1.5

@@ -29,7 +29,13 @@ import time
 import numpy as np
 
 from talk2escape.config import RunConfig
-from talk2escape.perception.depth_odometry import DepthOdometry, between, compose, planar, wrap
+from talk2escape.perception.depth_odometry import (
+    DepthOdometry,
+    between,
+    compose,
+    planar,
+    wrap,
+)
 
 STAND_S = 1.0  # s standing before the odometry starts (the controller settles)
 SETTLE_S = 1.0  # s standing after arrival before the final pose is taken
@@ -127,7 +133,7 @@ def run_odometry_bench(cfg: RunConfig, details: bool = False) -> dict:
         sim.write_command(ctrl.update(sim.read_state()))
         sim.step()
 
-    for _ in range(int(round(STAND_S / sim.dt))):
+    for _ in range(round(STAND_S / sim.dt)):
         step()
     est = ctrl.estimate
     leg0 = planar(_matrix(est.pos, est.R))
@@ -203,7 +209,7 @@ def run_odometry_bench(cfg: RunConfig, details: bool = False) -> dict:
                          "pushes": sim.faults.stats.pushes if sim.faults else 0,
                          "dropped_frames": sim.faults.stats.dropped_frames if sim.faults else 0},
             "final_gt": [round(float(v), 3) for v in gt1],
-            "route_driver": "pure pursuit on the fused estimate (lookahead %.2f m, %.2f m/s)" % (LOOKAHEAD, CRUISE),
+            "route_driver": f"pure pursuit on the fused estimate (lookahead {LOOKAHEAD:.2f} m, {CRUISE:.2f} m/s)",
         }
     sim.close()
     return result

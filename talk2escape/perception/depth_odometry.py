@@ -39,13 +39,18 @@ import copy
 import math
 import time as _time
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
 from talk2escape.config import OdometryConfig
-from talk2escape.perception.pointcloud import CloudParams, depth_to_body_cloud, transform_points, voxel_downsample
+from talk2escape.perception.pointcloud import (
+    CloudParams,
+    depth_to_body_cloud,
+    transform_points,
+    voxel_downsample,
+)
 from talk2escape.robot.interface import CameraFrame, View
 
 _LEG_HISTORY = 500  # leg poses kept for matching frames to their capture time
@@ -140,7 +145,7 @@ class _PlanarEkf:
         P[4, 4] = cfg.bias_prior ** 2 if cfg.estimate_leg_bias else 0.0
         self.P = P
 
-    def copy(self) -> "_PlanarEkf":
+    def copy(self) -> _PlanarEkf:
         e = copy.copy(self)
         e.s, e.P = self.s.copy(), self.P.copy()
         return e
