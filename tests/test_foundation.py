@@ -158,7 +158,7 @@ def test_depth_and_back_projection_hit_the_wall(marker_views):
     for (row, col) in [(60, 100), (80, 220), (40, 160)]:
         d = float(v.depth[row, col])
         assert d > 0 and v.segmentation[row, col] == v.frame.labels.index("wall")
-        ray_cam = np.array([(col + 0.5 - K.cx) / K.fx, (row + 0.5 - K.cy) / K.fy, 1.0])
+        ray_cam = np.array([(col - K.cx) / K.fx, (row - K.cy) / K.fy, 1.0])
         ray_w = T[:3, :3] @ ray_cam
         t = (3.0 - T[0, 3]) / ray_w[0]  # ray parameter where it meets x = 3.0 (z_cam = t)
         assert d == pytest.approx(t, rel=0.01)

@@ -30,7 +30,9 @@ def test_back_projection_lands_on_the_world_point(demo_views):
     T = np.linalg.inv(front.pose_world)
     pc = T[:3, :3] @ p_world + T[:3, 3]
     K = front.intrinsics
-    u, v = (K.fx * pc[0] / pc[2] + K.cx) / K.width, (K.fy * pc[1] / pc[2] + K.cy) / K.height
+    # OpenCV pixel coordinates -> the grid's normalised coordinates (u = col / (W - 1))
+    u = (K.fx * pc[0] / pc[2] + K.cx) / (K.width - 1)
+    v = (K.fy * pc[1] / pc[2] + K.cy) / (K.height - 1)
     p, hit = backproject_uv(front, u, v, floor_z=0.0)
     assert hit and np.linalg.norm(p - p_world) < 0.05
     # a pixel in the left view lands in the +y half of the room

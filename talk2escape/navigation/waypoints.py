@@ -56,8 +56,10 @@ class Waypoint:
 
 def pixel_of(view: View, u: float, v: float) -> tuple[int, int]:
     K = view.intrinsics
-    col = int(np.clip(round(u * K.width - 0.5), 0, K.width - 1))
-    row = int(np.clip(round(v * K.height - 0.5), 0, K.height - 1))
+    # the grid drawn for the model (perception/prompt_views.py) puts u = 0 and u = 1 on the centres
+    # of the first and last pixel columns
+    col = int(np.clip(round(u * (K.width - 1)), 0, K.width - 1))
+    row = int(np.clip(round(v * (K.height - 1)), 0, K.height - 1))
     return row, col
 
 
@@ -88,7 +90,7 @@ def backproject_uv(view: View, u: float, v: float, floor_z: float,
     patch = view.depth[r0:r1, c0:c1]
     hits = patch[patch > 0]
     T = view.pose_odom
-    ray_cam = np.array([(col + 0.5 - K.cx) / K.fx, (row + 0.5 - K.cy) / K.fy, 1.0])
+    ray_cam = np.array([(col - K.cx) / K.fx, (row - K.cy) / K.fy, 1.0])
     if len(hits):
         d = float(view.depth[row, col]) if view.depth[row, col] > 0 else float(np.median(hits))
         return T[:3, :3] @ (ray_cam * d) + T[:3, 3], True

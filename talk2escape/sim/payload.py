@@ -24,10 +24,14 @@ HORN_BODY_MASS = 0.012  # the horn and bracket; most of the payload mass is serv
 
 
 def camera_intrinsics_px(cfg: CameraConfig) -> tuple[float, float, float, float]:
-    """Pinhole (fx, fy, cx, cy) in pixels for the configured resolution and fields of view."""
+    """Pinhole (fx, fy, cx, cy) in pixels for the configured resolution and fields of view.
+
+    OpenCV convention: pixel (col, row) has its centre at integer coordinates, so the principal point
+    of a centred optical axis is ((W - 1) / 2, (H - 1) / 2).
+    """
     fx = 0.5 * cfg.width / math.tan(math.radians(cfg.hfov_deg) / 2)
     fy = 0.5 * cfg.height / math.tan(math.radians(cfg.vfov_deg) / 2)
-    return fx, fy, 0.5 * cfg.width, 0.5 * cfg.height
+    return fx, fy, 0.5 * (cfg.width - 1), 0.5 * (cfg.height - 1)
 
 
 def payload_mass(servo: ServoConfig, camera: CameraConfig) -> float:
