@@ -51,7 +51,9 @@ def run(
     if cfg.dialogue.trigger == "human":
         from talk2escape.dialogue.human import HumanChannel
 
-        human = HumanChannel(timeout_s=cfg.dialogue.human_timeout_s, intervene_timeout_s=cfg.dialogue.human_poll_timeout_s)
+        # questions go to stderr so that --json output on stdout stays one clean object
+        human = HumanChannel(stdout=sys.stderr, timeout_s=cfg.dialogue.human_timeout_s,
+                             intervene_timeout_s=cfg.dialogue.human_poll_timeout_s)
 
     def progress(msg: str) -> None:
         print(f"[t2e run ep{ep.episode_id}] {msg}", file=sys.stderr, flush=True)
