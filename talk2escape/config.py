@@ -233,6 +233,7 @@ class TrackerConfig(_Section):
     max_yaw_jerk: float = Field(8.0, gt=0.0, description="rad/s^3 (ruckig)")
     goal_tolerance: float = Field(0.08, gt=0.0, description="m; arrival radius in the odometry frame")
     arrive_speed: float = Field(0.06, gt=0.0, description="m/s; arrival also needs the command this slow")
+    corner_radius: float = Field(0.3, gt=0.0, description="m; when following a path, the next corner is taken this close")
     yaw_tolerance: float = Field(0.15, gt=0.0, description="rad, when a goal yaw is given")
     face_target_beyond: float = Field(0.5, gt=0.0, description="m; farther than this the robot faces the target")
     w_pos: float = 4.0

@@ -66,3 +66,19 @@ def test_topological_graph_merges_within_delta():
     assert g.visit([1.0, 0.0]) == 1
     assert g.visit([0.1, 0.1]) == 0
     assert g.visits == {0: 3, 1: 1} and g.edges == {(0, 1)}
+
+
+def test_waypoint_path_goes_around_obstacles(demo_views):
+    from talk2escape.navigation.geodesic import OccupancyGrid, line_of_sight
+    from talk2escape.navigation.waypoints import WaypointParams
+
+    robot, views = demo_views
+    params = WaypointParams(max_step=6.0)
+    free = FreeSpace(views, np.zeros(2), params)
+    # the wall behind the sofa: the reachable point is beside the sofa, the path bends around it
+    wp = waypoint_from_answer(views, 0, 0.5, 0.3, np.zeros(2), params, free)
+    assert wp.path is not None and np.allclose(wp.path[0], 0.0) and np.allclose(wp.path[-1], wp.xy)
+    blocked = OccupancyGrid(~free.traversable, free.grid_origin, params.resolution)
+    for a, b in zip(wp.path[:-1], wp.path[1:]):
+        assert line_of_sight(blocked, a, b)  # every leg of the path is clear of (inflated) obstacles
+    assert not line_of_sight(blocked, wp.path[0], [2.4, 0.0])  # while the sofa itself is not

@@ -129,6 +129,36 @@ def line_of_sight(grid: OccupancyGrid, a: Sequence[float], b: Sequence[float]) -
     return bool(np.all(grid.is_free(a + t * (b - a))))
 
 
+def string_pull(grid: OccupancyGrid, pts: np.ndarray) -> np.ndarray:
+    """Greedy line-of-sight shortening of a free polyline (keeps first and last points)."""
+    pts = np.asarray(pts, dtype=float)
+    if len(pts) <= 2:
+        return pts.copy()
+    out = [pts[0]]
+    i = 0
+    n = len(pts)
+    while i < n - 1:
+        if line_of_sight(grid, pts[i], pts[-1]):
+            out.append(pts[-1])
+            break
+        # farthest j reachable in a straight line, found by exponential then binary search on
+        # the first failure (visibility along a shortest path is almost always monotone)
+        lo, step = i + 1, 1
+        while lo + step < n and line_of_sight(grid, pts[i], pts[lo + step]):
+            lo += step
+            step *= 2
+        hi = min(n - 1, lo + step)
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if line_of_sight(grid, pts[i], pts[mid]):
+                lo = mid
+            else:
+                hi = mid
+        out.append(pts[lo])
+        i = lo
+    return np.array(out)
+
+
 def path_length(path: np.ndarray | Sequence[Sequence[float]]) -> float:
     """Sum of Euclidean steps of a polyline (N, 2|3)."""
     p = np.asarray(path, dtype=float)
@@ -263,30 +293,5 @@ class GeodesicMap:
         return np.array([self.distance(p, goal) for p in points])
 
     def string_pull(self, pts: np.ndarray) -> np.ndarray:
-        """Greedy line-of-sight shortening of a free polyline (keeps first and last points)."""
-        pts = np.asarray(pts, dtype=float)
-        if len(pts) <= 2:
-            return pts.copy()
-        out = [pts[0]]
-        i = 0
-        n = len(pts)
-        while i < n - 1:
-            if line_of_sight(self.grid, pts[i], pts[-1]):
-                out.append(pts[-1])
-                break
-            # farthest j reachable in a straight line, found by exponential then binary search on
-            # the first failure (visibility along a shortest path is almost always monotone)
-            lo, step = i + 1, 1
-            while lo + step < n and line_of_sight(self.grid, pts[i], pts[lo + step]):
-                lo += step
-                step *= 2
-            hi = min(n - 1, lo + step)
-            while hi - lo > 1:
-                mid = (lo + hi) // 2
-                if line_of_sight(self.grid, pts[i], pts[mid]):
-                    lo = mid
-                else:
-                    hi = mid
-            out.append(pts[lo])
-            i = lo
-        return np.array(out)
+        """Greedy line-of-sight shortening of a free polyline on this map's grid."""
+        return string_pull(self.grid, pts)

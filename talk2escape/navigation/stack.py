@@ -31,6 +31,7 @@ class RobotStack:
         self.odometry = DepthOdometry(cfg.odometry) if cfg.navigation.depth_odometry else None
         self.tracker = PointToPointTracker(cfg.tracker, robot.dt)
         self.sweeping = False  # the camera is busy with a four-view sweep: no odometry frames
+        self._path: list[np.ndarray] = []  # corners still ahead when following a path
         self.frames_used = 0
         self._leg_T = np.eye(4)
 
@@ -72,7 +73,11 @@ class RobotStack:
         if self.sweeping:
             self.loco.set_command(0.0, 0.0, 0.0)
         else:
-            v = self.tracker.step(self.pose2d, state.time)
+            pose = self.pose2d
+            if self._path and np.linalg.norm(pose[:2] - self._current) < self.cfg.tracker.corner_radius:
+                self._current = self._path.pop(0)  # corner reached: on to the next (preempts)
+                self.tracker.set_target(*self._current)
+            v = self.tracker.step(pose, state.time)
             self.loco.set_command(*v)
         return cmd
 
@@ -86,14 +91,25 @@ class RobotStack:
 
     # ---- goals --------------------------------------------------------------------------------
     def go_to(self, x: float, y: float, yaw: float | None = None) -> None:
+        self._path = []
         self.tracker.set_target(x, y, yaw)
 
+    def follow(self, path: np.ndarray) -> None:
+        """Walk a polyline (odometry frame) corner by corner, so doorways are not cut diagonally."""
+        pts = [np.asarray(p, float) for p in np.asarray(path, float)[1:]]  # the first point is the robot
+        if not pts:
+            return
+        self._current = pts.pop(0)
+        self._path = pts
+        self.tracker.set_target(*self._current)
+
     def hold(self) -> None:
+        self._path = []
         self.tracker.cancel()
 
     @property
     def arrived(self) -> bool:
-        return self.tracker.status in (TrackerStatus.ARRIVED, TrackerStatus.IDLE)
+        return not self._path and self.tracker.status in (TrackerStatus.ARRIVED, TrackerStatus.IDLE)
 
     @property
     def fallen(self) -> bool:

@@ -22,7 +22,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.sparse.csgraph import dijkstra
 
-from talk2escape.navigation.geodesic import OccupancyGrid, _grid_graph
+from talk2escape.navigation.geodesic import OccupancyGrid, _grid_graph, string_pull
 from talk2escape.perception.pointcloud import backproject, camera_to_body, remove_self, transform_points
 from talk2escape.robot.interface import View
 
@@ -52,6 +52,7 @@ class Waypoint:
     depth_hit: bool  # the pixel had a depth return
     moved_m: float  # how far the reachability fix moved it
     path_m: float  # free-space path length from the robot
+    path: np.ndarray | None = None  # (N, 2) odometry frame: robot -> corners -> xy, around obstacles
 
 
 def pixel_of(view: View, u: float, v: float) -> tuple[int, int]:
@@ -167,6 +168,11 @@ class FreeSpace:
 
     def reachable_waypoint(self, robot_xy: np.ndarray, target_xy: np.ndarray) -> tuple[np.ndarray, float]:
         """The reachable free point nearest to ``target_xy``, cut to ``max_step`` of path."""
+        xy, length, _ = self.reachable_path(robot_xy, target_xy)
+        return xy, length
+
+    def reachable_path(self, robot_xy: np.ndarray, target_xy: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+        """Like :meth:`reachable_waypoint`, plus the free path to it shortened to its corners."""
         p = self.params
         n = self.free.shape[0]
         graph, index = _grid_graph(self.traversable, p.resolution)
@@ -195,10 +201,11 @@ class FreeSpace:
                                self.grid_origin[1] + (r + 0.5) * p.resolution])
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1) if len(pts) > 1 else np.zeros(0)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
-        if cum[-1] > p.max_step:
-            k = int(np.searchsorted(cum, p.max_step))
-            return pts[k], float(cum[k])
-        return pts[-1], float(cum[-1])
+        k = int(np.searchsorted(cum, p.max_step)) if cum[-1] > p.max_step else len(pts) - 1
+        pts = pts[:k + 1]
+        pts[0] = robot_xy
+        corners = string_pull(OccupancyGrid(~self.traversable, self.grid_origin, p.resolution), pts)
+        return pts[-1], float(cum[k]), corners
 
 
 def _to_cells(xy: np.ndarray, origin, n: int) -> np.ndarray:
@@ -225,9 +232,9 @@ def waypoint_from_answer(views: Sequence[View], view_heading: int, u: float, v: 
         raise ValueError(f"view {view_heading} is not among the captured views {sorted(by_heading)}")
     free = free or FreeSpace(views, robot_xy, params)
     raw, hit = backproject_uv(by_heading[view_heading], u, v, free.floor_z, params)
-    xy, path_m = free.reachable_waypoint(np.asarray(robot_xy, float), raw[:2])
+    xy, path_m, path = free.reachable_path(np.asarray(robot_xy, float), raw[:2])
     return Waypoint(xy=xy, raw=raw, view=view_heading, u=u, v=v, depth_hit=hit,
-                    moved_m=float(np.linalg.norm(xy - raw[:2])), path_m=path_m)
+                    moved_m=float(np.linalg.norm(xy - raw[:2])), path_m=path_m, path=path)
 
 
 class TopologicalGraph:

@@ -278,7 +278,10 @@ class EpisodeRunner:
                 free = FreeSpace(views, robot_xy, self.wp_params)
                 wp = waypoint_from_answer(views, answer.view, answer.u, answer.v, robot_xy, self.wp_params, free)
                 start_xy = self.gt_world()[:2]
-                self.stack.go_to(*wp.xy)
+                if wp.path is not None and len(wp.path) > 2:
+                    self.stack.follow(wp.path)  # around the corner of a doorway, not through its jamb
+                else:
+                    self.stack.go_to(*wp.xy)
                 self._run_until(self._step_done, nav.step_timeout_s)
                 travelled = float(np.linalg.norm(self.gt_world()[:2] - start_xy))
                 status = self.stack.tracker.status.value
@@ -290,6 +293,7 @@ class EpisodeRunner:
                 self.waypoints.append([float(wxy[0]), float(wxy[1])])
                 waypoint = {"odom_xy": wp.xy.tolist(), "world_xy": wxy.tolist(), "raw_odom": wp.raw.tolist(),
                             "depth_hit": wp.depth_hit, "moved_m": wp.moved_m, "path_m": wp.path_m,
+                            "corners": len(wp.path) - 2 if wp.path is not None else 0,
                             "status": status, "travelled_m": travelled}
             log = StepLog(step, self.robot.time, est.tolist(), gt.tolist(),
                           {"fire": decision.fire, "kind": decision.kind, "reason": decision.reason},

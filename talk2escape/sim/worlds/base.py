@@ -148,6 +148,16 @@ class OpenRoom:
         for i, (pos, size) in enumerate([((h, 0, 1.2), (0.05, h, 1.2)), ((-h, 0, 1.2), (0.05, h, 1.2)),
                                          ((0, h, 1.2), (h, 0.05, 1.2)), ((0, -h, 1.2), (h, 0.05, 1.2))]):
             add_box(spec.worldbody, "wall", i, pos=pos, half=size, rgba=colours[i])
-        # a few pillars break the symmetry of the room for the odometry
+        # a few pillars break the symmetry of the room, and pilasters at irregular spacing along the
+        # walls give the depth odometry structure to register against (a bare flat wall leaves the
+        # motion along it unobservable, as it would for kiss-icp on the real robot)
         for i, (x, y) in enumerate([(3.2, 3.2), (-3.2, 2.6), (2.4, -3.3)]):
             add_box(spec.worldbody, "pillar", i, pos=(x, y, 0.6), half=(0.15, 0.15, 0.6), rgba=(0.4, 0.4, 0.45, 1))
+        k = 0
+        for wall, offsets in enumerate([(-2.9, -1.2, 0.3, 2.2), (-2.5, -0.6, 1.1, 2.7), (-3.0, -1.5, 0.2, 1.9),
+                                        (-2.2, -0.4, 1.4, 3.1)]):
+            for o in offsets:
+                x, y, hx, hy = {0: (h - 0.1, o, 0.06, 0.12), 1: (-h + 0.1, o, 0.06, 0.12),
+                                2: (o, h - 0.1, 0.12, 0.06), 3: (o, -h + 0.1, 0.12, 0.06)}[wall]
+                add_box(spec.worldbody, "pilaster", k, pos=(x, y, 1.0), half=(hx, hy, 1.0), rgba=(0.6, 0.58, 0.55, 1))
+                k += 1
