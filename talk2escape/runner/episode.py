@@ -202,6 +202,10 @@ class EpisodeRunner:
         # simulated time of a call is exactly its charged latency (deterministic, replayable):
         # measured -> paced by the wall clock; fixed/uniform -> at most the smallest possible charge.
         cap = {"measured": math.inf, "fixed": lat.fixed_s, "uniform": lat.uniform_s[0]}[lat.mode]
+        if self.cfg.mllm.backend in ("offline", "replay") and lat.mode == "measured":
+            # these clients report their latency themselves (0 for the stand-in, the recorded one for a
+            # replay): nothing may run before it is known, or a run would depend on the wall clock
+            cap = 0.0
         wall0 = time.monotonic()
         worker.start()
         if self.cfg.navigation.while_thinking == "hold":
