@@ -324,7 +324,14 @@ class OfflineMllm:
                 d = min(dist, 2.5)
                 mem.approached = None
                 if dist > self.far_goal_m:
-                    mem.wrong_room = self._near_goal_object(views, goal_label)
+                    # the goal object close by, but the guide points elsewhere: a look-alike. If the
+                    # guide points at the object, it is the right one and just a bit farther away.
+                    seen = self._best(views, goal_label)
+                    if seen and seen[1].percent >= 4:
+                        bearing = math.radians(seen[0]) + u_angle(seen[1].u)
+                        mem.wrong_room = abs(_wrap(bearing - turn)) > math.radians(60)
+                    else:
+                        mem.wrong_room = False
                 return {"reasoning": f"Following the guide: turn {h.direction} about {h.angle_deg or 0:.0f} degrees "
                                      f"and walk; the goal should be about {dist:.1f} m that way.",
                         "view": view, "u": u, "v": v_for_distance(d)}
@@ -335,7 +342,9 @@ class OfflineMllm:
 
         # 2. the goal object, once the route part is done (or the sentence walks right to it)
         sentence = mem.plan[min(mem.phase, len(mem.plan) - 1)]
-        route_done = sentence.kind in ("goal", "toward") or mem.phase >= len(mem.plan) - 1
+        # the route is done when the instruction is, or when the guide's goal is right around here
+        route_done = (sentence.kind in ("goal", "toward") or mem.phase >= len(mem.plan) - 1
+                      or (far is not None and far <= self.far_goal_m))
         seen_goal = self._best(views, goal_label, exclude=self._rejected_views(mem, views, goal_label))
         if goal_label and seen_goal and route_done and not mem.wrong_room:
             heading, s = seen_goal
