@@ -334,8 +334,9 @@ class EpisodeRunner:
             "ne": round(d["ne"], 3), "osr": d["osr"], "sr": d["sr"], "spl": round(d["spl"], 4),
             "tl": round(d["tl"], 3), "ndtw": round(d["ndtw"], 4), "sdtw": round(d["sdtw"], 4),
             "steps": len(steps), "mllm_calls": self.mllm_calls, "fallbacks": self.fallbacks,
-            "api_calls": int(getattr(self.client, "api_calls", 0 if self.cfg.mllm.backend in ("offline", "replay")
-                                     else self.mllm_calls)),
+            # requests that went over the network (the offline stand-in and a replay make none)
+            "api_calls": 0 if self.cfg.mllm.backend in ("offline", "replay") else int(
+                getattr(self.client, "api_calls", self.mllm_calls)),
             "mllm_latency_s_mean": round(float(lat.mean()), 3),
             "trigger": self.cfg.dialogue.trigger, "count": d["count"], "rate": round(d["rate"], 4),
             "stop_called": stop_called, "fell": self.fell, "fall": self.fall_info,
