@@ -12,6 +12,19 @@ import yaml
 from talk2escape.config import ConfigError, RunConfig, load_config
 
 ConfigOpt = typer.Option(None, "--config", "-c", help="YAML run configuration (or a run folder).")
+# options shared by the commands that run episodes (t2e run, t2e eval)
+AgentOpt = typer.Option(None, "--agent", help="navgpt | mapgpt")
+MllmOpt = typer.Option(None, "--mllm", help="offline | openai | gemini | replay")
+FaultsOpt = typer.Option(None, "--faults", help="none | mild | field")
+TriggerOpt = typer.Option(None, "--trigger", help="none | repeat | deviation | hybrid | periodic | human")
+DataOpt = typer.Option(None, "--data", help="R2R-CE episodes file (default: the built-in dataset).")
+
+
+def episode_overrides(agent, mllm, faults, trigger) -> dict[str, Any]:
+    """The configuration fields the shared episode options set."""
+    return {"navigation.agent": agent, "mllm.backend": mllm, "faults.preset": faults, "dialogue.trigger": trigger}
+
+
 SetOpt = typer.Option(
     None, "--set", help="Override a configuration field, e.g. --set camera.width=640 (repeatable)."
 )

@@ -8,17 +8,18 @@ from typing import Optional
 
 import typer
 
-from talk2escape.cli.common import ConfigOpt, SetOpt, build_config, print_json
+from talk2escape.cli.common import (AgentOpt, ConfigOpt, DataOpt, FaultsOpt, MllmOpt, SetOpt, TriggerOpt,
+                                    build_config, episode_overrides, print_json)
 
 
 def evaluate(
     out: Path = typer.Option(..., "--out", help="Campaign folder (re-run the same command to resume)."),
     episodes: Optional[str] = typer.Option(None, "--episodes", help="Comma-separated ids (default: all)."),
-    data: Optional[Path] = typer.Option(None, "--data", help="R2R-CE episodes file (default: built-in)."),
-    agent: Optional[str] = typer.Option(None, "--agent", help="navgpt | mapgpt"),
-    mllm: Optional[str] = typer.Option(None, "--mllm", help="offline | openai | gemini"),
-    faults: Optional[str] = typer.Option(None, "--faults", help="none | mild | field"),
-    trigger: Optional[str] = typer.Option(None, "--trigger", help="none | repeat | deviation | hybrid | periodic"),
+    data: Optional[Path] = DataOpt,
+    agent: Optional[str] = AgentOpt,
+    mllm: Optional[str] = MllmOpt,
+    faults: Optional[str] = FaultsOpt,
+    trigger: Optional[str] = TriggerOpt,
     json_: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
@@ -27,8 +28,7 @@ def evaluate(
     from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
     from talk2escape.runner.campaign import run_campaign
 
-    cfg = build_config(config, set_, **{"navigation.agent": agent, "mllm.backend": mllm, "faults.preset": faults,
-                                        "dialogue.trigger": trigger})
+    cfg = build_config(config, set_, **episode_overrides(agent, mllm, faults, trigger))
     pool = load_episodes(data) if data else load_default_episodes()
     try:
         chosen = [find_episode(pool, e.strip()) for e in episodes.split(",")] if episodes else list(pool)

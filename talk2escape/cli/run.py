@@ -9,17 +9,18 @@ from typing import Optional
 
 import typer
 
-from talk2escape.cli.common import ConfigOpt, SetOpt, build_config, print_json
+from talk2escape.cli.common import (AgentOpt, ConfigOpt, DataOpt, FaultsOpt, MllmOpt, SetOpt, TriggerOpt,
+                                    build_config, episode_overrides, print_json)
 
 
 def run(
     episode: str = typer.Option("1", "--episode", "-e", help="Episode id in the dataset."),
-    agent: Optional[str] = typer.Option(None, "--agent", help="navgpt | mapgpt"),
-    mllm: Optional[str] = typer.Option(None, "--mllm", help="offline | openai | gemini | replay"),
-    faults: Optional[str] = typer.Option(None, "--faults", help="none | mild | field"),
-    trigger: Optional[str] = typer.Option(None, "--trigger", help="none | repeat | deviation | hybrid | periodic | human"),
+    agent: Optional[str] = AgentOpt,
+    mllm: Optional[str] = MllmOpt,
+    faults: Optional[str] = FaultsOpt,
+    trigger: Optional[str] = TriggerOpt,
     replay_from: Optional[Path] = typer.Option(None, "--replay-from", help="Run folder to replay (with --mllm replay)."),
-    data: Optional[Path] = typer.Option(None, "--data", help="R2R-CE episodes file (default: the built-in dataset)."),
+    data: Optional[Path] = DataOpt,
     out: Optional[Path] = typer.Option(None, "--out", help="Run folder (default: runs/<time>_ep<ID>_<trigger>)."),
     json_: bool = typer.Option(False, "--json", help="Print one JSON object with the metrics."),
     config: Optional[Path] = ConfigOpt,
@@ -31,7 +32,7 @@ def run(
     from talk2escape.navigation.mllm.prompt import MllmError
     from talk2escape.runner.episode import EpisodeRunner
 
-    extra = {"navigation.agent": agent, "mllm.backend": mllm, "faults.preset": faults, "dialogue.trigger": trigger,
+    extra = {**episode_overrides(agent, mllm, faults, trigger),
              "mllm.replay_from": str(replay_from) if replay_from else None}
     if mllm == "replay" and replay_from is None:
         typer.echo("--mllm replay needs --replay-from RUN_DIR", err=True)
