@@ -7,7 +7,6 @@ seconds of simulated time; the long dialogue campaigns are in test_dialogue_epis
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np

@@ -142,7 +142,7 @@ def test_marker_on_the_left_is_centred_in_the_90_degree_view(marker_views):
     assert not np.any(front.segmentation == marker)
     ys, xs = np.nonzero(left.segmentation == marker)
     assert len(xs) > 50
-    w, h = left.intrinsics.width, left.intrinsics.height
+    w = left.intrinsics.width
     assert abs(xs.mean() - w / 2) < 0.1 * w
     # red in the RGB image where the labels say marker
     rgb = left.rgb[ys, xs].astype(float).mean(axis=0)

@@ -7,7 +7,6 @@ sensors, its own motors) under a temporary MENAGERIE_ROOT, exactly where an offl
 
 from __future__ import annotations
 
-import mujoco
 import pytest
 
 from talk2escape.config import RunConfig

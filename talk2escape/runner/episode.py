@@ -9,7 +9,6 @@ map) reaches only the monitor's goal distance, the oracle and the metrics, from 
 
 from __future__ import annotations
 
-import json
 import math
 import threading
 import time
@@ -37,7 +36,7 @@ from talk2escape.navigation.prompts import build_nav_prompt, describe_action, fo
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.navigation.waypoints import FreeSpace, TopologicalGraph, WaypointParams, waypoint_from_answer
 from talk2escape.perception.depth_odometry import planar, pose2d_to_matrix
-from talk2escape.perception.prompt_views import contact_sheet_png, view_for_prompt
+from talk2escape.perception.prompt_views import view_for_prompt
 from talk2escape.robot.capture import capture_views
 from talk2escape.robot.sim import SimGo2
 from talk2escape.runner.recorder import RunRecorder
@@ -178,7 +177,7 @@ class EpisodeRunner:
         if latency > 0:  # a person's thinking time is paid in simulated time, standing
             self.stack.hold()
             self._run_until(lambda: False, latency)
-        ex = self.dialogue.record(step=step, trigger=decision.kind, reason=decision.reason, question=question,
+        self.dialogue.record(step=step, trigger=decision.kind, reason=decision.reason, question=question,
                                   hint=hint, source=source, latency_s=latency, time=self.robot.time)
         self.trigger_points.append([float(gt[0]), float(gt[1])])
         return {"question": question, "hint": hint, "source": source, "latency_s": latency,
@@ -273,7 +272,7 @@ class EpisodeRunner:
             if answer is None:
                 self.fallbacks += 1
                 outcome = "The model gave no usable answer; held position."
-                self.history.append(f"(No decision at this step; stayed in place.)")
+                self.history.append("(No decision at this step; stayed in place.)")
             elif answer.stop:
                 stop_called = True
                 outcome = "stop"

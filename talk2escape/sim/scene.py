@@ -6,7 +6,6 @@ import math
 from dataclasses import dataclass
 
 import mujoco
-import numpy as np
 
 from talk2escape.config import RunConfig
 from talk2escape.robot import go2
