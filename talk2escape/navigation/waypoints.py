@@ -133,11 +133,11 @@ class FreeSpace:
             # a sofa passes over its seat)
             floor = h <= p.obstacle_min_height
             self._mark_rays(seen, origin, cam[:2], pts[floor, :2])
-            rc = self._cells(pts[obstacle, :2], origin, n)
+            rc = self._cells(pts[obstacle, :2], origin, n, p.resolution)
             occ[rc[:, 0], rc[:, 1]] = True
         # The camera cannot see the floor within ~0.8 m of the robot (it looks over the body): that
         # ring, where the robot has just walked or stands, counts as seen.
-        rr, cc = self._cells(np.array([robot_xy]), origin, n)[0]
+        rr, cc = self._cells(np.array([robot_xy]), origin, n, p.resolution)[0]
         yy, xx = np.ogrid[:n, :n]
         near = (yy - rr) ** 2 + (xx - cc) ** 2 <= (p.blind_radius / p.resolution) ** 2
         inflated = ndimage.binary_dilation(occ, structure=_disk(int(math.ceil(p.robot_radius / p.resolution))))
@@ -150,8 +150,8 @@ class FreeSpace:
         self.grid = OccupancyGrid(~self.free, origin, p.resolution)
 
     @staticmethod
-    def _cells(xy: np.ndarray, origin: tuple[float, float], n: int) -> np.ndarray:
-        return np.empty((0, 2), int) if len(xy) == 0 else _to_cells(xy, origin, n)
+    def _cells(xy: np.ndarray, origin: tuple[float, float], n: int, res: float) -> np.ndarray:
+        return np.empty((0, 2), int) if len(xy) == 0 else _to_cells(xy, origin, n, res)
 
     def _mark_rays(self, seen: np.ndarray, origin, cam_xy: np.ndarray, ends: np.ndarray) -> None:
         """Cells between the camera and each return were seen through: free unless occupied."""
@@ -163,7 +163,7 @@ class FreeSpace:
         steps = np.maximum(1, (d / res).astype(int))
         for frac in np.linspace(0.0, 1.0, int(steps.max()) + 1):
             pts = cam_xy + frac * (ends - cam_xy)
-            rc = _to_cells(pts, origin, n)
+            rc = _to_cells(pts, origin, n, res)
             seen[rc[:, 0], rc[:, 1]] = True
 
     def reachable_waypoint(self, robot_xy: np.ndarray, target_xy: np.ndarray) -> tuple[np.ndarray, float]:
@@ -176,7 +176,7 @@ class FreeSpace:
         p = self.params
         n = self.free.shape[0]
         graph, index = _grid_graph(self.traversable, p.resolution)
-        start = _to_cells(np.array([robot_xy]), self.grid_origin, n)[0]
+        start = _to_cells(np.array([robot_xy]), self.grid_origin, n, p.resolution)[0]
         s_idx = index[start[0], start[1]]
         dist = dijkstra(graph, indices=int(s_idx), return_predecessors=True)
         d_all, pred = dist
@@ -208,14 +208,11 @@ class FreeSpace:
         return pts[-1], float(cum[k]), corners
 
 
-def _to_cells(xy: np.ndarray, origin, n: int) -> np.ndarray:
-    res = _to_cells.res
+def _to_cells(xy: np.ndarray, origin, n: int, res: float) -> np.ndarray:
     c = np.clip(((xy[:, 0] - origin[0]) / res).astype(int), 0, n - 1)
     r = np.clip(((xy[:, 1] - origin[1]) / res).astype(int), 0, n - 1)
     return np.column_stack([r, c])
 
-
-_to_cells.res = WaypointParams().resolution
 
 
 def _disk(r: int) -> np.ndarray:
@@ -226,7 +223,6 @@ def _disk(r: int) -> np.ndarray:
 def waypoint_from_answer(views: Sequence[View], view_heading: int, u: float, v: float, robot_xy: np.ndarray,
                          params: WaypointParams = WaypointParams(), free: FreeSpace | None = None) -> Waypoint:
     """The whole chain: pixel -> 3D point -> reachable waypoint in the odometry frame."""
-    _to_cells.res = params.resolution
     by_heading = {vw.heading_deg: vw for vw in views}
     if view_heading not in by_heading:
         raise ValueError(f"view {view_heading} is not among the captured views {sorted(by_heading)}")

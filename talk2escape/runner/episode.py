@@ -124,13 +124,13 @@ class EpisodeRunner:
     def _tick(self) -> None:
         self.stack.tick()
         t = self.robot.time
+        gt = self.robot.ground_truth()
         if t >= self._next_sample:
             self._next_sample = t + SAMPLE_PERIOD
-            g, e = self.gt_world(), self.est_world()
+            g, e = np.array([gt.pos[0], gt.pos[1], gt.yaw]), self.est_world()
             self.gt_track.append([t, *g])
             self.est_track.append([t, *e])
             self.recorder.log_pose(t, g, e)
-        gt = self.robot.ground_truth()
         if not self.fell and (gt.pos[2] < FALL_HEIGHT or abs(gt.rpy[0]) > FALL_ANGLE or abs(gt.rpy[1]) > FALL_ANGLE):
             self.fell = True
             v = self.stack.loco.command

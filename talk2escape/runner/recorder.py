@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import base64
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -136,20 +137,14 @@ class RunRecorder:
             png = grid_view_png(v.rgb)
             path = self.dir / "views" / f"step_{step:03d}_view_{v.heading_deg:03d}.png"
             path.write_bytes(png)
+            self._image_refs[hashlib.sha256(png).hexdigest()] = str(path.relative_to(self.dir))
             self.mcap.image(f"/camera/view_{v.heading_deg:03d}", v.time, png)
         sheet = contact_sheet(views)
         cv2.imwrite(str(self.dir / "sheets" / f"step_{step:03d}.png"), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
 
     def prompt_record(self, step: int, prompt) -> dict:
         """The prompt with its images replaced by the paths of the saved view files."""
-        refs = {}
-        for v_path in self.view_paths(step):
-            p = Path(v_path)
-            if p.exists():
-                import hashlib
-
-                refs[hashlib.sha256(p.read_bytes()).hexdigest()] = str(p.relative_to(self.dir))
-        return prompt.to_record(lambda im: refs.get(im.sha256, f"sha256:{im.sha256}"))
+        return prompt.to_record(lambda im: self._image_refs.get(im.sha256, f"sha256:{im.sha256}"))
 
     def transcript(self, record: dict) -> None:
         self._transcript.write(json.dumps(record, default=_json_default) + "\n")
