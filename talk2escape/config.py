@@ -57,6 +57,19 @@ class CameraConfig(_Section):
     depth_max: float = Field(8.0, gt=0.0, description="m; farther returns are invalid (0)")
     mass: float = Field(0.072, gt=0.0, description="kg (D435 datasheet)")
     shadows: bool = False  # shadows cost ~10x on llvmpipe and add nothing to depth or labels
+    # The depth stream the odometry and the obstacle check read every 0.1 s (grab_depth), at its own
+    # resolution as on a D435 (its depth and colour streams are configured apart): the prompt views
+    # keep width x height. Height follows the aspect ratio. None: the colour resolution.
+    # 320 with odometry.stride 2 feeds kiss-icp exactly the cloud it was tuned on; 160 with stride 1 (the
+    # same point density, median over a 2x wider footprint) doubled the bench drift (1.1-1.8 % vs 0.55 %).
+    depth_width: int | None = Field(320, ge=16, le=4096, description="px, odometry depth frames")
+
+    @property
+    def depth_size(self) -> tuple[int, int]:
+        """(width, height) of the odometry depth frames."""
+        if self.depth_width is None:
+            return self.width, self.height
+        return self.depth_width, max(1, round(self.depth_width * self.height / self.width))
 
 
 class SimConfig(_Section):
@@ -179,6 +192,9 @@ class MllmConfig(_Section):
     cache: str | None = None  # SQLite answer cache path; None: mllm_cache.sqlite inside the run folder
     replay_from: str | None = None  # run folder (or cache file) that backend 'replay' answers from
     latency: MllmLatencyConfig = MllmLatencyConfig()
+    preflight: bool = True  # one cheap reachability check (GET <base_url>/models) before the robot moves
+    max_consecutive_failures: int = Field(6, ge=0, description="failed requests in a row (re-sends included) that "
+                                          "end the episode as aborted_mllm; 0: never")
 
     @field_validator("api_key_env")
     @classmethod
@@ -258,7 +274,7 @@ class OdometryConfig(_Section):
     # point cloud (perception/pointcloud.py)
     min_range: float = Field(0.3, ge=0.0, description="m from the optical centre")
     max_range: float = Field(5.0, gt=0.0, description="m; depth noise grows with z^2, far points hurt")
-    stride: int = Field(2, ge=1, description="pixel stride in u and v")
+    stride: int = Field(2, ge=1, description="pixel stride in u and v of the depth frame (camera.depth_width)")
     cloud_voxel: float = Field(0.03, ge=0.0, description="m, voxel downsampling before kiss-icp (0: off)")
     depth_median: Literal[0, 3, 5] = Field(5, description="median filter on the depth image (0: off); cuts range noise ~4x")
     floor_clearance: float | None = Field(0.12, description="m; drop points lower than this above the floor (gravity-"

@@ -17,7 +17,8 @@ stood for ``STAND_S``) to the end of the run (the robot has stopped at the last 
   ``fused`` is :attr:`DepthOdometry.odom_T_base`. Each is compared in its own start frame, i.e. the
   estimate and the truth are both expressed relative to their pose at the start.
 * ``degenerate_frames``: frames that fell back to leg odometry (dropped, too few points, impossible
-  jump, inconsistent step); ``icp_ms_p50``: median wall time of one ``KissICP.register_frame``.
+  jump, inconsistent step); ``icp_ms_p50``: median wall time of one ``KissICP.register_frame``;
+  ``icp_cpu_ms_p50``: the same in CPU time of the registering thread (unaffected by other load).
 * ``faults``: the preset and seed (``field`` by default).
 """
 
@@ -141,7 +142,7 @@ def run_odometry_bench(cfg: RunConfig, details: bool = False) -> dict:
     odo = DepthOdometry(cfg.odometry)
     odo.keep_history = details
     odo.update_leg(_matrix(est.pos, est.R), sim.time)
-    odo.update_frame(sim.grab_frame())  # seeds the kiss-icp map while standing
+    odo.update_frame(sim.grab_depth())  # seeds the kiss-icp map while standing
     fused0 = odo.pose2d
 
     # pure pursuit runs in the fused odometry frame: the route is given relative to the spawn pose
@@ -151,13 +152,13 @@ def run_odometry_bench(cfg: RunConfig, details: bool = False) -> dict:
     distance, last_xy = 0.0, gt0[:2].copy()
     falls, fallen = 0, False
     plan_every = max(1, round(0.05 / sim.dt))  # 20 Hz command updates
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     k = 0
     while True:
         est = ctrl.estimate
         odo.update_leg(_matrix(est.pos, est.R), sim.time)
         if odo.due(sim.time):
-            odo.update_frame(sim.grab_frame())
+            odo.update_frame(sim.grab_depth())
         if k % plan_every == 0:
             if arrived_at is None:
                 cmd, seg, remaining = pure_pursuit(odo.pose2d, path_odom, seg)
@@ -189,6 +190,8 @@ def run_odometry_bench(cfg: RunConfig, details: bool = False) -> dict:
         "fused": _errors(fused0, odo.pose2d, gt0, gt1, distance),
         "degenerate_frames": odo.stats.degenerate_frames,
         "icp_ms_p50": round(p50, 2) if p50 is not None else None,
+        # CPU time of the registering thread: what one frame costs regardless of the machine's other load
+        "icp_cpu_ms_p50": round(odo.stats.icp_cpu_ms_p50(), 2) if odo.stats.icp_cpu_ms else None,
         "faults": {"preset": faults.preset, "seed": faults.seed},
     }
     if details:
@@ -199,7 +202,8 @@ def run_odometry_bench(cfg: RunConfig, details: bool = False) -> dict:
         result["details"] = {
             "icp_only": _errors(fused0, icp_only, gt0, gt1, distance),
             "arrived": arrived_at is not None, "falls": falls, "sim_time_s": round(sim.time, 2),
-            "wall_time_s": round(time.perf_counter() - wall0, 1), "frames": odo.stats.frames,
+            "wall_time_s": round(time.perf_counter() - wall0, 1), "cpu_time_s": round(time.process_time() - cpu0, 1),
+            "frames": odo.stats.frames,
             "fused_steps": odo.stats.fused, "degenerate": odo.stats.degenerate, "map_resets": odo.stats.map_resets,
             "leg_scale_estimate": round(odo.leg_scale, 4),
             "yaw_rate_bias_estimate_dps": round(math.degrees(odo.yaw_rate_bias), 4),

@@ -10,6 +10,7 @@ import typer
 from talk2escape.cli.common import ConfigOpt, SetOpt, build_config, print_json
 
 app = typer.Typer(no_args_is_help=True)
+EPISODE_BENCH_DEFAULTS = ["navigation.agent=mapgpt", "dialogue.oracle=geodesic", "dialogue.trigger=deviation"]
 
 
 @app.command("capture")
@@ -84,3 +85,28 @@ def goto(
         print_json({k: v for k, v in result.items() if k != "per_target"})
     else:
         typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("episode")
+def episode(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    episode_id: str = typer.Option("1", "--episode", "-e", help="Episode id in the dataset (default: built-in 1)."),
+    faults: str = typer.Option("field", "--faults", help="none | mild | field"),
+    data: Optional[Path] = typer.Option(None, "--data", help="R2R-CE episodes file (default: the built-in dataset)."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """One fixed episode (field faults, kiss-icp on): real-time factor, wall time per component, metrics."""
+    import sys
+
+    from talk2escape.bench.episode import run_episode_bench
+
+    # the fixed episode: the README's rescue episode (mapgpt, geodesic oracle); --set overrides these
+    cfg = build_config(config, [*EPISODE_BENCH_DEFAULTS, *(set_ or [])], **{"faults.preset": faults})
+    try:
+        result = run_episode_bench(cfg, episode_id, data=data,
+                                   progress=lambda m: print(f"[bench episode] {m}", file=sys.stderr, flush=True))
+    except (KeyError, ValueError, FileNotFoundError) as exc:
+        typer.echo(f"bench episode: {exc}", err=True)
+        raise typer.Exit(2) from None
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))

@@ -15,7 +15,6 @@ from talk2escape.config import RunConfig
 from talk2escape.control.locomotion import LocomotionController
 from talk2escape.control.tracker import PointToPointTracker, TrackerStatus
 from talk2escape.perception.depth_odometry import DepthOdometry, planar
-from talk2escape.perception.pointcloud import depth_to_body_cloud
 from talk2escape.robot.interface import LowCmd, LowState, Robot
 
 FRONT_TOLERANCE = math.radians(3.0)  # the camera counts as looking forward within this
@@ -64,12 +63,14 @@ class RobotStack:
             if not self.sweeping and self.odometry.due(state.time):
                 servo = self.robot.read_servo()
                 if abs(servo.angle) < FRONT_TOLERANCE:
-                    frame = self.robot.grab_frame()
-                    self.odometry.update_frame(frame)
+                    frame = self.robot.grab_depth()  # the depth stream alone, at its own resolution
                     self.frames_used += 1
-                    if not frame.dropped:
-                        self.tracker.update_obstacles(depth_to_body_cloud(
-                            frame.depth, frame.intrinsics, frame.servo_angle, self.odometry.cloud_params))
+                    if frame.dropped:
+                        self.odometry.update_frame(frame)
+                    else:
+                        cloud = self.odometry.body_cloud(frame)  # one cloud for odometry and obstacles
+                        self.odometry.update_cloud(self.odometry.remove_floor(cloud), frame.time)
+                        self.tracker.update_obstacles(cloud)
         if self.sweeping:
             self.loco.set_command(0.0, 0.0, 0.0)
         else:

@@ -51,7 +51,7 @@ from talk2escape.perception.pointcloud import (
     transform_points,
     voxel_downsample,
 )
-from talk2escape.robot.interface import CameraFrame, View
+from talk2escape.robot.interface import CameraFrame, DepthFrame, View
 
 _LEG_HISTORY = 500  # leg poses kept for matching frames to their capture time
 DEGENERATE_REASONS = ("dropped", "too_few_points", "jump", "inconsistent")
@@ -114,6 +114,7 @@ class OdometryStats:
     map_resets: int = 0  # kiss-icp maps dropped after a rejected step
     degenerate: dict[str, int] = field(default_factory=lambda: {r: 0 for r in DEGENERATE_REASONS})
     icp_ms: list[float] = field(default_factory=list)
+    icp_cpu_ms: list[float] = field(default_factory=list)  # thread CPU time: independent of other load
 
     @property
     def degenerate_frames(self) -> int:
@@ -121,6 +122,9 @@ class OdometryStats:
 
     def icp_ms_p50(self) -> float | None:
         return float(np.percentile(self.icp_ms, 50)) if self.icp_ms else None
+
+    def icp_cpu_ms_p50(self) -> float | None:
+        return float(np.percentile(self.icp_cpu_ms, 50)) if self.icp_cpu_ms else None
 
 
 # ---- the filter -------------------------------------------------------------------------------------
@@ -251,7 +255,7 @@ class DepthOdometry:
 
         odo = DepthOdometry(cfg.odometry)
         every tick:   odo.update_leg(leg_odom_T_base, t)        # from the locomotion estimator
-        if odo.due(t): odo.update_frame(robot.grab_frame())      # forward view, >= 10 Hz
+        if odo.due(t): odo.update_frame(robot.grab_depth())      # forward view, >= 10 Hz
         pose = odo.odom_T_base
     """
 
@@ -363,9 +367,14 @@ class DepthOdometry:
         """Whether a forward frame should be registered at ``time`` (``rate_hz`` of simulated time)."""
         return self._last_attempt is None or time - self._last_attempt >= 1.0 / self.cfg.rate_hz - 1e-9
 
-    def cloud_from_frame(self, frame: CameraFrame) -> np.ndarray:
+    def body_cloud(self, frame: CameraFrame | DepthFrame) -> np.ndarray:
+        """The frame's base-frame cloud: median, ranges, self box, voxels (floor kept; the obstacle
+        check reads the same cloud)."""
+        return depth_to_body_cloud(frame.depth, frame.intrinsics, frame.servo_angle, self.cloud_params)
+
+    def cloud_from_frame(self, frame: CameraFrame | DepthFrame) -> np.ndarray:
         """The frame's base-frame cloud, self box, ranges and (with ``floor_clearance``) the floor removed."""
-        return self.remove_floor(depth_to_body_cloud(frame.depth, frame.intrinsics, frame.servo_angle, self.cloud_params))
+        return self.remove_floor(self.body_cloud(frame))
 
     def remove_floor(self, points_body: np.ndarray) -> np.ndarray:
         """Drop points within ``floor_clearance`` of the floor. The floor is a featureless plane: it only
@@ -379,7 +388,7 @@ class DepthOdometry:
         z = points_body @ tilt[2]  # height relative to the base origin, gravity-aligned
         return points_body[z >= -L[2, 3] + self.cfg.floor_clearance]
 
-    def update_frame(self, frame: CameraFrame) -> FrameResult:
+    def update_frame(self, frame: CameraFrame | DepthFrame) -> FrameResult:
         """Register one depth frame (normally the forward view) and fuse the ICP step."""
         if frame.dropped:
             return self._degenerate(frame.time, "dropped", 0)
@@ -417,10 +426,11 @@ class DepthOdometry:
             # initial guess: the filter's predicted motion since the last registered frame
             guess = pose2d_to_matrix(self._ekf.predicted_step())
             self._icp.last_delta = self._jitter_prev @ guess @ np.linalg.inv(jitter)
-        t0 = _time.perf_counter()
+        t0, c0 = _time.perf_counter(), _time.thread_time()
         self._icp.register_frame(transform_points(jitter, points_body), np.zeros(n))
         ms = (_time.perf_counter() - t0) * 1e3
         self.stats.icp_ms.append(ms)
+        self.stats.icp_cpu_ms.append((_time.thread_time() - c0) * 1e3)
         icp_pose = planar(self._icp.last_pose @ jitter)  # map <- F <- base
         self._jitter_prev = jitter
         if seeding:

@@ -97,6 +97,21 @@ class CameraFrame:
 
 
 @dataclass
+class DepthFrame:
+    """A depth-only frame from the camera's depth stream (what odometry and obstacle checks read).
+
+    Its resolution is the depth stream's, which may differ from the colour frames' (a D435 streams
+    them apart); ``intrinsics`` are the depth stream's. Same conventions as :class:`CameraFrame`."""
+
+    depth: np.ndarray  # (H, W) float32 metres along the optical axis, 0 = no return
+    intrinsics: CameraIntrinsics
+    servo_angle: float  # measured, rad
+    time: float
+    pose_world: np.ndarray | None  # (4, 4) or None (hardware)
+    dropped: bool = False
+
+
+@dataclass
 class View:
     """A frame from a sweep, tagged with its nominal heading and its pose in the odometry frame."""
 
@@ -156,6 +171,10 @@ class Robot(Protocol):
     def read_servo(self) -> ServoState: ...
 
     def grab_frame(self) -> CameraFrame: ...
+
+    def grab_depth(self) -> DepthFrame:
+        """The newest frame of the depth stream alone (cheaper than :meth:`grab_frame`)."""
+        ...
 
     @property
     def time(self) -> float: ...

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable
 
@@ -18,7 +19,7 @@ import numpy as np
 
 from talk2escape.config import RunConfig
 from talk2escape.robot import go2
-from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, LowCmd, LowState, ServoState, lowcmd_torque
+from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, DepthFrame, LowCmd, LowState, ServoState, lowcmd_torque
 from talk2escape.sim.faults import FaultInjector, resolve_faults
 from talk2escape.sim.payload import CAMERA_NAME, SERVO_ACTUATOR, SERVO_JOINT, SERVO_RANGE, camera_intrinsics_px
 from talk2escape.sim.scene import Scene, build_scene
@@ -179,23 +180,31 @@ class SimGo2:
             torque=float(d.actuator_force[self._servo_act]),
         )
 
+    @contextmanager
+    def _past_pose(self):
+        """Render inside this with camera latency: the world as it was ``latency`` ago."""
+        m, d = self.model, self.data
+        if not (self._latency_ticks and self._qpos_history):
+            yield
+            return
+        now = d.qpos.copy()
+        d.qpos[:] = self._qpos_history[0]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_camlight(m, d)
+        try:
+            yield
+        finally:
+            d.qpos[:] = now
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_camlight(m, d)
+
     def grab_frame(self) -> CameraFrame:
         """The newest camera frame. With latency it shows the world as it was ``latency`` ago; a
         dropped frame comes back with ``dropped=True`` and no depth (as a USB hiccup would)."""
         r = self.renderer
-        m, d = self.model, self.data
-        past = self._qpos_history[0] if self._latency_ticks and self._qpos_history else None
-        if past is not None:
-            now = d.qpos.copy()
-            d.qpos[:] = past
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_camlight(m, d)
-        rgb, depth, seg = r.render(d)
-        pose_world = r.camera_pose_world(d)
-        if past is not None:
-            d.qpos[:] = now
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_camlight(m, d)
+        with self._past_pose():
+            rgb, depth, seg = r.render(self.data)
+            pose_world = r.camera_pose_world(self.data)
         dropped = False
         if self.faults is not None:
             dropped = self.faults.drop_frame()
@@ -212,6 +221,24 @@ class SimGo2:
             time=self.time,
             pose_world=pose_world,
         )
+
+    def grab_depth(self) -> DepthFrame:
+        """The newest depth-stream frame at ``camera.depth_size`` (one flat render pass, depth read back
+        only), with the same latency, drops, noise and holes as :meth:`grab_frame`."""
+        r = self.renderer
+        w, h = self.cfg.camera.depth_size
+        with self._past_pose():
+            depth = r.render_depth(self.data, w, h)
+            pose_world = r.camera_pose_world(self.data)
+        dropped = False
+        if self.faults is not None:
+            dropped = self.faults.drop_frame()
+            depth = np.zeros_like(depth) if dropped else self.faults.corrupt_depth(depth)
+        cam = self.cfg.camera.model_copy(update={"width": w, "height": h})
+        fx, fy, cx, cy = camera_intrinsics_px(cam)
+        return DepthFrame(depth=depth, intrinsics=CameraIntrinsics(w, h, fx, fy, cx, cy),
+                          servo_angle=float(self._read("servo_pos")[0]), time=self.time,
+                          pose_world=pose_world, dropped=dropped)
 
     # ---- simulation-only ----------------------------------------------------------------------
     @property

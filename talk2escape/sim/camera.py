@@ -2,7 +2,8 @@
 
 Two GPU passes per frame: a lit colour pass, then one flat ID-colour pass whose colour buffer gives
 the segmentation and whose depth buffer gives metric depth (read together, which is why depth
-costs no extra pass). Depth is planar (along the optical axis) like a RealSense stream; returns
+costs no extra pass). Odometry needs depth alone: :meth:`RgbdRenderer.render_depth` draws one flat
+pass into a smaller corner of the same offscreen buffer and reads back only its depth. Depth is planar (along the optical axis) like a RealSense stream; returns
 outside [depth_min, depth_max] read 0, as the D435 reports "no data".
 """
 
@@ -68,6 +69,7 @@ class RgbdRenderer:
         self._rgb = np.empty((h, w, 3), np.uint8)
         self._ids = np.empty((h, w, 3), np.uint8)
         self._zbuf = np.empty((h, w), np.float32)
+        self._depth_bufs: dict[tuple[int, int], np.ndarray] = {}
         robot_geoms = {g for g in range(model.ngeom) if model.geom_group[g] == ROBOT_GEOM_GROUP}
         self.labels = LabelMap.from_model(model, robot_geoms)
 
@@ -91,6 +93,27 @@ class RgbdRenderer:
         depth = self._linear_depth(np.flipud(self._zbuf))
         seg = self._segment(np.flipud(self._ids))
         return rgb, depth, seg
+
+    def render_depth(self, data: mujoco.MjData, width: int, height: int) -> np.ndarray:
+        """Depth only (float32 HxW metres) at ``width`` x ``height``: one flat pass, no colour read-back.
+
+        The camera's intrinsic frustum does not depend on the viewport, so a viewport of the same
+        aspect ratio gives the same image at a lower resolution (intrinsics scale with the size)."""
+        if width > self.model.vis.global_.offwidth or height > self.model.vis.global_.offheight:
+            raise ValueError(f"depth resolution {width}x{height} exceeds the offscreen buffer")
+        self._gl.make_current()
+        mujoco.mjv_updateScene(self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
+        flags = self._scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True  # flat colours: the cheapest fragment work
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        rect = mujoco.MjrRect(0, 0, width, height)
+        zbuf = self._depth_bufs.get((width, height))
+        if zbuf is None:
+            zbuf = self._depth_bufs[(width, height)] = np.empty((height, width), np.float32)
+        mujoco.mjr_render(rect, self._scene, self._ctx)
+        mujoco.mjr_readPixels(None, zbuf, rect, self._ctx)
+        return self._linear_depth(np.flipud(zbuf))
 
     def _linear_depth(self, zbuf: np.ndarray) -> np.ndarray:
         extent = self.model.stat.extent

@@ -1,0 +1,102 @@
+"""``t2e bench episode``: one fixed episode with the field faults, timed by component.
+
+The episode is a normal ``t2e run`` (offline MLLM stand-in, built-in episode 1 by default, the
+configured agent and trigger, ``faults=field``, kiss-icp on) with a run folder in a temporary
+directory. It reports
+
+* ``real_time_factor``: simulated seconds / wall seconds of ``EpisodeRunner.run`` in one process, and
+  ``real_time_factor_cpu``: simulated seconds / CPU seconds of the process (on a shared machine the
+  wall figure depends on the other load; the CPU figure much less);
+* ``breakdown_s``: exclusive wall time per component (see :class:`~talk2escape.bench.timing.SectionTimer`):
+  physics (MuJoCo steps, fault injection), estimator (leg/IMU Kalman filter), mpc (build + OSQP),
+  leg_control (swing, stance torques, kinematics, gait), tracker (planner + smoothing + obstacles),
+  stack (the rest of the 500 Hz tick: odometry filter input, pose outputs, obstacle clouds),
+  odometry_render (depth frames for odometry), odometry_cloud (depth -> base-frame cloud),
+  icp (kiss-icp registration + fusion), capture (the four-view sweeps' frames), agent_prompt (prompt
+  views, prompt, the MLLM call, waypoint selection), dialogue (monitor, translator, oracle), recording
+  (the run folder), runner (ground-truth sampling, fall checks), other (the untimed rest);
+* ``metrics``: the episode's metrics, so a speed-up that changes behaviour shows.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+from talk2escape.bench.timing import SectionTimer
+from talk2escape.config import RunConfig
+
+DEFAULT_EPISODE = "1"
+
+
+def instrument(runner, timer: SectionTimer) -> None:
+    """Wrap the runner's components with timed sections (bound methods on the live objects)."""
+    import talk2escape.runner.episode as episode_mod
+
+    stack, robot = runner.stack, runner.robot
+    timer.wrap(robot, "step", "physics")
+    timer.wrap(robot, "grab_frame", lambda: "capture" if stack.sweeping else "odometry_render")
+    if hasattr(robot, "grab_depth"):
+        timer.wrap(robot, "grab_depth", "odometry_render")
+    timer.wrap(stack, "control_tick", "stack")
+    timer.wrap(stack.loco, "update", "leg_control")
+    timer.wrap(stack.loco.estimator, "update", "estimator")
+    timer.wrap(stack.loco, "_run_mpc", "mpc")
+    for m in ("step", "update_obstacles"):
+        timer.wrap(stack.tracker, m, "tracker")
+    if stack.odometry is not None:
+        for m in ("body_cloud", "cloud_from_frame", "remove_floor"):
+            if hasattr(stack.odometry, m):
+                timer.wrap(stack.odometry, m, "odometry_cloud")
+        timer.wrap(stack.odometry, "update_cloud", "icp")
+    timer.wrap(runner, "_tick", "runner")
+    timer.wrap(runner, "_ask", "agent_prompt")
+    timer.wrap(runner, "_intervene", "dialogue")
+    timer.wrap(runner.monitor, "observe", "dialogue")
+    for fn in ("view_for_prompt", "build_nav_prompt", "waypoint_from_answer", "FreeSpace"):
+        timer.wrap(episode_mod, fn, "agent_prompt")
+    for m in ("start", "save_views", "log_pose", "transcript", "prompt_record", "finish"):
+        timer.wrap(runner.recorder, m, "recording")
+
+
+def run_episode_bench(cfg: RunConfig, episode_id: str = DEFAULT_EPISODE, data: Path | None = None,
+                      out: Path | None = None, progress=None) -> dict:
+    from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
+    from talk2escape.runner.episode import EpisodeRunner
+
+    episodes = load_episodes(data) if data else load_default_episodes()
+    ep = find_episode(episodes, episode_id)
+    with tempfile.TemporaryDirectory(prefix="t2e-bench-episode-") as tmp:
+        run_dir = Path(out) if out else Path(tmp) / "run"
+        timer = SectionTimer()
+        t0 = time.perf_counter()
+        runner = EpisodeRunner(cfg, ep, run_dir, progress=progress)
+        setup_s = time.perf_counter() - t0
+        instrument(runner, timer)
+        t0, c0 = time.perf_counter(), time.process_time()
+        outcome = runner.run()
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    m = dict(outcome.metrics)
+    m.pop("run_dir", None)
+    sim_s = float(runner.robot.time)
+    breakdown = timer.report(wall)
+    odo = runner.stack.odometry
+    p50 = odo.stats.icp_ms_p50() if odo is not None else None
+    return {
+        "episode": ep.episode_id, "faults": cfg.faults.preset, "agent": cfg.navigation.agent,
+        "trigger": cfg.dialogue.trigger, "depth_odometry": cfg.navigation.depth_odometry,
+        "sim_time_s": round(sim_s, 2), "wall_time_s": round(wall, 2), "setup_s": round(setup_s, 2),
+        "cpu_time_s": round(cpu, 2),
+        "real_time_factor": round(sim_s / wall, 3) if wall > 0 else None,
+        # simulated s per CPU s of this process: what the wall-clock factor would be on an unshared core
+        "real_time_factor_cpu": round(sim_s / cpu, 3) if cpu > 0 else None,
+        "breakdown_s": breakdown,
+        "breakdown_pct": {k: round(100.0 * v / wall, 1) for k, v in breakdown.items()} if wall > 0 else {},
+        "breakdown_cpu_s": timer.report(cpu, cpu=True),
+        "calls": dict(sorted(timer.calls.items())),
+        "odometry": None if odo is None else {
+            "frames": odo.stats.frames, "fused": odo.stats.fused, "degenerate": odo.stats.degenerate,
+            "map_resets": odo.stats.map_resets, "icp_ms_p50": round(p50, 2) if p50 is not None else None},
+        "metrics": m,
+    }
