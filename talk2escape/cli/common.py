@@ -53,3 +53,16 @@ def build_config(config: Optional[Path], sets: Optional[list[str]], **extra: Any
 
 def print_json(obj: Any) -> None:
     typer.echo(json.dumps(obj, indent=2, sort_keys=False))
+
+
+def preflight_mllm(cfg: RunConfig) -> None:
+    """Stop before the robot moves if the configured MLLM is unreachable or its key is missing."""
+    if not cfg.mllm.preflight:
+        return
+    from talk2escape.navigation.mllm.health import MllmUnreachableError, check_mllm
+
+    try:
+        check_mllm(cfg.mllm)
+    except MllmUnreachableError as exc:
+        typer.echo(f"mllm: {exc}", err=True)
+        raise typer.Exit(3) from None

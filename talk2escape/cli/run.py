@@ -10,7 +10,7 @@ from typing import Optional
 import typer
 
 from talk2escape.cli.common import (AgentOpt, ConfigOpt, DataOpt, FaultsOpt, MllmOpt, SetOpt, TriggerOpt,
-                                    build_config, episode_overrides, print_json)
+                                    build_config, episode_overrides, preflight_mllm, print_json)
 
 
 def run(
@@ -47,6 +47,7 @@ def run(
     except (EpisodeFormatError, KeyError, FileNotFoundError, ValueError) as exc:
         typer.echo(f"episode: {exc}", err=True)
         raise typer.Exit(2) from None
+    preflight_mllm(cfg)  # before any run folder or robot exists
     run_dir = out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}_ep{ep.episode_id}_{cfg.dialogue.trigger}"
     human = None
     if cfg.dialogue.trigger == "human":

@@ -109,6 +109,8 @@ class EpisodeRunner:
         self.mllm_latency: list[float] = []
         self.waypoints: list[list[float]] = []
         self.trigger_points: list[list[float]] = []
+        self.aborted: str | None = None  # "mllm": the model stopped answering (not a navigation failure)
+        self._failed_requests = 0  # consecutive failed MLLM requests
 
     # ---- poses --------------------------------------------------------------------------------
     def est_world(self) -> np.ndarray:
@@ -226,7 +228,16 @@ class EpisodeRunner:
             self._run_until(lambda: False, remaining)
         self.mllm_calls += result.attempts
         self.mllm_latency.append(result.charged_s)
+        self._count_failed_requests(result)
         return result
+
+    def _count_failed_requests(self, result: AskResult) -> None:
+        """N failed requests in a row (a dead server, not bad answers) end the episode as aborted_mllm."""
+        for attempt in result.history:
+            self._failed_requests = self._failed_requests + 1 if attempt.kind == "request_failed" else 0
+        limit = self.cfg.mllm.max_consecutive_failures
+        if limit and self._failed_requests >= limit:
+            self.aborted = "mllm"
 
     # ---- the episode --------------------------------------------------------------------------
     def run(self) -> EpisodeOutcome:
@@ -269,7 +280,9 @@ class EpisodeRunner:
             answer = result.answer
             record = {"step": step, "prompt": self.recorder.prompt_record(step, prompt), "ask": result.to_record()}
             waypoint = None
-            if answer is None:
+            if answer is None and self.aborted:
+                outcome = f"aborted: {self._failed_requests} failed MLLM requests in a row"
+            elif answer is None:
                 self.fallbacks += 1
                 outcome = "The model gave no usable answer; held position."
                 self.history.append("(No decision at this step; stayed in place.)")
@@ -307,7 +320,7 @@ class EpisodeRunner:
                            "pose_est_world": log.pose_est_world, "pose_gt_world": log.pose_gt_world,
                            "time": log.time})
             self.recorder.transcript(redact_obj(record, extra=[key_var(cfg.mllm)]))
-            if stop_called or self.fell:
+            if stop_called or self.fell or self.aborted:
                 break
         metrics = self._metrics(steps, stop_called, time.monotonic() - wall0)
         self.recorder.finish(self.episode, metrics, np.array(self.gt_track), np.array(self.est_track),
@@ -339,6 +352,8 @@ class EpisodeRunner:
             "mllm_latency_s_mean": round(float(lat.mean()), 3),
             "trigger": self.cfg.dialogue.trigger, "count": d["count"], "rate": round(d["rate"], 4),
             "stop_called": stop_called, "fell": self.fell, "fall": self.fall_info,
+            # aborted_mllm: the model stopped answering; a campaign counts it as failed, not as navigation
+            "status": "aborted_mllm" if self.aborted == "mllm" else "ok",
             "agent": self.cfg.navigation.agent, "mllm": self.cfg.mllm.backend, "faults": self.cfg.faults.preset,
             "pose_source": self.cfg.dialogue.pose_source,
             "final_est_error_m": round(float(np.linalg.norm(est[-1] - gt[-1])), 3),
