@@ -36,7 +36,9 @@ def check_mllm(cfg, timeout_s: float = DEFAULT_CHECK_TIMEOUT_S) -> str | None:
     (``offline``, ``replay``)."""
     if cfg.backend not in ("openai", "gemini"):
         return None
-    import httpx
+    import socket
+    import urllib.error
+    import urllib.request
 
     from talk2escape.navigation.mllm.openai_client import is_local_url
 
@@ -50,16 +52,19 @@ def check_mllm(cfg, timeout_s: float = DEFAULT_CHECK_TIMEOUT_S) -> str | None:
     headers = {}
     if key is not None:
         headers = {"Authorization": f"Bearer {key}"} if cfg.backend == "openai" else {"x-goog-api-key": key}
+    timeout = min(timeout_s, cfg.timeout_s)
     try:
-        resp = httpx.get(f"{url}/models", headers=headers, timeout=min(timeout_s, cfg.timeout_s),
-                         follow_redirects=True)
-    except httpx.TimeoutException:
-        raise MllmUnreachableError(f"{where}: no answer within {min(timeout_s, cfg.timeout_s):.0f} s "
+        with urllib.request.urlopen(urllib.request.Request(f"{url}/models", headers=headers), timeout=timeout) as r:
+            status = r.status
+    except urllib.error.HTTPError as exc:  # the server answered
+        status = exc.code
+    except (TimeoutError, socket.timeout):
+        raise MllmUnreachableError(f"{where}: no answer within {timeout:.0f} s "
                                    "(is the server running? check mllm.base_url)") from None
-    except httpx.HTTPError as exc:
-        raise MllmUnreachableError(f"{where}: not reachable ({type(exc).__name__}: {exc}); "
+    except (urllib.error.URLError, OSError, ValueError) as exc:
+        reason = getattr(exc, "reason", exc)
+        raise MllmUnreachableError(f"{where}: not reachable ({reason}); "
                                    "is the server running? check mllm.base_url") from None
-    if resp.status_code in (401, 403):
-        raise MllmUnreachableError(f"{where}: the server refused the key (HTTP {resp.status_code}); "
-                                   f"check the value of {var}")
-    return f"{where}: reachable (HTTP {resp.status_code})"
+    if status in (401, 403):
+        raise MllmUnreachableError(f"{where}: the server refused the key (HTTP {status}); check the value of {var}")
+    return f"{where}: reachable (HTTP {status})"
