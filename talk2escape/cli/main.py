@@ -6,6 +6,7 @@ import typer
 
 from talk2escape.cli import bench, data, sim
 from talk2escape.cli.evaluate import evaluate
+from talk2escape.cli.report import report
 from talk2escape.cli.run import run
 
 app = typer.Typer(
@@ -19,6 +20,7 @@ app.add_typer(bench.app, name="bench", help="Benchmarks that print JSON.")
 app.add_typer(data.app, name="data", help="Worlds and R2R-CE-format episodes.")
 app.command("run")(run)
 app.command("eval")(evaluate)
+app.command("report")(report)
 
 
 if __name__ == "__main__":  # pragma: no cover

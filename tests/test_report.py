@@ -1,0 +1,75 @@
+"""t2e report: table values are the episode means, CIs contain them, unpaired episode sets are refused."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from talk2escape.cli.main import app
+from talk2escape.config import RunConfig
+from talk2escape.runner.report import ReportError, bootstrap_ci, build_report, write_report
+
+BASE = {"ne": 0.0, "osr": 0.0, "sr": 0.0, "spl": 0.0, "tl": 5.0, "ndtw": 0.5, "sdtw": 0.0, "count": 0, "rate": 0.0}
+
+
+def _campaign(folder, trigger, rows):
+    cfg = RunConfig().with_overrides({"dialogue.trigger": trigger, "navigation.agent": "mapgpt"})
+    cfg.save(folder)
+    for eid, values in rows.items():
+        d = folder / f"ep{eid}"
+        d.mkdir(parents=True)
+        (d / "metrics.json").write_text(json.dumps({**BASE, **values, "episode_id": eid, "status": "ok"}))
+    return folder
+
+
+@pytest.fixture
+def two(tmp_path):
+    none = _campaign(tmp_path / "none", "none", {1: {"sr": 0, "spl": 0.0, "ne": 4.0},
+                                                 2: {"sr": 1, "spl": 0.8, "ne": 1.0},
+                                                 3: {"sr": 0, "spl": 0.0, "ne": 6.0}})
+    dev = _campaign(tmp_path / "dev", "deviation", {1: {"sr": 1, "spl": 0.5, "ne": 0.5, "count": 2, "rate": 0.2},
+                                                    2: {"sr": 1, "spl": 0.7, "ne": 1.5, "count": 1, "rate": 0.1},
+                                                    3: {"sr": 0, "spl": 0.0, "ne": 5.0, "count": 3, "rate": 0.3}})
+    return none, dev
+
+
+def test_means_cis_and_paired_differences(two, tmp_path):
+    rep = build_report(list(two))
+    (g,) = rep["groups"]
+    none, dev = g["conditions"]
+    assert none["trigger"] == "none" and dev["trigger"] == "deviation"
+    assert dev["metrics"]["sr"]["mean"] == pytest.approx(2 / 3)
+    assert dev["metrics"]["spl"]["mean"] == pytest.approx(0.4)
+    assert none["metrics"]["ne"]["mean"] == pytest.approx(11 / 3)
+    assert dev["metrics"]["rate"]["mean"] == pytest.approx(0.2)
+    for c in (none, dev):
+        for s in c["metrics"].values():
+            assert s["ci95"][0] <= s["mean"] <= s["ci95"][1]
+    p = dev["paired_vs_no_dialogue"]["sr"]
+    assert p["mean"] == pytest.approx(1 / 3) and p["ci95"][0] <= p["mean"] <= p["ci95"][1]
+    assert dev["paired_sr_change"] == {"1": 1.0, "2": 0.0, "3": 0.0}
+
+    out = tmp_path / "report"
+    result = CliRunner().invoke(app, ["report", *map(str, two), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    for f in ("report.md", "table1.csv", "table3_0.csv", "report.json", "fig_triggers.png", "fig_paired_sr.png"):
+        assert (out / f).stat().st_size > 0
+    rows = list(csv.reader(open(out / "table1.csv")))
+    assert rows[0][2:4] == ["NE", "OSR"] and rows[2][4].startswith("0.667 [")
+
+
+def test_bootstrap_ci_of_a_constant_is_the_constant():
+    assert bootstrap_ci(np.full(5, 0.3)) == pytest.approx((0.3, 0.3))
+
+
+def test_mismatched_episode_sets_are_refused(two, tmp_path):
+    none, _ = two
+    other = _campaign(tmp_path / "rep", "repeat", {1: {"sr": 1}, 2: {"sr": 0}, 4: {"sr": 1}})
+    with pytest.raises(ReportError, match=r"missing in .*rep: \['3'\]; missing in .*none: \['4'\]"):
+        build_report([none, other])
+    result = CliRunner().invoke(app, ["report", str(none), str(other), "--out", str(tmp_path / "r")])
+    assert result.exit_code == 2 and "episode sets differ" in result.output
