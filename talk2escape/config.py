@@ -237,6 +237,10 @@ class TrackerConfig(_Section):
     """Point-to-point tracker: receding-horizon planner (CasADi/IPOPT) + ruckig velocity smoothing."""
 
     rate_hz: float = Field(10.0, ge=1.0, le=50.0, description="replanning rate")
+    # The tracker's velocity smoothing (ruckig) and its pose read run every N control ticks: the
+    # locomotion controller ramps the command at 500 Hz anyway, and 500 Hz Python work here cost
+    # ~15 % of an episode's CPU. 1 = every tick.
+    control_every_ticks: int = Field(5, ge=1, le=50, description="500 Hz ticks per tracker step (5: 100 Hz)")
     horizon: int = Field(12, ge=3, le=50, description="planner steps")
     horizon_dt: float = Field(0.15, gt=0.0, description="s per planner step")
     max_vx: float = Field(0.6, gt=0.0, description="m/s forward")

@@ -28,7 +28,9 @@ class RobotStack:
         self.cfg = cfg
         self.loco = LocomotionController(cfg.locomotion, robot.dt)
         self.odometry = DepthOdometry(cfg.odometry) if cfg.navigation.depth_odometry else None
-        self.tracker = PointToPointTracker(cfg.tracker, robot.dt)
+        self.tracker_every = cfg.tracker.control_every_ticks
+        self.tracker = PointToPointTracker(cfg.tracker, robot.dt * self.tracker_every)
+        self._ticks = 0
         self.sweeping = False  # the camera is busy with a four-view sweep: no odometry frames
         self._path: list[np.ndarray] = []  # corners still ahead when following a path
         self.frames_used = 0
@@ -71,9 +73,10 @@ class RobotStack:
                         cloud = self.odometry.body_cloud(frame)  # one cloud for odometry and obstacles
                         self.odometry.update_cloud(self.odometry.remove_floor(cloud), frame.time)
                         self.tracker.update_obstacles(cloud)
+        self._ticks += 1
         if self.sweeping:
             self.loco.set_command(0.0, 0.0, 0.0)
-        else:
+        elif (self._ticks - 1) % self.tracker_every == 0:  # the tracker runs at its own, lower rate
             pose = self.pose2d
             if self._path and np.linalg.norm(pose[:2] - self._current) < self.cfg.tracker.corner_radius:
                 self._current = self._path.pop(0)  # corner reached: on to the next (preempts)

@@ -146,7 +146,7 @@ class FaultInjector:
         self.stats = FaultStats()
         self.yaw_bias = math.radians(params.gyro_bias_init_dps) * self.rng.standard_normal()
         self.yaw_error = 0.0  # integral of the bias: how far the reported yaw has drifted
-        self._foot_geoms = foot_geoms
+        self._foot_geoms = np.asarray(foot_geoms, int)
         self._foot_friction = model.geom_friction[foot_geoms, 0].copy()
         self._base = base_body
         self._patches = np.array([[model.geom_pos[g][0], model.geom_pos[g][1], model.geom_size[g][0]]
@@ -177,17 +177,17 @@ class FaultInjector:
             self._slip_until = t + self.p.slip_event_duration_s
             self.stats.slip_events += 1
         # each foot's friction: its own, the patch's while over a patch, the slip's during an event
-        for i, g in enumerate(self._foot_geoms):
-            mu = self._foot_friction[i]
-            if len(self._patches):
-                x, y = data.geom_xpos[g][:2]
-                over = (np.abs(self._patches[:, 0] - x) <= self._patches[:, 2]) & \
-                       (np.abs(self._patches[:, 1] - y) <= self._patches[:, 2])
-                if over.any():
-                    mu = min(mu, self.p.slip_patch_friction)
-            if i == self._slip_foot:
-                mu = min(mu, self.p.slip_event_friction)
-            model.geom_friction[g, 0] = mu
+        # (all feet at once: this runs at 500 Hz)
+        mu = self._foot_friction.copy()
+        if len(self._patches):
+            xy = data.geom_xpos[self._foot_geoms, :2]  # (feet, 2)
+            pt = self._patches
+            over = ((np.abs(pt[None, :, 0] - xy[:, None, 0]) <= pt[None, :, 2]) &
+                    (np.abs(pt[None, :, 1] - xy[:, None, 1]) <= pt[None, :, 2])).any(axis=1)
+            mu[over] = np.minimum(mu[over], self.p.slip_patch_friction)
+        if self._slip_foot >= 0:
+            mu[self._slip_foot] = min(mu[self._slip_foot], self.p.slip_event_friction)
+        model.geom_friction[self._foot_geoms, 0] = mu
         # lateral pushes (perpendicular to the body heading, random side)
         if t >= self._next_push:
             R = data.xmat[self._base].reshape(3, 3)
