@@ -296,8 +296,19 @@ def gt_path_for(path: str | Path) -> Path:
     raise EpisodeFormatError(f"{path}: episode files end in .json or .json.gz")
 
 
+SHIPPED_SPLITS = ("default", "val_unseen")  # under talk2escape/assets/episodes/<name>/<name>.json.gz
+
+
+def shipped_split_path(name: str) -> Path:
+    """The file of a shipped split (``val_unseen``: 100 episodes over houses 100-119, see README)."""
+    return DEFAULT_DATASET.parent.parent / name / f"{name}.json.gz"
+
+
 def load_episodes(path: str | Path) -> list[Episode]:
+    """Episodes from an R2R-CE file, or from a shipped split named by its name (``--data val_unseen``)."""
     path = Path(path)
+    if not path.exists() and str(path) in SHIPPED_SPLITS:
+        path = shipped_split_path(str(path))
     data = _read_json(path)
     if not isinstance(data, dict) or "episodes" not in data:
         raise EpisodeFormatError(f"{path}: expected a JSON object with a top-level 'episodes' list")
