@@ -272,7 +272,9 @@ class TrackerConfig(_Section):
 class OdometryConfig(_Section):
     """Depth odometry: kiss-icp on the forward depth view, fused with leg/IMU odometry (docs/odometry.md)."""
 
-    rate_hz: float = Field(10.0, gt=0.0, description="Hz of simulated time at which forward frames are registered")
+    # 5 Hz: on the bench (field, seed 0) it drifted less than 10 Hz (0.23 % vs 0.39 % with the ICP settings
+    # below) at 73 % of the CPU; bigger steps are fine with the leg-odometry initial guess
+    rate_hz: float = Field(5.0, gt=0.0, description="Hz of simulated time at which forward frames are registered")
     frame_latency_s: float = Field(0.0, ge=0.0, le=0.5, description="s from a frame's capture to its time stamp (0 when "
                                    "the driver stamps capture time; the simulator stamps grab time: its camera latency)")
     # point cloud (perception/pointcloud.py)
@@ -285,12 +287,14 @@ class OdometryConfig(_Section):
                                           "aligned through the leg/IMU attitude); None keeps the floor")
     # kiss-icp
     voxel_size: float = Field(0.04, gt=0.0, description="m, kiss-icp map voxel")
-    max_points_per_voxel: int = Field(6, ge=1)
+    max_points_per_voxel: int = Field(3, ge=1, description="3: the same drift as 6 (bench), fewer neighbours to search")
     initial_threshold: float = Field(0.3, gt=0.0, description="m, kiss-icp adaptive threshold before it has samples")
     min_motion_th: float = Field(0.01, ge=0.0, description="m, model deviations below this do not update the threshold")
     fixed_threshold: float | None = Field(None, gt=0.0, description="m; set to disable the adaptive threshold")
-    max_iterations: int = Field(100, ge=1)
-    convergence: float = Field(1e-4, gt=0.0)
+    max_iterations: int = Field(20, ge=1, description="ICP iterations per frame at most")
+    # 1e-3 instead of kiss-icp's 1e-4: a 4x cheaper registration (29 vs 112 ms CPU per frame) at the same
+    # bench drift; the last 1e-4 steps were chasing depth noise (see docs/odometry.md, "Cost vs drift")
+    convergence: float = Field(1e-3, gt=0.0)
     threads: int = Field(1, ge=0, description="kiss-icp threads (0: all cores)")
     grid_jitter: bool = False  # hand kiss-icp each cloud in a randomly turned/shifted frame (see docs/odometry.md)
     # degenerate frames

@@ -45,6 +45,7 @@ from talk2escape.sim.worlds import Pose2D, world_for_scene
 FALL_HEIGHT = 0.15
 FALL_ANGLE = 0.8
 SAMPLE_PERIOD = 0.1  # s between recorded trajectory samples
+FALL_CHECK_TICKS = 10  # control ticks between fall checks (50 Hz: a fall takes far longer than 20 ms)
 BLOCKED_GIVE_UP_S = 2.0  # s held by the safety stop before the step ends and the agent re-plans
 
 
@@ -102,6 +103,7 @@ class EpisodeRunner:
         self.est_track: list[list[float]] = []
         self._next_sample = 0.0
         self._blocked_ticks = 0
+        self._ticks = 0
         self.fell = False
         self.fall_info: dict | None = None
         self.fallbacks = 0
@@ -125,7 +127,10 @@ class EpisodeRunner:
 
     def _tick(self) -> None:
         self.stack.tick()
+        self._ticks += 1
         t = self.robot.time
+        if t < self._next_sample and self._ticks % FALL_CHECK_TICKS:
+            return  # ground truth is read at 50 Hz and at the samples, not at 500 Hz
         gt = self.robot.ground_truth()
         if t >= self._next_sample:
             self._next_sample = t + SAMPLE_PERIOD
