@@ -111,3 +111,20 @@ def test_killed_campaign_resumes_and_counts_every_episode_once(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert sorted(summary["episodes"]) == [1, 2, 3] and summary["mean"]["episodes"] == 3 and not summary["failed"]
     assert len(summary["per_episode"]) == 3
+
+
+def test_grid_conditions_are_the_cross_product(tmp_path):
+    from talk2escape.runner.campaign import CampaignError, grid_conditions, load_grid, parse_matrix
+
+    axes = parse_matrix(["navigation.agent=navgpt,mapgpt", "dialogue.trigger=none,deviation"])
+    conds = grid_conditions(axes)
+    assert [name for name, _ in conds] == ["agent=navgpt__trigger=none", "agent=navgpt__trigger=deviation",
+                                           "agent=mapgpt__trigger=none", "agent=mapgpt__trigger=deviation"]
+    assert conds[1][1] == {"navigation.agent": "navgpt", "dialogue.trigger": "deviation"}
+    grid = tmp_path / "g.yaml"
+    grid.write_text("navigation.agent: [navgpt, mapgpt]\nfaults.preset: field\n")
+    assert load_grid(grid) == {"navigation.agent": ["navgpt", "mapgpt"], "faults.preset": ["field"]}
+    with pytest.raises(CampaignError, match="no such grid file"):
+        load_grid(tmp_path / "missing.yaml")
+    with pytest.raises(CampaignError, match="expected KEY=V1,V2"):
+        parse_matrix(["dialogue.trigger"])
