@@ -7,8 +7,9 @@
     views/step_NNN_view_HHH.png    the gridded images the model saw
     sheets/step_NNN.png            four-view contact sheet per reasoning step
     map.png             top-down map: reference path, ground-truth and estimated trajectories,
-                        waypoints, where triggers fired
-    trajectory.npz      t, x, y, yaw of ground truth and estimate
+                        waypoints, where triggers fired (a field run: the estimate, waypoints
+                        and triggers on a metric grid of the start frame)
+    trajectory.npz      t, x, y, yaw of ground truth (simulation only) and estimate
     log.mcap            Foxglove-readable log (poses, views, dialogue)
     mllm_cache.sqlite   every answer used (``--mllm replay`` re-runs the folder with zero calls)
 """
@@ -122,12 +123,15 @@ class RunRecorder:
         self.mcap = McapLog(self.dir / "log.mcap")
         self._image_refs: dict[str, str] = {}
 
-    def start(self, episode) -> None:
-        self.mcap.log(0.0, f"episode {episode.episode_id}: {episode.text}")
+    def start(self, title: str) -> None:
+        """The first line of the log: what this run is (``episode 3: Walk to ...`` or the instruction)."""
+        self.mcap.log(0.0, title)
 
-    def log_pose(self, t: float, gt: np.ndarray, est: np.ndarray) -> None:
-        self.mcap.pose("/pose/ground_truth", t, float(gt[0]), float(gt[1]), float(gt[2]))
-        self.mcap.pose("/pose/estimate", t, float(est[0]), float(est[1]), float(est[2]))
+    def log_pose(self, t: float, estimate: np.ndarray, ground_truth: np.ndarray | None = None) -> None:
+        if ground_truth is not None:
+            self.mcap.pose("/pose/ground_truth", t, float(ground_truth[0]), float(ground_truth[1]),
+                           float(ground_truth[2]))
+        self.mcap.pose("/pose/estimate", t, float(estimate[0]), float(estimate[1]), float(estimate[2]))
 
     def view_paths(self, step: int) -> list[str]:
         return [str(self.dir / "views" / f"step_{step:03d}_view_{h:03d}.png") for h in (0, 90, 180, 270)]
@@ -159,38 +163,88 @@ class RunRecorder:
         if record.get("answer"):
             self.mcap.log(t, f"answer: {json.dumps(record['answer'])}")
 
-    def finish(self, episode, metrics: dict, gt: np.ndarray, est: np.ndarray, waypoints, triggers, world) -> None:
-        (self.dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
-        np.savez(self.dir / "trajectory.npz", ground_truth=gt, estimate=est,
-                 waypoints=np.array(waypoints), triggers=np.array(triggers))
+    def finish(self, metrics: dict, estimate: np.ndarray, waypoints, triggers,
+               ground_truth: np.ndarray | None = None, world=None, episode=None) -> None:
+        """Write metrics, trajectories and the map, and close the logs.
+
+        ``estimate`` and ``ground_truth`` are (N, 4) rows of t, x, y, yaw in the map frame. Without
+        ground truth (the field) trajectory.npz holds the estimate only; without a world and episode
+        the map shows the estimated trajectory, waypoints and triggers on a metric grid.
+        """
+        (self.dir / "metrics.json").write_text(json.dumps(metrics, indent=2, default=_json_default))
+        arrays = {"estimate": estimate, "waypoints": np.array(waypoints), "triggers": np.array(triggers)}
+        if ground_truth is not None:
+            arrays = {"ground_truth": ground_truth, **arrays}
+        np.savez(self.dir / "trajectory.npz", **arrays)
         self._transcript.close()
         self.mcap.close()
-        self.draw_map(episode, gt, est, waypoints, triggers, world)
+        if world is not None and episode is not None:
+            self.draw_map(episode, ground_truth, estimate, waypoints, triggers, world)
+        else:
+            self.draw_estimate_map(estimate, waypoints, triggers)
 
     def draw_map(self, episode, gt, est, waypoints, triggers, world) -> None:
+        """The simulator's map: the house, the episode, ground truth and the estimate."""
         from talk2escape.sim.worlds.topdown import draw_map
 
         scale, pad = 60.0, 40
-        img = draw_map(world.layout, episode, scale=scale, trajectory=gt[:, 1:3] if len(gt) else None)
+        img = draw_map(world.layout, episode, scale=scale,
+                       trajectory=gt[:, 1:3] if gt is not None and len(gt) else None)
         h = img.shape[0]
 
         def px(x, y):
             return int(round(pad + x * scale)), int(round(h - 30 - pad - y * scale))
 
-        if len(est):
-            pts = np.array([px(*p) for p in est[:, 1:3]], np.int32)
-            cv2.polylines(img, [pts], False, (0, 160, 255), 1, cv2.LINE_AA)  # estimate: orange
-        for w in waypoints:
-            cv2.drawMarker(img, px(*w), (120, 60, 0), cv2.MARKER_DIAMOND, 10, 2)
-        for tp in triggers:
-            cv2.drawMarker(img, px(*tp), (0, 0, 255), cv2.MARKER_STAR, 18, 2)
-        legend = [("reference", (200, 90, 20)), ("ground truth", (160, 40, 160)), ("estimate", (0, 160, 255)),
-                  ("waypoint", (120, 60, 0)), ("trigger", (0, 0, 255))]
-        for i, (name, col) in enumerate(legend):
-            y = 16 + 16 * i
-            cv2.line(img, (8, y - 4), (28, y - 4), col, 3)
-            cv2.putText(img, name, (34, y), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
+        _draw_tracks(img, px, est, waypoints, triggers)
+        _legend(img, [("reference", (200, 90, 20)), ("ground truth", (160, 40, 160)), ("estimate", (0, 160, 255)),
+                      ("waypoint", (120, 60, 0)), ("trigger", (0, 0, 255))])
         cv2.imwrite(str(self.dir / "map.png"), img)
+
+    def draw_estimate_map(self, est, waypoints, triggers, scale: float = 60.0) -> None:
+        """The field's map: no house, no truth; the estimate on a 1 m grid of the map frame."""
+        pts = [np.zeros((1, 2))]  # the start frame's origin is always on the map
+        if len(est):
+            pts.append(np.asarray(est)[:, 1:3])
+        for extra in (waypoints, triggers):
+            if len(extra):
+                pts.append(np.asarray(extra, float).reshape(-1, 2))
+        allp = np.vstack(pts)
+        lo, hi = np.floor(allp.min(axis=0)) - 1.0, np.ceil(allp.max(axis=0)) + 1.0
+        pad, top = 20, 90  # the legend sits above the grid
+        w = int((hi[0] - lo[0]) * scale) + 2 * pad
+        h = int((hi[1] - lo[1]) * scale) + 2 * pad + top
+        img = np.full((h, w, 3), 255, np.uint8)
+
+        def px(x, y):
+            return int(round(pad + (x - lo[0]) * scale)), int(round(h - pad - (y - lo[1]) * scale))
+
+        for gx in np.arange(lo[0], hi[0] + 0.5):
+            cv2.line(img, px(gx, lo[1]), px(gx, hi[1]), (225, 225, 225), 1)
+        for gy in np.arange(lo[1], hi[1] + 0.5):
+            cv2.line(img, px(lo[0], gy), px(hi[0], gy), (225, 225, 225), 1)
+        cv2.line(img, px(0, 0), px(0.5, 0), (0, 0, 200), 2)  # the start frame's axes: x red, y green
+        cv2.line(img, px(0, 0), px(0, 0.5), (0, 160, 0), 2)
+        _draw_tracks(img, px, est, waypoints, triggers, thickness=2)
+        _legend(img, [("estimate", (0, 160, 255)), ("waypoint", (120, 60, 0)), ("trigger", (0, 0, 255)),
+                      ("start frame x/y, 1 m grid", (0, 0, 200))])
+        cv2.imwrite(str(self.dir / "map.png"), img)
+
+
+def _draw_tracks(img, px, est, waypoints, triggers, thickness: int = 1) -> None:
+    if est is not None and len(est):
+        pts = np.array([px(*p) for p in np.asarray(est)[:, 1:3]], np.int32)
+        cv2.polylines(img, [pts], False, (0, 160, 255), thickness, cv2.LINE_AA)  # estimate: orange
+    for w in waypoints:
+        cv2.drawMarker(img, px(*w), (120, 60, 0), cv2.MARKER_DIAMOND, 10, 2)
+    for tp in triggers:
+        cv2.drawMarker(img, px(*tp), (0, 0, 255), cv2.MARKER_STAR, 18, 2)
+
+
+def _legend(img, entries) -> None:
+    for i, (name, col) in enumerate(entries):
+        y = 16 + 16 * i
+        cv2.line(img, (8, y - 4), (28, y - 4), col, 3)
+        cv2.putText(img, name, (34, y), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
 
 
 def _json_default(o):

@@ -1,0 +1,500 @@
+"""The Talk2Escape loop, once, for the simulator and for the real Go2.
+
+Each reasoning step is the paper's method::
+
+    capture four views  ->  monitor  ->  (fires) translate, ask the hint source, record the exchange
+    ->  navigation prompt with the Navigation Assistance block  ->  MLLM (re-ask, fallback)
+    ->  waypoint  ->  track it until arrived, blocked or timed out
+
+:class:`Talk2EscapeLoop` knows a :class:`~talk2escape.navigation.stack.RobotStack` (around any
+:class:`~talk2escape.robot.interface.Robot`), a pose source (the estimate in the map frame), a hint
+source, an optional goal distance for the monitor, hooks and a recorder. It imports nothing from
+``sim/`` and never sees a world: the wirings (``runner/episode.py`` for the simulator, the deploy
+wiring for the robot) decide what the hooks know. Ground truth, where there is any, comes in only
+as the optional ``truth`` pose callable (for logs, markers and metrics-facing records).
+
+Simulated or real time: with ``realtime=False`` (MuJoCo) simulated time stands still while a person
+or a model thinks and their latency is paid in simulated time afterwards, so a run replays exactly.
+With ``realtime=True`` (the robot's ``step()`` waits for the wall clock) every blocking call -- the
+MLLM, the human poll, the human's answer -- runs beside the control loop, which keeps ticking.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol, Sequence
+
+import numpy as np
+
+from talk2escape.config import RunConfig
+from talk2escape.dialogue.assistance import DialogueHistory
+from talk2escape.dialogue.hints import HintSource
+from talk2escape.dialogue.translator import make_translator
+from talk2escape.dialogue.triggers import DialogueMonitor, HumanPoll, TriggerDecision, make_trigger
+from talk2escape.navigation.mllm.ask import AskResult, LatencyModel, ask_validated
+from talk2escape.navigation.mllm.factory import key_var
+from talk2escape.navigation.mllm.keys import redact_obj
+from talk2escape.navigation.mllm.prompt import MllmClient
+from talk2escape.navigation.mllm.schema import parse_nav_answer
+from talk2escape.navigation.prompts import build_nav_prompt, describe_action, format_topological_map
+from talk2escape.navigation.stack import RobotStack
+from talk2escape.navigation.waypoints import FreeSpace, TopologicalGraph, WaypointParams, waypoint_from_answer
+from talk2escape.perception.depth_odometry import planar, pose2d_to_matrix
+from talk2escape.perception.prompt_views import view_for_prompt
+from talk2escape.robot.capture import capture_views
+
+SAMPLE_PERIOD = 0.1  # s between recorded trajectory samples
+BLOCKED_GIVE_UP_S = 2.0  # s held by the safety stop before the step ends and the agent re-plans
+GOAL_TRIGGERS = ("deviation", "hybrid")  # the triggers that compare goal distances
+
+GoalDistance = Callable[[np.ndarray], float]  # (x, y, yaw) in the map frame -> d_t, metres
+PoseFn = Callable[[], np.ndarray]  # () -> (x, y, yaw) in the map frame
+FallCheck = Callable[[], "dict | None"]  # () -> a description of the fall, or None while standing
+TickHook = Callable[[float], None]  # (robot time) -> None; may raise LoopStop
+
+
+class LoopStop(Exception):
+    """Raised by a tick hook (the field watchdog, an e-stop) to end the episode at once.
+
+    ``reason`` becomes the outcome's ``exit_reason`` (e.g. "stale rt/lowstate for 50 ms: damping").
+    """
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
+
+
+class GoalRequired(ValueError):
+    """A trigger or oracle that needs the goal, in a run that has none (the field without --goal)."""
+
+
+class PoseSource(Protocol):
+    """The pose estimate in the map frame (the frame of the monitor, the goal and the maps)."""
+
+    def pose(self) -> np.ndarray: ...  # (x, y, yaw) of the base now
+
+    def to_map(self, odom_xy: Sequence[float]) -> np.ndarray: ...  # a point of the odometry frame, in the map frame
+
+
+class AlignedEstimate:
+    """The fused estimate (``stack.odom_T_base``), expressed in a map frame fixed at the first call.
+
+    The odometry frame is wherever the estimator put its origin; the map frame is chosen by
+    ``start_pose``: the pose the robot has in the map frame at the first call. The simulator wiring
+    gives the ground-truth start (map = world); the field gives nothing (map = where the robot
+    stood when the loop started, x forward, y left: the frame of ``--goal X,Y``).
+    """
+
+    def __init__(self, stack: RobotStack, start_pose: PoseFn | None = None):
+        self.stack = stack
+        self.start_pose = start_pose
+        self.map_T_odom: np.ndarray | None = None
+
+    def pose(self) -> np.ndarray:
+        if self.map_T_odom is None:
+            start = self.start_pose() if self.start_pose is not None else np.zeros(3)
+            self.map_T_odom = pose2d_to_matrix(start) @ np.linalg.inv(pose2d_to_matrix(planar(self.stack.odom_T_base)))
+        return planar(self.map_T_odom @ self.stack.odom_T_base)
+
+    def to_map(self, odom_xy: Sequence[float]) -> np.ndarray:
+        if self.map_T_odom is None:
+            self.pose()
+        return (self.map_T_odom @ np.array([odom_xy[0], odom_xy[1], 0.0, 1.0]))[:2]
+
+
+def euclidean_goal_distance(goal: Sequence[float]) -> GoalDistance:
+    """d_t of the paper: the planar Euclidean distance to ``goal`` (x, y in the map frame)."""
+    g = np.asarray(goal, float)[:2]
+    return lambda pose: float(np.linalg.norm(np.asarray(pose, float)[:2] - g))
+
+
+@dataclass
+class StepLog:
+    step: int
+    time: float
+    pose_est_world: list[float]  # the estimate in the map frame
+    pose_gt_world: list[float] | None  # ground truth in the map frame; None without any (the field)
+    trigger: dict
+    exchange: dict | None
+    answer: dict | None
+    waypoint: dict | None
+    outcome: str
+
+
+@dataclass
+class LoopOutcome:
+    steps: list[StepLog]
+    stop_called: bool
+    exit_reason: str  # "stop_called", "max_steps", "fell", "wall_timeout", or a LoopStop's reason
+    stopped_by: LoopStop | None = None  # the hook's exception, when one ended the run
+    fell: bool = False
+    fall_info: dict | None = None
+    estimate: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  # t, x, y, yaw (map frame)
+    truth: np.ndarray | None = None  # t, x, y, yaw of ground truth, where there is any
+    waypoints: list[list[float]] = field(default_factory=list)  # map frame
+    trigger_points: list[list[float]] = field(default_factory=list)  # map frame
+    mllm_calls: int = 0
+    fallbacks: int = 0
+    mllm_latency: list[float] = field(default_factory=list)
+    interventions: int = 0
+    time_s: float = 0.0  # robot time at the end
+    wall_s: float = 0.0
+
+
+class Talk2EscapeLoop:
+    """One Talk2Escape episode on any robot: :meth:`run` is the paper's loop, one method per stage.
+
+    Parameters beyond the obvious: ``goal_distance`` feeds the monitor (None: no goal is known, and
+    the deviation/hybrid triggers are refused here, before anything moves); ``human_poll`` answers
+    the human trigger's per-step "Intervene?" poll; ``truth`` is the true pose where one exists;
+    ``fall_check`` is asked every tick; ``tick_hooks`` run every tick and may raise :class:`LoopStop`;
+    ``step_status`` adds text to the progress line.
+    """
+
+    def __init__(self, cfg: RunConfig, stack: RobotStack, instruction: str, pose: PoseSource,
+                 hints: HintSource, client: MllmClient, recorder, *,
+                 goal_distance: GoalDistance | None = None,
+                 human_poll: HumanPoll | None = None,
+                 truth: PoseFn | None = None,
+                 fall_check: FallCheck | None = None,
+                 tick_hooks: Sequence[TickHook] = (),
+                 realtime: bool = False,
+                 title: str | None = None,
+                 progress: Callable[[str], None] | None = None,
+                 step_status: Callable[[], str] | None = None):
+        dia = cfg.dialogue
+        if dia.trigger in GOAL_TRIGGERS and goal_distance is None:
+            raise GoalRequired(
+                f"the {dia.trigger} trigger compares distances to the goal, and this run has no goal: "
+                "give the goal (--goal X,Y, metres from where the robot stands) or choose the repeat, "
+                "human, periodic or none trigger")
+        if dia.pose_source == "ground_truth" and truth is None:
+            raise ValueError("dialogue.pose_source=ground_truth needs ground truth, which this run does not have "
+                             "(use dialogue.pose_source=fused)")
+        self.cfg = cfg
+        self.stack = stack
+        self.robot = stack.robot
+        self.instruction = instruction
+        self.title = title or instruction
+        self.pose = pose
+        self.hints = hints
+        self.client = client
+        self.recorder = recorder
+        self.goal_distance = goal_distance
+        self.truth = truth
+        self.fall_check = fall_check
+        self.tick_hooks = list(tick_hooks)
+        self.realtime = realtime
+        self.progress = progress or (lambda msg: None)
+        self.step_status = step_status
+        self.latency = LatencyModel.from_config(cfg.mllm.latency, seed=cfg.seed)
+        self.monitor = DialogueMonitor(make_trigger(cfg, human_poll=human_poll))
+        self.translator = make_translator(cfg)
+        self.dialogue = DialogueHistory()
+        self.topo = TopologicalGraph(cfg.navigation.topo_merge_m)
+        self.wp_params = WaypointParams(max_step=cfg.navigation.max_step_m)
+        self.history: list[str] = []
+        self.est_track: list[list[float]] = []
+        self.truth_track: list[list[float]] = []
+        self._next_sample = 0.0
+        self._blocked_ticks = 0
+        self.fell = False
+        self.fall_info: dict | None = None
+        self.fallbacks = 0
+        self.mllm_calls = 0
+        self.mllm_latency: list[float] = []
+        self.waypoints: list[list[float]] = []
+        self.trigger_points: list[list[float]] = []
+
+    # ---- the episode --------------------------------------------------------------------------
+    def run(self) -> LoopOutcome:
+        nav = self.cfg.navigation
+        wall0 = time.monotonic()
+        steps: list[StepLog] = []
+        stop_called, stopped_by, exit_reason = False, None, "max_steps"
+        self.recorder.start(self.title)
+        try:
+            self._tick()
+            self.pose.pose()  # fix the map frame once, at the start
+            self._run_for(nav.settle_s)
+            for step in range(nav.max_steps):
+                if self.fell:
+                    exit_reason = "fell"
+                    break
+                if time.monotonic() - wall0 > nav.max_wall_s:
+                    exit_reason = "wall_timeout"
+                    break
+                log = self.reasoning_step(step)
+                steps.append(log)
+                if log.outcome == "stop":
+                    stop_called, exit_reason = True, "stop_called"
+                    break
+                if self.fell:
+                    exit_reason = "fell"
+                    break
+        except LoopStop as stop:
+            stopped_by, exit_reason = stop, stop.reason
+        return self._outcome(steps, stop_called, exit_reason, stopped_by, time.monotonic() - wall0)
+
+    def reasoning_step(self, step: int) -> StepLog:
+        """One step of the method; the stages are the methods below, in this order."""
+        self._say_progress(step)
+        views = self.look_around(step)
+        est = self.pose.pose()
+        gt = self.truth() if self.truth is not None else None
+        node = self.topo.visit(self.stack.pose2d[:2])
+        decision = self.check_monitor(gt if self.cfg.dialogue.pose_source == "ground_truth" else est)
+        exchange = self.consult(step, views, decision) if decision.fire else None
+        prompt = self.build_prompt(step, views, node)
+        result = self.ask_mllm(prompt)
+        answer = result.answer
+        record = {"step": step, "prompt": self.recorder.prompt_record(step, prompt), "ask": result.to_record()}
+        waypoint = None
+        if answer is None:
+            self.fallbacks += 1
+            outcome = "The model gave no usable answer; held position."
+            self.history.append("(No decision at this step; stayed in place.)")
+        elif answer.stop:
+            outcome = "stop"
+        else:
+            waypoint, outcome = self.walk_to(views, answer)
+        log = StepLog(step, self.robot.time, est.tolist(), gt.tolist() if gt is not None else None,
+                      {"fire": decision.fire, "kind": decision.kind, "reason": decision.reason},
+                      exchange, answer.model_dump() if answer is not None else None, waypoint,
+                      outcome if isinstance(outcome, str) else "")
+        self.record_step(record, log)
+        return log
+
+    # ---- 1. look around: the servo sweeps, the legs keep balancing -----------------------------
+    def look_around(self, step: int) -> list:
+        self.stack.hold()
+        self.stack.sweeping = True
+        try:
+            views = capture_views(self.robot, self.cfg.servo, lambda: self.stack.odom_T_base,
+                                  on_tick=self._sweep_tick)
+        finally:
+            self.stack.sweeping = False
+        self.recorder.save_views(step, views)
+        return views
+
+    # ---- 2. the monitor and, if it fires, the dialogue -----------------------------------------
+    def check_monitor(self, pose: np.ndarray) -> TriggerDecision:
+        d = self.goal_distance(pose) if self.goal_distance is not None else None
+        if self.realtime:  # the human poll waits for a person: the legs keep balancing meanwhile
+            return self._beside_control(lambda: self.monitor.observe(pose[:2], d))
+        return self.monitor.observe(pose[:2], d)
+
+    def consult(self, step: int, views, decision: TriggerDecision) -> dict:
+        """Translate the failure into a question, ask the hint source, record the exchange."""
+        q = self.translator.ask(views, decision.kind, decision.reason)
+        question = q.question
+        where = self.truth() if self.truth is not None else self.pose.pose()
+        if self.realtime:  # the time has passed while the control loop ran: nothing left to pay
+            self.stack.hold()
+            hint, source, latency = self._beside_control(lambda: self.hints.hint(question, views, decision, step))
+        else:
+            hint, source, latency = self.hints.hint(question, views, decision, step)
+            if latency > 0:  # a person's thinking time is paid in simulated time, standing
+                self.stack.hold()
+                self._run_for(latency)
+        self.dialogue.record(step=step, trigger=decision.kind, reason=decision.reason, question=question,
+                             hint=hint, source=source, latency_s=latency, time=self.robot.time)
+        self.trigger_points.append([float(where[0]), float(where[1])])
+        return {"question": question, "hint": hint, "source": source, "latency_s": latency,
+                "translator": getattr(q, "source", "offline")}
+
+    # ---- 3. the navigation prompt with the Navigation Assistance block ---------------------------
+    def build_prompt(self, step: int, views, node):
+        nav = self.cfg.navigation
+        pviews = [view_for_prompt(v) for v in views]
+        map_text = None
+        if nav.agent == "mapgpt":
+            nodes, edges = self.topo.as_prompt_data()
+            map_text = format_topological_map(nodes, edges, node, self.topo.visits,
+                                              math.degrees(self.stack.pose2d[2]))
+        assistance = self.dialogue.format_block(current_step=step) if self.dialogue.exchanges else None
+        return build_nav_prompt(nav.agent, self.instruction, self.history, assistance, pviews,
+                                map_text=map_text, step=step)
+
+    # ---- 4. the MLLM call, concurrent with control (re-asks and fallback inside) ----------------
+    def ask_mllm(self, prompt) -> AskResult:
+        lat = self.cfg.mllm.latency
+        # Ticks before the answer is back never exceed what the call will be charged, so the total
+        # simulated time of a call is exactly its charged latency (deterministic, replayable):
+        # measured -> paced by the wall clock; fixed/uniform -> at most the smallest possible charge.
+        cap = {"measured": math.inf, "fixed": lat.fixed_s, "uniform": lat.uniform_s[0]}[lat.mode]
+        if self.cfg.mllm.backend in ("offline", "replay") and lat.mode == "measured" and not self.realtime:
+            # these clients report their latency themselves (0 for the stand-in, the recorded one for a
+            # replay): nothing may run before it is known, or a run would depend on the wall clock
+            cap = 0.0
+        if self.realtime:
+            cap = math.inf  # the robot's time is the wall clock's: it never waits for the model
+        t0 = self.robot.time
+        if self.cfg.navigation.while_thinking == "hold":
+            self.stack.hold()
+        result: AskResult = self._beside_control(
+            lambda: ask_validated(self.client, prompt, parse_nav_answer,
+                                  max_reasks=self.cfg.mllm.max_reasks, latency=self.latency),
+            cap_s=cap, hold=False)
+        # latency is paid in robot time: keep ticking until the charged time has passed
+        remaining = result.charged_s - (self.robot.time - t0)
+        if remaining > 0:
+            self._run_for(remaining)
+        self.mllm_calls += result.attempts
+        self.mllm_latency.append(result.charged_s)
+        return result
+
+    # ---- 5. waypoint and tracking ---------------------------------------------------------------
+    def walk_to(self, views, answer) -> tuple[dict, str]:
+        """Turn the answer into a waypoint and track it until arrived, blocked or timed out."""
+        robot_xy = self.stack.pose2d[:2]
+        free = FreeSpace(views, robot_xy, self.wp_params)
+        wp = waypoint_from_answer(views, answer.view, answer.u, answer.v, robot_xy, self.wp_params, free)
+        start_xy = self._where()[:2]
+        if wp.path is not None and len(wp.path) > 2:
+            self.stack.follow(wp.path)  # around the corner of a doorway, not through its jamb
+        else:
+            self.stack.go_to(*wp.xy)
+        self._run_until(self._step_done, self.cfg.navigation.step_timeout_s)
+        travelled = float(np.linalg.norm(self._where()[:2] - start_xy))
+        status = self.stack.tracker.status.value
+        outcome = {"arrived": "Reached it.", "blocked": "Stopped: obstacle ahead.",
+                   "active": "Did not get there in time."}.get(status, "")
+        self.stack.hold()
+        self.history.append(describe_action(answer, travelled, outcome))
+        wxy = self.pose.to_map(wp.xy)
+        self.waypoints.append([float(wxy[0]), float(wxy[1])])
+        waypoint = {"odom_xy": wp.xy.tolist(), "world_xy": wxy.tolist(), "raw_odom": wp.raw.tolist(),
+                    "depth_hit": wp.depth_hit, "moved_m": wp.moved_m, "path_m": wp.path_m,
+                    "corners": len(wp.path) - 2 if wp.path is not None else 0,
+                    "status": status, "travelled_m": travelled}
+        return waypoint, outcome
+
+    def _step_done(self) -> bool:
+        """Arrived, or the safety stop has held the robot for a while (the next step re-plans)."""
+        if self.stack.arrived:
+            return True
+        if self.stack.tracker.status.value == "blocked":
+            self._blocked_ticks += 1
+            return self._blocked_ticks * self.robot.dt > BLOCKED_GIVE_UP_S
+        self._blocked_ticks = 0
+        return False
+
+    # ---- 6. the record of the step -------------------------------------------------------------
+    def record_step(self, record: dict, log: StepLog) -> None:
+        record.update({"trigger": log.trigger, "exchange": log.exchange, "answer": log.answer,
+                       "waypoint": log.waypoint, "pose_est_world": log.pose_est_world})
+        if log.pose_gt_world is not None:
+            record["pose_gt_world"] = log.pose_gt_world
+        record["time"] = log.time
+        self.recorder.transcript(redact_obj(record, extra=[key_var(self.cfg.mllm)]))
+
+    # ---- the control loop -----------------------------------------------------------------------
+    def _tick(self) -> None:
+        self.stack.tick()
+        t = self.robot.time
+        for hook in self.tick_hooks:
+            hook(t)  # may raise LoopStop
+        if t >= self._next_sample:
+            self._next_sample = t + SAMPLE_PERIOD
+            e = self.pose.pose()
+            g = self.truth() if self.truth is not None else None
+            if g is not None:
+                self.truth_track.append([t, *g])
+            self.est_track.append([t, *e])
+            self.recorder.log_pose(t, e, g)
+        if not self.fell and self.fall_check is not None:
+            info = self.fall_check()
+            if info is not None:
+                self.fell, self.fall_info = True, info
+
+    def _sweep_tick(self, state):
+        """The control tick during a sweep (the capture steps the robot itself): the hooks still run,
+        so a watchdog keeps watching while the camera turns."""
+        cmd = self.stack.control_tick(state)
+        for hook in self.tick_hooks:
+            hook(state.time)  # may raise LoopStop
+        return cmd
+
+    def _run_until(self, done: Callable[[], bool], max_s: float) -> None:
+        t_end = self.robot.time + max_s
+        while not done() and self.robot.time < t_end and not self.fell:
+            self._tick()
+
+    def _run_for(self, seconds: float) -> None:
+        self._run_until(lambda: False, seconds)
+
+    def _beside_control(self, work: Callable[[], Any], cap_s: float = math.inf, hold: bool = True) -> Any:
+        """Run ``work`` in a thread while the control loop ticks: at most ``cap_s`` of robot time
+        before it returns, and never ahead of the wall clock (a simulator could otherwise run away)."""
+        box: dict = {}
+
+        def run():
+            try:
+                box["result"] = work()
+            except BaseException as exc:  # noqa: BLE001 - re-raised in the control thread below
+                box["error"] = exc
+
+        worker = threading.Thread(target=run, name="t2e-think", daemon=True)
+        t0 = self.robot.time
+        wall0 = time.monotonic()
+        if hold:
+            self.stack.hold()
+        worker.start()
+        while worker.is_alive() and not self.fell:
+            elapsed = self.robot.time - t0
+            if elapsed + self.robot.dt <= min(cap_s, time.monotonic() - wall0):
+                self._tick()
+            else:
+                worker.join(timeout=0.001)
+        worker.join()
+        if "error" in box:
+            raise box["error"]
+        return box["result"]
+
+    # ---- helpers --------------------------------------------------------------------------------
+    def _where(self) -> np.ndarray:
+        """Where the robot is for measuring its own progress: the truth where there is one."""
+        return self.truth() if self.truth is not None else self.pose.pose()
+
+    def _say_progress(self, step: int) -> None:
+        msg = f"step {step + 1}/{self.cfg.navigation.max_steps}  t={self.robot.time:6.1f} s"
+        if self.step_status is not None:
+            msg += "  " + self.step_status()
+        self.progress(msg)
+
+    def _outcome(self, steps, stop_called, exit_reason, stopped_by, wall_s) -> LoopOutcome:
+        return LoopOutcome(
+            steps=steps, stop_called=stop_called, exit_reason=exit_reason, stopped_by=stopped_by,
+            fell=self.fell, fall_info=self.fall_info,
+            estimate=np.array(self.est_track) if self.est_track else np.zeros((0, 4)),
+            truth=np.array(self.truth_track) if self.truth is not None else None,
+            waypoints=self.waypoints, trigger_points=self.trigger_points, mllm_calls=self.mllm_calls,
+            fallbacks=self.fallbacks, mllm_latency=self.mllm_latency, interventions=self.monitor.count,
+            time_s=self.robot.time, wall_s=wall_s)
+
+    def summary(self, outcome: LoopOutcome) -> dict:
+        """The metrics a run without ground truth can report (the field's metrics.json)."""
+        lat = np.array(outcome.mllm_latency) if outcome.mllm_latency else np.zeros(1)
+        est = outcome.estimate
+        path = float(np.linalg.norm(np.diff(est[:, 1:3], axis=0), axis=1).sum()) if len(est) > 1 else 0.0
+        return {
+            "steps": len(outcome.steps), "stop_called": outcome.stop_called, "exit_reason": outcome.exit_reason,
+            "fell": outcome.fell, "fall": outcome.fall_info,
+            "mllm_calls": outcome.mllm_calls, "fallbacks": outcome.fallbacks,
+            "api_calls": 0 if self.cfg.mllm.backend in ("offline", "replay") else int(
+                getattr(self.client, "api_calls", outcome.mllm_calls)),
+            "mllm_latency_s_mean": round(float(lat.mean()), 3),
+            "trigger": self.cfg.dialogue.trigger, "count": outcome.interventions,
+            "rate": round(outcome.interventions / len(outcome.steps), 4) if outcome.steps else 0.0,
+            "agent": self.cfg.navigation.agent, "mllm": self.cfg.mllm.backend,
+            "estimated_path_m": round(path, 3),
+            "final_pose_est": np.round(est[-1, 1:4], 3).tolist() if len(est) else None,
+            "time_s": round(outcome.time_s, 2), "wall_time_s": round(outcome.wall_s, 1),
+            "odometry_degenerate_frames": (self.stack.odometry.stats.degenerate_frames
+                                           if self.stack.odometry is not None else None),
+            "run_dir": str(self.recorder.dir),
+        }

@@ -1,0 +1,204 @@
+"""The Talk2Escape loop without ground truth: what `t2e deploy` runs, here on the MuJoCo Go2 seen
+only through the Robot protocol (no world, no ground truth, no goal), with a hint source.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from talk2escape.config import RunConfig
+from talk2escape.navigation.episodes import find_episode, load_default_episodes
+from talk2escape.navigation.mllm.factory import make_client
+from talk2escape.navigation.offline_agent import OfflineMllm
+from talk2escape.navigation.stack import RobotStack
+from talk2escape.robot.interface import Robot
+from talk2escape.runner.loop import AlignedEstimate, GoalRequired, LoopStop, Talk2EscapeLoop
+from talk2escape.runner.recorder import RunRecorder
+
+EASY_EPISODE = 3  # house 0, the goal landmark visible from the start (as in test_episode.py)
+LOOP_PY = Path(__file__).resolve().parents[1] / "talk2escape" / "runner" / "loop.py"
+
+
+class RobotOnly:
+    """The simulated Go2 behind the Robot protocol and nothing else: no ground_truth(), no world."""
+
+    def __init__(self, robot):
+        self._robot = robot
+        self.dt = robot.dt
+        self.commands = 0
+
+    def read_state(self):
+        return self._robot.read_state()
+
+    def write_command(self, cmd):
+        self.commands += 1
+        self._robot.write_command(cmd)
+
+    def step(self):
+        self._robot.step()
+
+    def command_servo(self, angle):
+        self._robot.command_servo(angle)
+
+    def read_servo(self):
+        return self._robot.read_servo()
+
+    def grab_frame(self):
+        return self._robot.grab_frame()
+
+    @property
+    def time(self):
+        return self._robot.time
+
+
+class ScriptedHints:
+    """A hint source that answers every question with the same sentence and remembers the questions."""
+
+    def __init__(self, text: str):
+        self.text = text
+        self.asked: list[tuple[int, str, int]] = []
+
+    def hint(self, question, views, decision, step):
+        self.asked.append((step, question, len(views)))
+        return self.text, "scripted", 0.0
+
+
+def _sim_robot(cfg: RunConfig):
+    """A MuJoCo Go2 at the easy episode's start; the test keeps the SimGo2, the loop gets RobotOnly."""
+    from talk2escape.robot.sim import SimGo2
+    from talk2escape.sim.worlds import Pose2D, world_for_scene
+
+    ep = find_episode(load_default_episodes(), EASY_EPISODE)
+    world = world_for_scene(ep.scene_id)
+    sim = SimGo2(cfg, world=world, start=Pose2D(float(ep.start_ours[0]), float(ep.start_ours[1]),
+                                                float(ep.start_yaw)))
+    return sim, ep
+
+
+def _loop(cfg, robot, instruction, run_dir, hints, **kw):
+    stack = RobotStack(robot, cfg)
+    recorder = RunRecorder(run_dir, cfg)
+    client = make_client(cfg.mllm, run_dir, offline=OfflineMllm())
+    return Talk2EscapeLoop(cfg, stack, instruction, AlignedEstimate(stack), hints, client, recorder, **kw), recorder
+
+
+def test_loop_module_imports_nothing_from_the_simulator():
+    tree = ast.parse(LOOP_PY.read_text())
+    names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+    names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+    assert names and not [m for m in names if m.startswith("talk2escape.sim") or m.startswith("mujoco")]
+    # nor does anything it imports, transitively
+    code = ("import sys, talk2escape.runner.loop; "
+            "print([m for m in sys.modules if m.startswith(('talk2escape.sim', 'talk2escape.robot.sim', 'mujoco'))])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
+@pytest.fixture(scope="module")
+def field_like_run(tmp_path_factory):
+    """Repeat trigger firing at every step (n = 1: the current pose counts itself), no goal."""
+    cfg = RunConfig().with_overrides({"navigation.max_steps": 2, "dialogue.trigger": "repeat",
+                                      "dialogue.repeat_count": 1})
+    sim, ep = _sim_robot(cfg)
+    robot = RobotOnly(sim)
+    assert isinstance(robot, Robot) and not hasattr(robot, "ground_truth")
+    run_dir = tmp_path_factory.mktemp("field_like")
+    hints = ScriptedHints("The wardrobe is straight ahead of you, about three metres.")
+    loop, recorder = _loop(cfg, robot, ep.text, run_dir, hints, goal_distance=None)
+    start = sim.ground_truth().pos[:2].copy()
+    out = loop.run()
+    metrics = loop.summary(out)
+    recorder.finish(metrics, out.estimate, out.waypoints, out.trigger_points)
+    end = sim.ground_truth().pos[:2].copy()
+    sim.close()
+    return out, metrics, run_dir, hints, robot, start, end
+
+
+def test_loop_runs_with_a_hint_source_and_no_goal(field_like_run):
+    out, metrics, run_dir, hints, robot, start, end = field_like_run
+    assert out.exit_reason in ("stop_called", "max_steps") and not out.fell
+    assert 1 <= len(out.steps) <= 2 and metrics["steps"] == len(out.steps)
+    # the monitor fired at every step and the hint source was asked, with the four views
+    assert out.interventions == len(out.steps) == len(hints.asked)
+    assert all(n == 4 and q for _, q, n in hints.asked)
+    assert [s.exchange["hint"] for s in out.steps] == [hints.text] * len(out.steps)
+    assert all(s.pose_gt_world is None for s in out.steps)
+    # the robot walked under its own control loop (measured in the simulator's truth, outside the loop)
+    assert robot.commands > 500
+    if out.steps[0].waypoint is not None:
+        assert np.linalg.norm(end - start) > 0.3
+
+
+def test_field_run_folder_has_the_estimate_only(field_like_run):
+    out, metrics, run_dir, hints, *_ = field_like_run
+    for name in ("config.yaml", "metrics.json", "transcript.jsonl", "map.png", "trajectory.npz", "log.mcap"):
+        assert (run_dir / name).exists(), name
+    saved = json.loads((run_dir / "metrics.json").read_text())
+    assert saved["exit_reason"] == out.exit_reason and saved["count"] == len(out.steps)
+    traj = np.load(run_dir / "trajectory.npz")
+    assert "ground_truth" not in traj.files and traj["estimate"].shape[1] == 4 and len(traj["estimate"]) > 10
+    records = [json.loads(line) for line in (run_dir / "transcript.jsonl").read_text().splitlines()]
+    assert len(records) == len(out.steps)
+    assert all("pose_gt_world" not in r and r["exchange"]["source"] == "scripted" for r in records)
+    # the hint reached the navigation prompt of the same step, in the Navigation Assistance block
+    texts = [b["text"] for b in records[0]["prompt"]["blocks"] if b["type"] == "text"]
+    assert any("Navigation Assistance" in t and hints.text in t for t in texts)
+    import cv2
+
+    img = cv2.imread(str(run_dir / "map.png"))
+    assert img is not None and img.shape[0] > 100 and img.shape[1] > 100
+    from mcap.reader import make_reader
+
+    with open(run_dir / "log.mcap", "rb") as f:
+        topics = {ch.topic for _, ch, _ in make_reader(f).iter_messages()}
+    assert "/pose/estimate" in topics and "/pose/ground_truth" not in topics
+
+
+class _NoRobot:
+    """A robot that must not be touched: the refusal has to come before anything moves."""
+
+    dt = 0.002
+
+    def __getattr__(self, name):
+        raise AssertionError(f"the robot was used ({name}) before the refusal")
+
+
+@pytest.mark.parametrize("trigger", ["deviation", "hybrid"])
+def test_goal_triggers_are_refused_without_a_goal_before_anything_moves(trigger, tmp_path):
+    cfg = RunConfig().with_overrides({"dialogue.trigger": trigger})
+    with pytest.raises(GoalRequired, match=f"the {trigger} trigger .* no goal.*--goal"):
+        _loop(cfg, _NoRobot(), "go", tmp_path, ScriptedHints("x"), goal_distance=None)
+
+
+def test_ground_truth_pose_source_is_refused_without_ground_truth(tmp_path):
+    cfg = RunConfig().with_overrides({"dialogue.trigger": "repeat", "dialogue.pose_source": "ground_truth"})
+    with pytest.raises(ValueError, match="pose_source=ground_truth needs ground truth"):
+        _loop(cfg, _NoRobot(), "go", tmp_path, ScriptedHints("x"))
+
+
+def test_a_tick_hook_stops_the_run_during_the_sweep_with_its_reason(tmp_path):
+    """The field watchdog is a tick hook: it also runs while the servo sweeps (the capture steps the
+    robot itself), and its LoopStop ends the run with its message as the exit reason."""
+    cfg = RunConfig().with_overrides({"navigation.max_steps": 3, "dialogue.trigger": "repeat"})
+    sim, ep = _sim_robot(cfg)
+    deadline = cfg.navigation.settle_s + 0.3  # inside the first sweep, before any MLLM call
+
+    def watchdog(t: float) -> None:
+        if t > deadline:
+            raise LoopStop("stale rt/lowstate for 50 ms: damping")
+
+    loop, recorder = _loop(cfg, RobotOnly(sim), ep.text, tmp_path, ScriptedHints("x"), tick_hooks=[watchdog])
+    out = loop.run()
+    sim.close()
+    assert out.exit_reason == "stale rt/lowstate for 50 ms: damping" and out.stopped_by is not None
+    assert out.steps == [] and out.mllm_calls == 0
+    assert deadline < out.time_s < deadline + 0.01  # stopped at the first tick past the deadline
+    recorder.finish(loop.summary(out), out.estimate, out.waypoints, out.trigger_points)
+    assert json.loads((tmp_path / "metrics.json").read_text())["exit_reason"] == out.exit_reason
