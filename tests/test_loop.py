@@ -202,3 +202,71 @@ def test_a_tick_hook_stops_the_run_during_the_sweep_with_its_reason(tmp_path):
     assert deadline < out.time_s < deadline + 0.01  # stopped at the first tick past the deadline
     recorder.finish(loop.summary(out), out.estimate, out.waypoints, out.trigger_points)
     assert json.loads((tmp_path / "metrics.json").read_text())["exit_reason"] == out.exit_reason
+
+
+class _FixedQuestion:
+    """Stands in for the translator (its own tests are in test_translator.py): the time is the point here."""
+
+    def ask(self, views, kind, reason=""):
+        class Q:
+            question, source = "Which way to the wardrobe?", "template"
+        return Q()
+
+
+def _pipe_human(delay_s: float, text: str):
+    import io
+    import os
+    import threading
+
+    from talk2escape.dialogue.hints import HumanHintSource
+    from talk2escape.dialogue.human import HumanChannel
+
+    r, w = os.pipe()
+    rf, wf = os.fdopen(r, "r"), os.fdopen(w, "w")
+
+    def answer_later():
+        import time
+
+        time.sleep(delay_s)
+        wf.write(text + "\n")
+        wf.flush()
+
+    start = threading.Thread(target=answer_later, daemon=True).start  # the person starts thinking
+    return HumanHintSource(HumanChannel(rf, io.StringIO(), timeout_s=10.0)), start, (rf, wf)
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_a_persons_thinking_time_in_simulated_and_in_real_time(realtime, tmp_path):
+    """Simulation: the robot stands still in simulated time while the person thinks and then pays the
+    latency standing. Real time: the control loop keeps ticking while the person thinks (a real Go2
+    would fall otherwise) and nothing is charged again."""
+    from talk2escape.dialogue.triggers import TriggerDecision
+
+    cfg = RunConfig().with_overrides({"dialogue.trigger": "repeat"})
+    sim, ep = _sim_robot(cfg)
+    hints, person_starts, files = _pipe_human(1.0, "turn left at the door")
+    seen: list[float] = []
+    asked = hints.hint
+    hints.hint = lambda *a: (seen.append(sim.time), asked(*a), seen.append(sim.time))[1]
+    loop, recorder = _loop(cfg, RobotOnly(sim), ep.text, tmp_path, hints, realtime=realtime)
+    loop.translator = _FixedQuestion()
+    for _ in range(300):  # past the first depth frames (the renderer starts on the first one)
+        loop._tick()
+    t0 = sim.time
+    person_starts()
+    ex = loop.consult(0, [], TriggerDecision(True, "visited 3 times", "repeat", "repeat"))
+    t1 = sim.time
+    sim.close()
+    for f in files:
+        f.close()
+    assert ex["hint"] == "turn left at the door" and ex["source"] == "human" and ex["latency_s"] >= 0.9
+    during = seen[1] - seen[0]
+    if realtime:
+        # ticks ran while the answer was pending (how many depends on how fast this machine simulates:
+        # the ticks only never run ahead of the wall clock)
+        assert during >= 5 * sim.dt
+        assert t1 - t0 <= ex["latency_s"] + 0.05  # ... and are not paid twice
+    else:
+        assert during == 0.0  # simulated time stood still while the person thought
+        assert abs((t1 - t0) - ex["latency_s"]) <= 2 * sim.dt  # then the latency was paid, standing
+    assert loop.trigger_points and len(loop.dialogue.exchanges) == 1
