@@ -19,7 +19,7 @@ from talk2escape.navigation.mllm.factory import make_client
 from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.robot.interface import Robot
-from talk2escape.runner.loop import AlignedEstimate, GoalRequired, LoopStop, Talk2EscapeLoop
+from talk2escape.runner.loop import AlignedEstimate, GoalRequired, LoopStop, StopFlag, Talk2EscapeLoop
 from talk2escape.runner.recorder import RunRecorder
 
 EASY_EPISODE = 3  # house 0, the goal landmark visible from the start (as in test_episode.py)
@@ -202,6 +202,16 @@ def test_a_tick_hook_stops_the_run_during_the_sweep_with_its_reason(tmp_path):
     assert deadline < out.time_s < deadline + 0.01  # stopped at the first tick past the deadline
     recorder.finish(loop.summary(out), out.estimate, out.waypoints, out.trigger_points)
     assert json.loads((tmp_path / "metrics.json").read_text())["exit_reason"] == out.exit_reason
+
+
+def test_stop_flag_raises_the_first_requested_reason_at_the_next_tick():
+    flag = StopFlag()
+    flag(0.0)  # nothing asked: no stop
+    flag.request("SIGINT: damping, sitting down")
+    flag.request("SIGTERM")  # a second cause does not overwrite the first
+    with pytest.raises(LoopStop) as err:
+        flag(0.002)
+    assert err.value.reason == "SIGINT: damping, sitting down"
 
 
 class _FixedQuestion:

@@ -67,6 +67,22 @@ class LoopStop(Exception):
         self.reason = reason
 
 
+class StopFlag:
+    """A tick hook that ends the run at the next tick once :meth:`request` was called, from a signal
+    handler (SIGINT/SIGTERM), an e-stop thread or a console: ``tick_hooks=[flag]``."""
+
+    def __init__(self) -> None:
+        self.reason: str | None = None
+
+    def request(self, reason: str) -> None:
+        if self.reason is None:  # the first cause is the one reported
+            self.reason = reason
+
+    def __call__(self, t: float) -> None:
+        if self.reason is not None:
+            raise LoopStop(self.reason)
+
+
 class GoalRequired(ValueError):
     """A trigger or oracle that needs the goal, in a run that has none (the field without --goal)."""
 
@@ -283,23 +299,18 @@ class Talk2EscapeLoop:
     # ---- 2. the monitor and, if it fires, the dialogue -----------------------------------------
     def check_monitor(self, pose: np.ndarray) -> TriggerDecision:
         d = self.goal_distance(pose) if self.goal_distance is not None else None
-        if self.realtime:  # the human poll waits for a person: the legs keep balancing meanwhile
-            return self._beside_control(lambda: self.monitor.observe(pose[:2], d))
-        return self.monitor.observe(pose[:2], d)
+        # the human trigger's poll waits for a person (in real time the legs keep balancing meanwhile)
+        return self._blocking(lambda: self.monitor.observe(pose[:2], d))
 
     def consult(self, step: int, views, decision: TriggerDecision) -> dict:
         """Translate the failure into a question, ask the hint source, record the exchange."""
-        q = self.translator.ask(views, decision.kind, decision.reason)
+        q = self._blocking(lambda: self.translator.ask(views, decision.kind, decision.reason))
         question = q.question
-        where = self.truth() if self.truth is not None else self.pose.pose()
-        if self.realtime:  # the time has passed while the control loop ran: nothing left to pay
+        where = self._where()
+        hint, source, latency = self._blocking(lambda: self.hints.hint(question, views, decision, step))
+        if latency > 0 and not self.realtime:  # a person's thinking time is paid in simulated time, standing
             self.stack.hold()
-            hint, source, latency = self._beside_control(lambda: self.hints.hint(question, views, decision, step))
-        else:
-            hint, source, latency = self.hints.hint(question, views, decision, step)
-            if latency > 0:  # a person's thinking time is paid in simulated time, standing
-                self.stack.hold()
-                self._run_for(latency)
+            self._run_for(latency)
         self.dialogue.record(step=step, trigger=decision.kind, reason=decision.reason, question=question,
                              hint=hint, source=source, latency_s=latency, time=self.robot.time)
         self.trigger_points.append([float(where[0]), float(where[1])])
@@ -426,6 +437,11 @@ class Talk2EscapeLoop:
 
     def _run_for(self, seconds: float) -> None:
         self._run_until(lambda: False, seconds)
+
+    def _blocking(self, work: Callable[[], Any]) -> Any:
+        """A call that may wait (for a person, a model): in simulation it runs while simulated time
+        stands still; in real time it runs beside the control loop, holding the robot in place."""
+        return self._beside_control(work) if self.realtime else work()
 
     def _beside_control(self, work: Callable[[], Any], cap_s: float = math.inf, hold: bool = True) -> Any:
         """Run ``work`` in a thread while the control loop ticks: at most ``cap_s`` of robot time
