@@ -256,7 +256,7 @@ class Talk2EscapeLoop:
         return self._outcome(steps, stop_called, exit_reason, stopped_by, time.monotonic() - wall0)
 
     def reasoning_step(self, step: int) -> StepLog:
-        """One step of the method; the stages are the methods below, in this order."""
+        """One step of the method; each stage is one of the methods below, in this order."""
         self._say_progress(step)
         views = self.look_around(step)
         est = self.pose.pose()
@@ -266,22 +266,12 @@ class Talk2EscapeLoop:
         exchange = self.consult(step, views, decision) if decision.fire else None
         prompt = self.build_prompt(step, views, node)
         result = self.ask_mllm(prompt)
-        answer = result.answer
-        record = {"step": step, "prompt": self.recorder.prompt_record(step, prompt), "ask": result.to_record()}
-        waypoint = None
-        if answer is None:
-            self.fallbacks += 1
-            outcome = "The model gave no usable answer; held position."
-            self.history.append("(No decision at this step; stayed in place.)")
-        elif answer.stop:
-            outcome = "stop"
-        else:
-            waypoint, outcome = self.walk_to(views, answer)
+        waypoint, outcome = self.act(views, result.answer)
         log = StepLog(step, self.robot.time, est.tolist(), gt.tolist() if gt is not None else None,
                       {"fire": decision.fire, "kind": decision.kind, "reason": decision.reason},
-                      exchange, answer.model_dump() if answer is not None else None, waypoint,
-                      outcome if isinstance(outcome, str) else "")
-        self.record_step(record, log)
+                      exchange, result.answer.model_dump() if result.answer is not None else None,
+                      waypoint, outcome)
+        self.record_step(prompt, result, log)
         return log
 
     # ---- 1. look around: the servo sweeps, the legs keep balancing -----------------------------
@@ -359,6 +349,16 @@ class Talk2EscapeLoop:
         return result
 
     # ---- 5. waypoint and tracking ---------------------------------------------------------------
+    def act(self, views, answer) -> tuple[dict | None, str]:
+        """What the answer asks for: stop, walk to its waypoint, or (no usable answer) stay."""
+        if answer is None:
+            self.fallbacks += 1
+            self.history.append("(No decision at this step; stayed in place.)")
+            return None, "The model gave no usable answer; held position."
+        if answer.stop:
+            return None, "stop"
+        return self.walk_to(views, answer)
+
     def walk_to(self, views, answer) -> tuple[dict, str]:
         """Turn the answer into a waypoint and track it until arrived, blocked or timed out."""
         robot_xy = self.stack.pose2d[:2]
@@ -395,7 +395,8 @@ class Talk2EscapeLoop:
         return False
 
     # ---- 6. the record of the step -------------------------------------------------------------
-    def record_step(self, record: dict, log: StepLog) -> None:
+    def record_step(self, prompt, result: AskResult, log: StepLog) -> None:
+        record = {"step": log.step, "prompt": self.recorder.prompt_record(log.step, prompt), "ask": result.to_record()}
         record.update({"trigger": log.trigger, "exchange": log.exchange, "answer": log.answer,
                        "waypoint": log.waypoint, "pose_est_world": log.pose_est_world})
         if log.pose_gt_world is not None:
