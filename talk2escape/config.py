@@ -310,6 +310,49 @@ class NavigationConfig(_Section):
     max_wall_s: float = Field(1800.0, gt=0.0, description="s of wall time before an episode is abandoned")
 
 
+class BridgeConfig(_Section):
+    """``t2e sim serve``: the MuJoCo Go2 and its payload as a DDS peer that looks like the real robot."""
+
+    rate_hz: float = Field(500.0, gt=0.0, le=1000.0, description="rt/lowstate rate in simulated time, paced to real time")
+    move_timeout_s: float = Field(1.0, gt=0.0, description="s after the last sport Move before the robot stops by itself")
+    sportmodestate_hz: float = Field(100.0, gt=0.0, description="rt/sportmodestate rate")
+    truth_hz: float = Field(50.0, gt=0.0, description="rate of the sim-only ground-truth topic")
+    frame_rate_hz: float = Field(10.0, gt=0.0, description="payload camera frames per second")
+    servo_rate_hz: float = Field(100.0, gt=0.0, description="payload servo state rate")
+    damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the sport service's Damp (joint damping)")
+    stand_down_time: float = Field(1.2, gt=0.0, description="s of the StandDown joint interpolation")
+    spin_s: float = Field(0.0003, ge=0.0, description="s of busy wait before each tick's deadline (sleep overshoot)")
+    motor_ambient_c: float = Field(32.0, description="deg C of an idle motor")
+    motor_heating_c_per_nm2: float = Field(0.03, ge=0.0, description="steady-state deg C per (N m)^2 of torque")
+    battery_soc: int = Field(90, ge=0, le=100, description="% reported in LowState.bms_state")
+    battery_v: float = Field(28.8, gt=0.0, description="V reported in LowState.power_v")
+    stop_lowstate_after_s: float | None = Field(None, gt=0.0, description="fault test: stop publishing rt/lowstate "
+                                                "after this many s of simulated time")
+
+
+class DeployConfig(_Section):
+    """``t2e deploy`` and the Unitree Go2 driver: loop rate, pre-flight limits, the safety watchdog."""
+
+    mode: Literal["lowlevel", "sport"] = "lowlevel"  # lowlevel: our MPC over rt/lowcmd; sport: SportClient.Move
+    rate_hz: float = Field(500.0, gt=0.0, le=1000.0, description="control loop rate (the Go2's rt/lowstate rate)")
+    stale_state_s: float = Field(0.05, gt=0.0, description="s without a fresh rt/lowstate before the watchdog damps")
+    min_state_rate_hz: float = Field(400.0, ge=0.0, description="pre-flight: rt/lowstate must arrive at least this fast")
+    preflight_window_s: float = Field(1.0, gt=0.0, description="s over which pre-flight measures rt/lowstate")
+    max_motor_temperature_c: float = Field(70.0, description="pre-flight and watchdog limit")
+    min_battery_soc: int = Field(20, ge=0, le=100, description="% below which pre-flight refuses to start")
+    max_tilt_rad: float = Field(0.8, gt=0.0, description="roll or pitch beyond which the watchdog damps (a fall)")
+    max_joint_velocity: float = Field(30.0, gt=0.0, description="rad/s of any leg joint beyond which the watchdog damps")
+    max_torque_ratio: float = Field(1.1, gt=0.0, description="|tau_est| beyond this share of the motor limit: damp")
+    max_estimate_speed: float = Field(3.0, gt=0.0, description="m/s of the estimated base beyond which the estimator "
+                                      "counts as diverged")
+    damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the watchdog's joint damping (kp 0)")
+    sport_move_hz: float = Field(20.0, gt=0.0, description="rate of SportClient.Move calls in sport mode")
+    release_timeout_s: float = Field(10.0, gt=0.0, description="s to release the sport service before giving up")
+    stand_up_timeout_s: float = Field(6.0, gt=0.0, description="s for the stand-up before the run is refused")
+    payload_timeout_s: float = Field(3.0, gt=0.0, description="s to wait for the payload topics")
+    sit_down: bool = True  # lie down at the end of a run
+
+
 class RunConfig(_Section):
     seed: int = 0
     robot: RobotConfig = RobotConfig()
@@ -324,6 +367,8 @@ class RunConfig(_Section):
     dialogue: DialogueConfig = DialogueConfig()
     mllm: MllmConfig = MllmConfig()
     odometry: OdometryConfig = OdometryConfig()
+    bridge: BridgeConfig = BridgeConfig()
+    deploy: DeployConfig = DeployConfig()
 
     # ---- persistence -------------------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:

@@ -81,3 +81,53 @@ def walk(
     info = render_walk(build_config(config, set_), str(out), fps=fps, width=width, height=height)
     typer.echo(f"wrote {info['out']}: {info['frames']} frames, {info['sim_time_s']:.1f} s simulated, "
                f"final pose {info['final_pose']}, mode {info['final_mode']}")
+
+
+@app.command("serve")
+def serve(
+    network: str = typer.Option("lo", "--network", help="Network interface DDS binds to (lo for this machine)."),
+    domain_id: int = typer.Option(0, "--domain-id", help="DDS domain id (the real Go2 uses 0)."),
+    world: Optional[str] = typer.Option(None, "--world", help="World name (demo_room, house, open_room, ...) or an "
+                                        "episode scene id (t2e/house_s0007). Default: world.name."),
+    faults: Optional[str] = typer.Option(None, "--faults", help="none | mild | field"),
+    payload: bool = typer.Option(True, "--payload/--no-payload", help="Serve the servo camera topics."),
+    seconds: Optional[float] = typer.Option(None, "--seconds", help="Stop after this much simulated time."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """The MuJoCo Go2 with its payload as a DDS robot: rt/lowstate, rt/lowcmd, rt/sportmodestate, the sport and
+    motion_switcher services, the payload topics. Prints one line when ready; stops on SIGINT/SIGTERM."""
+    import json
+    import signal
+    import sys
+
+    from talk2escape.robot.unitree_dds import DdsError
+
+    cfg = build_config(config, set_, **{"faults.preset": faults})
+    sys.setswitchinterval(0.0005)  # DDS and payload threads must not hold the GIL for the default 5 ms
+    try:
+        from talk2escape.sim.bridge import SimBridge
+
+        bridge = SimBridge(cfg, world_name=world, payload=payload)
+        bridge.open(domain_id, network)
+    except (DdsError, ValueError) as exc:
+        typer.echo(f"t2e sim serve: {exc}", err=True)
+        raise typer.Exit(2) from None
+
+    def on_signal(signum, frame):
+        bridge.stop()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+
+    def ready() -> None:
+        print(f"t2e sim serve: ready on {network} domain {domain_id} (world {bridge.world_name}, faults "
+              f"{cfg.faults.preset}): rt/lowstate {cfg.bridge.rate_hz:g} Hz, sport and motion_switcher services"
+              f"{', payload topics' if payload else ''}", flush=True)
+
+    try:
+        bridge.serve(ready=ready, max_sim_s=seconds)
+    finally:
+        summary = bridge.summary()
+        bridge.close()
+        print("t2e sim serve: stopped " + json.dumps(summary), file=sys.stderr, flush=True)

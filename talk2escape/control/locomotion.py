@@ -78,6 +78,8 @@ class LocomotionController:
         self.swing_kd = np.asarray(cfg.swing_kd, float)
         self.mode = "init"
         self.command = np.zeros(3)  # vx, vy (body frame), wz
+        # trunk attitude held while balancing (roll, pitch, yaw offset), rad: the sport API's Euler
+        self.orientation_offset = np.zeros(3)
         self.command_smooth = np.zeros(3)
         self.gait_request = "auto"
         self.estimate: BaseEstimate | None = None
@@ -324,7 +326,9 @@ class LocomotionController:
         vxw = np.cos(yaw_steps) * vx - np.sin(yaw_steps) * vy
         vyw = np.sin(yaw_steps) * vx + np.cos(yaw_steps) * vy
         x_ref = np.zeros((N, 12))
-        x_ref[:, 2] = yaw_ref
+        x_ref[:, 0] = self.orientation_offset[0]
+        x_ref[:, 1] = self.orientation_offset[1]
+        x_ref[:, 2] = yaw_ref + self.orientation_offset[2]
         x_ref[:, 3] = self._p_des[0] + np.cumsum(vxw) * h
         x_ref[:, 4] = self._p_des[1] + np.cumsum(vyw) * h
         x_ref[:, 5] = c.body_height

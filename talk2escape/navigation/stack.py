@@ -24,10 +24,11 @@ FRONT_TOLERANCE = math.radians(3.0)  # the camera counts as looking forward with
 class RobotStack:
     """Locomotion + odometry + tracker behind one ``control_tick``; ``tick`` also steps the robot."""
 
-    def __init__(self, robot: Robot, cfg: RunConfig):
+    def __init__(self, robot: Robot, cfg: RunConfig, loco=None):
         self.robot = robot
         self.cfg = cfg
-        self.loco = LocomotionController(cfg.locomotion, robot.dt)
+        # our MPC by default; `t2e deploy --mode sport` hands in the Go2's own sport service instead
+        self.loco = loco if loco is not None else LocomotionController(cfg.locomotion, robot.dt)
         self.odometry = DepthOdometry(cfg.odometry) if cfg.navigation.depth_odometry else None
         self.tracker = PointToPointTracker(cfg.tracker, robot.dt)
         self.sweeping = False  # the camera is busy with a four-view sweep: no odometry frames

@@ -1,0 +1,408 @@
+"""The real Unitree Go2 behind the :class:`~talk2escape.robot.interface.Robot` protocol, over DDS.
+
+``UnitreeGo2`` talks to the robot as Unitree SDK2 does (CycloneDDS, ``ChannelFactoryInitialize(domain,
+interface)``): it subscribes ``rt/lowstate`` (``unitree_go.msg.dds_.LowState_``) and publishes
+``rt/lowcmd`` (``LowCmd_``) with head 0xFE 0xEF, level flag 0xFF, mode 0x01 on the 12 leg motors (the 8
+unused slots idle) and Unitree's CRC on every packet. The leg order is Unitree's natively, which is the
+order of the whole stack: no remapping. The payload (servo camera) comes over the project's payload
+topics (robot/payload_dds.py), the same way on the robot and from ``t2e sim serve``.
+
+``step()`` paces the control loop to the wall clock at ``deploy.rate_hz`` and counts overruns;
+``time`` is the robot's (LowState ``tick``, ms). Before low-level control, :meth:`release_sport_service`
+asks the ``motion_switcher`` service to let go of the motors (Unitree's own example: ``CheckMode``
+until no mode is active, ``StandDown`` then ``ReleaseMode``), and refuses to start, saying why, if it
+cannot.
+
+Safety: a :class:`Watchdog` thread, independent of the control loop, trips on a stale
+``rt/lowstate`` (``deploy.stale_state_s``), a tilt past ``deploy.max_tilt_rad``, a joint velocity or
+torque past its limit, the wireless controller's L2+B, or a cause reported by the caller (the estimator
+diverging, Ctrl-C). A trip switches the motors to joint damping at once (kp 0, kd ``deploy.damping_kd``,
+Unitree's passive mode) and latches: from then on only damping is sent, and the control loop's next
+``read_state``/``step`` raises :class:`SafetyStop` naming the cause.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from talk2escape.config import DeployConfig, RunConfig
+from talk2escape.robot import go2
+from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, LowCmd, LowState, ServoState
+from talk2escape.robot.unitree_dds import (TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SPORTMODESTATE, DdsError, LatestSample,
+                                           RawWriter, init_dds)
+from talk2escape.robot.unitree_wire import (LOW_STATE_WIRE, SPORT_MODE_STATE_WIRE, DecodedLowState, decode_lowstate,
+                                            decode_sportmodestate, encode_lowcmd, estop_pressed, quat_to_rpy)
+
+FOOT_CONTACT_THRESHOLD = 8.0  # foot_force above which a foot counts as touching (N in the simulator)
+
+
+class RobotConnectionError(RuntimeError):
+    """The robot is not there or not usable (no rt/lowstate, sport service not released, ...)."""
+
+
+class SafetyStop(RuntimeError):
+    """The watchdog switched the motors to damping; ``cause`` says why."""
+
+    def __init__(self, cause: str):
+        super().__init__(cause)
+        self.cause = cause
+
+
+def _decode_state(data: bytes) -> DecodedLowState:
+    return decode_lowstate(LOW_STATE_WIRE.from_bytes(data))
+
+
+def _lowstate(d: DecodedLowState) -> LowState:
+    return LowState(q=d.q, dq=d.dq, tau_est=d.tau_est, imu_quat=d.quaternion, imu_gyro=d.gyroscope,
+                    imu_accel=d.accelerometer, foot_force=d.foot_force,
+                    foot_contact=d.foot_force > FOOT_CONTACT_THRESHOLD, tick=d.tick, time=d.tick * 1e-3)
+
+
+@dataclass
+class LoopStats:
+    ticks: int = 0
+    overruns: int = 0
+    states_bad_crc: int = 0
+    commands_sent: int = 0
+    worst_lateness_ms: float = 0.0
+
+
+class Watchdog(threading.Thread):
+    """Trips the robot to damping on a stale state or a state past the safety limits (own thread)."""
+
+    def __init__(self, robot: "UnitreeGo2", period_s: float = 0.005):
+        super().__init__(name="t2e-watchdog", daemon=True)
+        self.robot = robot
+        self.period_s = period_s
+        self._stop = threading.Event()
+        self.armed = threading.Event()  # checks run only once control has started
+
+    def check(self) -> str | None:
+        r, dc = self.robot, self.robot.dcfg
+        age = r.state_age()
+        if age > dc.stale_state_s:
+            return f"stale {TOPIC_LOWSTATE} for {age * 1e3:.0f} ms (limit {dc.stale_state_s * 1e3:.0f} ms): damping"
+        d = r.latest
+        if d is None:
+            return None
+        roll, pitch, _ = quat_to_rpy(d.quaternion)
+        if max(abs(roll), abs(pitch)) > dc.max_tilt_rad:
+            return (f"tilt roll {math.degrees(roll):.0f} deg, pitch {math.degrees(pitch):.0f} deg past "
+                    f"{math.degrees(dc.max_tilt_rad):.0f} deg (a fall): damping")
+        j = int(np.argmax(np.abs(d.dq)))
+        if abs(d.dq[j]) > dc.max_joint_velocity:
+            return f"joint {go2.MOTOR_NAMES[j]} at {d.dq[j]:.1f} rad/s past {dc.max_joint_velocity:g} rad/s: damping"
+        ratio = np.abs(d.tau_est) / go2.TORQUE_LIMITS
+        j = int(np.argmax(ratio))
+        if ratio[j] > dc.max_torque_ratio:
+            return (f"joint {go2.MOTOR_NAMES[j]} torque {d.tau_est[j]:.1f} N m past "
+                    f"{dc.max_torque_ratio:g} x its limit: damping")
+        if estop_pressed(d.wireless_remote):
+            return "e-stop: L2+B on the wireless controller: damping"
+        return None
+
+    def run(self) -> None:
+        while not self._stop.wait(self.period_s):
+            r = self.robot
+            if r.tripped is not None:
+                r._send_damping()  # keep the stream of damping commands going: the motor board expects it
+                continue
+            if not self.armed.is_set():
+                continue
+            cause = self.check()
+            if cause is not None:
+                r.trip(cause)
+
+    def stop(self) -> None:
+        self._stop.set()
+
+
+class UnitreeGo2:
+    """A Unitree Go2 on the network, as a :class:`~talk2escape.robot.interface.Robot`."""
+
+    def __init__(self, cfg: RunConfig, network: str, domain_id: int = 0, payload=None, lowlevel: bool = True):
+        self.cfg = cfg
+        self.dcfg: DeployConfig = cfg.deploy
+        self.network, self.domain_id = network, domain_id
+        self.dt = 1.0 / self.dcfg.rate_hz
+        self.lowlevel = lowlevel
+        init_dds(domain_id, network)
+        from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowState_, SportModeState_
+
+        self.stats = LoopStats()
+        self._state = LatestSample(TOPIC_LOWSTATE, LowState_, self._decode_checked)
+        self._sport_state = LatestSample(TOPIC_SPORTMODESTATE, SportModeState_,
+                                         lambda b: decode_sportmodestate(SPORT_MODE_STATE_WIRE.from_bytes(b)))
+        self._writer: RawWriter | None = None  # created only once low-level control starts
+        self._lock = threading.Lock()
+        self.tripped: str | None = None
+        self._deadline: float | None = None
+        self.payload = payload
+        self._last_frame_stamp = -math.inf
+        self._last_frame: CameraFrame | None = None
+        self.watchdog = Watchdog(self)
+        self.watchdog.start()
+        self._sport_client = None
+
+    # ---- state ----------------------------------------------------------------------------------
+    def _decode_checked(self, data: bytes) -> DecodedLowState:
+        d = _decode_state(data)
+        if not d.crc_ok:
+            self.stats.states_bad_crc += 1
+            raise ValueError("bad CRC")  # LatestSample drops it
+        return d
+
+    @property
+    def latest(self) -> DecodedLowState | None:
+        return self._state.value
+
+    def state_age(self) -> float:
+        """Wall seconds since the newest rt/lowstate arrived (inf before the first)."""
+        return time.monotonic() - self._state.t_arrival if self._state.count else math.inf
+
+    def wait_for_state(self, timeout: float = 2.0) -> DecodedLowState:
+        if not self._state.wait_newer(0, timeout):
+            raise RobotConnectionError(
+                f"no {TOPIC_LOWSTATE} on interface {self.network}, domain {self.domain_id} within {timeout:g} s: "
+                "is the robot (or `t2e sim serve`) on this network and domain?")
+        return self.latest
+
+    def measure_state_rate(self, window_s: float) -> float:
+        n0 = self._state.count
+        time.sleep(window_s)
+        return (self._state.count - n0) / window_s
+
+    def sport_state(self):
+        return self._sport_state.value
+
+    # ---- Robot protocol -------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        d = self.latest
+        return d.tick * 1e-3 if d is not None else 0.0
+
+    def read_state(self) -> LowState:
+        if self.tripped is not None:
+            raise SafetyStop(self.tripped)
+        d = self.latest
+        if d is None:
+            raise RobotConnectionError(f"no {TOPIC_LOWSTATE} yet")
+        return _lowstate(d)
+
+    def write_command(self, cmd: LowCmd | None) -> None:
+        if cmd is None or not self.lowlevel:
+            return  # sport mode: the robot's own controller drives the motors
+        for name in ("q", "dq", "kp", "kd", "tau"):
+            if np.shape(getattr(cmd, name)) != (12,):
+                raise ValueError(f"LowCmd.{name}: expected 12 values in Unitree order, got {np.shape(getattr(cmd, name))}")
+        with self._lock:
+            if self.tripped is not None:
+                return  # latched: only the watchdog's damping goes out
+            self._write(cmd)
+
+    def _write(self, cmd: LowCmd) -> None:
+        if self._writer is None:
+            from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_
+
+            self._writer = RawWriter(TOPIC_LOWCMD, LowCmd_)
+        self._writer.write(encode_lowcmd(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau))
+        self.stats.commands_sent += 1
+
+    def step(self) -> None:
+        """Wait for the next period of the wall clock (the real robot's time does not wait for us)."""
+        if self.tripped is not None:
+            raise SafetyStop(self.tripped)
+        now = time.monotonic()
+        if self._deadline is None:
+            self._deadline = now
+        self._deadline += self.dt
+        wait = self._deadline - now
+        if wait > 0:
+            time.sleep(wait)
+        else:
+            self.stats.overruns += 1
+            self.stats.worst_lateness_ms = max(self.stats.worst_lateness_ms, -wait * 1e3)
+            if -wait > 10 * self.dt:
+                self._deadline = now  # far behind: start a fresh schedule instead of bursting
+        self.stats.ticks += 1
+        if self.tripped is not None:
+            raise SafetyStop(self.tripped)
+
+    def command_servo(self, angle: float) -> None:
+        self._need_payload().command_servo(angle)
+
+    def read_servo(self) -> ServoState:
+        return self._need_payload().read_servo()
+
+    def grab_frame(self) -> CameraFrame:
+        """The newest camera frame not handed out before; ``dropped`` when none has arrived since.
+
+        Never blocks the control loop: the callers (four-view capture, depth odometry) wait for the
+        next frame by running control ticks, as they do for a dropped frame in simulation.
+        """
+        from talk2escape.robot.payload_dds import PayloadTimeout
+
+        p = self._need_payload()
+        try:
+            frame = p.grab_frame(newer_than=self._last_frame_stamp, timeout=0.0)
+        except PayloadTimeout:
+            return self._no_frame()
+        self._last_frame_stamp = frame.time
+        self._last_frame = frame
+        return frame
+
+    def _no_frame(self) -> CameraFrame:
+        last = self._last_frame
+        c = self.cfg.camera
+        h, w = (last.depth.shape if last is not None else (c.height, c.width))
+        intr = last.intrinsics if last is not None else CameraIntrinsics(w, h, 1.0, 1.0, w / 2, h / 2)
+        return CameraFrame(rgb=np.zeros((h, w, 3), np.uint8), depth=np.zeros((h, w), np.float32),
+                           segmentation=np.zeros((h, w), np.int32), labels=("background",), intrinsics=intr,
+                           servo_angle=float("nan"), time=self.time, pose_world=None, dropped=True)
+
+    def _need_payload(self):
+        if self.payload is None:
+            raise RobotConnectionError("no payload: the servo camera topics are not connected")
+        return self.payload
+
+    # ---- safety ---------------------------------------------------------------------------------
+    def arm(self) -> None:
+        """Start the watchdog's checks (after pre-flight, before anything moves)."""
+        self.watchdog.armed.set()
+
+    def trip(self, cause: str) -> None:
+        """Switch to damping at once and latch; the control loop's next call raises SafetyStop(cause)."""
+        with self._lock:
+            if self.tripped is None:
+                self.tripped = cause
+                self.trip_time = time.monotonic()
+            self._send_damping_locked()
+
+    def _send_damping(self) -> None:
+        with self._lock:
+            self._send_damping_locked()
+
+    def _send_damping_locked(self) -> None:
+        if self.lowlevel:
+            self._write(LowCmd(kd=np.full(12, self.dcfg.damping_kd)))
+        elif self._sport_client is not None:
+            try:
+                self._sport_client.Damp()
+            except Exception:  # noqa: BLE001 - best effort: the robot may be gone
+                pass
+
+    # ---- the sport service --------------------------------------------------------------------
+    def sport_client(self):
+        if self._sport_client is None:
+            from unitree_sdk2py.go2.sport.sport_client import SportClient
+
+            sc = SportClient()
+            sc.SetTimeout(3.0)
+            sc.Init()
+            self._sport_client = sc
+        return self._sport_client
+
+    def release_sport_service(self) -> None:
+        """Unitree's sequence before low-level control: while a motion mode is active, StandDown and
+        ReleaseMode, until CheckMode reports none. Raises RobotConnectionError saying why if it cannot."""
+        from unitree_sdk2py.comm.motion_switcher.motion_switcher_client import MotionSwitcherClient
+
+        msc = MotionSwitcherClient()
+        msc.SetTimeout(3.0)
+        msc.Init()
+        sc = self.sport_client()
+        deadline = time.monotonic() + self.dcfg.release_timeout_s
+        while True:
+            code, result = msc.CheckMode()
+            if code != 0:
+                raise RobotConnectionError(
+                    f"motion_switcher CheckMode failed (code {code}): the robot's motion_switcher service does not "
+                    "answer, so its sport controller cannot be released; refusing low-level control")
+            if not (result or {}).get("name"):
+                return
+            if time.monotonic() > deadline:
+                raise RobotConnectionError(
+                    f"the sport service is still active (mode {result.get('name')!r}) after "
+                    f"{self.dcfg.release_timeout_s:g} s of StandDown/ReleaseMode; refusing low-level control")
+            sc.StandDown()
+            self.wait_still(timeout=3.0, min_s=1.0)  # let it lie down fully before the motors go limp
+            msc.ReleaseMode()
+            time.sleep(0.5)
+
+    def wait_still(self, timeout: float, min_s: float = 0.0, max_dq: float = 0.3) -> bool:
+        """Wait until every joint has moved slower than ``max_dq`` for 0.3 s (at least ``min_s``)."""
+        t0 = time.monotonic()
+        still_since = None
+        while time.monotonic() - t0 < timeout:
+            d = self.latest
+            now = time.monotonic()
+            if d is not None and np.max(np.abs(d.dq)) < max_dq:
+                still_since = still_since or now
+                if now - still_since > 0.3 and now - t0 >= min_s:
+                    return True
+            else:
+                still_since = None
+            time.sleep(0.01)
+        return False
+
+    def close(self) -> None:
+        self.watchdog.stop()
+
+
+class SportModeLocomotion:
+    """Locomotion by the Go2's own sport service, behind the ``LocomotionController`` interface the
+    robot stack uses: velocity commands go out as ``SportClient.Move`` (at ``deploy.sport_move_hz``),
+    the pose estimate comes from ``rt/sportmodestate``; no joint commands (``update`` returns None)."""
+
+    def __init__(self, robot: UnitreeGo2):
+        self.robot = robot
+        self.sc = robot.sport_client()
+        self.command = np.zeros(3)
+        self.mode = "balance"
+        self.estimate = None
+        self._sent = np.zeros(3)
+        self._next_send = 0.0
+        self._period = 1.0 / robot.dcfg.sport_move_hz
+        self._origin = None
+        self.mpc_ms: list[float] = []
+
+    def set_command(self, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0) -> None:
+        self.command = np.array([vx, vy, wz], float)
+
+    def stop(self) -> None:
+        self.set_command(0.0, 0.0, 0.0)
+
+    def set_gait(self, name: str) -> None:
+        pass
+
+    def update(self, state: LowState):
+        from talk2escape.control.estimation import BaseEstimate
+
+        s = self.robot.sport_state()
+        if s is not None:
+            roll, pitch, yaw = s.rpy
+            cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                                      math.cos(yaw), math.sin(yaw))
+            R = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                          [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                          [-sp, cp * sr, cp * cr]])
+            omega = np.asarray(state.imu_gyro, float)
+            self.estimate = BaseEstimate(pos=s.position.copy(), vel=s.velocity.copy(), R=R, omega_body=omega,
+                                         rpy=np.array([roll, pitch, yaw]))
+        now = time.monotonic()
+        changed = np.any(np.abs(self.command - self._sent) > 1e-3)
+        if now >= self._next_send or (changed and now >= self._next_send - 0.5 * self._period):
+            self._next_send = now + self._period
+            if np.any(self.command != 0.0) or np.any(self._sent != 0.0):
+                if np.all(self.command == 0.0):
+                    self.sc.StopMove()
+                else:
+                    self.sc.Move(float(self.command[0]), float(self.command[1]), float(self.command[2]))
+                self._sent = self.command.copy()
+        return None

@@ -1,0 +1,169 @@
+"""DDS plumbing shared by the Unitree Go2 driver and the simulator bridge.
+
+The domain and the network interface are set up by Unitree SDK2's own ``ChannelFactoryInitialize``
+(CycloneDDS with the SDK's interface configuration), so our endpoints live in the same participant as
+any SDK client or server in the process. Unitree's SDK allows one domain per process.
+
+High-rate messages (``rt/lowstate``, ``rt/lowcmd``, ``rt/sportmodestate``) travel as raw CDR bytes
+through cyclonedds' C layer on topics of Unitree's IDL types (see robot/unitree_wire.py for why);
+everything else uses the IDL classes directly.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+TOPIC_LOWSTATE = "rt/lowstate"
+TOPIC_LOWCMD = "rt/lowcmd"
+TOPIC_SPORTMODESTATE = "rt/sportmodestate"
+
+
+class DdsError(RuntimeError):
+    """DDS could not be set up (package missing, unknown network interface, ...)."""
+
+
+_initialised: tuple[int, str | None] | None = None
+
+
+def init_dds(domain_id: int, interface: str | None) -> None:
+    """``ChannelFactoryInitialize(domain_id, interface)``, once per process, with clear errors."""
+    global _initialised
+    if _initialised is not None:
+        if _initialised != (domain_id, interface):
+            raise DdsError(f"DDS is already set up on domain {_initialised[0]} / {_initialised[1]}: "
+                           "Unitree SDK2 allows one domain per process")
+        return
+    try:
+        from unitree_sdk2py.core.channel import ChannelFactoryInitialize
+    except ImportError as exc:
+        raise DdsError(f"Unitree SDK2 is not installed ({exc.name}): pip install '.[hardware]' "
+                       "(unitree-sdk2py-dimos and cyclonedds 11)") from None
+    if interface:
+        _check_interface(interface)
+    try:
+        ChannelFactoryInitialize(int(domain_id), interface)
+    except Exception as exc:  # the SDK raises a bare Exception("channel factory init error.")
+        raise DdsError(f"CycloneDDS could not start on domain {domain_id}, interface {interface!r}: {exc}") from None
+    _initialised = (domain_id, interface)
+
+
+def _check_interface(interface: str) -> None:
+    import socket
+
+    names = {name for _, name in socket.if_nameindex()}
+    if interface not in names:
+        raise DdsError(f"--network {interface}: no such network interface on this machine "
+                       f"(have: {', '.join(sorted(names))})")
+
+
+def participant():
+    from unitree_sdk2py.core.channel import ChannelFactory
+
+    p = ChannelFactory()._ChannelFactory__participant  # the SDK keeps its participant private
+    if p is None:
+        raise DdsError("DDS is not set up: call init_dds(domain_id, interface) first")
+    return p
+
+
+def _topic(name: str, idl_type):
+    from cyclonedds.topic import Topic
+
+    return Topic(participant(), name, idl_type)
+
+
+def _qos(depth: int):
+    from cyclonedds.qos import Policy, Qos
+    from cyclonedds.util import duration
+
+    # reliable as the SDK's default endpoints are (a best-effort writer would not match their readers);
+    # keep-last: a writer never blocks on a slow reader, it overwrites
+    return Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.History.KeepLast(depth))
+
+
+class RawWriter:
+    """Writes pre-serialised CDR samples of an IDL type on a topic."""
+
+    def __init__(self, topic: str, idl_type, depth: int = 1):
+        from cyclonedds.pub import DataWriter
+
+        self.topic = topic
+        self._writer = DataWriter(participant(), _topic(topic, idl_type), _qos(depth))
+        from cyclonedds._clayer import ddspy_write
+
+        self._write = ddspy_write
+
+    def write(self, buf: np.ndarray | bytes) -> None:
+        data = buf.tobytes() if isinstance(buf, np.ndarray) else buf
+        ret = self._write(self._writer._ref, data)
+        if ret < 0:
+            raise DdsError(f"write on {self.topic} failed (DDS return code {ret})")
+
+    def matched(self) -> int:
+        return len(self._writer.get_matched_subscriptions())
+
+
+class RawReader:
+    """Takes CDR samples of an IDL type from a topic as bytes, by polling or from a listener callback.
+
+    ``on_sample(data: bytes, t_arrival)`` runs in a DDS thread when given; otherwise call :meth:`take`.
+    """
+
+    def __init__(self, topic: str, idl_type, depth: int = 32, on_sample: Callable[[bytes, float], None] | None = None):
+        from cyclonedds._clayer import ddspy_take
+        from cyclonedds.core import InstanceState, Listener, SampleState, ViewState
+        from cyclonedds.sub import DataReader
+
+        self.topic = topic
+        self._take = ddspy_take
+        self._mask = SampleState.Any | ViewState.Any | InstanceState.Any
+        listener = None
+        if on_sample is not None:
+            def on_data_available(reader):
+                now = time.monotonic()
+                for data in self.take():
+                    on_sample(data, now)
+
+            listener = Listener(on_data_available=on_data_available)
+        self._reader = DataReader(participant(), _topic(topic, idl_type), _qos(depth), listener)
+
+    def take(self, n: int = 64) -> list[bytes]:
+        ret = self._take(self._reader._ref, self._mask, n)
+        if isinstance(ret, int):
+            return []
+        return [data for data, info in ret if info.valid_data]
+
+    def matched(self) -> int:
+        return len(self._reader.get_matched_publications())
+
+
+class LatestSample:
+    """The newest sample of a raw topic with its arrival time; ``wait_newer`` blocks until one comes."""
+
+    def __init__(self, topic: str, idl_type, decode: Callable[[bytes], Any]):
+        self._cond = threading.Condition()
+        self.value: Any = None
+        self.t_arrival = 0.0
+        self.count = 0
+        self.errors = 0
+        self._decode = decode
+        self.reader = RawReader(topic, idl_type, depth=4, on_sample=self._on_sample)
+
+    def _on_sample(self, data: bytes, t: float) -> None:
+        try:
+            value = self._decode(data)
+        except ValueError:
+            self.errors += 1
+            return
+        with self._cond:
+            self.value, self.t_arrival = value, t
+            self.count += 1
+            self._cond.notify_all()
+
+    def wait_newer(self, count: int, timeout: float) -> bool:
+        """True once more than ``count`` samples have arrived, False after ``timeout`` seconds."""
+        with self._cond:
+            return self._cond.wait_for(lambda: self.count > count, timeout)

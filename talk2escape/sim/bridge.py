@@ -1,0 +1,580 @@
+"""``t2e sim serve``: the MuJoCo Go2 with its payload as a DDS peer that looks like the real robot.
+
+What a client on the network sees is what the real Go2 offers:
+
+* ``rt/lowstate`` (``unitree_go.msg.dds_.LowState_``) at 500 Hz of simulated time, paced to the wall
+  clock: tick in ms of robot time, CRC set, joint states, IMU, foot forces, battery, motor temperatures;
+* ``rt/lowcmd`` (``LowCmd_``) applied with the motor board's law (tau + kp (q - q_meas) + kd (dq - dq_meas),
+  clipped) at every physics step; packets with a wrong CRC or header are dropped and counted, as the
+  motor board does; while the sport service holds the motors, low-level commands are not applied;
+* ``rt/sportmodestate`` from the project's own estimator (leg kinematics + IMU Kalman filter), never
+  ground truth;
+* the ``sport`` RPC service (Damp, BalanceStand, StopMove, StandUp, StandDown, RecoveryStand, Euler,
+  Move, SpeedLevel) served with Unitree SDK2's own server classes and carried out by the project's
+  MPC locomotion controller, and the ``motion_switcher`` service (CheckMode, SelectMode,
+  ReleaseMode): after ReleaseMode the sport controller lets go and ``rt/lowcmd`` drives the motors;
+* the payload topics (servo camera frames with segmentation, servo state and command), rendered in a
+  separate process so that rendering never stalls physics.
+
+Ground truth stays in this process, except on the topic named ``rt/t2e/sim/truth`` (sim only, for
+benchmarks and tests). RPC handlers only queue requests; the physics thread carries them out at the
+start of its next tick, so MuJoCo's data is touched by one thread at a time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing as mp
+import queue
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from talk2escape.config import BridgeConfig, RunConfig
+from talk2escape.control.estimation import make_estimator
+from talk2escape.control.kinematics import LegKinematics
+from talk2escape.control.locomotion import LocomotionController
+from talk2escape.robot import go2
+from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, LowCmd, LowState
+from talk2escape.robot.unitree_wire import (LOW_CMD_WIRE, MOTOR_MODE_SERVO, SPORT_MODE, LowStateEncoder,
+                                            decode_lowcmd, encode_sportmodestate, HEAD, LEVEL_FLAG_LOWLEVEL)
+from talk2escape.sim.bridge_msgs import TOPIC_SIM_TRUTH, SimTruth_
+
+SPORT_API_VERSION = "1.0.0.1"
+MOTION_SWITCHER_API_VERSION = "1.0.0.1"
+SPORT_MODES_NAMES = ("normal", "ai", "advanced", "mcf")  # what SelectMode accepts
+
+# sport API ids (Unitree SDK2, go2/sport/sport_api.py)
+API_DAMP, API_BALANCESTAND, API_STOPMOVE, API_STANDUP, API_STANDDOWN = 1001, 1002, 1003, 1004, 1005
+API_RECOVERYSTAND, API_EULER, API_MOVE, API_SPEEDLEVEL = 1006, 1007, 1008, 1015
+# motion_switcher API ids
+API_CHECK_MODE, API_SELECT_MODE, API_RELEASE_MODE = 1001, 1002, 1003
+EULER_LIMITS = (0.75, 0.75, 0.6)  # rad: roll, pitch, yaw of the Go2's Euler command
+SPEED_LEVELS = {-1: 0.5, 0: 1.0, 1: 1.5}  # SpeedLevel -> factor on the velocity limits
+
+
+def _rotz(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+# ---- the sport service ---------------------------------------------------------------------------
+class SportService:
+    """The Go2's built-in sport controller, played by the project's own MPC locomotion.
+
+    States: ``balance`` (the locomotion controller stands, trots and follows Move), ``damp`` (joint
+    damping, kp 0), ``stand_down`` (joint interpolation to the lying pose, then held), ``stand_up`` /
+    ``recovery`` (the controller's stand-up, ending in balance).
+    """
+
+    def __init__(self, cfg: RunConfig, dt: float):
+        self.cfg = cfg
+        self.dt = dt
+        self.ctrl = LocomotionController(cfg.locomotion, dt)
+        self.state = "balance"
+        self.speed_factor = 1.0
+        self.last_move_t = -math.inf
+        self._q0 = np.asarray(go2.STAND_Q, float)
+        self._t0 = 0.0
+        self.requests = 0
+
+    # RPC calls, carried out by the physics thread (t: robot time)
+    def damp(self, t: float) -> None:
+        self.state = "damp"
+        self.ctrl.set_command(0.0, 0.0, 0.0)
+        self.ctrl.mode = "passive"
+
+    def balance_stand(self, t: float) -> None:
+        if self.ctrl.mode in ("passive", "fallen"):
+            self.ctrl.stand_up()  # a lying robot rises first, then balances
+        self.state = "balance"
+
+    def stop_move(self, t: float) -> None:
+        self.ctrl.set_command(0.0, 0.0, 0.0)
+        self.last_move_t = -math.inf
+
+    def stand_up(self, t: float) -> None:
+        self.ctrl.set_command(0.0, 0.0, 0.0)
+        self.ctrl.orientation_offset[:] = 0.0
+        if self.ctrl.mode not in ("balance", "stand_up", "stand_up_pending"):
+            self.ctrl.stand_up()
+        self.state = "balance"
+
+    def recovery_stand(self, t: float) -> None:
+        self.stand_up(t)
+
+    def stand_down(self, t: float, q_now: np.ndarray) -> None:
+        self.ctrl.set_command(0.0, 0.0, 0.0)
+        self.ctrl.mode = "passive"
+        self.state = "stand_down"
+        self._q0, self._t0 = np.asarray(q_now, float).copy(), t
+
+    def euler(self, roll: float, pitch: float, yaw: float) -> None:
+        lim = EULER_LIMITS
+        self.ctrl.orientation_offset[:] = (np.clip(roll, -lim[0], lim[0]), np.clip(pitch, -lim[1], lim[1]),
+                                           np.clip(yaw, -lim[2], lim[2]))
+
+    def move(self, t: float, vx: float, vy: float, wz: float) -> None:
+        if self.state != "balance" or self.ctrl.mode != "balance":
+            return  # as on the Go2: Move does nothing unless it is standing under the sport controller
+        f = self.speed_factor
+        self.ctrl.set_command(vx * f, vy * f, wz * f)
+        self.last_move_t = t
+
+    def speed_level(self, level: int) -> None:
+        self.speed_factor = SPEED_LEVELS.get(int(level), 1.0)
+
+    # the 500 Hz tick
+    def update(self, state: LowState) -> LowCmd:
+        if self.state == "balance" and state.time - self.last_move_t > self.cfg.bridge.move_timeout_s:
+            if np.any(self.ctrl.command != 0.0):
+                self.ctrl.set_command(0.0, 0.0, 0.0)  # no Move for a while: stop (a dead client must not drive it)
+        cmd = self.ctrl.update(state)  # always: its estimator keeps running
+        if self.state == "damp":
+            return LowCmd(kd=np.full(12, self.cfg.bridge.damping_kd))
+        if self.state == "stand_down":
+            from talk2escape.control.gait import min_jerk
+
+            s, _ = min_jerk(min(1.0, (state.time - self._t0) / self.cfg.bridge.stand_down_time))
+            q_des = self._q0 + (go2.LIE_Q - self._q0) * s
+            lc = self.cfg.locomotion
+            return LowCmd(q=q_des, kp=np.full(12, lc.stand_up_kp), kd=np.full(12, lc.stand_up_kd))
+        return cmd
+
+    @property
+    def mode_code(self) -> int:
+        if self.state == "damp":
+            return SPORT_MODE["damping"]
+        if self.state == "stand_down":
+            return SPORT_MODE["lie_down"]
+        m = self.ctrl.mode
+        if m in ("stand_up", "stand_up_pending"):
+            return SPORT_MODE["recovery_stand"]
+        if m in ("passive", "fallen", "init"):
+            return SPORT_MODE["damping"]
+        return SPORT_MODE["locomotion"] if np.any(self.ctrl.command != 0.0) else SPORT_MODE["balance_stand"]
+
+    @property
+    def gait_type(self) -> int:
+        return 1 if getattr(self.ctrl.gait, "name", "stand") == "trot" else 0
+
+
+# ---- rendering in its own process ----------------------------------------------------------------
+def _render_main(conn, cfg_json: str, world_name: str, start) -> None:  # pragma: no cover - child process
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from talk2escape.config import RunConfig
+    from talk2escape.robot.sim import SimGo2
+    from talk2escape.sim.bridge import make_bridge_world
+
+    cfg = RunConfig.from_dict(json.loads(cfg_json))
+    world, start_pose = make_bridge_world(cfg, world_name, start)
+    robot = SimGo2(cfg, world=world, start=start_pose)
+    conn.send("ready")
+    while True:
+        msg = conn.recv()
+        if msg is None:
+            break
+        qpos, t, servo_angle = msg
+        robot.data.qpos[:] = qpos
+        robot.data.time = t
+        import mujoco
+
+        mujoco.mj_kinematics(robot.model, robot.data)
+        mujoco.mj_camlight(robot.model, robot.data)
+        frame = robot.grab_frame()  # also applies the camera faults (noise, holes, dropped frames)
+        frame.servo_angle = servo_angle
+        frame.time = t
+        conn.send(frame)
+    robot.close()
+
+
+class SimPayload:
+    """The servo and camera of the simulated Go2 behind the payload driver methods, thread-safe.
+
+    The servo is part of the physics (commands and readings under the bridge's lock); camera frames
+    are rendered by a child process from a snapshot of the joint positions, so the GIL and the
+    renderer's CPU time never stall the physics thread.
+    """
+
+    def __init__(self, bridge: "SimBridge"):
+        self.bridge = bridge
+        ctx = mp.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        cfg = bridge.cfg.model_copy(deep=True)
+        self._proc = ctx.Process(target=_render_main, args=(child, json.dumps(cfg.model_dump(mode="json")),
+                                                            bridge.world_name, bridge.start_override),
+                                 daemon=True, name="t2e-render")
+        self._proc.start()
+        self._lock = threading.Lock()
+        if not self._conn.poll(120.0):
+            raise RuntimeError("the render process did not start within 120 s")
+        self._conn.recv()
+
+    def command_servo(self, angle: float) -> None:
+        with self.bridge.lock:
+            self.bridge.robot.command_servo(angle)
+
+    def read_servo(self):
+        with self.bridge.lock:
+            return self.bridge.robot.read_servo()
+
+    def grab_frame(self) -> CameraFrame:
+        b = self.bridge
+        with b.lock:
+            r = b.robot
+            past = r._qpos_history[0] if r._latency_ticks and r._qpos_history else None
+            qpos = (past if past is not None else r.data.qpos).copy()
+            t, servo = r.time, r.read_servo().angle
+        with self._lock:
+            self._conn.send((qpos, t, servo))
+            frame: CameraFrame = self._conn.recv()
+        frame.pose_world = None  # ground truth stays in the simulator
+        return frame
+
+    def close(self) -> None:
+        try:
+            self._conn.send(None)
+        except (BrokenPipeError, OSError):
+            pass
+        self._proc.join(timeout=5.0)
+        if self._proc.is_alive():
+            self._proc.kill()
+
+
+def make_bridge_world(cfg: RunConfig, world_name: str | None, start=None):
+    """The world by registry name (``demo_room``, ``house``, ...) or episode scene id (``t2e/house_s0007``)."""
+    from talk2escape.sim.worlds import Pose2D, make_world, world_for_scene
+
+    if world_name and "/" in world_name:
+        world = world_for_scene(world_name)
+    else:
+        wc = cfg.world.model_copy(update={"name": world_name}) if world_name else cfg.world
+        world = make_world(wc)
+    pose = Pose2D(*start) if start is not None else None
+    return world, pose
+
+
+# ---- the bridge ----------------------------------------------------------------------------------
+@dataclass
+class BridgeStats:
+    ticks: int = 0
+    overruns: int = 0
+    lowcmd_received: int = 0
+    lowcmd_applied: int = 0
+    crc_dropped: int = 0
+    header_dropped: int = 0
+    lowcmd_ignored_sport: int = 0
+    rpc_calls: dict = field(default_factory=dict)
+    wall_start: float = 0.0
+    sim_start: float = 0.0
+    tick_work_ms: list = field(default_factory=list)
+
+    def real_time_factor(self, sim_now: float, wall_now: float) -> float:
+        wall = wall_now - self.wall_start
+        return (sim_now - self.sim_start) / wall if wall > 0 else 0.0
+
+
+class SimBridge:
+    def __init__(self, cfg: RunConfig, world_name: str | None = None, start=None,
+                 log: Callable[[str], None] | None = None, payload: bool = True):
+        from talk2escape.robot.sim import SimGo2
+
+        self.cfg = cfg
+        self.bc: BridgeConfig = cfg.bridge
+        self.world_name = world_name or cfg.world.name
+        self.start_override = start
+        world, pose = make_bridge_world(cfg, self.world_name, start)
+        self.robot = SimGo2(cfg, world=world, start=pose)
+        self.world = world
+        self.dt = 1.0 / self.bc.rate_hz
+        if abs(self.dt - self.robot.dt) > 1e-9:
+            raise ValueError(f"bridge.rate_hz: {self.bc.rate_hz} Hz does not match the robot's control period "
+                             f"({1 / self.robot.dt:.0f} Hz)")
+        self.lock = threading.RLock()
+        self.log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        self.sport = SportService(cfg, self.dt)
+        self.sport_active = True  # the Go2 boots into its sport service ("normal" mode)
+        self._requests: queue.SimpleQueue = queue.SimpleQueue()
+        self._lowcmd: LowCmd | None = None
+        self.stats = BridgeStats()
+        self._stop = threading.Event()
+        self._encoder = LowStateEncoder()
+        self._kin = LegKinematics(cfg.locomotion.payload_mass)
+        self._estimator = make_estimator("kalman", self.dt, accel_noise=cfg.locomotion.kf_accel_noise,
+                                         foot_vel_noise=cfg.locomotion.kf_foot_vel_noise,
+                                         freeze_tol=cfg.locomotion.kf_gain_freeze_tol)
+        self._motor_temp = np.full(12, self.bc.motor_ambient_c)
+        self._state: LowState = self.robot.read_state()
+        self._want_payload = payload
+        self.payload = None
+        self._payload_server = None
+        self.remote = np.zeros(40, np.uint8)  # wireless controller bytes (sim-only topic can press keys)
+
+    # ---- DDS endpoints --------------------------------------------------------------------------
+    def open(self, domain_id: int, interface: str) -> None:
+        from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_, LowState_, SportModeState_
+
+        from talk2escape.robot.unitree_dds import (TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SPORTMODESTATE, RawReader,
+                                                   RawWriter, init_dds)
+
+        init_dds(domain_id, interface)
+        self.lowstate_writer = RawWriter(TOPIC_LOWSTATE, LowState_)
+        self.sportstate_writer = RawWriter(TOPIC_SPORTMODESTATE, SportModeState_)
+        self.lowcmd_reader = RawReader(TOPIC_LOWCMD, LowCmd_, depth=64)
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.topic import Topic
+
+        from talk2escape.robot.unitree_dds import participant
+
+        self.truth_writer = DataWriter(participant(), Topic(participant(), TOPIC_SIM_TRUTH, SimTruth_))
+        self._start_rpc()
+        if self._want_payload:
+            from talk2escape.robot.payload_dds import PayloadServer
+
+            self.payload = SimPayload(self)
+            self._payload_server = PayloadServer(self.payload, clock=lambda: self.robot.time,
+                                                 frame_rate_hz=self.bc.frame_rate_hz,
+                                                 servo_rate_hz=self.bc.servo_rate_hz)
+            self._payload_server.start()
+
+    def _start_rpc(self) -> None:
+        from unitree_sdk2py.rpc.server import Server
+
+        bridge = self
+
+        def queued(name: str, fn: Callable[[dict], None]):
+            def handler(parameter: str):
+                try:
+                    p = json.loads(parameter) if parameter else {}
+                except json.JSONDecodeError:
+                    return 3, ""  # Unitree's "bad parameter" code
+                bridge.stats.rpc_calls[name] = bridge.stats.rpc_calls.get(name, 0) + 1
+                bridge._requests.put((name, fn, p))
+                return 0, ""
+            return handler
+
+        class SportServer(Server):
+            def __init__(self):
+                super().__init__("sport")
+
+            def Init(self):
+                self._SetApiVersion(SPORT_API_VERSION)
+                t = lambda: bridge.robot.time  # noqa: E731
+                self._RegistHandler(API_DAMP, queued("Damp", lambda p: bridge.sport.damp(t())), False)
+                self._RegistHandler(API_BALANCESTAND, queued("BalanceStand", lambda p: bridge.sport.balance_stand(t())), False)
+                self._RegistHandler(API_STOPMOVE, queued("StopMove", lambda p: bridge.sport.stop_move(t())), False)
+                self._RegistHandler(API_STANDUP, queued("StandUp", lambda p: bridge.sport.stand_up(t())), False)
+                self._RegistHandler(API_STANDDOWN, queued("StandDown",
+                                                          lambda p: bridge.sport.stand_down(t(), bridge._state.q)), False)
+                self._RegistHandler(API_RECOVERYSTAND, queued("RecoveryStand", lambda p: bridge.sport.recovery_stand(t())),
+                                    False)
+                self._RegistHandler(API_EULER, queued("Euler", lambda p: bridge.sport.euler(
+                    float(p.get("x", 0.0)), float(p.get("y", 0.0)), float(p.get("z", 0.0)))), False)
+                self._RegistHandler(API_MOVE, queued("Move", lambda p: bridge.sport.move(
+                    t(), float(p.get("x", 0.0)), float(p.get("y", 0.0)), float(p.get("z", 0.0)))), False)
+                self._RegistHandler(API_SPEEDLEVEL, queued("SpeedLevel", lambda p: bridge.sport.speed_level(
+                    int(p.get("data", 0)))), False)
+
+        class MotionSwitcherServer(Server):
+            def __init__(self):
+                super().__init__("motion_switcher")
+
+            def Init(self):
+                self._SetApiVersion(MOTION_SWITCHER_API_VERSION)
+                self._RegistHandler(API_CHECK_MODE, bridge._check_mode, False)
+                self._RegistHandler(API_SELECT_MODE, bridge._select_mode, False)
+                self._RegistHandler(API_RELEASE_MODE, queued("ReleaseMode", lambda p: bridge._release()), False)
+
+        self._servers = [SportServer(), MotionSwitcherServer()]
+        for s in self._servers:
+            s.Init()
+            s.Start()
+
+    def _check_mode(self, parameter: str):
+        self.stats.rpc_calls["CheckMode"] = self.stats.rpc_calls.get("CheckMode", 0) + 1
+        # what the Go2 answers: the active motion service's name, or empty names once released
+        name = "normal" if self.sport_active else ""
+        return 0, json.dumps({"form": "0" if name else "", "name": name})
+
+    def _select_mode(self, parameter: str):
+        try:
+            name = json.loads(parameter).get("name", "")
+        except (json.JSONDecodeError, AttributeError):
+            return 3, ""
+        if name not in SPORT_MODES_NAMES:
+            return 7002, ""  # unknown mode
+        self.stats.rpc_calls["SelectMode"] = self.stats.rpc_calls.get("SelectMode", 0) + 1
+        self._requests.put(("SelectMode", lambda p: self._select_sport(), {}))
+        return 0, ""
+
+    def _select_sport(self) -> None:
+        if not self.sport_active:
+            # a fresh sport controller takes the motors (the RPC handlers look it up through the bridge)
+            self.sport = SportService(self.cfg, self.dt)
+            self.sport_active = True
+
+    def _release(self) -> None:
+        self.sport_active = False
+        self._lowcmd = None  # until a valid rt/lowcmd arrives the motors only damp
+
+    # ---- the physics loop ----------------------------------------------------------------------
+    def _take_lowcmd(self) -> None:
+        for data in self.lowcmd_reader.take():
+            self.stats.lowcmd_received += 1
+            try:
+                buf = LOW_CMD_WIRE.from_bytes(data)
+            except ValueError:
+                self.stats.header_dropped += 1
+                continue
+            cmd = decode_lowcmd(buf)
+            if not cmd.crc_ok:
+                self.stats.crc_dropped += 1  # the motor board ignores a packet whose CRC does not match
+                continue
+            if cmd.head != HEAD or cmd.level_flag != LEVEL_FLAG_LOWLEVEL:
+                self.stats.header_dropped += 1
+                continue
+            if self.sport_active:
+                self.stats.lowcmd_ignored_sport += 1  # the sport service holds the motors
+                continue
+            on = cmd.mode[:12] == MOTOR_MODE_SERVO  # a motor not in servo mode gives no torque
+            self._lowcmd = LowCmd(q=np.where(on, cmd.q[:12], 0.0), dq=np.where(on, cmd.dq[:12], 0.0),
+                                  kp=np.where(on, cmd.kp[:12], 0.0), kd=np.where(on, cmd.kd[:12], 0.0),
+                                  tau=np.where(on, cmd.tau[:12], 0.0))
+            self.stats.lowcmd_applied += 1
+
+    def _run_requests(self) -> None:
+        while True:
+            try:
+                name, fn, p = self._requests.get_nowait()
+            except queue.Empty:
+                return
+            if name not in ("ReleaseMode", "SelectMode") and not self.sport_active:
+                continue  # sport calls do nothing once the service is released
+            fn(p)
+
+    def tick(self) -> None:
+        """One 500 Hz tick: requests, commands, physics, publication."""
+        r = self.robot
+        self._run_requests()
+        self._take_lowcmd()
+        state = self._state
+        with self.lock:
+            if self.sport_active:
+                cmd = self.sport.update(state)
+                est = self.sport.ctrl.estimate
+            else:
+                cmd = self._lowcmd if self._lowcmd is not None else LowCmd(kd=np.full(12, self.bc.damping_kd))
+                est = None
+            r.write_command(cmd)
+            r.step()
+            state = r.read_state()
+        self._state = state
+        if est is None:
+            legs = self._kin.compute(state.q, state.dq)
+            est = self._estimator.update(state, legs, np.asarray(state.foot_contact, bool))
+        self._est = est
+        # motors warm with torque^2 (first order, minutes): what pre-flight and the watchdog read
+        tau = state.tau_est
+        target = self.bc.motor_ambient_c + self.bc.motor_heating_c_per_nm2 * tau * tau
+        self._motor_temp += (target - self._motor_temp) * (self.dt / 120.0)
+        self.stats.ticks += 1
+        stop_after = self.bc.stop_lowstate_after_s
+        if stop_after is None or state.time < stop_after:
+            buf = self._encoder.encode(q=state.q, dq=state.dq, tau_est=state.tau_est, quaternion=state.imu_quat,
+                                       gyroscope=state.imu_gyro, accelerometer=state.imu_accel,
+                                       foot_force=state.foot_force, tick=int(round(state.time * 1000)),
+                                       motor_temperature=self._motor_temp, power_v=self.bc.battery_v,
+                                       bms_soc=self.bc.battery_soc, wireless_remote=self.remote)
+            self.lowstate_writer.write(buf)
+        k = self.stats.ticks
+        if k % max(1, round(self.bc.rate_hz / self.bc.sportmodestate_hz)) == 0:
+            self._publish_sportmodestate(state, est)
+        if k % max(1, round(self.bc.rate_hz / self.bc.truth_hz)) == 0:
+            self._publish_truth()
+
+    def _publish_sportmodestate(self, state: LowState, est) -> None:
+        legs = self._kin.compute(state.q, state.dq)
+        omega_world = est.R @ est.omega_body
+        buf = encode_sportmodestate(
+            time_s=state.time, mode=self.sport.mode_code if self.sport_active else SPORT_MODE["idle"],
+            gait_type=self.sport.gait_type if self.sport_active else 0, position=est.pos, velocity=est.vel,
+            yaw_speed=float(omega_world[2]), body_height=float(est.pos[2]), quaternion=state.imu_quat,
+            gyroscope=state.imu_gyro, accelerometer=state.imu_accel, foot_force=state.foot_force,
+            foot_position_body=legs.foot_pos, foot_speed_body=legs.foot_vel)
+        self.sportstate_writer.write(buf)
+
+    def _publish_truth(self) -> None:
+        gt = self.robot.ground_truth()
+        s = self.stats
+        now = time.monotonic()
+        msg = SimTruth_(sim_time=gt.time, wall_time=now, real_time_factor=float(s.real_time_factor(gt.time, now)),
+                        position=[float(v) for v in gt.pos], rpy=[float(v) for v in gt.rpy],
+                        lin_vel_world=[float(v) for v in gt.lin_vel_world], ticks=s.ticks, overruns=s.overruns,
+                        lowcmd_received=s.lowcmd_received, lowcmd_applied=s.lowcmd_applied,
+                        crc_dropped=s.crc_dropped, header_dropped=s.header_dropped,
+                        sport_active=bool(self.sport_active),
+                        sport_mode=int(self.sport.mode_code if self.sport_active else 0))
+        self.truth_writer.write(msg)
+
+    def serve(self, ready: Callable[[], None] | None = None, max_sim_s: float | None = None) -> None:
+        """Run ticks paced to the wall clock until :meth:`stop` (or ``max_sim_s`` of simulated time)."""
+        period = self.dt
+        spin = self.bc.spin_s
+        lead = 0.0005  # s before the deadline the tick's work starts (adapted to the measured work)
+        work = []
+        self.stats.wall_start = time.monotonic()
+        self.stats.sim_start = self.robot.time
+        if ready is not None:
+            ready()
+        t0 = time.monotonic()
+        k = 0
+        while not self._stop.is_set():
+            k += 1
+            deadline = t0 + k * period
+            # sleep, then spin the last fraction of a millisecond: the tick's output is due at the deadline
+            start_at = deadline - lead
+            now = time.monotonic()
+            if start_at - now > spin:
+                time.sleep(start_at - now - spin)
+            while time.monotonic() < start_at:
+                pass
+            w0 = time.monotonic()
+            self.tick()
+            w1 = time.monotonic()
+            work.append(w1 - w0)
+            if len(work) >= 250:
+                lead = min(0.8 * period, float(np.percentile(work, 90)) + 0.0001)
+                self.stats.tick_work_ms.append(round(float(np.percentile(work, 50)) * 1e3, 3))
+                work.clear()
+            if w1 > deadline + period:
+                self.stats.overruns += 1
+                if w1 > deadline + 0.05:  # far behind (a stall): resynchronise instead of racing to catch up
+                    t0 = w1 - k * period
+            if max_sim_s is not None and self.robot.time - self.stats.sim_start >= max_sim_s:
+                break
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def close(self) -> None:
+        if self._payload_server is not None:
+            self._payload_server.stop()
+        if self.payload is not None:
+            self.payload.close()
+        self.robot.close()
+
+    def summary(self) -> dict:
+        s = self.stats
+        now = time.monotonic()
+        return {"sim_time_s": round(self.robot.time, 3), "ticks": s.ticks, "overruns": s.overruns,
+                "real_time_factor": round(s.real_time_factor(self.robot.time, now), 4),
+                "lowcmd_received": s.lowcmd_received, "lowcmd_applied": s.lowcmd_applied,
+                "crc_dropped": s.crc_dropped, "header_dropped": s.header_dropped,
+                "lowcmd_ignored_sport": s.lowcmd_ignored_sport, "rpc_calls": dict(s.rpc_calls)}
