@@ -326,6 +326,8 @@ class BridgeConfig(_Section):
     motor_heating_c_per_nm2: float = Field(0.03, ge=0.0, description="steady-state deg C per (N m)^2 of torque")
     battery_soc: int = Field(90, ge=0, le=100, description="% reported in LowState.bms_state")
     battery_v: float = Field(28.8, gt=0.0, description="V reported in LowState.power_v")
+    nice: int = Field(-10, ge=-20, le=19, description="process priority while serving (needs root; the physics loop "
+                      "is a soft real-time loop on a shared machine)")
     stop_lowstate_after_s: float | None = Field(None, gt=0.0, description="fault test: stop publishing rt/lowstate "
                                                 "after this many s of simulated time")
 
@@ -351,6 +353,7 @@ class DeployConfig(_Section):
     stand_up_timeout_s: float = Field(6.0, gt=0.0, description="s for the stand-up before the run is refused")
     payload_timeout_s: float = Field(3.0, gt=0.0, description="s to wait for the payload topics")
     sit_down: bool = True  # lie down at the end of a run
+    nice: int = Field(-10, ge=-20, le=19, description="process priority of the control loop (needs root)")
 
 
 class RunConfig(_Section):

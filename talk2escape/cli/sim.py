@@ -105,6 +105,11 @@ def serve(
 
     cfg = build_config(config, set_, **{"faults.preset": faults})
     sys.setswitchinterval(0.0005)  # DDS and payload threads must not hold the GIL for the default 5 ms
+    from talk2escape.robot.unitree_dds import raise_priority
+
+    note = raise_priority(cfg.bridge.nice)
+    if note:
+        typer.echo(f"t2e sim serve: {note}", err=True)
     try:
         from talk2escape.sim.bridge import SimBridge
 

@@ -143,6 +143,7 @@ class UnitreeGo2:
         self._lock = threading.Lock()
         self.tripped: str | None = None
         self._deadline: float | None = None
+        self._read_count = 0
         self.payload = payload
         self._last_frame_stamp = -math.inf
         self._last_frame: CameraFrame | None = None
@@ -190,6 +191,7 @@ class UnitreeGo2:
     def read_state(self) -> LowState:
         if self.tripped is not None:
             raise SafetyStop(self.tripped)
+        self._read_count = self._state.count
         d = self.latest
         if d is None:
             raise RobotConnectionError(f"no {TOPIC_LOWSTATE} yet")
@@ -215,21 +217,24 @@ class UnitreeGo2:
         self.stats.commands_sent += 1
 
     def step(self) -> None:
-        """Wait for the next period of the wall clock (the real robot's time does not wait for us)."""
+        """Wait for the robot's next state: one control tick per rt/lowstate, so the loop runs at the
+        robot's 500 Hz on its clock and the estimator never integrates the same sample twice. A tick
+        whose work ran past its period counts as an overrun; a robot that falls silent is the
+        watchdog's to judge (damping after ``deploy.stale_state_s``), and then this raises."""
         if self.tripped is not None:
             raise SafetyStop(self.tripped)
         now = time.monotonic()
-        if self._deadline is None:
-            self._deadline = now
-        self._deadline += self.dt
-        wait = self._deadline - now
-        if wait > 0:
-            time.sleep(wait)
-        else:
-            self.stats.overruns += 1
-            self.stats.worst_lateness_ms = max(self.stats.worst_lateness_ms, -wait * 1e3)
-            if -wait > 10 * self.dt:
-                self._deadline = now  # far behind: start a fresh schedule instead of bursting
+        if self._deadline is not None:
+            lateness = now - (self._deadline + self.dt)
+            if lateness > 0:
+                self.stats.overruns += 1
+                self.stats.worst_lateness_ms = max(self.stats.worst_lateness_ms, lateness * 1e3)
+        while not self._state.wait_newer(self._read_count, self.dt):
+            if self.tripped is not None:
+                raise SafetyStop(self.tripped)
+            if self.state_age() > self.dcfg.stale_state_s + 0.05 and not self.watchdog.armed.is_set():
+                raise RobotConnectionError(f"{TOPIC_LOWSTATE} stopped ({self.state_age() * 1e3:.0f} ms ago)")
+        self._deadline = self._state.t_arrival
         self.stats.ticks += 1
         if self.tripped is not None:
             raise SafetyStop(self.tripped)
@@ -274,6 +279,9 @@ class UnitreeGo2:
     # ---- safety ---------------------------------------------------------------------------------
     def arm(self) -> None:
         """Start the watchdog's checks (after pre-flight, before anything moves)."""
+        from talk2escape.robot.unitree_dds import quiet_gc
+
+        quiet_gc()
         self.watchdog.armed.set()
 
     def trip(self, cause: str) -> None:

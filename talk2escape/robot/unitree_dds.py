@@ -60,6 +60,29 @@ def _check_interface(interface: str) -> None:
                        f"(have: {', '.join(sorted(names))})")
 
 
+def raise_priority(nice: int) -> str | None:
+    """Run this process at ``nice`` (a soft real-time control loop on a shared machine); returns a note
+    when the system does not allow it (not root), in which case the loop runs at normal priority."""
+    import os
+
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
+    except (PermissionError, OSError) as exc:
+        return f"could not raise the priority to nice {nice} ({exc.strerror}); running at normal priority"
+    return None
+
+
+def quiet_gc() -> None:
+    """Move everything allocated so far out of the garbage collector's reach and make full collections
+    rare: a full collection of a MuJoCo-sized heap takes tens of milliseconds, longer than the 50 ms the
+    watchdog allows a silent robot."""
+    import gc
+
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(50_000, 50, 1000)
+
+
 def participant():
     from unitree_sdk2py.core.channel import ChannelFactory
 

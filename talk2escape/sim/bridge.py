@@ -529,6 +529,9 @@ class SimBridge:
         spin = self.bc.spin_s
         lead = 0.0005  # s before the deadline the tick's work starts (adapted to the measured work)
         work = []
+        from talk2escape.robot.unitree_dds import quiet_gc
+
+        quiet_gc()
         self.stats.wall_start = time.monotonic()
         self.stats.sim_start = self.robot.time
         if ready is not None:

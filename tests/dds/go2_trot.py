@@ -1,0 +1,40 @@
+"""UnitreeGo2 against the bridge: release the sport service, stand up and trot with our MPC over DDS."""
+import json
+import sys
+import time
+
+from talk2escape.config import RunConfig
+from talk2escape.control.locomotion import LocomotionController
+from talk2escape.robot.unitree import UnitreeGo2
+
+from talk2escape.robot.unitree_dds import raise_priority
+
+cfg = RunConfig()
+raise_priority(cfg.deploy.nice)
+robot = UnitreeGo2(cfg, "lo", int(sys.argv[1]), lowlevel=True)
+robot.wait_for_state(5.0)
+out = {"state_rate_hz": robot.measure_state_rate(1.0)}
+robot.release_sport_service()
+ctrl = LocomotionController(cfg.locomotion, robot.dt)
+robot.arm()
+t0 = robot.time
+phase, t_walk = "stand", None
+while True:
+    state = robot.read_state()
+    if ctrl.mode == "passive":
+        ctrl.stand_up()
+    if phase == "stand" and ctrl.mode == "balance" and robot.time - t0 > 4.0:
+        phase, t_walk = "walk", robot.time
+        ctrl.set_command(0.3, 0.0, 0.0)
+    robot.write_command(ctrl.update(state))
+    robot.step()
+    if phase == "walk" and "t_walk_start" not in out and robot.time - t_walk > 1.0:
+        out["t_walk_start"] = time.monotonic()  # measured after a second of getting into the trot
+    if phase == "walk" and robot.time - t_walk > 4.0:
+        out["t_walk_end"] = time.monotonic()
+        break
+    if robot.time - t0 > 30:
+        break
+out.update(controller_mode=ctrl.mode, tripped=robot.tripped, overruns=robot.stats.overruns, ticks=robot.stats.ticks)
+print(json.dumps(out), flush=True)
+robot.close()
