@@ -1,0 +1,129 @@
+"""Two DDS peers for tests/test_payload_dds.py, each its own process (the SDK allows one domain per process).
+
+    python tests/payload_peers.py server DOMAIN RECORD.jsonl   # a MuJoCo SimGo2 behind a PayloadServer
+    python tests/payload_peers.py client DOMAIN OUT.json       # a PayloadClient: servo to 90 deg, grab frames
+    python tests/payload_peers.py wait DOMAIN TIMEOUT          # only wait_ready, print the error
+
+The server records what it rendered (stamp, depth median, intrinsics, labels) per published frame, so
+the test compares the client's frames against the server's own renders, matched by stamp.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+
+
+def _init(domain: int) -> None:
+    from unitree_sdk2py.core.channel import ChannelFactoryInitialize
+
+    ChannelFactoryInitialize(domain, "lo")
+
+
+def _frame_summary(frame) -> dict:
+    valid = frame.depth[frame.depth > 0]
+    k = frame.intrinsics
+    return {"stamp": frame.time, "shape": list(frame.depth.shape), "rgb_shape": list(frame.rgb.shape),
+            "depth_median": float(np.median(valid)) if valid.size else 0.0, "valid": int(valid.size),
+            "intrinsics": [k.width, k.height, k.fx, k.fy, k.cx, k.cy], "servo_angle": frame.servo_angle,
+            "labels": [frame.labels[i] for i in np.unique(frame.segmentation) if i],
+            "rgb_mean": float(frame.rgb.mean()), "dropped": frame.dropped}
+
+
+def server(domain: int, record_path: str) -> None:
+    from talk2escape.robot.payload_dds import PayloadServer
+    from talk2escape.robot.sim import SimGo2
+    from talk2escape.robot.sim_payload import SimPayload
+
+    _init(domain)
+    sim = SimGo2()  # default RunConfig: standing start, holding its stand (no controller needed)
+    lock = threading.Lock()
+    record = open(record_path, "w")
+
+    class Recording(SimPayload):
+        def grab_frame(self):
+            frame = super().grab_frame()
+            record.write(json.dumps(_frame_summary(frame)) + "\n")
+            record.flush()
+            return frame
+
+    stop = threading.Event()
+
+    def physics() -> None:  # paced to real time so the servo moves at its real speed
+        t0, steps = time.monotonic(), 0
+        while not stop.is_set():
+            target = int((time.monotonic() - t0) / sim.dt)
+            with lock:
+                for _ in range(min(target - steps, 50)):
+                    sim.step()
+                    steps += 1
+            stop.wait(0.005)
+
+    threading.Thread(target=physics, daemon=True).start()
+    srv = PayloadServer(Recording(sim, lock), clock=lambda: sim.time, frame_rate_hz=10, servo_rate_hz=100).start()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.set())
+    print("ready", flush=True)
+    while not stop.is_set():
+        stop.wait(0.1)
+    srv.stop()
+    print(json.dumps({"stats": srv.stats.__dict__}), flush=True)
+
+
+def client(domain: int, out_path: str) -> None:
+    from talk2escape.robot.payload_dds import PayloadClient
+
+    _init(domain)
+    c = PayloadClient(timeout_s=5.0)
+    t0 = time.monotonic()
+    c.wait_ready(timeout=30.0)
+    ready_s = time.monotonic() - t0
+    first = c.read_servo()
+    c.command_servo(math.pi / 2)
+    trace = []
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline:
+        s = c.read_servo()
+        trace.append(s.angle)
+        if abs(s.angle - math.pi / 2) < math.radians(1.0) and abs(s.velocity) < 0.05:
+            break
+        time.sleep(0.02)
+    settled_stamp = c.latest_servo_stamp()
+    frame = c.grab_frame(newer_than=settled_stamp)
+    frames = [_frame_summary(frame)]
+    for _ in range(2):
+        frame = c.grab_frame(newer_than=frame.time)
+        frames.append(_frame_summary(frame))
+    try:
+        c.grab_frame(newer_than=1e9, timeout=0.5)
+        too_new = "no error"
+    except TimeoutError as e:
+        too_new = str(e)
+    json.dump({"ready_s": ready_s, "first_angle": first.angle, "final": c.read_servo().__dict__,
+               "settled_stamp": settled_stamp, "trace_len": len(trace), "frames": frames,
+               "too_new_error": too_new, "frames_received": c.frames_received}, open(out_path, "w"))
+
+
+def wait(domain: int, timeout: float) -> None:
+    from talk2escape.robot.payload_dds import PayloadClient
+
+    _init(domain)
+    c = PayloadClient(timeout_s=timeout)
+    t0 = time.monotonic()
+    try:
+        c.wait_ready()
+    except TimeoutError as e:
+        print(json.dumps({"error": str(e), "elapsed_s": time.monotonic() - t0}))
+        sys.exit(3)
+    print(json.dumps({"error": None, "elapsed_s": time.monotonic() - t0}))
+
+
+if __name__ == "__main__":
+    role, domain, arg = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+    {"server": server, "client": client, "wait": lambda d, a: wait(d, float(a))}[role](domain, arg)
