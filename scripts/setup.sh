@@ -5,4 +5,13 @@ cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
-.venv/bin/python -m pip install -q -e '.[test]'
+.venv/bin/python -m pip install -q -e '.[test,hardware]'
+# pyrealsense2's wheel loads the system's libusb; install it where we can (root with apt), else say so
+if ! ldconfig -p 2>/dev/null | grep 'libusb-1.0.so.0' >/dev/null; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    (apt-get install -y -qq libusb-1.0-0 >/dev/null 2>&1 || { apt-get update -qq >/dev/null 2>&1 && apt-get install -y -qq libusb-1.0-0 >/dev/null 2>&1; }) \
+      || echo "setup.sh: could not install libusb-1.0-0: pyrealsense2 (the RealSense driver) will not load" >&2
+  else
+    echo "setup.sh: libusb-1.0 is missing: install it (apt-get install libusb-1.0-0) for pyrealsense2" >&2
+  fi
+fi

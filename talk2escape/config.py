@@ -310,6 +310,25 @@ class NavigationConfig(_Section):
     max_wall_s: float = Field(1800.0, gt=0.0, description="s of wall time before an episode is abandoned")
 
 
+class PayloadConfig(_Section):
+    """The servo camera on the robot: its drivers and how ``t2e payload serve`` publishes it over DDS."""
+
+    servo_port: str = Field("/dev/ttyUSB0", description="serial device of the Dynamixel bus (U2D2)")
+    servo_id: int = Field(1, ge=0, le=252)
+    baud: int = Field(57600, gt=0, description="Dynamixel bus baud rate (the XM430's factory default)")
+    servo_direction: Literal[1, -1] = Field(1, description="-1 for a servo mounted horn down")
+    camera_width: int = Field(640, ge=16, le=4096, description="RealSense colour and depth resolution")
+    camera_height: int = Field(480, ge=16, le=4096)
+    camera_fps: int = Field(30, gt=0, description="RealSense stream rate")
+    camera_serial: str | None = Field(None, description="pick one RealSense by serial number")
+    frame_rate_hz: float = Field(10.0, gt=0.0, description="frames published on rt/t2e/payload/frame")
+    servo_rate_hz: float = Field(100.0, gt=0.0, description="servo state published on rt/t2e/payload/servo_state")
+    clock: Literal["lowstate", "host"] = Field(
+        "lowstate", description="stamps from the robot's rt/lowstate tick, or the onboard computer's clock")
+    tick_s: float = Field(0.001, gt=0.0, description="s per LowState tick (the robot clock)")
+    client_timeout_s: float = Field(2.0, gt=0.0, description="deployment side: longest wait for a payload topic")
+
+
 class RunConfig(_Section):
     seed: int = 0
     robot: RobotConfig = RobotConfig()
@@ -324,6 +343,7 @@ class RunConfig(_Section):
     dialogue: DialogueConfig = DialogueConfig()
     mllm: MllmConfig = MllmConfig()
     odometry: OdometryConfig = OdometryConfig()
+    payload: PayloadConfig = PayloadConfig()
 
     # ---- persistence -------------------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from talk2escape.cli import bench, data, sim
+from talk2escape.cli import bench, data, payload, sim
 from talk2escape.cli.evaluate import evaluate
 from talk2escape.cli.run import run
 
@@ -17,6 +17,7 @@ app = typer.Typer(
 app.add_typer(sim.app, name="sim", help="Simulator tools: export the scene, render views, videos.")
 app.add_typer(bench.app, name="bench", help="Benchmarks that print JSON.")
 app.add_typer(data.app, name="data", help="Worlds and R2R-CE-format episodes.")
+app.add_typer(payload.app, name="payload", help="The servo camera on the robot, served over DDS.")
 app.command("run")(run)
 app.command("eval")(evaluate)
 

@@ -25,6 +25,7 @@ Quality of service, and why:
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -407,3 +408,47 @@ class LockedPayload:
     def grab_frame(self) -> CameraFrame:
         with self.lock:
             return self.inner.grab_frame()
+
+
+class LowStateClock:
+    """The robot's clock on the onboard computer: ``tick * tick_s`` of the newest ``rt/lowstate``.
+
+    The deployment side compares frame stamps with the robot's time (``grab_frame(newer_than=...)``),
+    so the payload stamps in the same clock. Between samples (and if the stream stops) the time
+    runs on with the host's monotonic clock from the last sample taken. Samples are taken only when
+    the clock is read (keep-last 1), so the 500 Hz stream costs a deserialisation per read, not per packet.
+    """
+
+    TOPIC = "rt/lowstate"
+
+    def __init__(self, tick_s: float = 0.001, wait_s: float = 2.0):
+        from cyclonedds.qos import Policy, Qos
+        from cyclonedds.sub import DataReader
+        from cyclonedds.topic import Topic
+        from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowState_
+
+        participant = sdk_participant()
+        self.tick_s = float(tick_s)
+        self._lock = threading.Lock()
+        self._reader = DataReader(participant, Topic(participant, self.TOPIC, LowState_),
+                                  Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1)))
+        self._base: Optional[tuple[float, float]] = None  # (robot time, host monotonic) of the newest sample
+        deadline = time.monotonic() + wait_s
+        while self._take() is None:
+            if time.monotonic() > deadline:
+                raise PayloadTimeout(f"no {self.TOPIC} within {wait_s:g} s to take the robot clock from: is the "
+                                     "Go2 on and this its network interface? (or stamp with the host clock)")
+            time.sleep(0.01)
+
+    def _take(self) -> Optional[tuple[float, float]]:
+        samples = [s for s in self._reader.take(4) if hasattr(s, "tick")]
+        if samples:
+            self._base = (int(samples[-1].tick) * self.tick_s, time.monotonic())
+        return self._base
+
+    def __call__(self) -> float:
+        with self._lock:
+            robot_t, host_t = self._take()
+            # a sample is up to a period old when taken: never let the time step back because of it
+            self._last = max(getattr(self, "_last", -math.inf), robot_t + (time.monotonic() - host_t))
+            return self._last
