@@ -2,6 +2,7 @@
 
     python tests/payload_peers.py server DOMAIN RECORD.jsonl   # a MuJoCo SimGo2 behind a PayloadServer
     python tests/payload_peers.py client DOMAIN OUT.json       # a PayloadClient: servo to 90 deg, grab frames
+    python tests/payload_peers.py subscribe DOMAIN SECONDS     # subscribe, then idle (to be suspended)
     python tests/payload_peers.py wait DOMAIN TIMEOUT          # only wait_ready, print the error
 
 The server records what it rendered (stamp, depth median, intrinsics, labels) per published frame, so
@@ -110,6 +111,17 @@ def client(domain: int, out_path: str) -> None:
                "too_new_error": too_new, "frames_received": c.frames_received}, open(out_path, "w"))
 
 
+def subscribe(domain: int, seconds: str) -> None:
+    """Subscribe to the frames, say so, then idle (the test suspends this process: a stalled subscriber)."""
+    from talk2escape.robot.payload_dds import PayloadClient
+
+    _init(domain)
+    c = PayloadClient(timeout_s=10.0)
+    c.wait_ready(timeout=30.0)
+    print("subscribed", flush=True)
+    time.sleep(float(seconds))
+
+
 def wait(domain: int, timeout: float) -> None:
     from talk2escape.robot.payload_dds import PayloadClient
 
@@ -126,4 +138,5 @@ def wait(domain: int, timeout: float) -> None:
 
 if __name__ == "__main__":
     role, domain, arg = sys.argv[1], int(sys.argv[2]), sys.argv[3]
-    {"server": server, "client": client, "wait": lambda d, a: wait(d, float(a))}[role](domain, arg)
+    {"server": server, "client": client, "subscribe": subscribe,
+     "wait": lambda d, a: wait(d, float(a))}[role](domain, arg)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -148,6 +149,39 @@ def test_wait_ready_without_server_fails_fast_naming_the_topic():
     assert "t2e payload serve" in res["error"]
     assert 0.9 <= res["elapsed_s"] < 2.0, res
     assert time.monotonic() - t0 < 30
+
+
+def test_a_stalled_subscriber_does_not_stall_the_server():
+    """A subscriber that stops acknowledging (SIGSTOP) while 640x480 frames stream at 10 Hz."""
+    domain = unique_domain()
+    server = subprocess.Popen([PY, "-m", "talk2escape.bench.payload", str(domain), "640", "480", "10"], env=_env(),
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sub = None
+    try:
+        assert server.stdout.readline().strip() == "ready", server.stderr.read()[-2000:]
+        sub = subprocess.Popen([PY, PEERS, "subscribe", str(domain), "120"], env=_env(), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+        assert sub.stdout.readline().strip() == "subscribed", sub.stderr.read()[-2000:]
+
+        def stats() -> dict:
+            server.stdin.write("\n")
+            server.stdin.flush()
+            return json.loads(server.stdout.readline())
+
+        before = stats()
+        sub.send_signal(signal.SIGSTOP)
+        time.sleep(4.0)
+        during = stats()
+    finally:
+        if sub is not None:
+            sub.send_signal(signal.SIGCONT)
+            sub.kill()
+            sub.wait()
+        server.stdin.close()
+        server.wait(timeout=30)
+    rate = (during["frames_published"] - before["frames_published"]) / (during["monotonic"] - before["monotonic"])
+    assert rate >= 8.0, (rate, before, during)  # 10 Hz asked; a blocked writer would fall to ~0
+    assert during["frame_writes_failed"] == 0 and during["servo_states_published"] > before["servo_states_published"]
 
 
 # ---- drivers -------------------------------------------------------------------------------------

@@ -26,6 +26,22 @@ def capture(
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
 
 
+@app.command("payload")
+def payload(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    seconds: float = typer.Option(8.0, help="Seconds of loopback streaming."),
+    width: int = typer.Option(640),
+    height: int = typer.Option(480),
+    rate: float = typer.Option(10.0, help="Frames per second the server publishes."),
+    domain_id: int = typer.Option(231, "--domain-id", help="DDS domain on lo for the loopback run."),
+) -> None:
+    """Payload frame (de)serialisation cost and the payload topics over DDS on loopback."""
+    from talk2escape.bench.payload import loopback, serialization
+
+    result = {"serialization": serialization(), "loopback": loopback(domain_id, width, height, rate, seconds)}
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
 @app.command("locomotion")
 def locomotion(
     json_: bool = typer.Option(False, "--json", help="Print JSON only."),

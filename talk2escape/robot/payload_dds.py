@@ -13,8 +13,9 @@ domain with the Unitree topics. The SDK allows one domain per process.
 Quality of service, and why:
 
 - frames: reliable (a 640x480 frame is ~2 MB, about 1,500 UDP fragments; best effort loses whole frames
-  whenever one fragment is dropped, which a socket buffer overflow does on a busy host), keep-last 1 on
-  both sides (only the newest frame matters), and a short ``max_blocking_time``: a subscriber that
+  whenever one fragment is dropped, which a socket buffer overflow does on a busy host), keep-last 2 on
+  the writer (so lost fragments of the previous frame can be resent), keep-last 1 on the reader (only
+  the newest frame matters), and a short ``max_blocking_time``: a subscriber that
   stops acknowledging (a stalled or suspended process) can hold up a write for at most that long, and
   only in the frame thread; the write then fails and is counted, the frame skipped.
 - servo state: best effort, keep-last 1 (a 100 Hz stream of small samples: the next one replaces a lost one).
@@ -83,9 +84,13 @@ def _qos(kind: str):
     from cyclonedds.qos import Policy, Qos
     from cyclonedds.util import duration
 
-    if kind == "frame":
+    if kind in ("frame_writer", "frame_reader"):
+        # The writer keeps the previous frame too, so fragments of frame N lost on the way can still
+        # be resent while N+1 goes out: with a depth of 1, N+1 evicts N and N is lost whole
+        # (measured: 12 of 80 640x480 frames missed at 10 Hz on loopback; none with 2 or 3).
+        depth = 2 if kind == "frame_writer" else 1
         return Qos(Policy.Reliability.Reliable(max_blocking_time=duration(seconds=FRAME_WRITE_BLOCK_S)),
-                   Policy.History.KeepLast(1), Policy.Durability.Volatile)
+                   Policy.History.KeepLast(depth), Policy.Durability.Volatile)
     if kind == "servo_state":
         return Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1), Policy.Durability.Volatile)
     if kind == "servo_cmd":
@@ -172,7 +177,7 @@ class PayloadServer:
         topics = _topics(participant)
         self._entities = {
             "topics": topics,
-            "frame": DataWriter(participant, topics["frame"], _qos("frame")),
+            "frame": DataWriter(participant, topics["frame"], _qos("frame_writer")),
             "servo_state": DataWriter(participant, topics["servo_state"], _qos("servo_state")),
             "servo_cmd": DataReader(participant, topics["servo_cmd"], _qos("servo_cmd")),
         }
@@ -285,7 +290,7 @@ class PayloadClient:
         self._servo_arrival = 0.0
         self._closed = False
         self._listeners = [Listener(on_data_available=self._on_frame), Listener(on_data_available=self._on_servo)]
-        self._frame_reader = DataReader(participant, self._topics["frame"], _qos("frame"), self._listeners[0])
+        self._frame_reader = DataReader(participant, self._topics["frame"], _qos("frame_reader"), self._listeners[0])
         self._servo_reader = DataReader(participant, self._topics["servo_state"], _qos("servo_state"),
                                         self._listeners[1])
         self._cmd_writer = DataWriter(participant, self._topics["servo_cmd"], _qos("servo_cmd"))
