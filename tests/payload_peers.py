@@ -1,6 +1,7 @@
 """Two DDS peers for tests/test_payload_dds.py, each its own process (the SDK allows one domain per process).
 
     python tests/payload_peers.py server DOMAIN RECORD.jsonl   # a MuJoCo SimGo2 behind a PayloadServer
+    python tests/payload_peers.py hwserver DOMAIN RECORD.jsonl # the hardware payload on an emulated servo
     python tests/payload_peers.py client DOMAIN OUT.json       # a PayloadClient: servo to 90 deg, grab frames
     python tests/payload_peers.py subscribe DOMAIN SECONDS     # subscribe, then idle (to be suspended)
     python tests/payload_peers.py wait DOMAIN TIMEOUT          # only wait_ready, print the error
@@ -77,6 +78,74 @@ def server(domain: int, record_path: str) -> None:
     print(json.dumps({"stats": srv.stats.__dict__}), flush=True)
 
 
+class FakeRealSense:
+    """Stands in for RealSenseCamera (no device here): a fixed scene, depth in metres, colour intrinsics."""
+
+    def __init__(self, width: int = 64, height: int = 48):
+        from talk2escape.robot.interface import CameraIntrinsics
+
+        self.intrinsics = CameraIntrinsics(width, height, 60.5, 60.25, 31.5, 23.5)
+        yy, xx = np.mgrid[0:height, 0:width]
+        self.depth = (1.0 + 0.01 * xx + 0.02 * yy).astype(np.float32)  # 1.0 .. 2.57 m
+        self.depth[:4, :4] = 0.0  # a patch with no return
+        self.rgb = np.stack([xx * 3, yy * 5, xx + yy], -1).astype(np.uint8)
+
+    def grab(self):
+        time.sleep(0.01)
+        return self.rgb.copy(), self.depth.copy()
+
+    def close(self) -> None:
+        pass
+
+
+def hwserver(domain: int, record_path: str) -> None:
+    """HardwarePayload (a Dynamixel emulated on a pty + FakeRealSense) stamped by LowStateClock, behind a
+    PayloadServer; a LowState_ publisher in this process stands in for the robot's motion board."""
+    from dynamixel_emulator import EmulatedXM430
+    from unitree_sdk2py.core.channel import ChannelPublisher
+    from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowState_
+    from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowState_
+
+    from talk2escape.robot.payload_dds import LowStateClock, PayloadServer
+    from talk2escape.robot.payload_hw import DynamixelServo, HardwarePayload
+
+    _init(domain)
+    stop = threading.Event()
+    pub = ChannelPublisher("rt/lowstate", LowState_)
+    pub.Init()
+
+    def motion_board() -> None:  # rt/lowstate at 100 Hz, tick in ms from 7,000,000 (robot time 7000 s)
+        msg, t0 = unitree_go_msg_dds__LowState_(), time.monotonic()
+        while not stop.is_set():
+            msg.tick = 7_000_000 + int((time.monotonic() - t0) * 1000)
+            pub.Write(msg)
+            stop.wait(0.01)
+
+    threading.Thread(target=motion_board, daemon=True).start()
+    emu = EmulatedXM430(servo_id=1)
+    clock = LowStateClock(tick_s=0.001)
+    record = open(record_path, "w")
+
+    class Recording(HardwarePayload):
+        def grab_frame(self):
+            frame = super().grab_frame()
+            record.write(json.dumps(_frame_summary(frame)) + "\n")
+            record.flush()
+            return frame
+
+    payload = Recording(DynamixelServo(emu.port, 57600, 1), FakeRealSense(), clock)
+    srv = PayloadServer(payload, clock, frame_rate_hz=10, servo_rate_hz=100).start()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.set())
+    print("ready", flush=True)
+    while not stop.is_set():
+        stop.wait(0.1)
+    srv.stop()
+    payload.close()
+    emu.close()
+    print(json.dumps({"stats": srv.stats.__dict__}), flush=True)
+
+
 def client(domain: int, out_path: str) -> None:
     from talk2escape.robot.payload_dds import PayloadClient
 
@@ -138,5 +207,5 @@ def wait(domain: int, timeout: float) -> None:
 
 if __name__ == "__main__":
     role, domain, arg = sys.argv[1], int(sys.argv[2]), sys.argv[3]
-    {"server": server, "client": client, "subscribe": subscribe,
+    {"server": server, "hwserver": hwserver, "client": client, "subscribe": subscribe,
      "wait": lambda d, a: wait(d, float(a))}[role](domain, arg)

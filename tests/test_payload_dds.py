@@ -90,8 +90,8 @@ def test_frame_without_labels_sends_no_segmentation_and_bad_sizes_are_named():
 
 
 # ---- server and client over DDS ----------------------------------------------------------------
-def _start_server(domain: int, record: Path) -> subprocess.Popen:
-    proc = subprocess.Popen([PY, PEERS, "server", str(domain), str(record)], env=_env(), stdout=subprocess.PIPE,
+def _start_server(role: str, domain: int, record: Path) -> subprocess.Popen:
+    proc = subprocess.Popen([PY, PEERS, role, str(domain), str(record)], env=_env(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline()  # the peer prints "ready" once it publishes
     if line.strip() != "ready":
@@ -100,10 +100,11 @@ def _start_server(domain: int, record: Path) -> subprocess.Popen:
     return proc
 
 
-def test_sim_payload_served_over_dds(tmp_path):
+def _serve_and_query(role: str, tmp_path: Path) -> tuple[dict, dict, dict]:
+    """Server peer ``role`` and the client peer on one fresh domain: (client result, server stats, renders)."""
     domain = unique_domain()
     record = tmp_path / "server_frames.jsonl"
-    server = _start_server(domain, record)
+    server = _start_server(role, domain, record)
     try:
         out = tmp_path / "client.json"
         client = subprocess.run([PY, PEERS, "client", str(domain), str(out)], env=_env(), capture_output=True,
@@ -114,29 +115,49 @@ def test_sim_payload_served_over_dds(tmp_path):
         stdout, stderr = server.communicate(timeout=30)
     assert server.returncode == 0, stderr[-3000:]
     stats = json.loads(stdout.strip().splitlines()[-1])["stats"]
-    c = json.loads(out.read_text())
+    rendered = {r["stamp"]: r for r in map(json.loads, record.read_text().splitlines())}
+    return json.loads(out.read_text()), stats, rendered
 
+
+def _check_servo_and_frames(c: dict, stats: dict, rendered: dict) -> None:
     # the servo was at 0, was commanded to 90 deg over DDS, and the measured angle arrived there
     assert abs(c["first_angle"]) < math.radians(2)
     assert abs(c["final"]["angle"] - math.pi / 2) < math.radians(1.0)
     assert abs(c["final"]["target"] - math.pi / 2) < 1e-6
     assert stats["commands_applied"] >= 1 and stats["commands_rejected"] == 0
     assert stats["servo_states_published"] > 20 and stats["frames_published"] >= 3
-
-    # frames: stamped after the servo settled, and equal to what the server rendered at that stamp
-    rendered = {r["stamp"]: r for r in map(json.loads, record.read_text().splitlines())}
+    # frames: stamped after the servo settled, and equal to what the server grabbed at that stamp
     stamps = [f["stamp"] for f in c["frames"]]
     assert stamps[0] > c["settled_stamp"] and stamps == sorted(set(stamps))
     for f in c["frames"]:
         r = rendered[f["stamp"]]
-        assert f["shape"] == r["shape"] == [240, 320] and f["rgb_shape"] == [240, 320, 3]
+        assert f["shape"] == r["shape"] and f["rgb_shape"] == r["rgb_shape"]
         assert f["intrinsics"] == pytest.approx(r["intrinsics"], rel=1e-6)  # float32 on the wire
         assert f["depth_median"] == pytest.approx(r["depth_median"], abs=0.001)  # mm quantisation
         assert f["valid"] == r["valid"] > 0
         assert f["rgb_mean"] == pytest.approx(r["rgb_mean"], abs=1e-9)
-        assert f["labels"] == r["labels"] and len(f["labels"]) >= 1  # segmentation travels in sim
+        assert f["labels"] == r["labels"]
         assert abs(f["servo_angle"] - math.pi / 2) < math.radians(1.0)
     assert "no rt/t2e/payload/frame stamped after" in c["too_new_error"]
+
+
+def test_sim_payload_served_over_dds(tmp_path):
+    c, stats, rendered = _serve_and_query("server", tmp_path)
+    _check_servo_and_frames(c, stats, rendered)
+    assert c["frames"][0]["shape"] == [240, 320]  # the default RunConfig camera
+    assert all(len(f["labels"]) >= 1 for f in c["frames"])  # segmentation and label names travel in sim
+
+
+def test_hardware_payload_on_an_emulated_servo_served_over_dds(tmp_path):
+    """The real DynamixelServo (on a pty-emulated XM430) and HardwarePayload, a stand-in camera, and the
+    robot clock from rt/lowstate ticks (published at robot time 7000 s by the server peer)."""
+    pytest.importorskip("dynamixel_sdk")
+    c, stats, rendered = _serve_and_query("hwserver", tmp_path)
+    _check_servo_and_frames(c, stats, rendered)
+    f = c["frames"][0]
+    assert f["shape"] == [48, 64] and f["labels"] == []  # no segmentation on hardware
+    assert f["valid"] == 48 * 64 - 16  # the no-return patch stays 0
+    assert 7000.0 < c["settled_stamp"] < 7000.0 + 120 and 7000.0 < f["stamp"] < 7000.0 + 120  # robot clock
 
 
 def test_wait_ready_without_server_fails_fast_naming_the_topic():
