@@ -183,9 +183,27 @@ def test_ground_truth_pose_source_is_refused_without_ground_truth(tmp_path):
         _loop(cfg, _NoRobot(), "go", tmp_path, ScriptedHints("x"))
 
 
-def test_a_tick_hook_stops_the_run_during_the_sweep_with_its_reason(tmp_path):
-    """The field watchdog is a tick hook: it also runs while the servo sweeps (the capture steps the
-    robot itself), and its LoopStop ends the run with its message as the exit reason."""
+class DriverSafetyStop(RuntimeError):
+    """Like UnitreeGo2's SafetyStop: raised by the robot itself (its step), not by a hook."""
+
+
+class TrippingRobot(RobotOnly):
+    def __init__(self, robot, deadline: float):
+        super().__init__(robot)
+        self.deadline = deadline
+
+    def step(self):
+        if self.time > self.deadline:
+            raise DriverSafetyStop("stale rt/lowstate for 50 ms: damping")
+        super().step()
+
+
+@pytest.mark.parametrize("who", ["tick_hook", "robot"])
+def test_a_stop_ends_the_run_during_the_sweep_with_its_reason(who, tmp_path):
+    """The field watchdog stops the run either as a tick hook raising LoopStop (hooks also run while
+    the servo sweeps, when the capture steps the robot itself) or inside the driver (an exception type
+    named in stop_on); either way the run ends with the message as its exit reason, and the outcome
+    and the run folder survive."""
     cfg = RunConfig().with_overrides({"navigation.max_steps": 3, "dialogue.trigger": "repeat"})
     sim, ep = _sim_robot(cfg)
     deadline = cfg.navigation.settle_s + 0.3  # inside the first sweep, before any MLLM call
@@ -194,7 +212,11 @@ def test_a_tick_hook_stops_the_run_during_the_sweep_with_its_reason(tmp_path):
         if t > deadline:
             raise LoopStop("stale rt/lowstate for 50 ms: damping")
 
-    loop, recorder = _loop(cfg, RobotOnly(sim), ep.text, tmp_path, ScriptedHints("x"), tick_hooks=[watchdog])
+    if who == "tick_hook":
+        loop, recorder = _loop(cfg, RobotOnly(sim), ep.text, tmp_path, ScriptedHints("x"), tick_hooks=[watchdog])
+    else:
+        loop, recorder = _loop(cfg, TrippingRobot(sim, deadline), ep.text, tmp_path, ScriptedHints("x"),
+                               stop_on=(DriverSafetyStop,))
     out = loop.run()
     sim.close()
     assert out.exit_reason == "stale rt/lowstate for 50 ms: damping" and out.stopped_by is not None
@@ -202,6 +224,15 @@ def test_a_tick_hook_stops_the_run_during_the_sweep_with_its_reason(tmp_path):
     assert deadline < out.time_s < deadline + 0.01  # stopped at the first tick past the deadline
     recorder.finish(loop.summary(out), out.estimate, out.waypoints, out.trigger_points)
     assert json.loads((tmp_path / "metrics.json").read_text())["exit_reason"] == out.exit_reason
+
+
+def test_an_exception_not_named_in_stop_on_propagates(tmp_path):
+    cfg = RunConfig().with_overrides({"navigation.max_steps": 1, "dialogue.trigger": "repeat"})
+    sim, ep = _sim_robot(cfg)
+    loop, _ = _loop(cfg, TrippingRobot(sim, 0.05), ep.text, tmp_path, ScriptedHints("x"))
+    with pytest.raises(DriverSafetyStop):
+        loop.run()
+    sim.close()
 
 
 def test_stop_flag_raises_the_first_requested_reason_at_the_next_tick():

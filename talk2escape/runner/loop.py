@@ -144,8 +144,8 @@ class StepLog:
 class LoopOutcome:
     steps: list[StepLog]
     stop_called: bool
-    exit_reason: str  # "stop_called", "max_steps", "fell", "wall_timeout", or a LoopStop's reason
-    stopped_by: LoopStop | None = None  # the hook's exception, when one ended the run
+    exit_reason: str  # "stop_called", "max_steps", "fell", "wall_timeout", or a LoopStop's reason / stop_on message
+    stopped_by: BaseException | None = None  # the LoopStop (or ``stop_on`` exception) that ended the run
     fell: bool = False
     fall_info: dict | None = None
     estimate: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  # t, x, y, yaw (map frame)
@@ -167,6 +167,7 @@ class Talk2EscapeLoop:
     the deviation/hybrid triggers are refused here, before anything moves); ``human_poll`` answers
     the human trigger's per-step "Intervene?" poll; ``truth`` is the true pose where one exists;
     ``fall_check`` is asked every tick; ``tick_hooks`` run every tick and may raise :class:`LoopStop`;
+    exceptions of the types in ``stop_on`` (raised by the robot, say) end the run the same way;
     ``step_status`` adds text to the progress line.
     """
 
@@ -177,6 +178,7 @@ class Talk2EscapeLoop:
                  truth: PoseFn | None = None,
                  fall_check: FallCheck | None = None,
                  tick_hooks: Sequence[TickHook] = (),
+                 stop_on: tuple[type[BaseException], ...] = (),
                  realtime: bool = False,
                  title: str | None = None,
                  progress: Callable[[str], None] | None = None,
@@ -203,6 +205,9 @@ class Talk2EscapeLoop:
         self.truth = truth
         self.fall_check = fall_check
         self.tick_hooks = list(tick_hooks)
+        # exceptions that end the episode like a LoopStop (the driver's own safety stop, say), so
+        # the outcome and the run folder survive them; the message becomes the exit reason
+        self.stop_on = tuple(stop_on)
         self.realtime = realtime
         self.progress = progress or (lambda msg: None)
         self.step_status = step_status
@@ -251,8 +256,8 @@ class Talk2EscapeLoop:
                 if self.fell:
                     exit_reason = "fell"
                     break
-        except LoopStop as stop:
-            stopped_by, exit_reason = stop, stop.reason
+        except (LoopStop, *self.stop_on) as stop:
+            stopped_by, exit_reason = stop, getattr(stop, "reason", None) or str(stop)
         return self._outcome(steps, stop_called, exit_reason, stopped_by, time.monotonic() - wall0)
 
     def reasoning_step(self, step: int) -> StepLog:
