@@ -102,6 +102,9 @@ class LocomotionConfig(_Section):
     swing_kp: tuple[float, float, float] = (3000.0, 3000.0, 3000.0)  # N/m, Cartesian swing PD (base frame)
     swing_kd: tuple[float, float, float] = (60.0, 60.0, 60.0)  # N s/m
     stance_kd: float = Field(0.0, ge=0.0, description="N m s/rad joint damping added on stance legs")
+    swing_joint_damping: bool = Field(False, description="run the swing legs' damping on the motor boards (LowCmd kd "
+                                      "toward the desired joint velocity) instead of in the torque: robust to the "
+                                      "latency of a network link (t2e deploy turns it on)")
     joint_damping_comp: float = Field(0.2, ge=0.0, description="N m s/rad viscous joint friction fed forward")
     joint_friction_comp: float = Field(0.2, ge=0.0, description="N m Coulomb joint friction fed forward")
     touchdown_depth: float = Field(0.003, ge=0.0, description="m, swing ends this far below the ground")
@@ -321,6 +324,9 @@ class BridgeConfig(_Section):
     servo_rate_hz: float = Field(100.0, gt=0.0, description="payload servo state rate")
     damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the sport service's Damp (joint damping)")
     stand_down_time: float = Field(1.2, gt=0.0, description="s of the StandDown joint interpolation")
+    lowcmd_grace_s: float = Field(0.0015, ge=0.0, le=0.002, description="s past its start a physics step waits "
+                                  "for the rt/lowcmd answering the last rt/lowstate (real motors apply a command "
+                                  "within microseconds of its arrival; a 2 ms physics step cannot, so it waits)")
     spin_s: float = Field(0.0003, ge=0.0, description="s of busy wait before each tick's deadline (sleep overshoot)")
     motor_ambient_c: float = Field(32.0, description="deg C of an idle motor")
     motor_heating_c_per_nm2: float = Field(0.03, ge=0.0, description="steady-state deg C per (N m)^2 of torque")
@@ -336,8 +342,13 @@ class DeployConfig(_Section):
     """``t2e deploy`` and the Unitree Go2 driver: loop rate, pre-flight limits, the safety watchdog."""
 
     mode: Literal["lowlevel", "sport"] = "lowlevel"  # lowlevel: our MPC over rt/lowcmd; sport: SportClient.Move
-    rate_hz: float = Field(500.0, gt=0.0, le=1000.0, description="control loop rate (the Go2's rt/lowstate rate)")
-    stale_state_s: float = Field(0.05, gt=0.0, description="s without a fresh rt/lowstate before the watchdog damps")
+    rate_hz: float = Field(500.0, gt=0.0, le=1000.0, description="leg control loop rate (the Go2's rt/lowstate rate)")
+    navigation_rate_hz: float = Field(100.0, gt=0.0, le=500.0, description="rate of the navigation process's loop "
+                                      "(tracker, odometry, velocity commands); the legs run at rate_hz elsewhere")
+    stale_state_s: float = Field(0.05, gt=0.0, description="s without a fresh rt/lowstate before the controller's "
+                                 "watchdog damps")
+    link_timeout_s: float = Field(0.5, gt=0.0, description="s without a fresh rt/lowstate before the navigation "
+                                  "process counts the robot as lost (its own GIL-heavy work must not trip it)")
     min_state_rate_hz: float = Field(400.0, ge=0.0, description="pre-flight: rt/lowstate must arrive at least this fast")
     preflight_window_s: float = Field(1.0, gt=0.0, description="s over which pre-flight measures rt/lowstate")
     max_motor_temperature_c: float = Field(70.0, description="pre-flight and watchdog limit")
@@ -353,6 +364,7 @@ class DeployConfig(_Section):
     stand_up_timeout_s: float = Field(6.0, gt=0.0, description="s for the stand-up before the run is refused")
     payload_timeout_s: float = Field(3.0, gt=0.0, description="s to wait for the payload topics")
     sit_down: bool = True  # lie down at the end of a run
+    swing_damping_on_board: bool = True  # the controller process sets locomotion.swing_joint_damping
     nice: int = Field(-10, ge=-20, le=19, description="process priority of the control loop (needs root)")
 
 

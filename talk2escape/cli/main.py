@@ -6,6 +6,7 @@ import typer
 
 from talk2escape.cli import bench, data, payload, sim
 from talk2escape.cli.evaluate import evaluate
+from talk2escape.cli.deploy import deploy
 from talk2escape.cli.run import run
 
 app = typer.Typer(
@@ -20,6 +21,7 @@ app.add_typer(data.app, name="data", help="Worlds and R2R-CE-format episodes.")
 app.add_typer(payload.app, name="payload", help="The servo camera on the robot, served over DDS.")
 app.command("run")(run)
 app.command("eval")(evaluate)
+app.command("deploy")(deploy)
 
 
 if __name__ == "__main__":  # pragma: no cover

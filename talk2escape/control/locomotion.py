@@ -271,6 +271,24 @@ class LocomotionController:
             p_b = (np.array(pts) - pos) @ R
             v_b = (np.array(vels) - vel) @ R - p_b @ Wt  # foot velocity relative to the rotating base
             F[idx] = self.swing_kp * (p_b - legs.foot_pos[idx]) + self.swing_kd * (v_b - legs.foot_vel[idx])
+        board_kd = board_dq = None
+        if c.swing_joint_damping and not stance.all():
+            # J^T Kd (v_des - J dq) = K (dq_des - dq) with K = J^T Kd J: its diagonal runs on the motor
+            # boards with the freshest encoder velocity, the rest stays in the torque
+            board_kd, board_dq = np.zeros(12), np.zeros(12)
+            for n, i in enumerate(idx.tolist()):
+                J = legs.jac[i]
+                try:
+                    dq_des = np.linalg.solve(J, v_b[n])
+                except np.linalg.LinAlgError:
+                    continue  # singular leg: keep the Cartesian damping in the torque
+                K = J.T @ (self.swing_kd[:, None] * J)
+                sl = slice(3 * i, 3 * i + 3)
+                F[i] = self.swing_kp * (p_b[n] - legs.foot_pos[i])
+                kdiag = np.diag(K).copy()
+                tau_off = (K - np.diag(kdiag)) @ (dq_des - state.dq[sl])
+                board_kd[sl], board_dq[sl] = kdiag, dq_des
+                tau[sl] += tau_off
         tau += np.einsum("lij,li->lj", legs.jac, F).ravel()
         # motor/joint friction feed-forward (viscous + smoothed Coulomb)
         dq = state.dq
@@ -281,6 +299,8 @@ class LocomotionController:
         self._applied_accel[2] -= GRAVITY
         kd = np.repeat(np.where(stance, c.stance_kd, 0.0), 3) if c.stance_kd > 0.0 else self._zeros12
         z = self._zeros12
+        if board_kd is not None:
+            return LowCmd(q=z, dq=board_dq, kp=z, kd=kd + board_kd, tau=self.tau)
         return LowCmd(q=z, dq=z, kp=z, kd=kd, tau=self.tau)
 
     def _update_footholds(self, est: BaseEstimate, v_des: np.ndarray, wz: float, swinging: np.ndarray) -> None:

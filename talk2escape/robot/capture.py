@@ -63,13 +63,23 @@ def run_ticks(robot: Robot, seconds: float, on_tick: TickCallback | None = None)
 
 
 def grab_valid_frame(robot: Robot, on_tick: TickCallback | None = None, tries: int = 10):
-    """Grab a frame, waiting for the next one while the driver drops them."""
-    for _ in range(tries):
+    """Grab a frame, waiting for the next one while the driver drops them.
+
+    A robot whose camera comes over the network says how long a frame may take
+    (``robot.frame_timeout_s``, robot time); the simulator's camera gets ``tries`` frame periods."""
+    budget = getattr(robot, "frame_timeout_s", None)
+    t0 = robot.time
+    n = 0
+    while True:
         frame = robot.grab_frame()
         if not frame.dropped:
             return frame
+        n += 1
+        if (budget is None and n >= tries) or (budget is not None and robot.time - t0 > budget):
+            break
         run_ticks(robot, FRAME_PERIOD, on_tick)
-    raise ServoSweepTimeout(f"camera dropped {tries} frames in a row")
+    raise ServoSweepTimeout(f"camera dropped {n} frames in a row" if budget is None else
+                            f"no camera frame within {budget:g} s ({n} tries)")
 
 
 def capture_views(

@@ -37,7 +37,7 @@ from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, LowCmd, L
 from talk2escape.robot.unitree_dds import (TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SPORTMODESTATE, DdsError, LatestSample,
                                            RawWriter, init_dds)
 from talk2escape.robot.unitree_wire import (LOW_STATE_WIRE, SPORT_MODE_STATE_WIRE, DecodedLowState, decode_lowstate,
-                                            decode_sportmodestate, encode_lowcmd, estop_pressed, quat_to_rpy)
+                                            decode_sportmodestate, estop_pressed, quat_to_rpy, LowCmdEncoder)
 
 FOOT_CONTACT_THRESHOLD = 8.0  # foot_force above which a foot counts as touching (N in the simulator)
 
@@ -83,11 +83,12 @@ class Watchdog(threading.Thread):
         self._stop = threading.Event()
         self.armed = threading.Event()  # checks run only once control has started
 
-    def check(self) -> str | None:
+    def check(self, judge_staleness: bool = True) -> str | None:
         r, dc = self.robot, self.robot.dcfg
+        r._state.drain()
         age = r.state_age()
-        if age > dc.stale_state_s:
-            return f"stale {TOPIC_LOWSTATE} for {age * 1e3:.0f} ms (limit {dc.stale_state_s * 1e3:.0f} ms): damping"
+        if judge_staleness and age > r.stale_limit_s:
+            return f"stale {TOPIC_LOWSTATE} for {age * 1e3:.0f} ms (limit {r.stale_limit_s * 1e3:.0f} ms): damping"
         d = r.latest
         if d is None:
             return None
@@ -108,16 +109,34 @@ class Watchdog(threading.Thread):
         return None
 
     def run(self) -> None:
+        last = time.monotonic()
+        grace_until = 0.0
         while not self._stop.wait(self.period_s):
+            now = time.monotonic()
+            if now - last > 4 * self.period_s:
+                # this process itself was stalled (a long call holding the GIL): the samples that came
+                # meanwhile are still queued behind it, so give the readers a moment before judging
+                grace_until = now + 4 * self.period_s
+            last = now
             r = self.robot
             if r.tripped is not None:
-                r._send_damping()  # keep the stream of damping commands going: the motor board expects it
+                if r.lowlevel:
+                    r._send_damping()  # keep the stream of damping commands going: the motor board expects it
                 continue
             if not self.armed.is_set():
                 continue
-            cause = self.check()
+            cause = self.check(judge_staleness=now >= grace_until)
             if cause is not None:
                 r.trip(cause)
+                import os
+                if os.environ.get("T2E_DEBUG_TRIP"):
+                    import sys
+                    import traceback
+
+                    text = "".join(f"--- thread {ident}\n" + "".join(traceback.format_stack(frame, limit=12))
+                                   for ident, frame in sys._current_frames().items())
+                    with open("/tmp/t2e_trip_stacks.txt", "w") as f:
+                        f.write(text)
 
     def stop(self) -> None:
         self._stop.set()
@@ -126,12 +145,16 @@ class Watchdog(threading.Thread):
 class UnitreeGo2:
     """A Unitree Go2 on the network, as a :class:`~talk2escape.robot.interface.Robot`."""
 
-    def __init__(self, cfg: RunConfig, network: str, domain_id: int = 0, payload=None, lowlevel: bool = True):
+    def __init__(self, cfg: RunConfig, network: str, domain_id: int = 0, payload=None, lowlevel: bool = True,
+                 stale_limit_s: float | None = None, rate_hz: float | None = None):
         self.cfg = cfg
         self.dcfg: DeployConfig = cfg.deploy
+        # the controller next to the motors judges a silent robot at deploy.stale_state_s (50 ms)
+        self.stale_limit_s = stale_limit_s if stale_limit_s is not None else self.dcfg.stale_state_s
         self.network, self.domain_id = network, domain_id
-        self.dt = 1.0 / self.dcfg.rate_hz
+        self.dt = 1.0 / (rate_hz or self.dcfg.rate_hz)
         self.lowlevel = lowlevel
+        self._tick_ms = max(1, round(self.dt * 1000))  # robot ticks (ms) per loop period
         init_dds(domain_id, network)
         from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowState_, SportModeState_
 
@@ -144,12 +167,14 @@ class UnitreeGo2:
         self.tripped: str | None = None
         self._deadline: float | None = None
         self._read_count = 0
+        self._read_tick: int | None = None
         self.payload = payload
         self._last_frame_stamp = -math.inf
         self._last_frame: CameraFrame | None = None
         self.watchdog = Watchdog(self)
         self.watchdog.start()
         self._sport_client = None
+        self.frame_timeout_s = self.dcfg.payload_timeout_s  # how long a capture waits for a fresh frame
 
     # ---- state ----------------------------------------------------------------------------------
     def _decode_checked(self, data: bytes) -> DecodedLowState:
@@ -195,6 +220,7 @@ class UnitreeGo2:
         d = self.latest
         if d is None:
             raise RobotConnectionError(f"no {TOPIC_LOWSTATE} yet")
+        self._read_tick = d.tick
         return _lowstate(d)
 
     def write_command(self, cmd: LowCmd | None) -> None:
@@ -213,7 +239,8 @@ class UnitreeGo2:
             from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_
 
             self._writer = RawWriter(TOPIC_LOWCMD, LowCmd_)
-        self._writer.write(encode_lowcmd(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau))
+            self._cmd_encoder = LowCmdEncoder()
+        self._writer.write(self._cmd_encoder.encode(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau))
         self.stats.commands_sent += 1
 
     def step(self) -> None:
@@ -229,11 +256,18 @@ class UnitreeGo2:
             if lateness > 0:
                 self.stats.overruns += 1
                 self.stats.worst_lateness_ms = max(self.stats.worst_lateness_ms, lateness * 1e3)
-        while not self._state.wait_newer(self._read_count, self.dt):
-            if self.tripped is not None:
-                raise SafetyStop(self.tripped)
-            if self.state_age() > self.dcfg.stale_state_s + 0.05 and not self.watchdog.armed.is_set():
-                raise RobotConnectionError(f"{TOPIC_LOWSTATE} stopped ({self.state_age() * 1e3:.0f} ms ago)")
+        want = (self._read_tick + self._tick_ms) if self._read_tick is not None else None
+        while True:
+            if not self._state.wait_newer(self._read_count, self.dt):
+                if self.tripped is not None:
+                    raise SafetyStop(self.tripped)
+                if self.state_age() > self.stale_limit_s + 0.05 and not self.watchdog.armed.is_set():
+                    raise RobotConnectionError(f"{TOPIC_LOWSTATE} stopped ({self.state_age() * 1e3:.0f} ms ago)")
+                continue
+            d = self.latest
+            if want is None or d.tick >= want or d.tick < self._read_tick:  # (a robot reboot restarts ticks)
+                break
+            self._read_count = self._state.count  # a state inside this period: wait for the next
         self._deadline = self._state.t_arrival
         self.stats.ticks += 1
         if self.tripped is not None:
@@ -368,16 +402,17 @@ class SportModeLocomotion:
     robot stack uses: velocity commands go out as ``SportClient.Move`` (at ``deploy.sport_move_hz``),
     the pose estimate comes from ``rt/sportmodestate``; no joint commands (``update`` returns None)."""
 
-    def __init__(self, robot: UnitreeGo2):
+    def __init__(self, robot: UnitreeGo2, client=None, state=None):
         self.robot = robot
-        self.sc = robot.sport_client()
+        self.sc = client if client is not None else robot.sport_client()
+        self._state_source = state if state is not None else robot._sport_state  # a LatestSample
         self.command = np.zeros(3)
         self.mode = "balance"
         self.estimate = None
         self._sent = np.zeros(3)
         self._next_send = 0.0
         self._period = 1.0 / robot.dcfg.sport_move_hz
-        self._origin = None
+        self.sport_mode = None
         self.mpc_ms: list[float] = []
 
     def set_command(self, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0) -> None:
@@ -392,8 +427,9 @@ class SportModeLocomotion:
     def update(self, state: LowState):
         from talk2escape.control.estimation import BaseEstimate
 
-        s = self.robot.sport_state()
+        s = self._state_source.value
         if s is not None:
+            self.sport_mode = s.mode
             roll, pitch, yaw = s.rpy
             cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
                                       math.cos(yaw), math.sin(yaw))
@@ -408,9 +444,7 @@ class SportModeLocomotion:
         if now >= self._next_send or (changed and now >= self._next_send - 0.5 * self._period):
             self._next_send = now + self._period
             if np.any(self.command != 0.0) or np.any(self._sent != 0.0):
-                if np.all(self.command == 0.0):
-                    self.sc.StopMove()
-                else:
-                    self.sc.Move(float(self.command[0]), float(self.command[1]), float(self.command[2]))
+                # Move is a no-reply call: the control loop never waits for the robot's answer
+                self.sc.Move(float(self.command[0]), float(self.command[1]), float(self.command[2]))
                 self._sent = self.command.copy()
         return None

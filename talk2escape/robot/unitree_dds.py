@@ -164,29 +164,48 @@ class RawReader:
 
 
 class LatestSample:
-    """The newest sample of a raw topic with its arrival time; ``wait_newer`` blocks until one comes."""
+    """The newest sample of a raw topic with its arrival time; ``wait_newer`` blocks until one comes.
 
-    def __init__(self, topic: str, idl_type, decode: Callable[[bytes], Any]):
-        self._cond = threading.Condition()
+    It polls the reader from the thread that waits (every ``poll_s``) instead of taking samples in a
+    DDS listener: a listener runs Python in cyclonedds' receive thread, which then queues behind the
+    GIL whenever this process is busy, and the wake-up through a condition variable adds most of a
+    millisecond to every control tick.
+    """
+
+    def __init__(self, topic: str, idl_type, decode: Callable[[bytes], Any], poll_s: float = 0.0001):
+        self._lock = threading.Lock()
         self.value: Any = None
         self.t_arrival = 0.0
         self.count = 0
         self.errors = 0
         self._decode = decode
-        self.reader = RawReader(topic, idl_type, depth=4, on_sample=self._on_sample)
+        self.poll_s = poll_s
+        self.reader = RawReader(topic, idl_type, depth=4)
 
-    def _on_sample(self, data: bytes, t: float) -> None:
-        try:
-            value = self._decode(data)
-        except ValueError:
-            self.errors += 1
+    def drain(self) -> None:
+        """Take what the DDS layer holds now (the newest sample wins)."""
+        samples = self.reader.take()
+        if not samples:
             return
-        with self._cond:
-            self.value, self.t_arrival = value, t
-            self.count += 1
-            self._cond.notify_all()
+        now = time.monotonic()
+        for data in reversed(samples):  # newest first: older ones only count
+            try:
+                value = self._decode(data)
+            except ValueError:
+                self.errors += 1
+                continue
+            with self._lock:
+                self.value, self.t_arrival = value, now
+                self.count += len(samples)
+            return
 
     def wait_newer(self, count: int, timeout: float) -> bool:
         """True once more than ``count`` samples have arrived, False after ``timeout`` seconds."""
-        with self._cond:
-            return self._cond.wait_for(lambda: self.count > count, timeout)
+        deadline = time.monotonic() + timeout
+        while True:
+            self.drain()
+            if self.count > count:
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(self.poll_s)

@@ -209,6 +209,26 @@ LOW_CMD_WIRE = WireMessage(LOW_CMD)
 
 
 # ---- LowCmd: what a controller writes ------------------------------------------------------------
+class LowCmdEncoder:
+    """Fills one reusable ``LowCmd_`` buffer per tick (the template keeps the header and idle slots)."""
+
+    def __init__(self, active: int = LEG_MOTORS):
+        w = LOW_CMD_WIRE
+        self.wire = w
+        self.buf = encode_lowcmd(np.zeros(active), np.zeros(active), np.zeros(active), np.zeros(active),
+                                 np.zeros(active), active)
+        self._v = w.views(self.buf)
+        self._idx = {n: w._index[f"motor_cmd.{n}"][:active] for n in ("q", "dq", "kp", "kd", "tau")}
+        self._crc_idx = w._index["crc"]
+
+    def encode(self, q, dq, kp, kd, tau) -> np.ndarray:
+        f32 = self._v["f32"]
+        for name, values in (("q", q), ("dq", dq), ("kp", kp), ("kd", kd), ("tau", tau)):
+            f32[self._idx[name]] = values
+        self._v["u32"][self._crc_idx] = self.wire.crc(self.buf)
+        return self.buf
+
+
 def encode_lowcmd(q, dq, kp, kd, tau, active: int = LEG_MOTORS) -> np.ndarray:
     """A sealed ``LowCmd_`` for the leg motors (Unitree order); the unused slots idle (mode 0, no gains)."""
     w = LOW_CMD_WIRE

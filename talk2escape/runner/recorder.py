@@ -250,7 +250,7 @@ def _legend(img, entries) -> None:
 def _json_default(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
         return o.item()
     if isinstance(o, Path):
         return str(o)

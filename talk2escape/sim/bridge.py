@@ -38,24 +38,19 @@ import numpy as np
 from talk2escape.config import BridgeConfig, RunConfig
 from talk2escape.control.estimation import make_estimator
 from talk2escape.control.kinematics import LegKinematics
-from talk2escape.control.locomotion import LocomotionController
+from talk2escape.control.sport_service import SportService
 from talk2escape.robot import go2
 from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, LowCmd, LowState
 from talk2escape.robot.unitree_wire import (LOW_CMD_WIRE, MOTOR_MODE_SERVO, SPORT_MODE, LowStateEncoder,
                                             decode_lowcmd, encode_sportmodestate, HEAD, LEVEL_FLAG_LOWLEVEL)
 from talk2escape.sim.bridge_msgs import TOPIC_SIM_TRUTH, SimTruth_
 
-SPORT_API_VERSION = "1.0.0.1"
 MOTION_SWITCHER_API_VERSION = "1.0.0.1"
 SPORT_MODES_NAMES = ("normal", "ai", "advanced", "mcf")  # what SelectMode accepts
 
-# sport API ids (Unitree SDK2, go2/sport/sport_api.py)
-API_DAMP, API_BALANCESTAND, API_STOPMOVE, API_STANDUP, API_STANDDOWN = 1001, 1002, 1003, 1004, 1005
-API_RECOVERYSTAND, API_EULER, API_MOVE, API_SPEEDLEVEL = 1006, 1007, 1008, 1015
 # motion_switcher API ids
 API_CHECK_MODE, API_SELECT_MODE, API_RELEASE_MODE = 1001, 1002, 1003
-EULER_LIMITS = (0.75, 0.75, 0.6)  # rad: roll, pitch, yaw of the Go2's Euler command
-SPEED_LEVELS = {-1: 0.5, 0: 1.0, 1: 1.5}  # SpeedLevel -> factor on the velocity limits
+
 
 
 def _rotz(yaw: float) -> np.ndarray:
@@ -63,112 +58,18 @@ def _rotz(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-# ---- the sport service ---------------------------------------------------------------------------
-class SportService:
-    """The Go2's built-in sport controller, played by the project's own MPC locomotion.
-
-    States: ``balance`` (the locomotion controller stands, trots and follows Move), ``damp`` (joint
-    damping, kp 0), ``stand_down`` (joint interpolation to the lying pose, then held), ``stand_up`` /
-    ``recovery`` (the controller's stand-up, ending in balance).
-    """
-
-    def __init__(self, cfg: RunConfig, dt: float):
-        self.cfg = cfg
-        self.dt = dt
-        self.ctrl = LocomotionController(cfg.locomotion, dt)
-        self.state = "balance"
-        self.speed_factor = 1.0
-        self.last_move_t = -math.inf
-        self._q0 = np.asarray(go2.STAND_Q, float)
-        self._t0 = 0.0
-        self.requests = 0
-
-    # RPC calls, carried out by the physics thread (t: robot time)
-    def damp(self, t: float) -> None:
-        self.state = "damp"
-        self.ctrl.set_command(0.0, 0.0, 0.0)
-        self.ctrl.mode = "passive"
-
-    def balance_stand(self, t: float) -> None:
-        if self.ctrl.mode in ("passive", "fallen"):
-            self.ctrl.stand_up()  # a lying robot rises first, then balances
-        self.state = "balance"
-
-    def stop_move(self, t: float) -> None:
-        self.ctrl.set_command(0.0, 0.0, 0.0)
-        self.last_move_t = -math.inf
-
-    def stand_up(self, t: float) -> None:
-        self.ctrl.set_command(0.0, 0.0, 0.0)
-        self.ctrl.orientation_offset[:] = 0.0
-        if self.ctrl.mode not in ("balance", "stand_up", "stand_up_pending"):
-            self.ctrl.stand_up()
-        self.state = "balance"
-
-    def recovery_stand(self, t: float) -> None:
-        self.stand_up(t)
-
-    def stand_down(self, t: float, q_now: np.ndarray) -> None:
-        self.ctrl.set_command(0.0, 0.0, 0.0)
-        self.ctrl.mode = "passive"
-        self.state = "stand_down"
-        self._q0, self._t0 = np.asarray(q_now, float).copy(), t
-
-    def euler(self, roll: float, pitch: float, yaw: float) -> None:
-        lim = EULER_LIMITS
-        self.ctrl.orientation_offset[:] = (np.clip(roll, -lim[0], lim[0]), np.clip(pitch, -lim[1], lim[1]),
-                                           np.clip(yaw, -lim[2], lim[2]))
-
-    def move(self, t: float, vx: float, vy: float, wz: float) -> None:
-        if self.state != "balance" or self.ctrl.mode != "balance":
-            return  # as on the Go2: Move does nothing unless it is standing under the sport controller
-        f = self.speed_factor
-        self.ctrl.set_command(vx * f, vy * f, wz * f)
-        self.last_move_t = t
-
-    def speed_level(self, level: int) -> None:
-        self.speed_factor = SPEED_LEVELS.get(int(level), 1.0)
-
-    # the 500 Hz tick
-    def update(self, state: LowState) -> LowCmd:
-        if self.state == "balance" and state.time - self.last_move_t > self.cfg.bridge.move_timeout_s:
-            if np.any(self.ctrl.command != 0.0):
-                self.ctrl.set_command(0.0, 0.0, 0.0)  # no Move for a while: stop (a dead client must not drive it)
-        cmd = self.ctrl.update(state)  # always: its estimator keeps running
-        if self.state == "damp":
-            return LowCmd(kd=np.full(12, self.cfg.bridge.damping_kd))
-        if self.state == "stand_down":
-            from talk2escape.control.gait import min_jerk
-
-            s, _ = min_jerk(min(1.0, (state.time - self._t0) / self.cfg.bridge.stand_down_time))
-            q_des = self._q0 + (go2.LIE_Q - self._q0) * s
-            lc = self.cfg.locomotion
-            return LowCmd(q=q_des, kp=np.full(12, lc.stand_up_kp), kd=np.full(12, lc.stand_up_kd))
-        return cmd
-
-    @property
-    def mode_code(self) -> int:
-        if self.state == "damp":
-            return SPORT_MODE["damping"]
-        if self.state == "stand_down":
-            return SPORT_MODE["lie_down"]
-        m = self.ctrl.mode
-        if m in ("stand_up", "stand_up_pending"):
-            return SPORT_MODE["recovery_stand"]
-        if m in ("passive", "fallen", "init"):
-            return SPORT_MODE["damping"]
-        return SPORT_MODE["locomotion"] if np.any(self.ctrl.command != 0.0) else SPORT_MODE["balance_stand"]
-
-    @property
-    def gait_type(self) -> int:
-        return 1 if getattr(self.ctrl.gait, "name", "stand") == "trot" else 0
-
-
 # ---- rendering in its own process ----------------------------------------------------------------
 def _render_main(conn, cfg_json: str, world_name: str, start) -> None:  # pragma: no cover - child process
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
+    # rendering is not time-critical: below the physics and control loops (normal priority, theirs is
+    # raised), and Mesa's rasteriser on one thread, so a frame never takes both cores from them
+    os.environ["LP_NUM_THREADS"] = os.environ.get("T2E_RENDER_THREADS", "1")
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, 0)
+    except OSError:
+        pass
     from talk2escape.config import RunConfig
     from talk2escape.robot.sim import SimGo2
     from talk2escape.sim.bridge import make_bridge_world
@@ -275,6 +176,10 @@ class BridgeStats:
     wall_start: float = 0.0
     sim_start: float = 0.0
     tick_work_ms: list = field(default_factory=list)
+    max_gap_ms: float = 0.0  # longest wall time between two rt/lowstate writes
+    cmd_late: int = 0  # physics steps that ran with the previous rt/lowcmd (the new one came too late)
+    gaps_over_10ms: int = 0
+    last_write: float = 0.0
 
     def real_time_factor(self, sim_now: float, wall_now: float) -> float:
         wall = wall_now - self.wall_start
@@ -303,6 +208,7 @@ class SimBridge:
         self.sport_active = True  # the Go2 boots into its sport service ("normal" mode)
         self._requests: queue.SimpleQueue = queue.SimpleQueue()
         self._lowcmd: LowCmd | None = None
+        self._fresh_cmd = False  # a command arrived since the last rt/lowstate
         self.stats = BridgeStats()
         self._stop = threading.Event()
         self._encoder = LowStateEncoder()
@@ -347,40 +253,17 @@ class SimBridge:
     def _start_rpc(self) -> None:
         from unitree_sdk2py.rpc.server import Server
 
+        from talk2escape.robot.sport_rpc import start_sport_server
+
         bridge = self
+        enqueue = lambda name, fn, p: bridge._requests.put((name, fn, p))  # noqa: E731
+        sport_server = start_sport_server("sport", lambda: bridge.sport, enqueue, lambda: bridge.robot.time,
+                                          lambda: bridge._state.q, self.stats.rpc_calls)
 
-        def queued(name: str, fn: Callable[[dict], None]):
-            def handler(parameter: str):
-                try:
-                    p = json.loads(parameter) if parameter else {}
-                except json.JSONDecodeError:
-                    return 3, ""  # Unitree's "bad parameter" code
-                bridge.stats.rpc_calls[name] = bridge.stats.rpc_calls.get(name, 0) + 1
-                bridge._requests.put((name, fn, p))
-                return 0, ""
-            return handler
-
-        class SportServer(Server):
-            def __init__(self):
-                super().__init__("sport")
-
-            def Init(self):
-                self._SetApiVersion(SPORT_API_VERSION)
-                t = lambda: bridge.robot.time  # noqa: E731
-                self._RegistHandler(API_DAMP, queued("Damp", lambda p: bridge.sport.damp(t())), False)
-                self._RegistHandler(API_BALANCESTAND, queued("BalanceStand", lambda p: bridge.sport.balance_stand(t())), False)
-                self._RegistHandler(API_STOPMOVE, queued("StopMove", lambda p: bridge.sport.stop_move(t())), False)
-                self._RegistHandler(API_STANDUP, queued("StandUp", lambda p: bridge.sport.stand_up(t())), False)
-                self._RegistHandler(API_STANDDOWN, queued("StandDown",
-                                                          lambda p: bridge.sport.stand_down(t(), bridge._state.q)), False)
-                self._RegistHandler(API_RECOVERYSTAND, queued("RecoveryStand", lambda p: bridge.sport.recovery_stand(t())),
-                                    False)
-                self._RegistHandler(API_EULER, queued("Euler", lambda p: bridge.sport.euler(
-                    float(p.get("x", 0.0)), float(p.get("y", 0.0)), float(p.get("z", 0.0)))), False)
-                self._RegistHandler(API_MOVE, queued("Move", lambda p: bridge.sport.move(
-                    t(), float(p.get("x", 0.0)), float(p.get("y", 0.0)), float(p.get("z", 0.0)))), False)
-                self._RegistHandler(API_SPEEDLEVEL, queued("SpeedLevel", lambda p: bridge.sport.speed_level(
-                    int(p.get("data", 0)))), False)
+        def release(parameter: str):
+            self.stats.rpc_calls["ReleaseMode"] = self.stats.rpc_calls.get("ReleaseMode", 0) + 1
+            enqueue("ReleaseMode", lambda p: bridge._release(), {})
+            return 0, ""
 
         class MotionSwitcherServer(Server):
             def __init__(self):
@@ -390,12 +273,12 @@ class SimBridge:
                 self._SetApiVersion(MOTION_SWITCHER_API_VERSION)
                 self._RegistHandler(API_CHECK_MODE, bridge._check_mode, False)
                 self._RegistHandler(API_SELECT_MODE, bridge._select_mode, False)
-                self._RegistHandler(API_RELEASE_MODE, queued("ReleaseMode", lambda p: bridge._release()), False)
+                self._RegistHandler(API_RELEASE_MODE, release, False)
 
-        self._servers = [SportServer(), MotionSwitcherServer()]
-        for s in self._servers:
-            s.Init()
-            s.Start()
+        ms = MotionSwitcherServer()
+        ms.Init()
+        ms.Start()
+        self._servers = [sport_server, ms]
 
     def _check_mode(self, parameter: str):
         self.stats.rpc_calls["CheckMode"] = self.stats.rpc_calls.get("CheckMode", 0) + 1
@@ -444,6 +327,7 @@ class SimBridge:
                 self.stats.lowcmd_ignored_sport += 1  # the sport service holds the motors
                 continue
             on = cmd.mode[:12] == MOTOR_MODE_SERVO  # a motor not in servo mode gives no torque
+            self._fresh_cmd = True
             self._lowcmd = LowCmd(q=np.where(on, cmd.q[:12], 0.0), dq=np.where(on, cmd.dq[:12], 0.0),
                                   kp=np.where(on, cmd.kp[:12], 0.0), kd=np.where(on, cmd.kd[:12], 0.0),
                                   tau=np.where(on, cmd.tau[:12], 0.0))
@@ -464,6 +348,14 @@ class SimBridge:
         r = self.robot
         self._run_requests()
         self._take_lowcmd()
+        if not self.sport_active and self._lowcmd is not None and not self._fresh_cmd and self._cmd_deadline:
+            # the controller's answer to the last state is on its way: apply it in this step, as a motor
+            # board would the moment it arrives (never past the grace, so physics keeps real time)
+            while not self._fresh_cmd and time.monotonic() < self._cmd_deadline:
+                time.sleep(0.00005)
+                self._take_lowcmd()
+            self.stats.cmd_late += not self._fresh_cmd
+        self._fresh_cmd = False
         state = self._state
         with self.lock:
             if self.sport_active:
@@ -493,6 +385,12 @@ class SimBridge:
                                        motor_temperature=self._motor_temp, power_v=self.bc.battery_v,
                                        bms_soc=self.bc.battery_soc, wireless_remote=self.remote)
             self.lowstate_writer.write(buf)
+            now = time.monotonic()
+            if self.stats.last_write:
+                gap = (now - self.stats.last_write) * 1e3
+                self.stats.max_gap_ms = max(self.stats.max_gap_ms, gap)
+                self.stats.gaps_over_10ms += gap > 10.0
+            self.stats.last_write = now
         k = self.stats.ticks
         if k % max(1, round(self.bc.rate_hz / self.bc.sportmodestate_hz)) == 0:
             self._publish_sportmodestate(state, est)
@@ -523,6 +421,8 @@ class SimBridge:
                         sport_mode=int(self.sport.mode_code if self.sport_active else 0))
         self.truth_writer.write(msg)
 
+    _cmd_deadline: float = 0.0
+
     def serve(self, ready: Callable[[], None] | None = None, max_sim_s: float | None = None) -> None:
         """Run ticks paced to the wall clock until :meth:`stop` (or ``max_sim_s`` of simulated time)."""
         period = self.dt
@@ -549,6 +449,7 @@ class SimBridge:
             while time.monotonic() < start_at:
                 pass
             w0 = time.monotonic()
+            self._cmd_deadline = start_at + self.bc.lowcmd_grace_s
             self.tick()
             w1 = time.monotonic()
             work.append(w1 - w0)
@@ -580,4 +481,5 @@ class SimBridge:
                 "real_time_factor": round(s.real_time_factor(self.robot.time, now), 4),
                 "lowcmd_received": s.lowcmd_received, "lowcmd_applied": s.lowcmd_applied,
                 "crc_dropped": s.crc_dropped, "header_dropped": s.header_dropped,
-                "lowcmd_ignored_sport": s.lowcmd_ignored_sport, "rpc_calls": dict(s.rpc_calls)}
+                "lowcmd_ignored_sport": s.lowcmd_ignored_sport, "rpc_calls": dict(s.rpc_calls),
+                "max_lowstate_gap_ms": round(s.max_gap_ms, 2), "lowcmd_late_steps": s.cmd_late, "lowstate_gaps_over_10ms": s.gaps_over_10ms}

@@ -1,0 +1,167 @@
+"""The deployment's low-level controller: our MPC locomotion on ``rt/lowcmd`` in a process of its own.
+
+Why a process: the navigation stack does work that holds Python's GIL for milliseconds to a tenth
+of a second at a time (kiss-icp registration, the tracker's IPOPT planner, PNG encoding, the MLLM
+client). In one process that work would stall the 500 Hz leg controller, and a trotting robot whose
+swing legs miss a few commands falls. So ``t2e deploy --mode lowlevel`` runs the controller here, as
+the Go2 runs its own sport service: the controller process releases the robot's sport service
+(motion_switcher), then serves the same sport API under the name ``t2e_sport`` (Move, StopMove,
+StandUp, StandDown, Damp, ...) with the project's :class:`~talk2escape.control.sport_service.SportService`
+and publishes its estimate on ``rt/t2e/sportmodestate``; the navigation process drives it exactly as
+it drives the Go2's own controller in ``--mode sport``. The watchdog runs here, next to the motors.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import queue
+import sys
+import time
+
+from talk2escape.config import RunConfig
+
+TOPIC_LOCAL_SPORTMODESTATE = "rt/t2e/sportmodestate"  # the estimate of the deployment's own controller
+
+
+def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:  # pragma: no cover - child
+    import numpy as np
+
+    from talk2escape.control.kinematics import LegKinematics
+    from talk2escape.control.sport_service import SportService
+    from talk2escape.robot.sport_rpc import LOCAL_SPORT_SERVICE, start_sport_server
+    from talk2escape.robot.unitree import RobotConnectionError, SafetyStop, UnitreeGo2
+    from talk2escape.robot.unitree_dds import DdsError, RawWriter, raise_priority
+    from talk2escape.robot.unitree_wire import encode_sportmodestate
+
+    cfg = RunConfig.from_dict(json.loads(cfg_json))
+    if cfg.deploy.swing_damping_on_board:
+        cfg.locomotion.swing_joint_damping = True  # a network link adds latency: damping on the motor boards
+    raise_priority(cfg.deploy.nice)
+    sys.setswitchinterval(0.0005)
+    try:
+        robot = UnitreeGo2(cfg, network, domain_id, lowlevel=True)
+        robot.wait_for_state(timeout=2.0)
+        robot.release_sport_service()
+        from unitree_sdk2py.idl.unitree_go.msg.dds_ import SportModeState_
+
+        est_writer = RawWriter(TOPIC_LOCAL_SPORTMODESTATE, SportModeState_)
+    except (RobotConnectionError, DdsError) as exc:
+        conn.send(("error", str(exc)))
+        return
+    service = SportService(cfg, robot.dt)
+    requests: queue.SimpleQueue = queue.SimpleQueue()
+    calls: dict = {}
+    server = start_sport_server(LOCAL_SPORT_SERVICE, lambda: service, lambda n, f, p: requests.put((n, f, p)),
+                                lambda: robot.time, lambda: robot.latest.q, calls)
+    kin = LegKinematics(cfg.locomotion.payload_mass)
+    every = max(1, round(cfg.deploy.rate_hz / 100.0))  # estimate at 100 Hz
+    robot.arm()
+    conn.send(("ready", {"rate_hz": cfg.deploy.rate_hz}))
+    k = 0
+    sit = False
+    try:
+        while True:
+            if conn.poll():
+                msg = conn.recv()
+                if msg[0] == "stop":
+                    sit = bool(msg[1])
+                    break
+            state = robot.read_state()
+            while True:
+                try:
+                    _, fn, p = requests.get_nowait()
+                except queue.Empty:
+                    break
+                fn(p)
+            robot.write_command(service.update(state))
+            k += 1
+            est = service.ctrl.estimate
+            if est is not None and k % every == 0:
+                legs = kin.compute(state.q, state.dq)
+                est_writer.write(encode_sportmodestate(
+                    time_s=state.time, mode=service.mode_code, gait_type=service.gait_type, position=est.pos,
+                    velocity=est.vel, yaw_speed=float((est.R @ est.omega_body)[2]), body_height=float(est.pos[2]),
+                    quaternion=state.imu_quat, gyroscope=state.imu_gyro, accelerometer=state.imu_accel,
+                    foot_force=state.foot_force, foot_position_body=legs.foot_pos, foot_speed_body=legs.foot_vel))
+            robot.step()
+        if sit:  # lie down, then damp
+            service.stand_down(robot.time, robot.latest.q)
+            t0 = robot.time
+            while robot.time - t0 < cfg.bridge.stand_down_time + 0.3:
+                state = robot.read_state()
+                robot.write_command(service.update(state))
+                robot.step()
+            service.damp(robot.time)
+            for _ in range(int(0.2 / robot.dt)):
+                robot.write_command(service.update(robot.read_state()))
+                robot.step()
+        conn.send(("stopped", {"ticks": robot.stats.ticks, "overruns": robot.stats.overruns, "calls": calls,
+                               "commands_sent": robot.stats.commands_sent}))
+    except SafetyStop as exc:
+        conn.send(("tripped", exc.cause))
+        # the watchdog thread keeps the motors damped until the deployment lets go
+        while True:
+            if conn.poll(0.1):
+                if conn.recv()[0] == "stop":
+                    break
+    except (EOFError, BrokenPipeError):  # the deployment died: damp and go
+        robot.trip("the navigation process went away: damping")
+        time.sleep(0.2)
+    finally:
+        robot.close()
+        del server
+
+
+class ControllerProcess:
+    """The parent's handle on the controller process."""
+
+    def __init__(self, cfg: RunConfig, network: str, domain_id: int):
+        ctx = mp.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_controller_main, name="t2e-go2-controller", daemon=True,
+                                args=(child, json.dumps(cfg.model_dump(mode="json")), network, domain_id))
+        self.tripped: str | None = None
+        self.final: dict | None = None
+
+    def start(self, timeout: float) -> None:
+        from talk2escape.robot.unitree import RobotConnectionError
+
+        self.proc.start()
+        if not self._conn.poll(timeout):
+            self.proc.kill()
+            raise RobotConnectionError(f"the low-level controller process did not start within {timeout:g} s")
+        kind, detail = self._conn.recv()
+        if kind == "error":
+            self.proc.join(5)
+            raise RobotConnectionError(detail)
+
+    def poll(self) -> str | None:
+        """The cause, once the controller's watchdog damped the motors or the process died."""
+        if self.tripped is None:
+            try:
+                while self._conn.poll():
+                    kind, detail = self._conn.recv()
+                    if kind == "tripped":
+                        self.tripped = detail
+                    elif kind == "stopped":
+                        self.final = detail
+            except (EOFError, OSError):
+                pass
+            if self.tripped is None and not self.proc.is_alive() and self.final is None:
+                self.tripped = f"the low-level controller process died (exit code {self.proc.exitcode}): damping"
+        return self.tripped
+
+    def stop(self, sit: bool, timeout: float = 10.0) -> dict | None:
+        try:
+            self._conn.send(("stop", sit))
+        except (BrokenPipeError, OSError):
+            pass
+        t_end = time.monotonic() + timeout
+        while self.proc.is_alive() and time.monotonic() < t_end:
+            self.poll()
+            time.sleep(0.05)
+        self.poll()
+        if self.proc.is_alive():
+            self.proc.kill()
+        return self.final
