@@ -115,6 +115,9 @@ class LocomotionConfig(_Section):
     swing_kp: tuple[float, float, float] = (3000.0, 3000.0, 3000.0)  # N/m, Cartesian swing PD (base frame)
     swing_kd: tuple[float, float, float] = (60.0, 60.0, 60.0)  # N s/m
     stance_kd: float = Field(0.0, ge=0.0, description="N m s/rad joint damping added on stance legs")
+    swing_joint_damping: bool = Field(False, description="run the swing legs' damping on the motor boards (LowCmd kd "
+                                      "toward the desired joint velocity) instead of in the torque: robust to the "
+                                      "latency of a network link (t2e deploy turns it on)")
     joint_damping_comp: float = Field(0.2, ge=0.0, description="N m s/rad viscous joint friction fed forward")
     joint_friction_comp: float = Field(0.2, ge=0.0, description="N m Coulomb joint friction fed forward")
     touchdown_depth: float = Field(0.003, ge=0.0, description="m, swing ends this far below the ground")
@@ -334,6 +337,80 @@ class NavigationConfig(_Section):
     max_wall_s: float = Field(1800.0, gt=0.0, description="s of wall time before an episode is abandoned")
 
 
+class BridgeConfig(_Section):
+    """``t2e sim serve``: the MuJoCo Go2 and its payload as a DDS peer that looks like the real robot."""
+
+    rate_hz: float = Field(500.0, gt=0.0, le=1000.0, description="rt/lowstate rate in simulated time, paced to real time")
+    move_timeout_s: float = Field(1.0, gt=0.0, description="s after the last sport Move before the robot stops by itself")
+    sportmodestate_hz: float = Field(100.0, gt=0.0, description="rt/sportmodestate rate")
+    truth_hz: float = Field(50.0, gt=0.0, description="rate of the sim-only ground-truth topic")
+    frame_rate_hz: float = Field(10.0, gt=0.0, description="payload camera frames per second")
+    servo_rate_hz: float = Field(100.0, gt=0.0, description="payload servo state rate")
+    damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the sport service's Damp (joint damping)")
+    stand_down_time: float = Field(1.2, gt=0.0, description="s of the StandDown joint interpolation")
+    lowcmd_grace_s: float = Field(0.0015, ge=0.0, le=0.002, description="s past its start a physics step waits "
+                                  "for the rt/lowcmd answering the last rt/lowstate (real motors apply a command "
+                                  "within microseconds of its arrival; a 2 ms physics step cannot, so it waits)")
+    spin_s: float = Field(0.0003, ge=0.0, description="s of busy wait before each tick's deadline (sleep overshoot)")
+    motor_ambient_c: float = Field(32.0, description="deg C of an idle motor")
+    motor_heating_c_per_nm2: float = Field(0.03, ge=0.0, description="steady-state deg C per (N m)^2 of torque")
+    battery_soc: int = Field(90, ge=0, le=100, description="% reported in LowState.bms_state")
+    battery_v: float = Field(28.8, gt=0.0, description="V reported in LowState.power_v")
+    nice: int = Field(-10, ge=-20, le=19, description="process priority while serving (needs root; the physics loop "
+                      "is a soft real-time loop on a shared machine)")
+    stop_lowstate_after_s: float | None = Field(None, gt=0.0, description="fault test: stop publishing rt/lowstate "
+                                                "after this many s of simulated time")
+
+
+class DeployConfig(_Section):
+    """``t2e deploy`` and the Unitree Go2 driver: loop rate, pre-flight limits, the safety watchdog."""
+
+    mode: Literal["lowlevel", "sport"] = "lowlevel"  # lowlevel: our MPC over rt/lowcmd; sport: SportClient.Move
+    rate_hz: float = Field(500.0, gt=0.0, le=1000.0, description="leg control loop rate (the Go2's rt/lowstate rate)")
+    navigation_rate_hz: float = Field(100.0, gt=0.0, le=500.0, description="rate of the navigation process's loop "
+                                      "(tracker, odometry, velocity commands); the legs run at rate_hz elsewhere")
+    stale_state_s: float = Field(0.05, gt=0.0, description="s without a fresh rt/lowstate before the controller's "
+                                 "watchdog damps")
+    link_timeout_s: float = Field(0.5, gt=0.0, description="s without a fresh rt/lowstate before the navigation "
+                                  "process counts the robot as lost (its own GIL-heavy work must not trip it)")
+    min_state_rate_hz: float = Field(400.0, ge=0.0, description="pre-flight: rt/lowstate must arrive at least this fast")
+    preflight_window_s: float = Field(1.0, gt=0.0, description="s over which pre-flight measures rt/lowstate")
+    max_motor_temperature_c: float = Field(70.0, description="pre-flight and watchdog limit")
+    min_battery_soc: int = Field(20, ge=0, le=100, description="% below which pre-flight refuses to start")
+    max_tilt_rad: float = Field(0.8, gt=0.0, description="roll or pitch beyond which the watchdog damps (a fall)")
+    max_joint_velocity: float = Field(30.0, gt=0.0, description="rad/s of any leg joint beyond which the watchdog damps")
+    max_torque_ratio: float = Field(1.1, gt=0.0, description="|tau_est| beyond this share of the motor limit: damp")
+    max_estimate_speed: float = Field(3.0, gt=0.0, description="m/s of the estimated base beyond which the estimator "
+                                      "counts as diverged")
+    damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the watchdog's joint damping (kp 0)")
+    sport_move_hz: float = Field(20.0, gt=0.0, description="rate of SportClient.Move calls in sport mode")
+    release_timeout_s: float = Field(10.0, gt=0.0, description="s to release the sport service before giving up")
+    stand_up_timeout_s: float = Field(6.0, gt=0.0, description="s for the stand-up before the run is refused")
+    payload_timeout_s: float = Field(3.0, gt=0.0, description="s to wait for the payload topics")
+    sit_down: bool = True  # lie down at the end of a run
+    swing_damping_on_board: bool = True  # the controller process sets locomotion.swing_joint_damping
+    nice: int = Field(-10, ge=-20, le=19, description="process priority of the control loop (needs root)")
+
+
+class PayloadConfig(_Section):
+    """The servo camera on the robot: its drivers and how ``t2e payload serve`` publishes it over DDS."""
+
+    servo_port: str = Field("/dev/ttyUSB0", description="serial device of the Dynamixel bus (U2D2)")
+    servo_id: int = Field(1, ge=0, le=252)
+    baud: int = Field(57600, gt=0, description="Dynamixel bus baud rate (the XM430's factory default)")
+    servo_direction: Literal[1, -1] = Field(1, description="-1 for a servo mounted horn down")
+    camera_width: int = Field(640, ge=16, le=4096, description="RealSense colour and depth resolution")
+    camera_height: int = Field(480, ge=16, le=4096)
+    camera_fps: int = Field(30, gt=0, description="RealSense stream rate")
+    camera_serial: str | None = Field(None, description="pick one RealSense by serial number")
+    frame_rate_hz: float = Field(10.0, gt=0.0, description="frames published on rt/t2e/payload/frame")
+    servo_rate_hz: float = Field(100.0, gt=0.0, description="servo state published on rt/t2e/payload/servo_state")
+    clock: Literal["lowstate", "host"] = Field(
+        "lowstate", description="stamps from the robot's rt/lowstate tick, or the onboard computer's clock")
+    tick_s: float = Field(0.001, gt=0.0, description="s per LowState tick (the robot clock)")
+    client_timeout_s: float = Field(2.0, gt=0.0, description="deployment side: longest wait for a payload topic")
+
+
 class RunConfig(_Section):
     seed: int = 0
     robot: RobotConfig = RobotConfig()
@@ -348,6 +425,9 @@ class RunConfig(_Section):
     dialogue: DialogueConfig = DialogueConfig()
     mllm: MllmConfig = MllmConfig()
     odometry: OdometryConfig = OdometryConfig()
+    bridge: BridgeConfig = BridgeConfig()
+    deploy: DeployConfig = DeployConfig()
+    payload: PayloadConfig = PayloadConfig()
 
     # ---- persistence -------------------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:

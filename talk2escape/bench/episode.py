@@ -32,9 +32,9 @@ DEFAULT_EPISODE = "1"
 
 def instrument(runner, timer: SectionTimer) -> None:
     """Wrap the runner's components with timed sections (bound methods on the live objects)."""
-    import talk2escape.runner.episode as episode_mod
+    import talk2escape.runner.loop as loop_mod
 
-    stack, robot = runner.stack, runner.robot
+    stack, robot, loop = runner.stack, runner.robot, runner.loop
     timer.wrap(robot, "step", "physics")
     timer.wrap(robot, "grab_frame", lambda: "capture" if stack.sweeping else "odometry_render")
     if hasattr(robot, "grab_depth"):
@@ -50,12 +50,13 @@ def instrument(runner, timer: SectionTimer) -> None:
             if hasattr(stack.odometry, m):
                 timer.wrap(stack.odometry, m, "odometry_cloud")
         timer.wrap(stack.odometry, "update_cloud", "icp")
-    timer.wrap(runner, "_tick", "runner")
-    timer.wrap(runner, "_ask", "agent_prompt")
-    timer.wrap(runner, "_intervene", "dialogue")
-    timer.wrap(runner.monitor, "observe", "dialogue")
-    for fn in ("view_for_prompt", "build_nav_prompt", "waypoint_from_answer", "FreeSpace"):
-        timer.wrap(episode_mod, fn, "agent_prompt")
+    timer.wrap(loop, "_tick", "runner")
+    timer.wrap(loop, "ask_mllm", "agent_prompt")
+    timer.wrap(loop, "build_prompt", "agent_prompt")
+    timer.wrap(loop, "consult", "dialogue")
+    timer.wrap(loop, "check_monitor", "dialogue")
+    for fn in ("waypoint_from_answer", "FreeSpace"):
+        timer.wrap(loop_mod, fn, "agent_prompt")
     for m in ("start", "save_views", "log_pose", "transcript", "prompt_record", "finish"):
         timer.wrap(runner.recorder, m, "recording")
 

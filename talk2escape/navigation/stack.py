@@ -15,7 +15,7 @@ from talk2escape.config import RunConfig
 from talk2escape.control.locomotion import LocomotionController
 from talk2escape.control.tracker import PointToPointTracker, TrackerStatus
 from talk2escape.perception.depth_odometry import DepthOdometry, planar
-from talk2escape.robot.interface import LowCmd, LowState, Robot
+from talk2escape.robot.interface import LowCmd, LowState, Robot, grab_depth
 
 FRONT_TOLERANCE = math.radians(3.0)  # the camera counts as looking forward within this
 
@@ -23,10 +23,11 @@ FRONT_TOLERANCE = math.radians(3.0)  # the camera counts as looking forward with
 class RobotStack:
     """Locomotion + odometry + tracker behind one ``control_tick``; ``tick`` also steps the robot."""
 
-    def __init__(self, robot: Robot, cfg: RunConfig):
+    def __init__(self, robot: Robot, cfg: RunConfig, loco=None):
         self.robot = robot
         self.cfg = cfg
-        self.loco = LocomotionController(cfg.locomotion, robot.dt)
+        # our MPC by default; `t2e deploy --mode sport` hands in the Go2's own sport service instead
+        self.loco = loco if loco is not None else LocomotionController(cfg.locomotion, robot.dt)
         self.odometry = DepthOdometry(cfg.odometry) if cfg.navigation.depth_odometry else None
         self.tracker_every = cfg.tracker.control_every_ticks
         self.tracker = PointToPointTracker(cfg.tracker, robot.dt * self.tracker_every)
@@ -65,7 +66,7 @@ class RobotStack:
             if not self.sweeping and self.odometry.due(state.time):
                 servo = self.robot.read_servo()
                 if abs(servo.angle) < FRONT_TOLERANCE:
-                    frame = self.robot.grab_depth()  # the depth stream alone, at its own resolution
+                    frame = grab_depth(self.robot)  # the depth stream alone where the robot has one
                     self.frames_used += 1
                     if frame.dropped:
                         self.odometry.update_frame(frame)

@@ -111,6 +111,12 @@ class DepthFrame:
     dropped: bool = False
 
 
+def grab_depth(robot) -> "CameraFrame | DepthFrame":
+    """The robot's depth-only frame where it has one (``robot.grab_depth()``), else a full frame."""
+    grab = getattr(robot, "grab_depth", None)
+    return grab() if grab is not None else robot.grab_frame()
+
+
 @dataclass
 class View:
     """A frame from a sweep, tagged with its nominal heading and its pose in the odometry frame."""
@@ -172,9 +178,9 @@ class Robot(Protocol):
 
     def grab_frame(self) -> CameraFrame: ...
 
-    def grab_depth(self) -> DepthFrame:
-        """The newest frame of the depth stream alone (cheaper than :meth:`grab_frame`)."""
-        ...
+    # Optional: ``grab_depth() -> DepthFrame``, the depth stream alone at its own resolution (cheaper
+    # than a full frame; the simulator renders one flat pass). Robots without it are read through
+    # :func:`grab_depth`, which falls back to ``grab_frame``.
 
     @property
     def time(self) -> float: ...
