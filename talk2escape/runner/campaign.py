@@ -442,6 +442,9 @@ def run_grid(cfg: RunConfig, episodes: Sequence[Episode], out: Path, axes: dict[
                 raise CampaignError(f"grid condition {name}: {exc}") from None
             folders.append((name, overrides, out / name))
             tasks += prepare_campaign(ccfg, episodes, out / name, label=name)
+        # episode-major order: a grid stopped half-way leaves whole episodes (every condition), which pair
+        order = {str(ep.episode_id): i for i, ep in enumerate(episodes)}
+        tasks.sort(key=lambda t: order[str(t.episode.episode_id)])
         total = len(conditions) * len(episodes)
         if total - len(tasks):
             progress(f"{total - len(tasks)} of {total} episodes done before, skipped")
