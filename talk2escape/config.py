@@ -334,8 +334,10 @@ class BridgeConfig(_Section):
     battery_v: float = Field(28.8, gt=0.0, description="V reported in LowState.power_v")
     nice: int = Field(-10, ge=-20, le=19, description="process priority while serving (needs root; the physics loop "
                       "is a soft real-time loop on a shared machine)")
+    stop_lowstate_at_s: float | None = Field(None, gt=0.0, description="fault test: stop publishing rt/lowstate at "
+                                             "this simulated time (a robot whose state went stale)")
     stop_lowstate_after_s: float | None = Field(None, gt=0.0, description="fault test: stop publishing rt/lowstate "
-                                                "after this many s of simulated time")
+                                                "this many s of simulated time after the first applied rt/lowcmd")
 
 
 class DeployConfig(_Section):

@@ -38,6 +38,7 @@ class Bridge:
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(),
                                      cwd=ROOT)
         self.stderr_lines: list[str] = []
+        self.stdout_lines: list[str] = []
         self._err = threading.Thread(target=self._drain_err, daemon=True)
         self._err.start()
         deadline = time.monotonic() + timeout
@@ -51,9 +52,15 @@ class Bridge:
             if "ready" in line:
                 self.ready_line = line.strip()
                 break
+        self._out = threading.Thread(target=self._drain_out, daemon=True)
+        self._out.start()
         if self.ready_line is None:
             self.kill()
             raise RuntimeError("t2e sim serve did not become ready:\n" + "".join(self.stderr_lines[-30:]))
+
+    def _drain_out(self) -> None:
+        for line in self.proc.stdout:  # a pipe nobody reads would block the bridge once it is full
+            self.stdout_lines.append(line)
 
     def _drain_err(self) -> None:
         for line in self.proc.stderr:

@@ -34,6 +34,10 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
     from talk2escape.robot.unitree_dds import DdsError, RawWriter, raise_priority
     from talk2escape.robot.unitree_wire import encode_sportmodestate
 
+    import os
+
+    os.dup2(2, 1)  # Unitree's SDK prints to stdout; the deployment's stdout carries its --json result only
+    sys.stdout = sys.stderr
     cfg = RunConfig.from_dict(json.loads(cfg_json))
     if cfg.deploy.swing_damping_on_board:
         cfg.locomotion.swing_joint_damping = True  # a network link adds latency: damping on the motor boards
@@ -99,7 +103,8 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
         conn.send(("stopped", {"ticks": robot.stats.ticks, "overruns": robot.stats.overruns, "calls": calls,
                                "commands_sent": robot.stats.commands_sent}))
     except SafetyStop as exc:
-        conn.send(("tripped", exc.cause))
+        conn.send(("tripped", exc.cause, {"state_age_at_trip_ms": robot.trip_state_age_ms,
+                                          "ticks": robot.stats.ticks, "overruns": robot.stats.overruns}))
         # the watchdog thread keeps the motors damped until the deployment lets go
         while True:
             if conn.poll(0.1):
@@ -131,7 +136,7 @@ class ControllerProcess:
         if not self._conn.poll(timeout):
             self.proc.kill()
             raise RobotConnectionError(f"the low-level controller process did not start within {timeout:g} s")
-        kind, detail = self._conn.recv()
+        kind, detail, *_ = self._conn.recv()
         if kind == "error":
             self.proc.join(5)
             raise RobotConnectionError(detail)
@@ -141,14 +146,15 @@ class ControllerProcess:
         if self.tripped is None:
             try:
                 while self._conn.poll():
-                    kind, detail = self._conn.recv()
+                    kind, detail, *extra = self._conn.recv()
                     if kind == "tripped":
                         self.tripped = detail
+                        self.final = {"tripped": detail, **(extra[0] if extra else {})}
                     elif kind == "stopped":
                         self.final = detail
             except (EOFError, OSError):
                 pass
-            if self.tripped is None and not self.proc.is_alive() and self.final is None:
+            if self.tripped is None and not self.proc.is_alive() and (self.final or {}).get("ticks") is None:
                 self.tripped = f"the low-level controller process died (exit code {self.proc.exitcode}): damping"
         return self.tripped
 

@@ -165,6 +165,7 @@ class UnitreeGo2:
         self._writer: RawWriter | None = None  # created only once low-level control starts
         self._lock = threading.Lock()
         self.tripped: str | None = None
+        self.trip_state_age_ms: float | None = None
         self._deadline: float | None = None
         self._read_count = 0
         self._read_tick: int | None = None
@@ -200,11 +201,16 @@ class UnitreeGo2:
         return self.latest
 
     def measure_state_rate(self, window_s: float) -> float:
-        n0 = self._state.count
-        time.sleep(window_s)
-        return (self._state.count - n0) / window_s
+        """rt/lowstate samples per second over ``window_s`` (taking them as they come)."""
+        self._state.drain()
+        n0, t0 = self._state.count, time.monotonic()
+        while time.monotonic() - t0 < window_s:
+            time.sleep(0.0005)
+            self._state.drain()
+        return (self._state.count - n0) / (time.monotonic() - t0)
 
     def sport_state(self):
+        self._sport_state.drain()
         return self._sport_state.value
 
     # ---- Robot protocol -------------------------------------------------------------------------
@@ -324,6 +330,7 @@ class UnitreeGo2:
             if self.tripped is None:
                 self.tripped = cause
                 self.trip_time = time.monotonic()
+                self.trip_state_age_ms = self.state_age() * 1e3  # how long the robot had been silent
             self._send_damping_locked()
 
     def _send_damping(self) -> None:
@@ -427,6 +434,7 @@ class SportModeLocomotion:
     def update(self, state: LowState):
         from talk2escape.control.estimation import BaseEstimate
 
+        self._state_source.drain()
         s = self._state_source.value
         if s is not None:
             self.sport_mode = s.mode

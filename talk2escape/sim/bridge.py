@@ -43,7 +43,7 @@ from talk2escape.robot import go2
 from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, LowCmd, LowState
 from talk2escape.robot.unitree_wire import (LOW_CMD_WIRE, MOTOR_MODE_SERVO, SPORT_MODE, LowStateEncoder,
                                             decode_lowcmd, encode_sportmodestate, HEAD, LEVEL_FLAG_LOWLEVEL)
-from talk2escape.sim.bridge_msgs import TOPIC_SIM_TRUTH, SimTruth_
+from talk2escape.sim.bridge_msgs import TOPIC_SIM_REMOTE, TOPIC_SIM_TRUTH, SimRemote_, SimTruth_
 
 MOTION_SWITCHER_API_VERSION = "1.0.0.1"
 SPORT_MODES_NAMES = ("normal", "ai", "advanced", "mcf")  # what SelectMode accepts
@@ -178,6 +178,9 @@ class BridgeStats:
     tick_work_ms: list = field(default_factory=list)
     max_gap_ms: float = 0.0  # longest wall time between two rt/lowstate writes
     cmd_late: int = 0  # physics steps that ran with the previous rt/lowcmd (the new one came too late)
+    first_lowcmd_sim: float | None = None
+    lowstate_stopped_wall: float = 0.0
+    damping_after_stop_ms: float | None = None  # fault test: silence -> first damping command
     gaps_over_10ms: int = 0
     last_write: float = 0.0
 
@@ -240,6 +243,9 @@ class SimBridge:
         from talk2escape.robot.unitree_dds import participant
 
         self.truth_writer = DataWriter(participant(), Topic(participant(), TOPIC_SIM_TRUTH, SimTruth_))
+        from cyclonedds.sub import DataReader
+
+        self.remote_reader = DataReader(participant(), Topic(participant(), TOPIC_SIM_REMOTE, SimRemote_))
         self._start_rpc()
         if self._want_payload:
             from talk2escape.robot.payload_dds import PayloadServer
@@ -328,6 +334,12 @@ class SimBridge:
                 continue
             on = cmd.mode[:12] == MOTOR_MODE_SERVO  # a motor not in servo mode gives no torque
             self._fresh_cmd = True
+            if self.stats.first_lowcmd_sim is None:
+                self.stats.first_lowcmd_sim = self.robot.time
+            if (self.stats.lowstate_stopped_wall and self.stats.damping_after_stop_ms is None
+                    and not np.any(cmd.kp[:12]) and not np.any(cmd.tau[:12]) and np.all(cmd.kd[:12] > 0)):
+                # the first damping command after rt/lowstate fell silent: the client's watchdog at work
+                self.stats.damping_after_stop_ms = (time.monotonic() - self.stats.lowstate_stopped_wall) * 1e3
             self._lowcmd = LowCmd(q=np.where(on, cmd.q[:12], 0.0), dq=np.where(on, cmd.dq[:12], 0.0),
                                   kp=np.where(on, cmd.kp[:12], 0.0), kd=np.where(on, cmd.kd[:12], 0.0),
                                   tau=np.where(on, cmd.tau[:12], 0.0))
@@ -378,7 +390,13 @@ class SimBridge:
         self._motor_temp += (target - self._motor_temp) * (self.dt / 120.0)
         self.stats.ticks += 1
         stop_after = self.bc.stop_lowstate_after_s
-        if stop_after is None or state.time < stop_after:
+        silent = (stop_after is not None and self.stats.first_lowcmd_sim is not None
+                  and state.time - self.stats.first_lowcmd_sim >= stop_after) or (
+            self.bc.stop_lowstate_at_s is not None and state.time >= self.bc.stop_lowstate_at_s)
+        if silent and not self.stats.lowstate_stopped_wall:
+            self.stats.lowstate_stopped_wall = self.stats.last_write  # the last state that went out
+            self.log(f"t2e sim serve: fault test: rt/lowstate stops at t={state.time:.3f} s")
+        if not silent:
             buf = self._encoder.encode(q=state.q, dq=state.dq, tau_est=state.tau_est, quaternion=state.imu_quat,
                                        gyroscope=state.imu_gyro, accelerometer=state.imu_accel,
                                        foot_force=state.foot_force, tick=int(round(state.time * 1000)),
@@ -396,6 +414,9 @@ class SimBridge:
             self._publish_sportmodestate(state, est)
         if k % max(1, round(self.bc.rate_hz / self.bc.truth_hz)) == 0:
             self._publish_truth()
+            for msg in self.remote_reader.take(4):  # sim only: someone pressed the wireless controller's keys
+                if isinstance(msg, SimRemote_):
+                    self.remote = np.asarray(msg.wireless_remote, np.uint8)
 
     def _publish_sportmodestate(self, state: LowState, est) -> None:
         legs = self._kin.compute(state.q, state.dq)
@@ -482,4 +503,6 @@ class SimBridge:
                 "lowcmd_received": s.lowcmd_received, "lowcmd_applied": s.lowcmd_applied,
                 "crc_dropped": s.crc_dropped, "header_dropped": s.header_dropped,
                 "lowcmd_ignored_sport": s.lowcmd_ignored_sport, "rpc_calls": dict(s.rpc_calls),
-                "max_lowstate_gap_ms": round(s.max_gap_ms, 2), "lowcmd_late_steps": s.cmd_late, "lowstate_gaps_over_10ms": s.gaps_over_10ms}
+                "max_lowstate_gap_ms": round(s.max_gap_ms, 2), "lowcmd_late_steps": s.cmd_late,
+                "damping_after_lowstate_stopped_ms": (round(s.damping_after_stop_ms, 1)
+                                                      if s.damping_after_stop_ms is not None else None), "lowstate_gaps_over_10ms": s.gaps_over_10ms}

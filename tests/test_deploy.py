@@ -1,0 +1,137 @@
+"""`t2e deploy` against `t2e sim serve`: real CycloneDDS on loopback, a unique domain per bridge.
+
+What the deployment claims is checked against the bridge's ground truth (its sim-only topic) and its
+own counters (what reached the motors)."""
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from dds_peers import PY, ROOT, Bridge, env, last_json, read_truth, start_truth, unique_domain
+
+pytest.importorskip("unitree_sdk2py")
+
+# this machine has two cores for the bridge's physics and renderer, the controller and the navigation:
+# camera frames at 2 Hz (captures wait for them), leg odometry (no ICP) and gentle speeds keep it real time
+BRIDGE_ARGS = ("--set", "bridge.frame_rate_hz=2")
+DEPLOY_ARGS = ("--trigger", "repeat", "--mllm", "offline", "--set", "navigation.depth_odometry=false",
+               "--set", "tracker.max_vx=0.4", "--set", "tracker.max_wz=0.6", "--set", "navigation.step_timeout_s=30")
+INSTRUCTION = "Walk forward to the table and stop."
+
+
+def deploy(domain, out, *args, timeout=240, wait=True):
+    cmd = [PY, "-m", "talk2escape.cli.main", "deploy", "--network", "lo", "--domain-id", str(domain),
+           "--instruction", INSTRUCTION, "--out", str(out), "--json", *DEPLOY_ARGS, *args]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
+                         env=env(), cwd=ROOT)
+    if not wait:
+        return p
+    out_s, err_s = p.communicate(timeout=timeout)
+    return p.returncode, out_s, err_s
+
+
+def test_deploy_runs_a_short_episode_and_walks_to_its_waypoints(tmp_path):
+    bridge = Bridge(unique_domain(), *BRIDGE_ARGS)
+    truth_file = tmp_path / "truth.jsonl"
+    rec = start_truth(bridge.domain, truth_file, 200.0)
+    try:
+        rc, out, err = deploy(bridge.domain, tmp_path / "run", "--max-steps", "3")
+    finally:
+        rec.kill()
+        rec.wait()
+        summary = bridge.stop()
+    assert rc == 0, err[-3000:]
+    res = json.loads(out)
+    assert res["exit_reason"] in ("max_steps", "stop_called") and res["steps"] >= 1
+    run = tmp_path / "run"
+    for name in ("config.yaml", "metrics.json", "transcript.jsonl", "map.png", "trajectory.npz", "log.mcap"):
+        assert (run / name).exists(), name
+    assert len(list((run / "views").glob("*.png"))) >= 4
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["exit_reason"] == res["exit_reason"] and metrics["safety_stop"] is False
+    assert [c["name"] for c in metrics["preflight"]][:2] == ["rt/lowstate", "imu"]
+    assert "ground_truth" not in np.load(run / "trajectory.npz").files  # the field has no ground truth
+    # our MPC drove the motors over rt/lowcmd, after the sport service was released
+    assert summary["lowcmd_applied"] > 1000 and summary["crc_dropped"] == 0
+    assert summary["rpc_calls"].get("ReleaseMode", 0) >= 1
+    # the bridge's ground truth: the robot walked to the waypoints it chose and never fell
+    truth = read_truth(truth_file)
+    T = np.array([[s["t"], s["pos"][0], s["pos"][1], s["rpy"][2]] for s in truth])
+    assert min(s["pos"][2] for s in truth if s["t"] > T[0, 0] + 1) > 0.05
+    est = np.load(run / "trajectory.npz")["estimate"]
+    i0 = int(np.argmin(abs(T[:, 0] - est[0, 0])))  # the map frame is the pose at the loop's start
+    x0, y0, th0 = T[i0, 1:4]
+    c, s = math.cos(-th0), math.sin(-th0)
+    steps = [json.loads(line) for line in (run / "transcript.jsonl").read_text().splitlines()]
+    arrived = [st for st in steps if st.get("waypoint") and st["waypoint"]["status"] == "arrived"]
+    assert arrived, "no waypoint was reached"
+    tol = 0.08 + 0.05  # the tracker's arrival radius, plus leg-odometry drift over a few metres
+    for st in arrived:
+        i = int(np.argmin(abs(T[:, 0] - st["time"])))
+        d = T[i, 1:3] - (x0, y0)
+        at = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
+        err_m = float(np.linalg.norm(at - np.array(st["waypoint"]["world_xy"])))
+        assert err_m < tol, f"step {st['step']}: ended {err_m:.3f} m from its waypoint"
+
+
+def test_watchdog_damps_when_lowstate_stops(tmp_path):
+    bridge = Bridge(unique_domain(), *BRIDGE_ARGS, "--set", "bridge.stop_lowstate_after_s=6")
+    try:
+        rc, out, err = deploy(bridge.domain, tmp_path / "run", "--max-steps", "5")
+    finally:
+        summary = bridge.stop()
+    assert rc == 1, err[-3000:]
+    res = json.loads(out)
+    assert res["safety_stop"] and "stale rt/lowstate" in res["exit_reason"] and "damping" in res["exit_reason"]
+    assert "stale rt/lowstate" in err
+    # damping reached the motors within 50 ms of the 50 ms deadline
+    assert summary["damping_after_lowstate_stopped_ms"] is not None
+    assert summary["damping_after_lowstate_stopped_ms"] < 50 + 50
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["safety_stop"] is True
+
+
+def test_watchdog_damps_when_the_bridge_dies(tmp_path):
+    bridge = Bridge(unique_domain(), *BRIDGE_ARGS)
+    p = deploy(bridge.domain, tmp_path / "run", "--max-steps", "5", wait=False)
+    t_end = time.monotonic() + 150
+    seen = []
+    while time.monotonic() < t_end:  # wait until the episode is under way
+        line = p.stderr.readline()
+        seen.append(line)
+        if "step 1/" in line:
+            break
+    bridge.kill()
+    out, err = p.communicate(timeout=60)
+    err = "".join(seen) + err
+    assert p.returncode == 1, err[-3000:]
+    res = json.loads(out)
+    assert res["safety_stop"] and "stale rt/lowstate" in res["exit_reason"]
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    # the controller next to the motors judged the silence at its 50 ms limit
+    assert metrics["controller"]["state_age_at_trip_ms"] < 50 + 20
+
+
+@pytest.mark.parametrize("case", ["stale", "mllm"])
+def test_preflight_refuses_before_any_motor_command(tmp_path, case):
+    extra = ("--no-payload", "--set", "bridge.stop_lowstate_at_s=1.0") if case == "stale" else BRIDGE_ARGS
+    bridge = Bridge(unique_domain(), *extra)
+    try:
+        args = () if case == "stale" else (
+            "--mllm", "openai", "--set", "mllm.base_url=http://127.0.0.1:9/v1", "--set", "mllm.api_key_env=")
+        rc, out, err = deploy(bridge.domain, tmp_path / "run", "--max-steps", "2", *args)
+    finally:
+        summary = bridge.stop()
+    assert rc == 2, err[-3000:]
+    assert "nothing moved" in err and "Traceback" not in err
+    if case == "stale":
+        assert "pre-flight: rt/lowstate" in err
+    else:
+        assert "pre-flight: mllm" in err and "127.0.0.1:9" in err
+    assert summary["lowcmd_received"] == 0  # no motor command from the deployment
+    assert not {"StandDown", "ReleaseMode", "StandUp", "Move"} & set(summary["rpc_calls"])
