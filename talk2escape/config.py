@@ -324,9 +324,6 @@ class BridgeConfig(_Section):
     servo_rate_hz: float = Field(100.0, gt=0.0, description="payload servo state rate")
     damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the sport service's Damp (joint damping)")
     stand_down_time: float = Field(1.2, gt=0.0, description="s of the StandDown joint interpolation")
-    lowcmd_grace_s: float = Field(0.0015, ge=0.0, le=0.002, description="s past its start a physics step waits "
-                                  "for the rt/lowcmd answering the last rt/lowstate (real motors apply a command "
-                                  "within microseconds of its arrival; a 2 ms physics step cannot, so it waits)")
     spin_s: float = Field(0.0003, ge=0.0, description="s of busy wait before each tick's deadline (sleep overshoot)")
     motor_ambient_c: float = Field(32.0, description="deg C of an idle motor")
     motor_heating_c_per_nm2: float = Field(0.03, ge=0.0, description="steady-state deg C per (N m)^2 of torque")

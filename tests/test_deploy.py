@@ -123,7 +123,7 @@ def test_preflight_refuses_before_any_motor_command(tmp_path, case):
     bridge = Bridge(unique_domain(), *extra)
     try:
         args = () if case == "stale" else (
-            "--mllm", "openai", "--set", "mllm.base_url=http://127.0.0.1:9/v1", "--set", "mllm.api_key_env=")
+            "--mllm", "openai", "--set", "mllm.base_url=http://127.0.0.1:9/v1", "--set", 'mllm.api_key_env=""')
         rc, out, err = deploy(bridge.domain, tmp_path / "run", "--max-steps", "2", *args)
     finally:
         summary = bridge.stop()

@@ -100,3 +100,20 @@ def goto(
         print_json({k: v for k, v in result.items() if k != "per_target"})
     else:
         typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("bridge")
+def bridge(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    domain_id: int = typer.Option(201, "--domain-id", help="DDS domain on lo for the run."),
+    roundtrips: int = typer.Option(2000, help="LowCmd -> LowState round trips to time."),
+    seconds: float = typer.Option(3.0, help="Seconds of rt/lowstate counting."),
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """`t2e sim serve` from a client on loopback: rt/lowstate rate, LowCmd->LowState round trip, real-time
+    factor while serving, sport Move tracking (ground truth)."""
+    from talk2escape.bench.bridge import run_bridge_bench
+
+    extra = [a for s in (set_ or []) for a in ("--set", s)]
+    result = run_bridge_bench(domain_id, rate_window_s=seconds, roundtrips=roundtrips, bridge_args=extra)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))

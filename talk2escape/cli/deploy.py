@@ -77,11 +77,23 @@ def deploy(
         print_json(outcome.as_json())
     else:
         typer.echo(f"deploy: {outcome.metrics.get('steps')} steps, exit: {outcome.exit_reason} -> {outcome.run_dir}")
+    code = 0
     if outcome.safety_stop:
         typer.echo(f"t2e deploy: {outcome.exit_reason}", err=True)
-        raise typer.Exit(1)
-    if outcome.interrupted:
-        raise typer.Exit(130)
-    if outcome.failed:
+        code = 1
+    elif outcome.interrupted:
+        code = 130
+    elif outcome.failed:
         typer.echo(f"t2e deploy: {outcome.exit_reason}", err=True)
-        raise typer.Exit(1)
+        code = 1
+    _exit(code)
+
+
+def _exit(code: int) -> None:
+    """Leave without the interpreter's teardown: everything is written and the controller has stopped, and
+    CycloneDDS' Python threads can hang the teardown of a process whose peer vanished."""
+    import os
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -136,3 +136,7 @@ def serve(
         summary = bridge.summary()
         bridge.close()
         print("t2e sim serve: stopped " + json.dumps(summary), file=sys.stderr, flush=True)
+    import os
+
+    sys.stdout.flush()
+    os._exit(0)  # CycloneDDS' Python threads can hang the interpreter's teardown; everything is written

@@ -360,13 +360,7 @@ class SimBridge:
         r = self.robot
         self._run_requests()
         self._take_lowcmd()
-        if not self.sport_active and self._lowcmd is not None and not self._fresh_cmd and self._cmd_deadline:
-            # the controller's answer to the last state is on its way: apply it in this step, as a motor
-            # board would the moment it arrives (never past the grace, so physics keeps real time)
-            while not self._fresh_cmd and time.monotonic() < self._cmd_deadline:
-                time.sleep(0.00005)
-                self._take_lowcmd()
-            self.stats.cmd_late += not self._fresh_cmd
+        self.stats.cmd_late += (not self.sport_active and self._lowcmd is not None and not self._fresh_cmd)
         self._fresh_cmd = False
         state = self._state
         with self.lock:
@@ -442,8 +436,6 @@ class SimBridge:
                         sport_mode=int(self.sport.mode_code if self.sport_active else 0))
         self.truth_writer.write(msg)
 
-    _cmd_deadline: float = 0.0
-
     def serve(self, ready: Callable[[], None] | None = None, max_sim_s: float | None = None) -> None:
         """Run ticks paced to the wall clock until :meth:`stop` (or ``max_sim_s`` of simulated time)."""
         period = self.dt
@@ -462,15 +454,25 @@ class SimBridge:
         while not self._stop.is_set():
             k += 1
             deadline = t0 + k * period
-            # sleep, then spin the last fraction of a millisecond: the tick's output is due at the deadline
+            # A motor board applies a command the moment it arrives; a 2 ms physics step cannot. So once
+            # the step may run (never more than one period ahead of the wall clock) it runs as soon as
+            # the controller's answer to the last state is here, and at the latest so that its state
+            # goes out at the deadline. Real time holds: one step per period, on the wall clock.
             start_at = deadline - lead
+            earliest = deadline - period
             now = time.monotonic()
-            if start_at - now > spin:
-                time.sleep(start_at - now - spin)
-            while time.monotonic() < start_at:
+            waiting_cmd = not self.sport_active and self._lowcmd is not None
+            first = earliest if waiting_cmd else start_at
+            if first - now > spin:
+                time.sleep(first - now - spin)
+            while time.monotonic() < first:
                 pass
+            if waiting_cmd:
+                while not self._fresh_cmd and time.monotonic() < start_at:
+                    self._take_lowcmd()
+                    if not self._fresh_cmd:
+                        time.sleep(0.00005)
             w0 = time.monotonic()
-            self._cmd_deadline = start_at + self.bc.lowcmd_grace_s
             self.tick()
             w1 = time.monotonic()
             work.append(w1 - w0)

@@ -1,0 +1,181 @@
+"""``t2e bench bridge``: the simulator as a DDS robot, measured from a client on loopback.
+
+It starts ``t2e sim serve`` in a subprocess and, from this process (a client, as a user's program is):
+
+1. counts ``rt/lowstate`` for a few seconds: rate, tick steps, CRC;
+2. walks the robot through the sport API (StandUp, BalanceStand, ``Move``) and compares the bridge's
+   sim-only ground-truth velocity with the commands (the sport service is the project's MPC);
+3. releases the sport service (motion_switcher) and measures the LowCmd -> LowState round trip: each
+   command carries a unique feed-forward torque on one motor (kp = kd = 0 on a lying robot), and the
+   round trip ends when a LowState reports that torque as the motor's estimated torque;
+4. stops the bridge and reads its own counters: real-time factor while serving, overruns, the longest
+   gap between two rt/lowstate writes, CRC drops.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _start_bridge(domain: int, extra: list[str]) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "talk2escape.cli.main", "sim", "serve", "--network", "lo", "--domain-id",
+           str(domain), "--no-payload", *extra]
+    env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "egl")
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    t_end = time.monotonic() + 120
+    while time.monotonic() < t_end:
+        line = p.stdout.readline()
+        if "ready" in line:
+            return p
+        if not line and p.poll() is not None:
+            break
+    p.kill()
+    raise RuntimeError("t2e sim serve did not start: " + (p.stderr.read() or "")[-2000:])
+
+
+def _stop_bridge(p: subprocess.Popen) -> dict:
+    p.send_signal(signal.SIGINT)
+    try:
+        _, err = p.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        _, err = p.communicate()
+    for line in reversed(err.splitlines()):
+        if line.startswith("t2e sim serve: stopped "):
+            return json.loads(line[len("t2e sim serve: stopped "):])
+    return {}
+
+
+def _pct(values, q) -> float | None:
+    return round(float(np.percentile(values, q)), 3) if len(values) else None
+
+
+def run_bridge_bench(domain: int = 201, rate_window_s: float = 3.0, roundtrips: int = 2000,
+                     move_s: float = 4.0, bridge_args: list[str] | None = None) -> dict:
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+    from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_, LowState_
+
+    from talk2escape.robot.sport_rpc import sport_client
+    from talk2escape.robot.unitree_dds import (TOPIC_LOWCMD, TOPIC_LOWSTATE, LatestSample, RawWriter, init_dds,
+                                               participant, quiet_gc, raise_priority)
+    from talk2escape.robot.unitree_wire import LOW_STATE_WIRE, LowCmdEncoder, decode_lowstate
+    from talk2escape.sim.bridge_msgs import TOPIC_SIM_TRUTH, SimTruth_
+
+    bridge = _start_bridge(domain, bridge_args or [])
+    result: dict = {"device": "this machine (loopback)", "domain_id": domain}
+    try:
+        raise_priority(-10)
+        init_dds(domain, "lo")
+        state = LatestSample(TOPIC_LOWSTATE, LowState_, lambda b: decode_lowstate(LOW_STATE_WIRE.from_bytes(b)))
+        truth = DataReader(participant(), Topic(participant(), TOPIC_SIM_TRUTH, SimTruth_))
+        quiet_gc()
+        # 1. rt/lowstate as a client sees it
+        ticks, crc_ok = [], True
+        t0 = time.monotonic()
+        n_seen = 0
+        while time.monotonic() - t0 < rate_window_s:
+            for data in state.reader.take():
+                d = decode_lowstate(LOW_STATE_WIRE.from_bytes(data))
+                ticks.append(d.tick)
+                crc_ok &= d.crc_ok
+                n_seen += 1
+            time.sleep(0.0005)
+        wall = time.monotonic() - t0
+        steps = np.diff(ticks) if len(ticks) > 1 else np.zeros(0)
+        result["lowstate_rate_hz"] = round(n_seen / wall, 1)
+        result["lowstate_tick_step_ms_median"] = float(np.median(steps)) if len(steps) else None
+        result["lowstate_ticks_missed"] = int(np.sum(np.maximum(steps - 2, 0)) // 2) if len(steps) else None
+        result["lowstate_crc_ok"] = bool(crc_ok)
+
+        # 2. sport Move tracking, judged by the bridge's ground truth
+        sc = sport_client("sport")
+        sc.StandUp()
+        time.sleep(2.0)
+        sc.BalanceStand()
+        time.sleep(1.0)
+        move = {}
+        for name, cmd in (("forward", (0.4, 0.0, 0.0)), ("turn", (0.0, 0.0, 0.6)), ("side", (0.0, 0.2, 0.0))):
+            samples = []
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < move_s:
+                sc.Move(*cmd)
+                if time.monotonic() - t0 > move_s / 2:  # the second half: past the command ramp
+                    samples += [s for s in truth.take(32) if isinstance(s, SimTruth_)]
+                else:
+                    truth.take(32)
+                time.sleep(0.05)
+            v = np.array([s.lin_vel_world for s in samples])
+            yaw = np.array([s.rpy[2] for s in samples])
+            t = np.array([s.sim_time for s in samples])
+            if len(samples) > 3:
+                vb = np.stack([np.cos(yaw) * v[:, 0] + np.sin(yaw) * v[:, 1],
+                               -np.sin(yaw) * v[:, 0] + np.cos(yaw) * v[:, 1]], 1)
+                wz = np.diff(np.unwrap(yaw)) / np.maximum(np.diff(t), 1e-6)
+                move[name] = {"command": list(cmd), "vx_mean": round(float(vb[:, 0].mean()), 3),
+                              "vy_mean": round(float(vb[:, 1].mean()), 3), "wz_mean": round(float(wz.mean()), 3),
+                              "vx_rmse": round(float(np.sqrt(np.mean((vb[:, 0] - cmd[0]) ** 2))), 3),
+                              "vy_rmse": round(float(np.sqrt(np.mean((vb[:, 1] - cmd[1]) ** 2))), 3),
+                              "wz_rmse": round(float(np.sqrt(np.mean((wz - cmd[2]) ** 2))), 3),
+                              "min_height_m": round(float(min(s.position[2] for s in samples)), 3)}
+            sc.Move(0.0, 0.0, 0.0)
+            time.sleep(1.0)
+        result["sport_move"] = move
+
+        # 3. LowCmd -> LowState round trip on a lying, released robot
+        from unitree_sdk2py.comm.motion_switcher.motion_switcher_client import MotionSwitcherClient
+
+        msc = MotionSwitcherClient()
+        msc.SetTimeout(3.0)
+        msc.Init()
+        sc.StandDown()
+        time.sleep(2.0)
+        msc.ReleaseMode()
+        time.sleep(0.5)
+        writer = RawWriter(TOPIC_LOWCMD, LowCmd_)
+        enc = LowCmdEncoder()
+        zeros = np.zeros(12)
+        pending: dict[int, float] = {}
+        rtts: list[float] = []
+        k = 0
+        count = state.count
+        t_end = time.monotonic() + 60
+        while len(rtts) < roundtrips and time.monotonic() < t_end:
+            if not state.wait_newer(count, 0.05):
+                continue
+            count = state.count
+            d = state.value
+            code = int(round((float(d.tau_est[0]) - 0.5) / 0.001))  # the torque this state reports
+            if code in pending:
+                rtts.append((state.t_arrival - pending.pop(code)) * 1e3)
+            # answer this state at once, as a control loop does, with a torque no earlier command had
+            k = (k + 1) % 1000
+            tau = zeros.copy()
+            tau[0] = 0.5 + 0.001 * k
+            pending[k] = time.monotonic()
+            writer.write(enc.encode(zeros, zeros, zeros, zeros, tau))
+            for old in [c for c, t in pending.items() if time.monotonic() - t > 0.5]:
+                pending.pop(old)
+        result["lowcmd_roundtrip_ms_p50"] = _pct(rtts, 50)
+        result["lowcmd_roundtrip_ms_p99"] = _pct(rtts, 99)
+        result["lowcmd_roundtrip_ms_max"] = _pct(rtts, 100)
+        result["roundtrips"] = len(rtts)
+    finally:
+        summary = _stop_bridge(bridge)
+    result["real_time_factor"] = summary.get("real_time_factor")
+    result["bridge"] = {k: summary.get(k) for k in ("sim_time_s", "ticks", "overruns", "max_lowstate_gap_ms",
+                                                    "lowstate_gaps_over_10ms", "lowcmd_applied", "lowcmd_late_steps",
+                                                    "crc_dropped")}
+    return result
