@@ -72,7 +72,7 @@ def deploy(
         typer.echo(f"t2e deploy: {exc}", err=True)
         typer.echo("t2e deploy: nothing moved" if isinstance(exc, (PreflightError, DdsError)) else
                    "t2e deploy: stopped", err=True)
-        raise typer.Exit(2) from None
+        _exit(2)
     if json_:
         print_json(outcome.as_json())
     else:
