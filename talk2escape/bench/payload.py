@@ -12,7 +12,6 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 import subprocess
 import sys
@@ -61,7 +60,8 @@ def serialization(sizes=((320, 240), (640, 480)), repeats: int = 20) -> dict:
                 t[k].append(dt)
         # cyclonedds' own machine: the same sample as lists goes through the element-by-element path
         lists = pm.PayloadFrame_(**{**msg.__dict__, "rgb": msg.rgb.ravel().tolist(),
-                                    "depth": msg.depth.ravel().tolist(), "segmentation": msg.segmentation.ravel().tolist()})
+                                    "depth": msg.depth.ravel().tolist(),
+                                    "segmentation": msg.segmentation.ravel().tolist()})
         t0 = time.perf_counter()
         slow = lists.serialize()
         t1 = time.perf_counter()
@@ -158,8 +158,8 @@ def loopback(domain: int = 231, width: int = 640, height: int = 480, rate: float
         server.stdin.close()
         server.wait(timeout=30)
     stats = json.loads(server.stdout.read().strip().splitlines()[-1])
-    return {"width": width, "height": height, "frame_bytes": len(pm.frame_to_msg(synthetic_frame(width, height, 0, 0), 0)
-                                                                   .serialize()),
+    frame_bytes = len(pm.frame_to_msg(synthetic_frame(width, height, 0, 0), 0).serialize())
+    return {"width": width, "height": height, "frame_bytes": frame_bytes,
             "rate_asked_hz": rate, "frames_received_hz": round(received / elapsed, 2),
             # frames the server published while we listened that never reached us (gaps in seq)
             "frames_missed": (got[-1] - got[0] + 1 - len(got)) if got else None,

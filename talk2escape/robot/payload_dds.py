@@ -50,7 +50,8 @@ from talk2escape.robot.payload_msgs import (
 log = logging.getLogger(__name__)
 
 FRAME_WRITE_BLOCK_S = 0.05  # longest a frame write may wait on a subscriber that does not acknowledge
-SERVE_HINT = "is `t2e payload serve` running on the robot (or `t2e sim serve` for the simulator), on this domain and network?"
+SERVE_HINT = ("is `t2e payload serve` running on the robot (or `t2e sim serve` for the simulator), "
+              "on this domain and network?")
 
 
 class PayloadTimeout(TimeoutError):
@@ -154,7 +155,8 @@ class PayloadServer:
     def __init__(self, servo_camera: ServoCamera, clock: Callable[[], float], frame_rate_hz: float = 10.0,
                  servo_rate_hz: float = 100.0):
         if not (frame_rate_hz > 0 and servo_rate_hz > 0):
-            raise ValueError(f"payload server: rates must be positive (frame {frame_rate_hz} Hz, servo {servo_rate_hz} Hz)")
+            raise ValueError(f"payload server: rates must be positive (frame {frame_rate_hz} Hz, "
+                             f"servo {servo_rate_hz} Hz)")
         self.servo_camera = servo_camera
         self.clock = clock
         self.frame_period = 1.0 / frame_rate_hz
@@ -345,7 +347,8 @@ class PayloadClient:
                 raise PayloadTimeout(f"no {SERVO_STATE_TOPIC} within {self.timeout_s:g} s: {SERVE_HINT}")
             age = time.monotonic() - self._servo_arrival
             if age > self.timeout_s:
-                raise PayloadTimeout(f"{SERVO_STATE_TOPIC} stale: the last sample arrived {age:.1f} s ago: {SERVE_HINT}")
+                raise PayloadTimeout(f"{SERVO_STATE_TOPIC} stale: the last sample arrived {age:.1f} s ago: "
+                                     f"{SERVE_HINT}")
             return msg_to_servo_state(self._servo)
 
     def grab_frame(self, newer_than: Optional[float] = None, timeout: Optional[float] = None) -> CameraFrame:
