@@ -128,3 +128,23 @@ class EmulatedXM430:
         self._thread.join(1.0)
         os.close(self.master)
         os.close(self._slave)
+
+
+def spawn(servo_id: int = 1):
+    """The emulator in its own process (so a busy DDS process cannot starve it of the GIL past the
+    SDK's packet timeout): returns (process, port). Closing the process's stdin stops it."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, __file__, str(servo_id)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            text=True)
+    return proc, proc.stdout.readline().strip()
+
+
+if __name__ == "__main__":
+    import sys
+
+    emu = EmulatedXM430(servo_id=int(sys.argv[1]))
+    print(emu.port, flush=True)
+    sys.stdin.read()  # until the parent closes our stdin (or dies)
+    emu.close()

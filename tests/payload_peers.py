@@ -12,6 +12,7 @@ the test compares the client's frames against the server's own renders, matched 
 
 from __future__ import annotations
 
+import faulthandler
 import json
 import math
 import signal
@@ -72,6 +73,7 @@ def server(domain: int, record_path: str) -> None:
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda *_: stop.set())
     print("ready", flush=True)
+    faulthandler.cancel_dump_traceback_later()
     while not stop.is_set():
         stop.wait(0.1)
     srv.stop()
@@ -101,7 +103,7 @@ class FakeRealSense:
 def hwserver(domain: int, record_path: str) -> None:
     """HardwarePayload (a Dynamixel emulated on a pty + FakeRealSense) stamped by LowStateClock, behind a
     PayloadServer; a LowState_ publisher in this process stands in for the robot's motion board."""
-    from dynamixel_emulator import EmulatedXM430
+    import dynamixel_emulator
     from unitree_sdk2py.core.channel import ChannelPublisher
     from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowState_
     from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowState_
@@ -109,6 +111,7 @@ def hwserver(domain: int, record_path: str) -> None:
     from talk2escape.robot.payload_dds import LowStateClock, PayloadServer
     from talk2escape.robot.payload_hw import DynamixelServo, HardwarePayload
 
+    emulator, port = dynamixel_emulator.spawn(servo_id=1)  # before DDS starts its threads
     _init(domain)
     stop = threading.Event()
     pub = ChannelPublisher("rt/lowstate", LowState_)
@@ -121,9 +124,8 @@ def hwserver(domain: int, record_path: str) -> None:
             pub.Write(msg)
             stop.wait(0.01)
 
-    threading.Thread(target=motion_board, daemon=True).start()
-    emu = EmulatedXM430(servo_id=1)
-    clock = LowStateClock(tick_s=0.001)
+    board = threading.Thread(target=motion_board, daemon=True)
+    board.start()
     record = open(record_path, "w")
 
     class Recording(HardwarePayload):
@@ -133,17 +135,24 @@ def hwserver(domain: int, record_path: str) -> None:
             record.flush()
             return frame
 
-    payload = Recording(DynamixelServo(emu.port, 57600, 1), FakeRealSense(), clock)
-    srv = PayloadServer(payload, clock, frame_rate_hz=10, servo_rate_hz=100).start()
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, lambda *_: stop.set())
-    print("ready", flush=True)
-    while not stop.is_set():
-        stop.wait(0.1)
-    srv.stop()
-    payload.close()
-    emu.close()
-    print(json.dumps({"stats": srv.stats.__dict__}), flush=True)
+    try:  # whatever happens, stop the publisher thread before the interpreter tears DDS down
+        clock = LowStateClock(tick_s=0.001)
+        payload = Recording(DynamixelServo(port, 57600, 1), FakeRealSense(), clock)
+        srv = PayloadServer(payload, clock, frame_rate_hz=10, servo_rate_hz=100).start()
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, lambda *_: stop.set())
+        print("ready", flush=True)
+        faulthandler.cancel_dump_traceback_later()
+        while not stop.is_set():
+            stop.wait(0.1)
+        srv.stop()
+        payload.close()
+        print(json.dumps({"stats": srv.stats.__dict__}), flush=True)
+    finally:
+        stop.set()
+        board.join(2.0)
+        emulator.stdin.close()
+        emulator.wait(10)
 
 
 def client(domain: int, out_path: str) -> None:
@@ -188,6 +197,7 @@ def subscribe(domain: int, seconds: str) -> None:
     c = PayloadClient(timeout_s=10.0)
     c.wait_ready(timeout=30.0)
     print("subscribed", flush=True)
+    faulthandler.cancel_dump_traceback_later()
     time.sleep(float(seconds))
 
 
@@ -206,6 +216,8 @@ def wait(domain: int, timeout: float) -> None:
 
 
 if __name__ == "__main__":
+    # a peer stuck before it is ready (or a client stuck anywhere) prints every thread's stack and exits
+    faulthandler.dump_traceback_later(90, exit=True)
     role, domain, arg = sys.argv[1], int(sys.argv[2]), sys.argv[3]
     {"server": server, "hwserver": hwserver, "client": client, "subscribe": subscribe,
      "wait": lambda d, a: wait(d, float(a))}[role](domain, arg)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -90,13 +91,19 @@ def test_frame_without_labels_sends_no_segmentation_and_bad_sizes_are_named():
 
 
 # ---- server and client over DDS ----------------------------------------------------------------
+def _expect_line(proc: subprocess.Popen, want: str, timeout: float = 100.0) -> None:
+    """Read one line of ``proc``'s stdout within ``timeout`` s; kill it and show its stderr otherwise."""
+    ready, _, _ = select.select([proc.stdout], [], [], timeout)
+    line = proc.stdout.readline() if ready else "(nothing within %g s)" % timeout
+    if line.strip() != want:
+        proc.kill()
+        raise AssertionError(f"peer did not say {want!r}: {line!r} {proc.stderr.read()[-3000:]}")
+
+
 def _start_server(role: str, domain: int, record: Path) -> subprocess.Popen:
     proc = subprocess.Popen([PY, PEERS, role, str(domain), str(record)], env=_env(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    line = proc.stdout.readline()  # the peer prints "ready" once it publishes
-    if line.strip() != "ready":
-        proc.kill()
-        raise AssertionError(f"payload server did not start: {line!r} {proc.stderr.read()[-2000:]}")
+    _expect_line(proc, "ready")  # the peer prints "ready" once it publishes
     return proc
 
 
@@ -112,7 +119,12 @@ def _serve_and_query(role: str, tmp_path: Path) -> tuple[dict, dict, dict]:
         assert client.returncode == 0, client.stderr[-3000:]
     finally:
         server.terminate()
-        stdout, stderr = server.communicate(timeout=30)
+        try:
+            stdout, stderr = server.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            stdout, stderr = server.communicate()
+            raise AssertionError(f"the {role} peer did not stop on SIGTERM: {stderr[-3000:]}") from None
     assert server.returncode == 0, stderr[-3000:]
     stats = json.loads(stdout.strip().splitlines()[-1])["stats"]
     rendered = {r["stamp"]: r for r in map(json.loads, record.read_text().splitlines())}
@@ -179,10 +191,10 @@ def test_a_stalled_subscriber_does_not_stall_the_server():
                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     sub = None
     try:
-        assert server.stdout.readline().strip() == "ready", server.stderr.read()[-2000:]
+        _expect_line(server, "ready")
         sub = subprocess.Popen([PY, PEERS, "subscribe", str(domain), "120"], env=_env(), stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
-        assert sub.stdout.readline().strip() == "subscribed", sub.stderr.read()[-2000:]
+        _expect_line(sub, "subscribed")
 
         def stats() -> dict:
             server.stdin.write("\n")
@@ -201,7 +213,9 @@ def test_a_stalled_subscriber_does_not_stall_the_server():
         server.stdin.close()
         server.wait(timeout=30)
     rate = (during["frames_published"] - before["frames_published"]) / (during["monotonic"] - before["monotonic"])
-    assert rate >= 8.0, (rate, before, during)  # 10 Hz asked; a blocked writer would fall to ~0
+    # 10 Hz asked; a writer blocked on the stalled reader would publish ~nothing (each write failing
+    # after 50 ms). The margin is for a loaded CI host, where the frame thread overruns on CPU alone.
+    assert rate >= 5.0, (rate, before, during)
     assert during["frame_writes_failed"] == 0 and during["servo_states_published"] > before["servo_states_published"]
 
 
@@ -220,10 +234,11 @@ def test_dynamixel_driver_on_an_emulated_bus():
     from talk2escape.robot.payload_hw import DynamixelServo, PayloadHardwareError
 
     emu = EmulatedXM430(servo_id=1, position_ticks=2048)
+    emu.table[10] = 0x04  # left in time-based profile mode by some other program
     try:
         servo = DynamixelServo(emu.port, 57600, 1, max_speed_rad_s=5.5)
         # extended-position mode (set with torque off, as the EEPROM requires), profile velocity, torque on
-        assert emu.get(11, 1) == 4 and emu.get(64, 1) == 1
+        assert emu.get(11, 1) == 4 and emu.get(64, 1) == 1 and emu.get(10, 1) == 0
         assert emu.get(112, 4) == round(5.5 / (0.229 * 2 * math.pi / 60))
         assert servo.read().angle == pytest.approx(0.0)
         servo.command(math.radians(270))

@@ -34,6 +34,8 @@ class PayloadHardwareError(RuntimeError):
 class XM430:
     """Control-table addresses (Protocol 2.0, X series) and units."""
 
+    DRIVE_MODE = 10  # 1 byte, EEPROM; bit 2 set = time-based profile (profile velocity read as ms)
+    DRIVE_MODE_TIME_BASED = 0x04
     OPERATING_MODE = 11  # 1 byte, EEPROM (torque must be off to write it)
     MODE_POSITION = 3  # one turn, 0..4095
     MODE_EXTENDED_POSITION = 4  # multi-turn: the 270 deg view needs it
@@ -65,7 +67,8 @@ class DynamixelServo:
 
     def __init__(self, port: str = "/dev/ttyUSB0", baud: int = 57600, servo_id: int = 1,
                  max_speed_rad_s: float = 5.5, centre_ticks: int = XM430.CENTRE_TICKS, direction: int = 1,
-                 angle_range: tuple[float, float] = SERVO_RANGE, extended_position: bool = True):
+                 angle_range: tuple[float, float] = SERVO_RANGE, extended_position: bool = True,
+                 retries: int = 2):
         try:
             import dynamixel_sdk as dxl
         except ImportError as e:
@@ -76,6 +79,7 @@ class DynamixelServo:
         self.port_name, self.baud, self.servo_id = port, int(baud), int(servo_id)
         self.centre_ticks, self.direction, self.angle_range = int(centre_ticks), direction, angle_range
         self._lock = threading.Lock()
+        self.retries = int(retries)  # a transaction that got no (valid) status packet is sent again
         self._target = 0.0
         self.port = dxl.PortHandler(port)
         self.packet = dxl.PacketHandler(2.0)
@@ -89,15 +93,18 @@ class DynamixelServo:
         try:
             if not self.port.setBaudRate(self.baud):
                 raise PayloadHardwareError(f"the Dynamixel port {port} does not support {self.baud} baud")
-            model, result, error = self.packet.ping(self.port, self.servo_id)
+            model, result, error = self._txrx(self.packet.ping, self.port, self.servo_id)
             if result != dxl.COMM_SUCCESS:
                 raise PayloadHardwareError(f"no Dynamixel servo id {self.servo_id} on {where} "
                                            f"({self.packet.getTxRxResult(result)})")
             self.model_number = int(model)
             mode = XM430.MODE_EXTENDED_POSITION if extended_position else XM430.MODE_POSITION
-            if self._read(XM430.OPERATING_MODE, 1) != mode:
-                self._write(XM430.TORQUE_ENABLE, 1, 0)
+            drive = self._read(XM430.DRIVE_MODE, 1)
+            if self._read(XM430.OPERATING_MODE, 1) != mode or drive & XM430.DRIVE_MODE_TIME_BASED:
+                self._write(XM430.TORQUE_ENABLE, 1, 0)  # the EEPROM area is writable only without torque
                 self._write(XM430.OPERATING_MODE, 1, mode)
+                # velocity-based profile: PROFILE_VELOCITY is a speed limit, not a move duration
+                self._write(XM430.DRIVE_MODE, 1, drive & ~XM430.DRIVE_MODE_TIME_BASED)
             self._write(XM430.PROFILE_VELOCITY, 4, max(1, round(max_speed_rad_s / XM430.VELOCITY_UNIT)))
             self._write(XM430.TORQUE_ENABLE, 1, 1)
             self._target = self.read().angle  # hold where it stands until commanded
@@ -114,17 +121,25 @@ class DynamixelServo:
             raise PayloadHardwareError(f"Dynamixel id {self.servo_id} on {self.port_name}: {what}: "
                                        f"{self.packet.getRxPacketError(error)}")
 
+    def _txrx(self, fn, *args):
+        """One transaction under the bus lock, repeated up to ``retries`` times on a communication failure
+        (no reply within the SDK's packet timeout, a corrupt reply): reads and writes here are idempotent."""
+        for _ in range(self.retries + 1):
+            with self._lock:
+                out = fn(*args)
+            if out[-2] == self.dxl.COMM_SUCCESS:
+                break
+        return out
+
     def _read(self, address: int, size: int) -> int:
         fn = {1: self.packet.read1ByteTxRx, 2: self.packet.read2ByteTxRx, 4: self.packet.read4ByteTxRx}[size]
-        with self._lock:
-            value, result, error = fn(self.port, self.servo_id, address)
+        value, result, error = self._txrx(fn, self.port, self.servo_id, address)
         self._check(f"read address {address}", result, error)
         return int(value)
 
     def _write(self, address: int, size: int, value: int) -> None:
         fn = {1: self.packet.write1ByteTxRx, 2: self.packet.write2ByteTxRx, 4: self.packet.write4ByteTxRx}[size]
-        with self._lock:
-            result, error = fn(self.port, self.servo_id, address, int(value) & ((1 << (8 * size)) - 1))
+        result, error = self._txrx(fn, self.port, self.servo_id, address, int(value) & ((1 << (8 * size)) - 1))
         self._check(f"write address {address}", result, error)
 
     # ---- angles ---------------------------------------------------------------------------------
@@ -143,8 +158,7 @@ class DynamixelServo:
 
     def read(self) -> ServoState:
         """Current, velocity and position in one transaction (addresses 126..135)."""
-        with self._lock:
-            data, result, error = self.packet.readTxRx(self.port, self.servo_id, XM430.PRESENT_CURRENT, 10)
+        data, result, error = self._txrx(self.packet.readTxRx, self.port, self.servo_id, XM430.PRESENT_CURRENT, 10)
         self._check("read present current/velocity/position", result, error)
         b = bytes(data)
         current = _signed(int.from_bytes(b[0:2], "little"), 16) * XM430.CURRENT_UNIT
