@@ -132,6 +132,13 @@ def _serve_and_query(role: str, tmp_path: Path) -> tuple[dict, dict, dict]:
 
 
 def _check_servo_and_frames(c: dict, stats: dict, rendered: dict) -> None:
+    try:
+        _check_servo_and_frames_(c, stats, rendered)
+    except AssertionError as e:  # say what the peers saw, not only which comparison failed
+        raise AssertionError(f"{e}\nclient: {json.dumps(c)[:3000]}\nserver stats: {stats}") from None
+
+
+def _check_servo_and_frames_(c: dict, stats: dict, rendered: dict) -> None:
     # the servo was at 0, was commanded to 90 deg over DDS, and the measured angle arrived there
     assert abs(c["first_angle"]) < math.radians(2)
     assert abs(c["final"]["angle"] - math.pi / 2) < math.radians(1.0)
