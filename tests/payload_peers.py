@@ -5,6 +5,7 @@
     python tests/payload_peers.py client DOMAIN OUT.json       # a PayloadClient: servo to 90 deg, grab frames
     python tests/payload_peers.py subscribe DOMAIN SECONDS     # subscribe, then idle (to be suspended)
     python tests/payload_peers.py wait DOMAIN TIMEOUT          # only wait_ready, print the error
+    python tests/payload_peers.py cli payload serve ...        # `t2e`, with FakeRealSense for the camera
 
 The server records what it rendered (stamp, depth median, intrinsics, labels) per published frame, so
 the test compares the client's frames against the server's own renders, matched by stamp.
@@ -83,7 +84,7 @@ def server(domain: int, record_path: str) -> None:
 class FakeRealSense:
     """Stands in for RealSenseCamera (no device here): a fixed scene, depth in metres, colour intrinsics."""
 
-    def __init__(self, width: int = 64, height: int = 48):
+    def __init__(self, width: int = 64, height: int = 48, fps: int = 30, serial=None, **_):
         from talk2escape.robot.interface import CameraIntrinsics
 
         self.intrinsics = CameraIntrinsics(width, height, 60.5, 60.25, 31.5, 23.5)
@@ -215,9 +216,22 @@ def wait(domain: int, timeout: float) -> None:
     print(json.dumps({"error": None, "elapsed_s": time.monotonic() - t0}))
 
 
+def cli(args: list[str]) -> None:
+    """The real `t2e` command line with FakeRealSense in place of the RealSense driver (no device here)."""
+    from talk2escape.cli.main import app
+    from talk2escape.robot import payload_hw
+
+    payload_hw.RealSenseCamera = FakeRealSense
+    app(args)
+
+
 if __name__ == "__main__":
     # a peer stuck before it is ready (or a client stuck anywhere) prints every thread's stack and exits
     faulthandler.dump_traceback_later(90, exit=True)
+    if sys.argv[1] == "cli":
+        faulthandler.cancel_dump_traceback_later()
+        cli(sys.argv[2:])
+        sys.exit(0)
     role, domain, arg = sys.argv[1], int(sys.argv[2]), sys.argv[3]
     {"server": server, "hwserver": hwserver, "client": client, "subscribe": subscribe,
      "wait": lambda d, a: wait(d, float(a))}[role](domain, arg)

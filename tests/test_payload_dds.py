@@ -91,13 +91,14 @@ def test_frame_without_labels_sends_no_segmentation_and_bad_sizes_are_named():
 
 
 # ---- server and client over DDS ----------------------------------------------------------------
-def _expect_line(proc: subprocess.Popen, want: str, timeout: float = 100.0) -> None:
+def _expect_line(proc: subprocess.Popen, want: str, timeout: float = 100.0, prefix: bool = False) -> str:
     """Read one line of ``proc``'s stdout within ``timeout`` s; kill it and show its stderr otherwise."""
     ready, _, _ = select.select([proc.stdout], [], [], timeout)
     line = proc.stdout.readline() if ready else "(nothing within %g s)" % timeout
-    if line.strip() != want:
+    if not (line.startswith(want) if prefix else line.strip() == want):
         proc.kill()
         raise AssertionError(f"peer did not say {want!r}: {line!r} {proc.stderr.read()[-3000:]}")
+    return line
 
 
 def _start_server(role: str, domain: int, record: Path) -> subprocess.Popen:
@@ -297,6 +298,42 @@ def test_payload_serve_without_camera_exits_with_a_clear_message():
             or "pyrealsense2 cannot load" in r.stderr), r.stderr
     assert "Traceback" not in r.stderr + r.stdout
     assert (64, b"\x01") in emu.writes  # it did reach the servo first: the camera is what is missing
+
+
+def test_payload_serve_serves_until_sigint(tmp_path):
+    """`t2e payload serve` end to end: the real CLI, DynamixelServo on an emulated XM430 (own process),
+    HardwarePayload and PayloadServer; only the RealSense driver is replaced (FakeRealSense: no device)."""
+    pytest.importorskip("dynamixel_sdk")
+    import dynamixel_emulator
+
+    emulator, port = dynamixel_emulator.spawn(servo_id=1)
+    domain = unique_domain()
+    serve = subprocess.Popen([PY, PEERS, "cli", "payload", "serve", "--network", "lo", "--domain-id", str(domain),
+                              "--servo-port", port, "--width", "64", "--height", "48", "--clock", "host"],
+                             env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ready = _expect_line(serve, "payload ready on lo domain", prefix=True)
+        out = tmp_path / "client.json"
+        client = subprocess.run([PY, PEERS, "client", str(domain), str(out)], env=_env(), capture_output=True,
+                                text=True, timeout=120)
+        assert client.returncode == 0, client.stderr[-3000:]
+        serve.send_signal(signal.SIGINT)
+        stdout, stderr = serve.communicate(timeout=30)
+    finally:
+        if serve.poll() is None:
+            serve.kill()
+        emulator.stdin.close()
+        emulator.wait(10)
+    assert serve.returncode == 0, stderr[-3000:]
+    assert f"Dynamixel id 1 on {port} (57600 baud), RealSense 64x48@30" in ready
+    assert stdout.strip().splitlines()[-1].startswith("payload stopped: ") and "Traceback" not in stderr
+    c = json.loads(out.read_text())
+    assert abs(c["final"]["angle"] - math.pi / 2) < math.radians(1.0)
+    f = c["frames"][0]
+    assert f["shape"] == [48, 64] and f["labels"] == [] and f["valid"] == 48 * 64 - 16
+    assert f["intrinsics"] == pytest.approx([64, 48, 60.5, 60.25, 31.5, 23.5])
+    assert abs(f["servo_angle"] - math.pi / 2) < math.radians(1.0)
+    assert f["stamp"] > c["settled_stamp"] > 1e9  # --clock host: the onboard computer's wall clock
 
 
 def test_payload_serve_names_a_missing_network_interface():
