@@ -40,10 +40,38 @@ def _frame_summary(frame) -> dict:
             "rgb_mean": float(frame.rgb.mean()), "dropped": frame.dropped}
 
 
+class SimPayload:
+    """SimGo2's payload ports next to a physics thread: servo calls under the physics lock; a frame is
+    rendered from a copy of MjData taken under the lock (on a shallow twin of the SimGo2 sharing its
+    model), so rendering never holds the lock. (`t2e sim serve` renders in a child process instead.)"""
+
+    def __init__(self, sim, lock: threading.Lock):
+        import copy
+
+        import mujoco
+
+        self.sim, self.lock, self._mujoco = sim, lock, mujoco
+        self._twin = copy.copy(sim)
+        self._twin.data = mujoco.MjData(sim.model)
+        self._twin._renderer = None  # its own renderer, made in the thread that grabs frames
+
+    def command_servo(self, angle: float) -> None:
+        with self.lock:
+            self.sim.command_servo(angle)
+
+    def read_servo(self):
+        with self.lock:
+            return self.sim.read_servo()
+
+    def grab_frame(self):
+        with self.lock:
+            self._mujoco.mj_copyData(self._twin.data, self.sim.model, self.sim.data)
+        return self._twin.grab_frame()
+
+
 def server(domain: int, record_path: str) -> None:
     from talk2escape.robot.payload_dds import PayloadServer
     from talk2escape.robot.sim import SimGo2
-    from talk2escape.robot.sim_payload import SimPayload
 
     _init(domain)
     sim = SimGo2()  # default RunConfig: standing start, holding its stand (no controller needed)
