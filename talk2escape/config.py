@@ -384,7 +384,6 @@ class PayloadConfig(_Section):
     clock: Literal["lowstate", "host"] = Field(
         "lowstate", description="stamps from the robot's rt/lowstate tick, or the onboard computer's clock")
     tick_s: float = Field(0.001, gt=0.0, description="s per LowState tick (the robot clock)")
-    client_timeout_s: float = Field(2.0, gt=0.0, description="deployment side: longest wait for a payload topic")
 
 
 class RunConfig(_Section):
