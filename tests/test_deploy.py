@@ -36,12 +36,13 @@ def deploy(domain, out, *args, timeout=240, wait=True):
     return p.returncode, out_s, err_s
 
 
-def test_deploy_runs_a_short_episode_and_walks_to_its_waypoints(tmp_path):
+@pytest.mark.parametrize("mode", ["lowlevel", "sport"])
+def test_deploy_runs_a_short_episode_and_walks_to_its_waypoints(tmp_path, mode):
     bridge = Bridge(unique_domain(), *BRIDGE_ARGS)
     truth_file = tmp_path / "truth.jsonl"
     rec = start_truth(bridge.domain, truth_file, 200.0)
     try:
-        rc, out, err = deploy(bridge.domain, tmp_path / "run", "--max-steps", "3")
+        rc, out, err = deploy(bridge.domain, tmp_path / "run", "--max-steps", "3", "--mode", mode)
     finally:
         rec.kill()
         rec.wait()
@@ -57,9 +58,12 @@ def test_deploy_runs_a_short_episode_and_walks_to_its_waypoints(tmp_path):
     assert metrics["exit_reason"] == res["exit_reason"] and metrics["safety_stop"] is False
     assert [c["name"] for c in metrics["preflight"]][:2] == ["rt/lowstate", "imu"]
     assert "ground_truth" not in np.load(run / "trajectory.npz").files  # the field has no ground truth
-    # our MPC drove the motors over rt/lowcmd, after the sport service was released
-    assert summary["lowcmd_applied"] > 1000 and summary["crc_dropped"] == 0
-    assert summary["rpc_calls"].get("ReleaseMode", 0) >= 1
+    if mode == "lowlevel":  # our MPC drove the motors over rt/lowcmd, after the sport service was released
+        assert summary["lowcmd_applied"] > 1000 and summary["crc_dropped"] == 0
+        assert summary["rpc_calls"].get("ReleaseMode", 0) >= 1
+    else:  # the Go2's own sport service walked, commanded by SportClient.Move; it lay down at the end
+        assert summary["lowcmd_received"] == 0 and summary["rpc_calls"].get("Move", 0) > 10
+        assert summary["rpc_calls"].get("StandDown", 0) == 1
     # the bridge's ground truth: the robot walked to the waypoints it chose and never fell
     truth = read_truth(truth_file)
     T = np.array([[s["t"], s["pos"][0], s["pos"][1], s["rpy"][2]] for s in truth])
