@@ -348,9 +348,6 @@ class BridgeConfig(_Section):
     servo_rate_hz: float = Field(100.0, gt=0.0, description="payload servo state rate")
     damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the sport service's Damp (joint damping)")
     stand_down_time: float = Field(1.2, gt=0.0, description="s of the StandDown joint interpolation")
-    lowcmd_grace_s: float = Field(0.0015, ge=0.0, le=0.002, description="s past its start a physics step waits "
-                                  "for the rt/lowcmd answering the last rt/lowstate (real motors apply a command "
-                                  "within microseconds of its arrival; a 2 ms physics step cannot, so it waits)")
     spin_s: float = Field(0.0003, ge=0.0, description="s of busy wait before each tick's deadline (sleep overshoot)")
     motor_ambient_c: float = Field(32.0, description="deg C of an idle motor")
     motor_heating_c_per_nm2: float = Field(0.03, ge=0.0, description="steady-state deg C per (N m)^2 of torque")
@@ -358,8 +355,10 @@ class BridgeConfig(_Section):
     battery_v: float = Field(28.8, gt=0.0, description="V reported in LowState.power_v")
     nice: int = Field(-10, ge=-20, le=19, description="process priority while serving (needs root; the physics loop "
                       "is a soft real-time loop on a shared machine)")
+    stop_lowstate_at_s: float | None = Field(None, gt=0.0, description="fault test: stop publishing rt/lowstate at "
+                                             "this simulated time (a robot whose state went stale)")
     stop_lowstate_after_s: float | None = Field(None, gt=0.0, description="fault test: stop publishing rt/lowstate "
-                                                "after this many s of simulated time")
+                                                "this many s of simulated time after the first applied rt/lowcmd")
 
 
 class DeployConfig(_Section):
@@ -408,7 +407,6 @@ class PayloadConfig(_Section):
     clock: Literal["lowstate", "host"] = Field(
         "lowstate", description="stamps from the robot's rt/lowstate tick, or the onboard computer's clock")
     tick_s: float = Field(0.001, gt=0.0, description="s per LowState tick (the robot clock)")
-    client_timeout_s: float = Field(2.0, gt=0.0, description="deployment side: longest wait for a payload topic")
 
 
 class RunConfig(_Section):

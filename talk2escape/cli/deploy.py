@@ -72,16 +72,28 @@ def deploy(
         typer.echo(f"t2e deploy: {exc}", err=True)
         typer.echo("t2e deploy: nothing moved" if isinstance(exc, (PreflightError, DdsError)) else
                    "t2e deploy: stopped", err=True)
-        raise typer.Exit(2) from None
+        _exit(2)
     if json_:
         print_json(outcome.as_json())
     else:
         typer.echo(f"deploy: {outcome.metrics.get('steps')} steps, exit: {outcome.exit_reason} -> {outcome.run_dir}")
+    code = 0
     if outcome.safety_stop:
         typer.echo(f"t2e deploy: {outcome.exit_reason}", err=True)
-        raise typer.Exit(1)
-    if outcome.interrupted:
-        raise typer.Exit(130)
-    if outcome.failed:
+        code = 1
+    elif outcome.interrupted:
+        code = 130
+    elif outcome.failed:
         typer.echo(f"t2e deploy: {outcome.exit_reason}", err=True)
-        raise typer.Exit(1)
+        code = 1
+    _exit(code)
+
+
+def _exit(code: int) -> None:
+    """Leave without the interpreter's teardown: everything is written and the controller has stopped, and
+    CycloneDDS' Python threads can hang the teardown of a process whose peer vanished."""
+    import os
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
