@@ -71,14 +71,16 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
                 if msg[0] == "stop":
                     sit = bool(msg[1])
                     break
-            state = robot.read_state()
+            states = robot.read_states()  # every state since the last tick, oldest first
             while True:
                 try:
                     _, fn, p = requests.get_nowait()
                 except queue.Empty:
                     break
                 fn(p)
-            robot.write_command(service.update(state))
+            for state in states:
+                cmd = service.update(state)
+            robot.write_command(cmd)
             k += 1
             est = service.ctrl.estimate
             if est is not None and k % every == 0:

@@ -159,7 +159,9 @@ class UnitreeGo2:
         from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowState_, SportModeState_
 
         self.stats = LoopStats()
-        self._state = LatestSample(TOPIC_LOWSTATE, LowState_, self._decode_checked)
+        # the states of a late tick are queued, so a controller can be fed every one in order (its gait,
+        # estimator and ramps count time in ticks)
+        self._state = LatestSample(TOPIC_LOWSTATE, LowState_, self._decode_checked, keep=16)
         self._sport_state = LatestSample(TOPIC_SPORTMODESTATE, SportModeState_,
                                          lambda b: decode_sportmodestate(SPORT_MODE_STATE_WIRE.from_bytes(b)))
         self._writer: RawWriter | None = None  # created only once low-level control starts
@@ -228,6 +230,20 @@ class UnitreeGo2:
             raise RobotConnectionError(f"no {TOPIC_LOWSTATE} yet")
         self._read_tick = d.tick
         return _lowstate(d)
+
+    def read_states(self) -> list[LowState]:
+        """Every state since the last call, oldest first (at least the newest): a controller that runs
+        once per state catches up on the ones that came while it was busy."""
+        if self.tripped is not None:
+            raise SafetyStop(self.tripped)
+        pending = self._state.take_pending()
+        last_tick = self._read_tick
+        states = [d for d in pending if last_tick is None or d.tick > last_tick]
+        if not states:
+            return [self.read_state()]
+        self._read_count = self._state.count
+        self._read_tick = states[-1].tick
+        return [_lowstate(d) for d in states]
 
     def write_command(self, cmd: LowCmd | None) -> None:
         if cmd is None or not self.lowlevel:

@@ -172,15 +172,18 @@ class LatestSample:
     millisecond to every control tick.
     """
 
-    def __init__(self, topic: str, idl_type, decode: Callable[[bytes], Any], poll_s: float = 0.0001):
+    def __init__(self, topic: str, idl_type, decode: Callable[[bytes], Any], poll_s: float = 0.0001,
+                 keep: int = 0):
         self._lock = threading.Lock()
+        self.keep = keep  # >0: also queue up to this many samples, oldest first, for take_pending()
+        self.pending: list = []
         self.value: Any = None
         self.t_arrival = 0.0
         self.count = 0
         self.errors = 0
         self._decode = decode
         self.poll_s = poll_s
-        self.reader = RawReader(topic, idl_type, depth=4)
+        self.reader = RawReader(topic, idl_type, depth=max(4, keep))
 
     def drain(self) -> None:
         """Take what the DDS layer holds now (the newest sample wins)."""
@@ -188,6 +191,20 @@ class LatestSample:
         if not samples:
             return
         now = time.monotonic()
+        if self.keep:
+            decoded = []
+            for data in samples:
+                try:
+                    decoded.append(self._decode(data))
+                except ValueError:
+                    self.errors += 1
+            if not decoded:
+                return
+            with self._lock:
+                self.pending = (self.pending + decoded)[-self.keep:]
+                self.value, self.t_arrival = decoded[-1], now
+                self.count += len(samples)
+            return
         for data in reversed(samples):  # newest first: older ones only count
             try:
                 value = self._decode(data)
@@ -198,6 +215,12 @@ class LatestSample:
                 self.value, self.t_arrival = value, now
                 self.count += len(samples)
             return
+
+    def take_pending(self) -> list:
+        """The samples queued since the last call, oldest first (``keep`` > 0)."""
+        with self._lock:
+            out, self.pending = self.pending, []
+        return out
 
     def wait_newer(self, count: int, timeout: float) -> bool:
         """True once more than ``count`` samples have arrived, False after ``timeout`` seconds."""

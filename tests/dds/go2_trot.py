@@ -10,6 +10,7 @@ from talk2escape.robot.unitree import UnitreeGo2
 from talk2escape.robot.unitree_dds import raise_priority
 
 cfg = RunConfig()
+cfg.locomotion.swing_joint_damping = True  # as the deployment runs it: damping on the motor boards
 raise_priority(cfg.deploy.nice)
 robot = UnitreeGo2(cfg, "lo", int(sys.argv[1]), lowlevel=True)
 robot.wait_for_state(5.0)
@@ -20,13 +21,16 @@ robot.arm()
 t0 = robot.time
 phase, t_walk = "stand", None
 while True:
-    state = robot.read_state()
+    states = robot.read_states()  # every state since the last tick: the controller counts time in ticks
+    state = states[-1]
     if ctrl.mode == "passive":
         ctrl.stand_up()
     if phase == "stand" and ctrl.mode == "balance" and robot.time - t0 > 4.0:
         phase, t_walk = "walk", robot.time
         ctrl.set_command(0.3, 0.0, 0.0)
-    robot.write_command(ctrl.update(state))
+    for st in states:
+        cmd = ctrl.update(st)
+    robot.write_command(cmd)
     robot.step()
     if phase == "walk" and "t_walk_start" not in out and robot.time - t_walk > 1.0:
         out["t_walk_start"] = time.monotonic()  # measured after a second of getting into the trot
