@@ -14,7 +14,7 @@ pytest.importorskip("unitree_sdk2py")
 
 @pytest.fixture(scope="module")
 def bridge():
-    b = Bridge(unique_domain(), "--no-payload")
+    b = Bridge(unique_domain(), "--no-payload", "--world", "empty")  # room to walk twice
     yield b
     b.stop()
 
