@@ -358,7 +358,8 @@ class DeployConfig(_Section):
     max_estimate_speed: float = Field(3.0, gt=0.0, description="m/s of the estimated base beyond which the estimator "
                                       "counts as diverged")
     damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the watchdog's joint damping (kp 0)")
-    sport_move_hz: float = Field(20.0, gt=0.0, description="rate of SportClient.Move calls in sport mode")
+    sport_move_hz: float = Field(50.0, gt=0.0, description="rate of SportClient.Move calls (both modes drive a sport "
+                                 "service: the Go2's own, or our controller process)")
     release_timeout_s: float = Field(10.0, gt=0.0, description="s to release the sport service before giving up")
     stand_up_timeout_s: float = Field(6.0, gt=0.0, description="s for the stand-up before the run is refused")
     payload_timeout_s: float = Field(3.0, gt=0.0, description="s to wait for the payload topics")

@@ -179,3 +179,76 @@ def run_bridge_bench(domain: int = 201, rate_window_s: float = 3.0, roundtrips: 
                                                     "lowstate_gaps_over_10ms", "lowcmd_applied", "lowcmd_late_steps",
                                                     "crc_dropped")}
     return result
+
+
+def waypoint_errors(run_dir: Path, truth: list[dict]) -> list[dict]:
+    """Where the bridge's ground truth put the robot at the end of each step, against the waypoint the
+    step chose (both in the deployment's map frame: the pose at the loop's start)."""
+    est = np.load(Path(run_dir) / "trajectory.npz")["estimate"]
+    T = np.array([[s["t"], s["pos"][0], s["pos"][1], s["rpy"][2]] for s in truth])
+    i0 = int(np.argmin(abs(T[:, 0] - est[0, 0])))
+    x0, y0, th0 = T[i0, 1:4]
+    c, s = math.cos(-th0), math.sin(-th0)
+    out = []
+    for line in (Path(run_dir) / "transcript.jsonl").read_text().splitlines():
+        st = json.loads(line)
+        wp = st.get("waypoint")
+        if not wp:
+            continue
+        i = int(np.argmin(abs(T[:, 0] - st["time"])))
+        d = T[i, 1:3] - (x0, y0)
+        at = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
+        out.append({"step": st["step"], "status": wp["status"], "waypoint": np.round(wp["world_xy"], 3).tolist(),
+                    "true_end": np.round(at, 3).tolist(),
+                    "error_m": round(float(np.linalg.norm(at - np.asarray(wp["world_xy"]))), 3),
+                    "travelled_m": round(float(wp["travelled_m"]), 3)})
+    return out
+
+
+def run_deploy_bench(domain: int = 202, out_dir: Path | None = None, deploy_args: list[str] | None = None,
+                     bridge_args: list[str] | None = None, timeout_s: float = 400.0) -> dict:
+    """`t2e deploy` against `t2e sim serve`, judged by the bridge's ground truth."""
+    import tempfile
+
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    from talk2escape.robot.unitree_dds import init_dds, participant
+    from talk2escape.sim.bridge_msgs import TOPIC_SIM_TRUTH, SimTruth_
+
+    out_dir = Path(out_dir or tempfile.mkdtemp(prefix="t2e_bench_deploy_"))
+    p = subprocess.Popen([sys.executable, "-m", "talk2escape.cli.main", "sim", "serve", "--network", "lo",
+                          "--domain-id", str(domain), *(bridge_args or [])], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    t_end = time.monotonic() + 120
+    while time.monotonic() < t_end and "ready" not in (p.stdout.readline() or ""):
+        if p.poll() is not None:
+            raise RuntimeError("t2e sim serve did not start")
+    import threading
+
+    threading.Thread(target=lambda: [None for _ in p.stdout], daemon=True).start()
+    init_dds(domain, "lo")
+    reader = DataReader(participant(), Topic(participant(), TOPIC_SIM_TRUTH, SimTruth_))
+    truth: list[dict] = []
+    cmd = [sys.executable, "-m", "talk2escape.cli.main", "deploy", "--network", "lo", "--domain-id", str(domain),
+           "--out", str(out_dir / "run"), "--json", *(deploy_args or [])]
+    d = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+    t0 = time.monotonic()
+    while d.poll() is None and time.monotonic() - t0 < timeout_s:
+        for s in reader.take(64):
+            if isinstance(s, SimTruth_):
+                truth.append({"t": s.sim_time, "pos": list(s.position), "rpy": list(s.rpy)})
+        time.sleep(0.02)
+    if d.poll() is None:
+        d.kill()
+    out, err = d.communicate()
+    summary = _stop_bridge(p)
+    result = {"returncode": d.returncode, "deploy": json.loads(out) if out.strip().startswith("{") else None,
+              "stderr_tail": err.strip().splitlines()[-3:]}
+    run = out_dir / "run"
+    if (run / "trajectory.npz").exists() and truth:
+        result["waypoints"] = waypoint_errors(run, truth)
+        result["fell_in_truth"] = bool(min(s["pos"][2] for s in truth[50:]) < 0.12) if len(truth) > 50 else None
+    result["bridge"] = {k: summary.get(k) for k in ("real_time_factor", "lowcmd_applied", "lowcmd_late_steps",
+                                                    "crc_dropped", "rpc_calls", "damping_after_lowstate_stopped_ms")}
+    return result

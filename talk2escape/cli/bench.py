@@ -117,3 +117,23 @@ def bridge(
     extra = [a for s in (set_ or []) for a in ("--set", s)]
     result = run_bridge_bench(domain_id, rate_window_s=seconds, roundtrips=roundtrips, bridge_args=extra)
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("deploy")
+def deploy_bench(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    domain_id: int = typer.Option(202, "--domain-id", help="DDS domain on lo for the run."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Folder for the run folder."),
+    fault: bool = typer.Option(False, "--fault", help="The bridge stops publishing rt/lowstate 8 s after our "
+                               "controller takes over: the watchdog must damp."),
+    max_steps: int = typer.Option(4, "--max-steps"),
+) -> None:
+    """`t2e deploy --trigger repeat --mllm offline` against `t2e sim serve`, judged by the bridge's ground truth:
+    did the robot walk to the waypoints it chose."""
+    from talk2escape.bench.bridge import run_deploy_bench
+
+    bridge_args = ["--set", "bridge.frame_rate_hz=2"] + (["--set", "bridge.stop_lowstate_after_s=8"] if fault else [])
+    deploy_args = ["--instruction", "Walk forward to the table and stop.", "--trigger", "repeat", "--mllm", "offline",
+                   "--max-steps", str(max_steps), "--set", "navigation.depth_odometry=false"]
+    result = run_deploy_bench(domain_id, out, deploy_args, bridge_args)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
