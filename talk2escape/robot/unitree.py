@@ -168,6 +168,7 @@ class UnitreeGo2:
         self._lock = threading.Lock()
         self.tripped: str | None = None
         self.trip_state_age_ms: float | None = None
+        self.external_trip = None  # () -> cause | None: another watchdog's verdict (the controller process)
         self._deadline: float | None = None
         self._read_count = 0
         self._read_tick: int | None = None
@@ -281,6 +282,9 @@ class UnitreeGo2:
         want = (self._read_tick + self._tick_ms) if self._read_tick is not None else None
         while True:
             if not self._state.wait_newer(self._read_count, self.dt):
+                cause = self.external_trip() if self.external_trip is not None else None
+                if cause is not None and self.tripped is None:
+                    self.trip(cause)  # the controller next to the motors has judged already
                 if self.tripped is not None:
                     raise SafetyStop(self.tripped)
                 if self.state_age() > self.stale_limit_s + 0.05 and not self.watchdog.armed.is_set():

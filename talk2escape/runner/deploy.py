@@ -312,6 +312,7 @@ class Deployment:
             if self.lowlevel:
                 self.controller = ControllerProcess(cfg, self.network, self.domain_id)
                 self.controller.start(timeout=cfg.deploy.release_timeout_s + 30.0)
+                robot.external_trip = self.controller.poll
                 self.progress("sport service released; our MPC controller holds the motors")
             robot.arm()
             self._stand_up(stack, loco, sc)
