@@ -65,6 +65,22 @@ class SimConfig(_Section):
     gravity: float = 9.81
 
 
+class MjxConfig(_Section):
+    """The batched GPU backend (MuJoCo MJX + the controller in JAX; talk2escape.control.jax_locomotion).
+
+    The MJX scene is the built-in Go2 with its payload on flat ground with only the four foot spheres
+    colliding; the solver settings below were chosen by measurement (docs/mjx.md).
+    """
+
+    solver: Literal["newton", "cg"] = "newton"
+    iterations: int = Field(2, ge=1, le=100, description="constraint-solver iterations per physics step")
+    ls_iterations: int = Field(4, ge=1, le=50, description="line-search iterations per solver iteration")
+    cone: Literal["pyramidal", "elliptic"] = "pyramidal"
+    qp_iterations: int = Field(40, ge=5, le=500, description="fixed ADMM iterations per batched MPC solve")
+    qp_rho: float = Field(0.003, gt=0.0, description="ADMM penalty on the scaled problem (measured: docs/mjx.md)")
+    contact_threshold: float = Field(8.0, ge=0.0, description="N of foot normal force that counts as contact")
+
+
 class LocomotionConfig(_Section):
     """Convex-MPC trot controller (talk2escape.control; see docs/locomotion.md for tuning)."""
 
@@ -324,6 +340,7 @@ class RunConfig(_Section):
     dialogue: DialogueConfig = DialogueConfig()
     mllm: MllmConfig = MllmConfig()
     odometry: OdometryConfig = OdometryConfig()
+    mjx: MjxConfig = MjxConfig()
 
     # ---- persistence -------------------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:

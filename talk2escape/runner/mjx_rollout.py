@@ -1,0 +1,164 @@
+"""Batched closed-loop rollouts: the JAX controller driving many Go2s in MuJoCo MJX, in one ``jit``.
+
+This is the wiring between the simulator (``talk2escape.sim.mjx_scene``) and the controller
+(``talk2escape.control.jax_locomotion``): the ground truth the controller reads (base pose and
+velocity from ``qpos``/``qvel``, foot contacts from the contact forces) reaches it only here.
+
+:func:`make_rollout` returns a jitted function ``rollout(params, commands, pushes) -> RolloutResult``:
+``jax.lax.scan`` over 500 Hz ticks of ``batched_tick`` + ``mjx.step``, ``vmap`` over robots inside.
+Per robot it accumulates the velocity-tracking error (after each command change's settling time),
+falls (base below 0.15 m or |roll|/|pitch| above 0.8 rad, the CPU benchmark's rule), peak roll and
+pitch, and keeps the full body-frame velocity trace of the first ``record`` robots.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from talk2escape.config import RunConfig
+from talk2escape.control.jax_locomotion import (LocoParams, Observation, RobotConstants, batched_tick,
+                                                initial_state, quat_to_R, robot_constants, rpy_from_R)
+from talk2escape.sim.mjx_scene import Go2Layout, build_mjx_model, foot_normal_forces
+
+FALL_HEIGHT = 0.15
+FALL_ANGLE = 0.8
+TICK = 0.002
+
+
+class RolloutResult(NamedTuple):
+    sq_err: jax.Array  # (B, 3) summed squared error of (vx, vy, wz) body frame against the command
+    n_err: jax.Array  # (B,) ticks that entered sq_err
+    fell: jax.Array  # (B,) bool
+    max_roll: jax.Array  # (B,)
+    max_pitch: jax.Array  # (B,)
+    mpc_solves: jax.Array  # (B,) MPC solves each robot used
+    batch_mpc_ticks: jax.Array  # () ticks on which the batch ran its MPC
+    trace: jax.Array  # (T, record, 6): vx, vy, wz (body), z, roll, pitch of the first robots
+    final_pos: jax.Array  # (B, 3)
+
+
+@dataclass
+class Rollout:
+    fn: object  # the jitted rollout
+    model: mujoco.MjModel
+    layout: Go2Layout
+    constants: RobotConstants
+    batch: int
+    ticks: int
+    compile_s: float | None = None
+
+    def __call__(self, params: LocoParams, commands, pushes=None, settle=None) -> RolloutResult:
+        return self.fn(params, commands, pushes, settle)
+
+
+def observe(layout: Go2Layout, d, contact_threshold: float, cone: str) -> Observation:
+    qadr, vadr = jnp.asarray(layout.qadr), jnp.asarray(layout.vadr)
+    return Observation(q=d.qpos[qadr], dq=d.qvel[vadr], pos=d.qpos[0:3], quat=d.qpos[3:7], vel=d.qvel[0:3],
+                       omega_body=d.qvel[3:6],
+                       foot_contact=foot_normal_forces(layout, d, cone) > contact_threshold)
+
+
+def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, friction: float | None = None) -> Rollout:
+    """A jitted batched rollout of ``ticks`` 500 Hz ticks for ``batch`` robots (compiled on first call).
+
+    Call it with ``params`` (LocoParams, leading axis ``batch``), ``commands`` (ticks, batch, 3) body
+    velocity commands (already within the controller's limits), ``pushes`` (ticks, batch, 3) world
+    forces on the base or None, and ``settle`` (ticks, batch) bool: which ticks count for the tracking
+    error (None: all).
+    """
+    mcfg = cfg.mjx
+    model = build_mjx_model(cfg, mcfg, friction)
+    if abs(model.opt.timestep - TICK) > 1e-12:
+        raise ValueError(f"sim.timestep: the batched rollout runs one physics step per 500 Hz tick, got {model.opt.timestep}")
+    layout = Go2Layout(model)
+    mx = mjx.put_model(model)
+    consts = robot_constants(cfg.locomotion)
+    horizon = int(cfg.locomotion.mpc_horizon)
+    record = max(1, min(int(record), batch))
+    act = jnp.asarray(layout.act)
+    base_body = model.body("base").id
+    d0 = mjx.make_data(mx).replace(qpos=jnp.asarray(layout.qpos_stand), ctrl=jnp.asarray(layout.ctrl_stand))
+    d0 = mjx.forward(mx, d0)
+    threshold, cone = float(mcfg.contact_threshold), mcfg.cone
+
+    def run(params: LocoParams, commands, pushes, settle):
+        data = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch,) + x.shape), d0)
+        obs0 = jax.vmap(lambda d: observe(layout, d, threshold, cone))(data)
+        state = jax.vmap(lambda p, o: initial_state(p, o, horizon))(params, obs0)
+        zeros_b = jnp.zeros(batch)
+        acc0 = (jnp.zeros((batch, 3)), jnp.zeros(batch), jnp.zeros(batch, bool), zeros_b, zeros_b, jnp.asarray(0))
+
+        def tick(carry, inp):
+            data, state, acc = carry
+            cmd, push, use = inp
+            obs = jax.vmap(lambda d: observe(layout, d, threshold, cone))(data)
+            state, tau = batched_tick(params, consts, state, obs, cmd, horizon, mcfg.qp_iterations, mcfg.qp_rho)
+            ctrl = data.ctrl.at[:, act].set(tau)
+            xfrc = data.xfrc_applied.at[:, base_body, :3].set(push)
+            data = data.replace(ctrl=ctrl, xfrc_applied=xfrc)
+            data = jax.vmap(lambda d: mjx.step(mx, d))(data)
+            # metrics on the state the step produced (as the CPU benchmark does)
+            R = jax.vmap(quat_to_R)(data.qpos[:, 3:7])
+            rpy = jax.vmap(rpy_from_R)(R)
+            v_body = jnp.einsum("bji,bj->bi", R, data.qvel[:, 0:3])
+            meas = jnp.concatenate([v_body[:, :2], data.qvel[:, 5:6]], 1)
+            err = meas - cmd
+            sq, n, fell, mr, mp, mt = acc
+            usef = use.astype(err.dtype)
+            sq = sq + err * err * usef[:, None]
+            n = n + usef
+            down = (data.qpos[:, 2] < FALL_HEIGHT) | (jnp.abs(rpy[:, 0]) > FALL_ANGLE) | (jnp.abs(rpy[:, 1]) > FALL_ANGLE)
+            fell = fell | down
+            mr = jnp.maximum(mr, jnp.abs(rpy[:, 0]))
+            mp = jnp.maximum(mp, jnp.abs(rpy[:, 1]))
+            rec = jnp.concatenate([meas[:record], data.qpos[:record, 2:3], rpy[:record, :2]], 1)
+            return (data, state, (sq, n, fell, mr, mp, mt)), rec
+
+        if pushes is None:
+            pushes_ = jnp.zeros((ticks, batch, 3))
+        else:
+            pushes_ = pushes
+        settle_ = jnp.ones((ticks, batch), bool) if settle is None else settle
+        (data, state, acc), trace = jax.lax.scan(tick, (data, state, acc0), (commands, pushes_, settle_))
+        sq, n, fell, mr, mp, _ = acc
+        return RolloutResult(sq_err=sq, n_err=n, fell=fell, max_roll=mr, max_pitch=mp, mpc_solves=state.mpc_solves,
+                             batch_mpc_ticks=jnp.max(state.mpc_solves), trace=trace, final_pos=data.qpos[:, 0:3])
+
+    fn = jax.jit(run)
+    return Rollout(fn=fn, model=model, layout=layout, constants=consts, batch=batch, ticks=ticks)
+
+
+def compile_rollout(ro: Rollout, params: LocoParams, commands, pushes=None, settle=None) -> float:
+    """Compile ahead of time (so that timing excludes it); returns the compile wall time in seconds."""
+    t0 = time.perf_counter()
+    compiled = ro.fn.lower(params, commands, pushes, settle).compile()
+    ro.fn = compiled
+    ro.compile_s = time.perf_counter() - t0
+    return ro.compile_s
+
+
+def command_schedule(profile, ticks: int, dt: float = TICK, settle_s: float = 0.5):
+    """(ticks, 3) commands and (ticks,) bool settled flags of a (name, seconds, (vx, vy, wz)) profile.
+
+    The command for tick k is the segment containing t = k dt; the error of the state after tick k
+    counts once t + dt is more than ``settle_s`` into its segment (the CPU benchmark's rule).
+    """
+    bounds = np.cumsum([0.0] + [d for _, d, _ in profile])
+    cmds = np.zeros((ticks, 3))
+    use = np.zeros(ticks, bool)
+    seg = -1
+    for k in range(ticks):
+        t = k * dt
+        while seg + 1 < len(profile) and t >= bounds[seg + 1] - 1e-9:
+            seg += 1
+        cmds[k] = profile[seg][2]
+        use[k] = t + dt - bounds[seg] > settle_s
+    return cmds, use
