@@ -77,7 +77,7 @@ class MjxConfig(_Section):
     ls_iterations: int = Field(4, ge=1, le=50, description="line-search iterations per solver iteration")
     cone: Literal["pyramidal", "elliptic"] = "pyramidal"
     qp_iterations: int = Field(40, ge=5, le=500, description="fixed ADMM iterations per batched MPC solve")
-    qp_rho: float = Field(0.003, gt=0.0, description="ADMM penalty on the scaled problem (measured: docs/mjx.md)")
+    qp_rho: float = Field(0.001, gt=0.0, description="ADMM penalty on the scaled problem (measured: docs/mjx.md)")
     contact_threshold: float = Field(8.0, ge=0.0, description="N of foot normal force that counts as contact")
 
 

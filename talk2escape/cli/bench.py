@@ -84,3 +84,34 @@ def goto(
         print_json({k: v for k, v in result.items() if k != "per_target"})
     else:
         typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("mjx")
+def mjx_bench(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    batch: Optional[int] = typer.Option(None, "--batch", help="Robots in one batch (default: 4096 on a GPU, 4 on CPU)."),
+    seconds: Optional[float] = typer.Option(None, "--seconds",
+                                            help="Simulated seconds of the profile (default: all 18 on a GPU, 3 on CPU)."),
+    cpu_reference: bool = typer.Option(True, "--cpu-reference/--no-cpu-reference",
+                                       help="Also run the CPU controller (speed and equivalence)."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """The JAX controller on MuJoCo MJX, batched, vs the CPU controller: throughput and equivalence."""
+    try:
+        import jax
+        from mujoco import mjx  # noqa: F401
+    except ImportError as exc:
+        typer.echo(f"bench mjx: needs the 'mjx' extra (pip install '.[mjx]'): {exc}", err=True)
+        raise typer.Exit(2)
+    from talk2escape.bench.mjx import run_mjx_bench
+
+    gpu = jax.devices()[0].platform != "cpu"
+    batch = batch if batch is not None else (4096 if gpu else 4)
+    seconds = seconds if seconds is not None else (18.0 if gpu else 3.0)
+    try:
+        result = run_mjx_bench(build_config(config, set_), batch=batch, seconds=seconds, cpu_reference=cpu_reference)
+    except ValueError as exc:
+        typer.echo(f"bench mjx: {exc}", err=True)
+        raise typer.Exit(2)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))

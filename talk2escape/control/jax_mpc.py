@@ -109,7 +109,7 @@ def condensed_qp(w: MpcWeights, pb: MpcProblem):
 
 
 def solve_mpc(w: MpcWeights, pb: MpcProblem, warm_x: jax.Array, warm_y: jax.Array, has_warm: jax.Array,
-              iterations: int = 40, rho: float = 0.003):
+              iterations: int = 40, rho: float = 0.001):
     """Forces (N, 4, 3) and the (unshifted) solution / multipliers to warm-start the next cycle."""
     N = pb.x_ref.shape[0]
     P, q, C, l, u, _, _ = condensed_qp(w, pb)

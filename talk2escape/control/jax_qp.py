@@ -35,7 +35,7 @@ class QpSolution(NamedTuple):
 
 def solve_qp(P: jax.Array, q: jax.Array, C: jax.Array, l: jax.Array, u: jax.Array,
              x0: jax.Array | None = None, y0: jax.Array | None = None,
-             iterations: int = 40, rho: float | jax.Array = 0.003) -> QpSolution:
+             iterations: int = 40, rho: float | jax.Array = 0.001) -> QpSolution:
     """One QP (no batch dimension). ``l``/``u`` may hold -inf/inf; ``iterations`` is static."""
     n, m = q.shape[0], l.shape[0]
     dt = P.dtype

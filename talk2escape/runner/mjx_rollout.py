@@ -90,6 +90,12 @@ def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, fricti
     threshold, cone = float(mcfg.contact_threshold), mcfg.cone
 
     def run(params: LocoParams, commands, pushes, settle):
+        # full float32 products: the condensed MPC QP is ill-conditioned and a GPU's default (TF32)
+        # matrix products would change its solution
+        with jax.default_matmul_precision("float32"):
+            return _run(params, commands, pushes, settle)
+
+    def _run(params: LocoParams, commands, pushes, settle):
         data = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch,) + x.shape), d0)
         obs0 = jax.vmap(lambda d: observe(layout, d, threshold, cone))(data)
         state = jax.vmap(lambda p, o: initial_state(p, o, horizon))(params, obs0)
