@@ -143,3 +143,25 @@ def test_jax_controller_on_mjx_matches_the_cpu_controller():
     assert eq["cpu_vel_rmse"][0] < 0.1 and eq["mjx_vel_rmse"][0] < 0.1
     assert eq["cpu_vel_rmse"][2] < 0.15 and eq["mjx_vel_rmse"][2] < 0.15
     assert abs(eq["cpu_mpc_solves"] - eq["mjx_mpc_solves"]) <= 0.1 * eq["cpu_mpc_solves"]
+
+
+def test_population_evaluator_scores_a_batch_of_parameter_sets():
+    """One rollout scores several parameter sets over seeds; a set that gives up (fall_angle tiny) falls."""
+    from talk2escape.runner.mjx_population import FALL_PENALTY, PopulationEvaluator, _from_unit, _to_unit
+
+    space = {"raibert_k": (0.05, 0.35, False), "fall_angle": (0.005, 1.2, True)}
+    profile = (("stand", 0.3, (0.0, 0.0, 0.0)), ("forward", 0.9, (0.5, 0.0, 0.0)))
+    ev = PopulationEvaluator(RunConfig(), space, population=3, seeds=[0, 1], profile=profile, pushes_per_robot=1)
+    cands = [{}, {"fall_angle": 0.005}, {"raibert_k": 0.2}]
+    out = ev.evaluate(cands)
+    scores, falls = out["scores"], out["falls"]
+    assert ev.batch == 6 and scores.shape == (3,)
+    assert falls[0] == 0 and falls[2] == 0 and scores[0] < 1.0 and scores[2] < 1.0
+    assert falls[1] == 2 and scores[1] > FALL_PENALTY  # both seeds fell
+    again = ev.evaluate(cands)["scores"]  # same compiled rollout, same seeds: deterministic
+    assert np.allclose(again, scores)
+    x = _to_unit(space, {"raibert_k": 0.2, "fall_angle": 0.1})
+    back = _from_unit(space, x)
+    assert back["raibert_k"] == pytest.approx(0.2) and back["fall_angle"] == pytest.approx(0.1)
+    with pytest.raises(ValueError, match="locomotion.q_weights"):
+        PopulationEvaluator(RunConfig(), {"q_weights": (0.0, 1.0, False)}, population=2, seeds=[0])

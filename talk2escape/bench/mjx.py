@@ -92,17 +92,18 @@ def run_mjx_bench(cfg: RunConfig, batch: int, seconds: float, seed: int = 0, cpu
     rng = np.random.default_rng(seed)
     scale = rng.uniform(0.5, 1.0, batch)
     scale[0] = 1.0
-    commands = jnp.asarray(cmds[:, None, :] * scale[None, :, None], jnp.float32)
-    settle = jnp.asarray(np.repeat(use[:, None], batch, 1))
+    commands = jnp.asarray(cmds, jnp.float32)
+    cmd_scale = jnp.asarray(scale, jnp.float32)
+    settle = jnp.asarray(use)
     p1 = params_from_config(cfg.locomotion)
     params = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch,) + x.shape), p1)
 
     t_build = time.perf_counter()
     ro = make_rollout(cfg, batch, ticks, record=1)
     build_s = time.perf_counter() - t_build
-    compile_s = compile_rollout(ro, params, commands, None, settle)
+    compile_s = compile_rollout(ro, params, commands, cmd_scale, settle)
     t0 = time.perf_counter()
-    res = ro(params, commands, None, settle)
+    res = ro(params, commands, cmd_scale, settle)
     jax.block_until_ready(res)
     wall = time.perf_counter() - t0
     rmse = np.sqrt(np.asarray(res.sq_err) / np.maximum(np.asarray(res.n_err), 1)[:, None])

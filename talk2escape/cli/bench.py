@@ -115,3 +115,28 @@ def mjx_bench(
         typer.echo(f"bench mjx: {exc}", err=True)
         raise typer.Exit(2)
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("mjx-tune")
+def mjx_tune(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    population: int = typer.Option(16, help="Parameter sets per generation."),
+    seeds: int = typer.Option(64, help="Disturbance seeds per parameter set (robots = population x seeds)."),
+    generations: int = typer.Option(8, help="CMA-ES generations (one batched rollout each)."),
+    cpu: bool = typer.Option(True, "--cpu/--no-cpu", help="Re-score default and best on the CPU controller."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """CMA-ES over the example locomotion space, each generation one MJX rollout (the mjx backend of tuning)."""
+    try:
+        import jax  # noqa: F401
+        from mujoco import mjx  # noqa: F401
+    except ImportError as exc:
+        typer.echo(f"bench mjx-tune: needs the 'mjx' extra (pip install '.[mjx]'): {exc}", err=True)
+        raise typer.Exit(2)
+    from talk2escape.runner.mjx_population import run_population_search
+
+    if population < 2 or seeds < 1 or generations < 1:
+        raise typer.BadParameter("--population >= 2, --seeds >= 1, --generations >= 1")
+    result = run_population_search(build_config(config, set_), population, seeds, generations, cpu=cpu)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))

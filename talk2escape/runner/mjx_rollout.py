@@ -4,7 +4,7 @@ This is the wiring between the simulator (``talk2escape.sim.mjx_scene``) and the
 (``talk2escape.control.jax_locomotion``): the ground truth the controller reads (base pose and
 velocity from ``qpos``/``qvel``, foot contacts from the contact forces) reaches it only here.
 
-:func:`make_rollout` returns a jitted function ``rollout(params, commands, pushes) -> RolloutResult``:
+:func:`make_rollout` returns a jitted ``rollout(params, commands, cmd_scale, settle, pushes) -> RolloutResult``:
 ``jax.lax.scan`` over 500 Hz ticks of ``batched_tick`` + ``mjx.step``, ``vmap`` over robots inside.
 Per robot it accumulates the velocity-tracking error (after each command change's settling time),
 falls (base below 0.15 m or |roll|/|pitch| above 0.8 rad, the CPU benchmark's rule), peak roll and
@@ -55,8 +55,8 @@ class Rollout:
     ticks: int
     compile_s: float | None = None
 
-    def __call__(self, params: LocoParams, commands, pushes=None, settle=None) -> RolloutResult:
-        return self.fn(params, commands, pushes, settle)
+    def __call__(self, params: LocoParams, commands, cmd_scale, settle, pushes=None) -> RolloutResult:
+        return self.fn(params, commands, cmd_scale, settle, pushes)
 
 
 def observe(layout: Go2Layout, d, contact_threshold: float, cone: str) -> Observation:
@@ -69,10 +69,11 @@ def observe(layout: Go2Layout, d, contact_threshold: float, cone: str) -> Observ
 def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, friction: float | None = None) -> Rollout:
     """A jitted batched rollout of ``ticks`` 500 Hz ticks for ``batch`` robots (compiled on first call).
 
-    Call it with ``params`` (LocoParams, leading axis ``batch``), ``commands`` (ticks, batch, 3) body
-    velocity commands (already within the controller's limits), ``pushes`` (ticks, batch, 3) world
-    forces on the base or None, and ``settle`` (ticks, batch) bool: which ticks count for the tracking
-    error (None: all).
+    Call it with ``params`` (LocoParams, leading axis ``batch``), ``commands`` (ticks, 3) the body
+    velocity command profile (within the controller's limits), ``cmd_scale`` (batch,) each robot's
+    factor on it, ``settle`` (ticks,) bool: which ticks count for the tracking error, and ``pushes``
+    (batch, K, 5) or None: K pushes per robot, each ``[first tick, last tick, fx, fy, fz]`` (world
+    force on the base while first <= tick <= last).
     """
     mcfg = cfg.mjx
     model = build_mjx_model(cfg, mcfg, friction)
@@ -89,13 +90,13 @@ def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, fricti
     d0 = mjx.forward(mx, d0)
     threshold, cone = float(mcfg.contact_threshold), mcfg.cone
 
-    def run(params: LocoParams, commands, pushes, settle):
+    def run(params: LocoParams, commands, cmd_scale, settle, pushes):
         # full float32 products: the condensed MPC QP is ill-conditioned and a GPU's default (TF32)
         # matrix products would change its solution
         with jax.default_matmul_precision("float32"):
-            return _run(params, commands, pushes, settle)
+            return _run(params, commands, cmd_scale, settle, pushes)
 
-    def _run(params: LocoParams, commands, pushes, settle):
+    def _run(params: LocoParams, commands, cmd_scale, settle, pushes):
         data = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch,) + x.shape), d0)
         obs0 = jax.vmap(lambda d: observe(layout, d, threshold, cone))(data)
         state = jax.vmap(lambda p, o: initial_state(p, o, horizon))(params, obs0)
@@ -104,7 +105,14 @@ def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, fricti
 
         def tick(carry, inp):
             data, state, acc = carry
-            cmd, push, use = inp
+            k, cmd1, use = inp
+            cmd = cmd1[None, :] * cmd_scale[:, None]
+            if pushes is None:
+                push = jnp.zeros((batch, 3), cmd.dtype)
+            else:
+                on = (k >= pushes[:, :, 0]) & (k <= pushes[:, :, 1])  # (B, K)
+                push = jnp.sum(jnp.where(on[:, :, None], pushes[:, :, 2:5], 0.0), axis=1)
+            use = jnp.broadcast_to(use, (batch,))
             obs = jax.vmap(lambda d: observe(layout, d, threshold, cone))(data)
             state, tau = batched_tick(params, consts, state, obs, cmd, horizon, mcfg.qp_iterations, mcfg.qp_rho)
             ctrl = data.ctrl.at[:, act].set(tau)
@@ -128,12 +136,8 @@ def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, fricti
             rec = jnp.concatenate([meas[:record], data.qpos[:record, 2:3], rpy[:record, :2]], 1)
             return (data, state, (sq, n, fell, mr, mp, mt)), rec
 
-        if pushes is None:
-            pushes_ = jnp.zeros((ticks, batch, 3))
-        else:
-            pushes_ = pushes
-        settle_ = jnp.ones((ticks, batch), bool) if settle is None else settle
-        (data, state, acc), trace = jax.lax.scan(tick, (data, state, acc0), (commands, pushes_, settle_))
+        steps = jnp.arange(ticks)
+        (data, state, acc), trace = jax.lax.scan(tick, (data, state, acc0), (steps, commands, settle))
         sq, n, fell, mr, mp, _ = acc
         return RolloutResult(sq_err=sq, n_err=n, fell=fell, max_roll=mr, max_pitch=mp, mpc_solves=state.mpc_solves,
                              batch_mpc_ticks=jnp.max(state.mpc_solves), trace=trace, final_pos=data.qpos[:, 0:3])
@@ -142,10 +146,10 @@ def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, fricti
     return Rollout(fn=fn, model=model, layout=layout, constants=consts, batch=batch, ticks=ticks)
 
 
-def compile_rollout(ro: Rollout, params: LocoParams, commands, pushes=None, settle=None) -> float:
+def compile_rollout(ro: Rollout, params: LocoParams, commands, cmd_scale, settle, pushes=None) -> float:
     """Compile ahead of time (so that timing excludes it); returns the compile wall time in seconds."""
     t0 = time.perf_counter()
-    compiled = ro.fn.lower(params, commands, pushes, settle).compile()
+    compiled = ro.fn.lower(params, commands, cmd_scale, settle, pushes).compile()
     ro.fn = compiled
     ro.compile_s = time.perf_counter() - t0
     return ro.compile_s
