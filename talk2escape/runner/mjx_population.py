@@ -124,7 +124,6 @@ class PopulationEvaluator:
 
     def params_batch(self, candidates: list[dict]):
         """LocoParams with a leading batch axis: candidate i repeated over the seeds."""
-        import jax
         import jax.numpy as jnp
 
         from talk2escape.control.jax_locomotion import params_from_config
@@ -138,7 +137,7 @@ class PopulationEvaluator:
             v = np.asarray(getattr(base, name))
             per = np.stack([np.asarray(c.get(name, v), v.dtype) for c in candidates])  # (P, ...)
             cols[name] = jnp.asarray(np.repeat(per, S, axis=0))
-        return type(base)(**cols), jax
+        return type(base)(**cols)
 
     def evaluate(self, candidates: list[dict]) -> dict:
         """Scores (population,) and per-candidate details for one generation."""
@@ -147,7 +146,7 @@ class PopulationEvaluator:
         from talk2escape.runner.mjx_rollout import compile_rollout, make_rollout
 
         ticks, cmds, scale, use, pushes = self._inputs()
-        params, _ = self.params_batch(candidates)
+        params = self.params_batch(candidates)
         if self._ro is None:
             self._ro = make_rollout(self.cfg, self.batch, ticks, record=1)
             self.compile_s = compile_rollout(self._ro, params, cmds, scale, use, pushes)

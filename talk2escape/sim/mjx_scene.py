@@ -74,9 +74,7 @@ class Go2Layout:
         self.nu = model.nu
         key = model.key("stand").id
         self.qpos_stand = model.key_qpos[key].copy()
-        self.ctrl_stand = np.zeros(model.nu)
-        servo = model.actuator("servo").id
-        self.ctrl_stand[servo] = 0.0
+        self.ctrl_stand = np.zeros(model.nu)  # motors off, the servo held at angle 0
 
 
 def foot_normal_forces(layout: Go2Layout, mjx_data, cone: str = "pyramidal"):
