@@ -10,7 +10,8 @@ One generation is ONE batched rollout of ``population x seeds`` robots: robot ``
 parameter set ``i`` under disturbance seed ``s``. A seed fixes the command scale (0.6..1.0 of the
 profile) and the pushes (``pushes_per_robot`` lateral pushes of 30-60 N for 0.2 s at random times,
 random direction), the issue-15 push range. The score of a robot is
-``vx_rmse + vy_rmse + 0.5 wz_rmse + FALL_PENALTY * fell`` (ground truth, body frame, after settling);
+``vx_rmse + vy_rmse + 0.5 wz_rmse`` (ground truth, body frame, after settling), or
+``FALL_PENALTY + 1`` if it fell (or its simulation diverged);
 a parameter set's score is its mean over the seeds (lower is better).
 
 The state is the simulator's ground truth; the batched controller has no Kalman filter (see
@@ -155,12 +156,13 @@ class PopulationEvaluator:
         jax.block_until_ready(res)
         self.rollout_s.append(time.perf_counter() - t0)
         rmse = np.sqrt(np.asarray(res.sq_err) / np.maximum(np.asarray(res.n_err), 1)[:, None])  # (B, 3)
-        fell = np.asarray(res.fell)
-        robot_score = rmse[:, 0] + rmse[:, 1] + 0.5 * rmse[:, 2] + FALL_PENALTY * fell
+        fell = np.asarray(res.fell) | ~np.all(np.isfinite(rmse), axis=1)
+        # a fallen robot's tracking error after its fall says nothing: it scores the penalty plus 1
+        robot_score = np.where(fell, FALL_PENALTY + 1.0, rmse[:, 0] + rmse[:, 1] + 0.5 * rmse[:, 2])
         S = len(self.seeds)
         scores = robot_score.reshape(self.population, S).mean(axis=1)
         return {"scores": scores, "falls": fell.reshape(self.population, S).sum(axis=1),
-                "rmse": rmse.reshape(self.population, S, 3).mean(axis=1),
+                "rmse": np.where(fell[:, None], np.nan, rmse).reshape(self.population, S, 3),
                 "robot_seconds": self.batch * ticks * TICK}
 
 
@@ -220,7 +222,7 @@ def cpu_rescore(cfg: RunConfig, params: dict) -> dict:
     for k, v in params.items():
         setattr(c.locomotion, k, v)
     r = run_locomotion_bench(c, push=True, estimator="ground_truth")
-    score = r["vx_rmse"] + r["vy_rmse"] + 0.5 * r["wz_rmse"] + FALL_PENALTY * (r["falls"] > 0)
+    score = FALL_PENALTY + 1.0 if r["falls"] else r["vx_rmse"] + r["vy_rmse"] + 0.5 * r["wz_rmse"]
     return {"score": round(score, 5), "vx_rmse": r["vx_rmse"], "vy_rmse": r["vy_rmse"], "wz_rmse": r["wz_rmse"],
             "falls": r["falls"], "real_time_factor": r["real_time_factor"]}
 

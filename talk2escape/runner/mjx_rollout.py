@@ -7,7 +7,8 @@ velocity from ``qpos``/``qvel``, foot contacts from the contact forces) reaches 
 :func:`make_rollout` returns a jitted ``rollout(params, commands, cmd_scale, settle, pushes) -> RolloutResult``:
 ``jax.lax.scan`` over 500 Hz ticks of ``batched_tick`` + ``mjx.step``, ``vmap`` over robots inside.
 Per robot it accumulates the velocity-tracking error (after each command change's settling time),
-falls (base below 0.15 m or |roll|/|pitch| above 0.8 rad, the CPU benchmark's rule), peak roll and
+falls (base below 0.15 m or |roll|/|pitch| above 0.8 rad, the CPU benchmark's rule; a diverged,
+non-finite state too), peak roll and
 pitch, and keeps the full body-frame velocity trace of the first ``record`` robots.
 """
 
@@ -129,7 +130,10 @@ def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, fricti
             usef = use.astype(err.dtype)
             sq = sq + err * err * usef[:, None]
             n = n + usef
+            # a robot whose simulation diverged (non-finite state) counts as fallen
+            finite = jnp.all(jnp.isfinite(data.qpos), axis=1) & jnp.all(jnp.isfinite(data.qvel), axis=1)
             down = (data.qpos[:, 2] < FALL_HEIGHT) | (jnp.abs(rpy[:, 0]) > FALL_ANGLE) | (jnp.abs(rpy[:, 1]) > FALL_ANGLE)
+            down = down | ~finite
             fell = fell | down
             mr = jnp.maximum(mr, jnp.abs(rpy[:, 0]))
             mp = jnp.maximum(mp, jnp.abs(rpy[:, 1]))
