@@ -26,6 +26,22 @@ def capture(
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
 
 
+@app.command("payload")
+def payload(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    seconds: float = typer.Option(8.0, help="Seconds of loopback streaming."),
+    width: int = typer.Option(640),
+    height: int = typer.Option(480),
+    rate: float = typer.Option(10.0, help="Frames per second the server publishes."),
+    domain_id: int = typer.Option(231, "--domain-id", help="DDS domain on lo for the loopback run."),
+) -> None:
+    """Payload frame (de)serialisation cost and the payload topics over DDS on loopback."""
+    from talk2escape.bench.payload import loopback, serialization
+
+    result = {"serialization": serialization(), "loopback": loopback(domain_id, width, height, rate, seconds)}
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
 @app.command("locomotion")
 def locomotion(
     json_: bool = typer.Option(False, "--json", help="Print JSON only."),
@@ -139,4 +155,21 @@ def mjx_tune(
     if population < 2 or seeds < 1 or generations < 1:
         raise typer.BadParameter("--population >= 2, --seeds >= 1, --generations >= 1")
     result = run_population_search(build_config(config, set_), population, seeds, generations, cpu=cpu)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("bridge")
+def bridge(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    domain_id: int = typer.Option(201, "--domain-id", help="DDS domain on lo for the run."),
+    roundtrips: int = typer.Option(2000, help="LowCmd -> LowState round trips to time."),
+    seconds: float = typer.Option(3.0, help="Seconds of rt/lowstate counting."),
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """`t2e sim serve` from a client on loopback: rt/lowstate rate, LowCmd->LowState round trip, real-time
+    factor while serving, sport Move tracking (ground truth)."""
+    from talk2escape.bench.bridge import run_bridge_bench
+
+    extra = [a for s in (set_ or []) for a in ("--set", s)]
+    result = run_bridge_bench(domain_id, rate_window_s=seconds, roundtrips=roundtrips, bridge_args=extra)
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
