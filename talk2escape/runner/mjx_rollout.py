@@ -77,6 +77,8 @@ def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, fricti
     force on the base while first <= tick <= last).
     """
     mcfg = cfg.mjx
+    if getattr(cfg.locomotion, "swing_joint_damping", False):
+        raise ValueError("locomotion.swing_joint_damping: not implemented in the JAX controller (mjx backend)")
     model = build_mjx_model(cfg, mcfg, friction)
     if abs(model.opt.timestep - TICK) > 1e-12:
         raise ValueError(f"sim.timestep: the batched rollout runs one physics step per 500 Hz tick, got {model.opt.timestep}")
