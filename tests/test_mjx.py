@@ -145,6 +145,7 @@ def test_jax_controller_on_mjx_matches_the_cpu_controller():
     assert abs(eq["cpu_mpc_solves"] - eq["mjx_mpc_solves"]) <= 0.1 * eq["cpu_mpc_solves"]
 
 
+@pytest.mark.slow  # ~90 s of XLA compilation on the CPU; the equivalence test above covers the rollout in CI
 def test_population_evaluator_scores_a_batch_of_parameter_sets():
     """One rollout scores several parameter sets over seeds; a set that gives up (fall_angle tiny) falls."""
     from talk2escape.runner.mjx_population import FALL_PENALTY, PopulationEvaluator, _from_unit, _to_unit
