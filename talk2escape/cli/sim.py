@@ -110,6 +110,11 @@ def serve(
     note = raise_priority(cfg.bridge.nice)
     if note:
         typer.echo(f"t2e sim serve: {note}", err=True)
+    import os
+
+    sys.stdout.flush()
+    real_stdout = os.dup(1)
+    os.dup2(2, 1)  # Unitree's SDK servers print as they start: keep stdout for the one ready line
     try:
         from talk2escape.sim.bridge import SimBridge
 
@@ -118,6 +123,10 @@ def serve(
     except (DdsError, ValueError) as exc:
         typer.echo(f"t2e sim serve: {exc}", err=True)
         raise typer.Exit(2) from None
+    finally:
+        sys.stdout.flush()
+        os.dup2(real_stdout, 1)
+        os.close(real_stdout)
 
     def on_signal(signum, frame):
         bridge.stop()
