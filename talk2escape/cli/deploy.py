@@ -70,8 +70,8 @@ def deploy(
                              progress=progress).run()
     except (DeployError, PreflightError, DdsError) as exc:
         typer.echo(f"t2e deploy: {exc}", err=True)
-        typer.echo("t2e deploy: nothing moved" if isinstance(exc, (PreflightError, DdsError)) else
-                   "t2e deploy: stopped", err=True)
+        typer.echo("t2e deploy: stopped (motors damped)" if getattr(exc, "moved", False) else
+                   "t2e deploy: nothing moved", err=True)
         _exit(2)
     if json_:
         print_json(outcome.as_json())

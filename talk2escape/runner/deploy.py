@@ -47,7 +47,11 @@ class PreflightError(RuntimeError):
 
 
 class DeployError(RuntimeError):
-    """The deployment cannot start (configuration, robot not usable); nothing has moved."""
+    """The deployment cannot start (configuration, robot not usable), or lost the robot (``moved``)."""
+
+    def __init__(self, message: str, moved: bool = False):
+        super().__init__(message)
+        self.moved = moved
 
 
 @dataclass
@@ -323,7 +327,7 @@ class Deployment:
             robot.trip(f"{exc}: damping")
             if self.controller is not None:
                 self.controller.stop(sit=False)
-            raise DeployError(str(exc)) from None
+            raise DeployError(str(exc), moved=True) from None
         except LoopStop as stop:  # raised while standing up
             out = loop._outcome([], False, stop.reason, stop, 0.0)
         if self.controller is not None and self.controller.poll() is not None and robot.tripped is None:
