@@ -117,6 +117,24 @@ class LocomotionConfig(_Section):
     kf_accel_noise: float = Field(0.5, gt=0.0, description="m/s^2 IMU acceleration noise")
     kf_foot_vel_noise: float = Field(0.05, gt=0.0, description="m/s stance-foot velocity noise")
     kf_gain_freeze_tol: float = Field(1e-4, ge=0.0, description="reuse a converged Kalman gain (0: recompute every tick)")
+    kf_slip_gate: float = Field(0.25, ge=0.0, description="m/s; a stance foot faster than this over the ground "
+                                "(IMU-propagated base velocity) is down-weighted in the filter (0: off)")
+    kf_slip_noise: float = Field(1.0, gt=0.0, description="m/s, velocity noise of a down-weighted (slipping) foot")
+    # slip detection and reaction (control/slip.py)
+    slip_detect: bool = True
+    slip_speed: float = Field(0.2, gt=0.0, description="m/s of stance-foot speed over the ground that counts as a slip")
+    slip_min_stance_phase: float = Field(0.15, ge=0.0, lt=1.0, description="stance share before a foot is judged "
+                                         "(touchdown transients)")
+    slip_confirm_ticks: int = Field(3, ge=1, description="500 Hz ticks in a row a foot must slip")
+    slip_force_ratio: float = Field(0.35, ge=0.0, le=1.0, description="measured/planned normal force below which a "
+                                    "loaded foot is not bearing its share")
+    slip_min_planned_fz: float = Field(30.0, ge=0.0, description="N of planned normal force for the force test")
+    slip_mu: float = Field(0.2, gt=0.0, le=2.0, description="MPC friction coefficient right after a slip")
+    slip_hold_s: float = Field(1.5, ge=0.0, description="s the lowered friction (and the slipping flag) is held")
+    slip_mu_recover_rate: float = Field(0.1, gt=0.0, description="1/s, ramp of the MPC friction back to mu")
+    slip_speed_scale: float = Field(0.6, gt=0.0, le=1.0, description="command speed factor right after a slip")
+    slip_yaw_scale: float = Field(0.5, gt=0.0, le=1.0, description="command yaw-rate factor right after a slip")
+    slip_slow_tau: float = Field(0.5, gt=0.0, description="s, the slow-down relaxes back to 1 with this time constant")
 
 
 class WorldConfig(_Section):
@@ -247,6 +265,8 @@ class TrackerConfig(_Section):
     body_front: float = Field(0.33, ge=0.0, description="m from the base origin to the nose")
     obstacle_min_height: float = Field(0.05, description="m above the base frame's floor projection")
     obstacle_max_height: float = Field(0.6, description="m")
+    slip_speed_scale: float = Field(0.5, gt=0.0, le=1.0, description="speed and yaw-rate factor while the locomotion "
+                                    "controller reports slipping (a slippery stretch)")
 
 
 class OdometryConfig(_Section):

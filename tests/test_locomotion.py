@@ -225,3 +225,63 @@ def test_bench_short_profile_reports_fields_and_effective_low_friction():
     assert r["pushes"]["count"] == 1 and r["pushes"]["list"][0]["t"] == 3.0  # 30 N for 0.2 s at 3 s
     assert abs(np.linalg.norm(r["pushes"]["list"][0]["force_world_N"]) - 30.0) < 0.1
     assert r["vx_rmse"] < 0.15 and r["mpc_solves"] > 0
+
+
+# ---- slip-aware locomotion (issue 11) ----------------------------------------------------------------
+def test_mpc_per_foot_friction_updates_in_place(kin):
+    mass, com, inertia = kin.composite_inertia(go2.STAND_Q)
+    mpc = ConvexMpc(mass, inertia, mu=0.4, eps=1e-5, max_iter=4000)
+    solver = mpc.solver
+    N = mpc.N
+    feet = kin.foot_positions(go2.STAND_Q) - com
+    x0 = np.zeros(12)
+    x0[5] = 0.28
+    x_ref = np.tile(x0, (N, 1))
+    x_ref[:, 9] = 1.0  # ask for a hard forward acceleration: the friction bound binds
+    mu = np.array([0.1, 0.4, 0.4, 0.1])
+    for _ in range(3):
+        sol = mpc.solve(x0, x_ref, np.tile(feet, (N, 1, 1)), np.ones((N, 4), bool), mu=mu)
+    assert mpc.solver is solver  # no re-setup
+    f = sol.forces
+    assert np.all(np.abs(f[:, :, 0]) <= mu[None, :] * f[:, :, 2] + 0.05)
+    assert np.abs(f[:, 0, 0]).max() < np.abs(f[:, 1, 0]).max()  # the slippery foot pushes less
+    with pytest.raises(ValueError, match="mu"):
+        mpc.solve(x0, x_ref, np.tile(feet, (N, 1, 1)), np.ones((N, 4), bool), mu=[0.4, 0.0, 0.4, 0.4])
+
+
+def test_trot_across_a_slippery_patch_with_a_turn_detects_the_slip_there_and_stays_up():
+    """mu 0.25 patch (the field preset's) under a forward stretch and an in-place turn; the MPC assumes 0.4.
+    Without the detector this run falls (measured while writing the test); with it: no fall, the slip
+    flag is raised only while a foot is over the patch, and it clears again."""
+    from talk2escape.bench.locomotion import feet_over_patches, make_sim
+
+    cfg = RunConfig()
+    sim = make_sim(cfg, slip_patches=True, patch_centres=((1.3, 0.0),))
+    ctrl = LocomotionController(cfg.locomotion, dt=sim.dt)
+    log = []
+
+    def watch(_k):
+        gt = sim.ground_truth()
+        log.append((sim.time, bool(feet_over_patches(sim).any()), bool(ctrl.slip.feet.any()), ctrl.slipping,
+                    float(gt.pos[2]), float(np.abs(gt.rpy[:2]).max())))
+
+    for seconds, cmd in ((0.5, (0, 0, 0)), (3.0, (0.5, 0, 0)), (2.0, (0, 0, 1.0)), (3.5, (0.4, 0, 0))):
+        ctrl.set_command(*cmd)
+        _run(sim, ctrl, seconds, watch)
+    t, over, raw, flag, z, tilt = (np.array(c) for c in zip(*log))
+    assert z.min() > 0.15 and tilt.max() < 0.8, (z.min(), tilt.max())  # no fall (ground truth)
+    assert ctrl.mode == "balance"
+    assert raw.sum() > 0 and np.all(over[raw])  # slips detected, each one with a foot on the patch
+    assert not flag[t < t[over][0]].any()  # never before the patch
+    assert flag.any() and not flag[-1]  # raised on the stretch, cleared after it
+    assert ctrl.slip.mu_feet.min() > cfg.locomotion.slip_mu  # friction recovering toward nominal
+
+
+def test_no_slip_detected_on_a_grippy_floor():
+    sim = _sim()
+    ctrl = LocomotionController(RunConfig().locomotion)
+    raised = []
+    for cmd in ((0.5, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.3, 0.0)):
+        ctrl.set_command(*cmd)
+        _run(sim, ctrl, 1.5, lambda _k: raised.append(ctrl.slipping))
+    assert not any(raised) and ctrl.slip.events == 0

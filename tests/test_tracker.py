@@ -94,3 +94,17 @@ def test_cancel_stops_smoothly():
     _, _, cmds = _run(tr, pose, 2.0, until_arrived=False)
     assert tr.status == TrackerStatus.IDLE
     assert np.linalg.norm(cmds[-1]) < 1e-6 and np.abs(np.diff(cmds[:, 0])).max() < 0.01
+
+
+def test_slippery_stretch_slows_the_tracker_down():
+    cfg = TrackerConfig()
+    tr = PointToPointTracker(cfg)
+    tr.set_target(6.0, 0.0)
+    pose, _, cmds = _run(tr, np.zeros(3), 3.0, until_arrived=False)
+    assert cmds[-1, 0] > 0.9 * cfg.max_vx
+    tr.set_slippery(True)  # the locomotion controller reports slipping feet
+    pose, _, cmds = _run(tr, pose, 2.0, until_arrived=False)
+    assert cmds[-1, 0] <= cfg.slip_speed_scale * cfg.max_vx + 1e-3 and tr.slippery_ticks > 0
+    tr.set_slippery(False)
+    _, _, cmds = _run(tr, pose, 2.0, until_arrived=False)
+    assert cmds[-1, 0] > 0.9 * cfg.max_vx

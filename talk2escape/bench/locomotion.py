@@ -18,6 +18,14 @@ between geoms of different priority MuJoCo takes the friction of the higher-prio
 max of the two), so the floor value alone would be ignored: the benchmark sets the foot friction
 (``robot.foot_friction``) to MU as well and reports the friction MuJoCo actually used in the
 foot-floor contacts (``friction.contact_measured``).
+``--slip-patches``: the ``field`` fault preset's slippery patches (1.2 m squares at mu 0.25, feet only,
+through the same :class:`~talk2escape.sim.faults.FaultInjector` that runs in episodes) laid on the
+profile's path: one on the forward stretch, one under the in-place turn, one on the lateral/backward
+stretch (``SLIP_PATCH_CENTRES``); the rest of the floor keeps its friction. ``slip`` reports what the
+controller's slip detector saw (ticks and onsets, share of time with a foot over a patch, lowest MPC mu).
+``--payload KG``: a mass added to the simulated trunk (at its centre of mass, box inertia 0.3 x 0.2 x
+0.1 m); the controller is not told (its model keeps ``locomotion.payload_mass``) unless the run
+configuration says so: the disturbance observer has to take up the weight.
 """
 
 from __future__ import annotations
@@ -32,7 +40,9 @@ import numpy as np
 from talk2escape.config import RunConfig
 from talk2escape.control.locomotion import LocomotionController
 from talk2escape.robot import go2
+from talk2escape.config import FaultConfig
 from talk2escape.robot.sim import SimGo2
+from talk2escape.sim.faults import FaultInjector, FaultParams, add_slip_patches, resolve_faults
 from talk2escape.sim.worlds import EmptyWorld
 
 PROFILE: tuple[tuple[str, float, tuple[float, float, float]], ...] = (
@@ -49,6 +59,9 @@ FALL_ANGLE = 0.8
 PUSH_FORCE = 30.0
 PUSH_DURATION = 0.2
 PUSH_PERIOD = 3.0
+# the profile's path on a grippy floor ends the forward stretch near (2.45, 0), turns there to yaw
+# ~3 rad, then goes sideways to ~(2.35, -0.9) and backwards to ~(3.2, -0.8)
+SLIP_PATCH_CENTRES = ((1.0, 0.0), (2.45, 0.0), (2.9, -0.95))
 
 
 @dataclass
@@ -61,15 +74,80 @@ class Push:
                 "force_world_N": [round(float(f), 2) for f in self.force_world]}
 
 
-def make_sim(cfg: RunConfig, friction: float | None = None) -> SimGo2:
-    """A SimGo2 standing on an empty floor; ``friction`` sets both floor and foot friction (see module doc)."""
+@dataclass
+class SlipPatchWorld(EmptyWorld):
+    """The empty floor with the field preset's slippery patches at fixed places."""
+
+    name: str = "empty_slip_patches"
+    centres: tuple[tuple[float, float], ...] = SLIP_PATCH_CENTRES
+    patch_params: FaultParams | None = None
+
+    def add_to(self, spec: mujoco.MjSpec) -> None:
+        super().add_to(spec)
+        add_slip_patches(spec, self.patch_params, centres=list(self.centres))
+
+
+def slip_patch_params(n: int = len(SLIP_PATCH_CENTRES)) -> FaultParams:
+    """The field preset's patch friction and size, and nothing else of the preset."""
+    field = resolve_faults(FaultConfig(preset="field"))
+    return resolve_faults(FaultConfig(preset="none", slip_patches=n, slip_patch_friction=field.slip_patch_friction,
+                                      slip_patch_size_m=field.slip_patch_size_m))
+
+
+def add_trunk_payload(sim: SimGo2, mass: float, box=(0.3, 0.2, 0.1)) -> None:
+    """``mass`` kg more on the simulated trunk, at its centre of mass (box inertia)."""
+    if mass <= 0.0:
+        return
+    m = sim.model
+    b = m.body("base").id
+    a, w, h = box
+    m.body_mass[b] += mass
+    m.body_inertia[b] += mass / 12.0 * np.array([w * w + h * h, a * a + h * h, a * a + w * w])
+    # (mj_setConst would redo every derived constant from qpos0 and breaks the standing keyframe here;
+    # only the subtree masses depend on body_mass)
+    while True:
+        m.body_subtreemass[b] += mass
+        if b == 0:
+            break
+        b = int(m.body_parentid[b])
+    mujoco.mj_forward(m, sim.data)
+
+
+def make_sim(cfg: RunConfig, friction: float | None = None, slip_patches: bool = False,
+             patch_centres=SLIP_PATCH_CENTRES) -> SimGo2:
+    """A SimGo2 standing on an empty floor; ``friction`` sets both floor and foot friction (see module doc);
+    ``slip_patches`` lays the field preset's patches at ``patch_centres``."""
     if friction is not None:
         cfg = cfg.model_copy(deep=True)
         cfg.robot.foot_friction = float(friction)
-    world = EmptyWorld(floor_friction=float(friction)) if friction is not None else EmptyWorld()
+    floor = float(friction) if friction is not None else 0.8
+    if slip_patches:
+        params = slip_patch_params(len(patch_centres))
+        world = SlipPatchWorld(floor_friction=floor, centres=tuple(patch_centres), patch_params=params)
+    else:
+        world = EmptyWorld(floor_friction=floor)
     cfg = cfg.model_copy(deep=True)
     cfg.robot.start = "standing"
-    return SimGo2(cfg, world=world)
+    sim = SimGo2(cfg, world=world)
+    if slip_patches:
+        # patches only: the run configuration's own faults are not stacked on top
+        sim.faults = FaultInjector(params, sim.model, [sim.model.geom(leg).id for leg in go2.UNITREE_LEGS],
+                                   sim.model.body("base").id)
+    return sim
+
+
+def feet_over_patches(sim: SimGo2) -> np.ndarray:
+    """(4,) bool: which feet are over a slippery patch now (ground truth, metrics only)."""
+    m, d = sim.model, sim.data
+    patches = [g for g in range(m.ngeom) if m.geom(g).name.startswith("floor/slip_patch/")]
+    out = np.zeros(4, bool)
+    for i, leg in enumerate(go2.UNITREE_LEGS):
+        x, y = d.geom_xpos[m.geom(leg).id][:2]
+        for g in patches:
+            px, py, h = m.geom_pos[g][0], m.geom_pos[g][1], m.geom_size[g][0]
+            if abs(px - x) <= h and abs(py - y) <= h:
+                out[i] = True
+    return out
 
 
 def _foot_floor_friction(sim: SimGo2, feet: set[int]) -> list[float]:
@@ -94,11 +172,13 @@ def mujoco_alone_rtf(cfg: RunConfig, seconds: float = 2.0) -> float:
 
 
 def run_locomotion_bench(cfg: RunConfig, push: bool = False, friction: float | None = None,
-                         estimator: str | None = None, profile=PROFILE) -> dict:
+                         estimator: str | None = None, profile=PROFILE, slip_patches: bool = False,
+                         payload: float = 0.0) -> dict:
     cfg = cfg.model_copy(deep=True)
     if estimator is not None:
         cfg.locomotion.estimator = estimator
-    sim = make_sim(cfg, friction)
+    sim = make_sim(cfg, friction, slip_patches=slip_patches)
+    add_trunk_payload(sim, payload)
     ctrl = LocomotionController(cfg.locomotion, dt=sim.dt)
     feet = {sim.model.geom(leg).id for leg in go2.UNITREE_LEGS}
     use_truth = cfg.locomotion.estimator == "ground_truth"
@@ -117,6 +197,8 @@ def run_locomotion_bench(cfg: RunConfig, push: bool = False, friction: float | N
     push_every, push_len, push_tick = int(round(PUSH_PERIOD / sim.dt)), int(round(PUSH_DURATION / sim.dt)), -1
     seg = -1
     gt = sim.ground_truth()
+    slip_ticks = over_ticks = slip_over_ticks = 0
+    min_mu = float(cfg.locomotion.mu)
     t0, c0 = time.perf_counter(), time.process_time()
     for k in range(n_ticks):
         t = k * sim.dt
@@ -153,6 +235,13 @@ def run_locomotion_bench(cfg: RunConfig, push: bool = False, friction: float | N
             est_err.append(ctrl.estimate.vel - gt.lin_vel_world)
         if friction is not None and k % 50 == 0:
             contact_mu += _foot_floor_friction(sim, feet)
+        raw_slip = bool(ctrl.slip.feet.any())
+        slip_ticks += raw_slip
+        min_mu = min(min_mu, float(ctrl.slip.mu_feet.min()))
+        if slip_patches:
+            over = bool(feet_over_patches(sim).any())
+            over_ticks += over
+            slip_over_ticks += raw_slip and over
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
 
     all_err = np.array([e for v in errs.values() for e in v])
@@ -187,6 +276,13 @@ def run_locomotion_bench(cfg: RunConfig, push: bool = False, friction: float | N
                      "contact_measured": ([round(min(contact_mu), 4), round(max(contact_mu), 4)]
                                           if contact_mu else None),
                      "mpc_mu": cfg.locomotion.mu},
+        "slip": {"patches": ([list(c) for c in SLIP_PATCH_CENTRES] if slip_patches else None),
+                 "patch_friction": slip_patch_params().slip_patch_friction if slip_patches else None,
+                 "detector_ticks": slip_ticks, "detector_onsets": ctrl.slip.events,
+                 "detector_ticks_over_patch": slip_over_ticks if slip_patches else None,
+                 "time_over_patch_s": round(over_ticks * sim.dt, 3) if slip_patches else None,
+                 "min_mpc_mu": round(min_mu, 3)},
+        "payload_kg": {"added_to_sim": payload, "controller_payload_mass": cfg.locomotion.payload_mass},
         "segments": per_seg,
         "estimator_vel_rmse": [round(float(x), 4) for x in np.sqrt(np.mean(est_err ** 2, axis=0))],
         "sim_time_s": round(total, 3),

@@ -32,6 +32,9 @@ def locomotion(
     push: bool = typer.Option(False, "--push", help="30 N lateral pushes for 0.2 s every 3 s (reported)."),
     friction: Optional[float] = typer.Option(None, "--friction", help="Floor (and foot) friction, e.g. 0.35."),
     estimator: Optional[str] = typer.Option(None, "--estimator", help="kalman | ground_truth (debugging)."),
+    slip_patches: bool = typer.Option(False, "--slip-patches",
+                                      help="The field preset's mu 0.25 patches on the profile's path, turn included."),
+    payload: float = typer.Option(0.0, "--payload", help="kg added to the simulated trunk (the controller is not told)."),
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
 ) -> None:
@@ -40,7 +43,12 @@ def locomotion(
 
     if estimator not in (None, "kalman", "ground_truth"):
         raise typer.BadParameter("--estimator: kalman | ground_truth")
-    result = run_locomotion_bench(build_config(config, set_), push=push, friction=friction, estimator=estimator)
+    if friction is not None and friction <= 0.0:
+        raise typer.BadParameter("--friction: must be > 0")
+    if payload < 0.0 or payload > 10.0:
+        raise typer.BadParameter("--payload: kg between 0 and 10")
+    result = run_locomotion_bench(build_config(config, set_), push=push, friction=friction, estimator=estimator,
+                                  slip_patches=slip_patches, payload=payload)
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
 
 

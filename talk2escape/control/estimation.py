@@ -76,7 +76,7 @@ class KalmanEstimator:
     def __init__(self, dt: float = 0.002, accel_noise: float = 0.5, foot_process_noise: float = 0.002,
                  swing_noise: float = 1e3, foot_pos_noise: float = 0.002, foot_vel_noise: float = 0.05,
                  foot_height_noise: float = 0.005, ground_z: float = go2.FOOT_RADIUS, freeze_tol: float = 1e-4,
-                 imu_pos=(-0.02557, 0.0, 0.04232)):
+                 imu_pos=(-0.02557, 0.0, 0.04232), slip_gate: float = 0.25, slip_noise: float = 1.0):
         self.dt = dt
         self.accel_noise = accel_noise
         self.foot_process_noise = foot_process_noise
@@ -84,6 +84,7 @@ class KalmanEstimator:
         self.foot_pos_noise = foot_pos_noise
         self.foot_vel_noise = foot_vel_noise
         self.foot_height_noise = foot_height_noise
+        self.slip_gate = float(slip_gate)
         self.imu_pos = np.asarray(imu_pos, float)
         A = np.eye(6)
         A[0, 1] = dt
@@ -101,11 +102,13 @@ class KalmanEstimator:
         self.initialized = False
         self.ground_z = ground_z
         self.estimate: BaseEstimate | None = None
+        self.vel_prior = np.zeros(3)
         self._diag6 = np.diag_indices(6)
         self._diag12 = np.diag_indices(12)
         self.At = A.T.copy()
         self._imu_pos_f = tuple(float(v) for v in self.imu_pos)
         self._bits = np.array([1, 2, 4, 8])
+        self._slip_bits = np.array([16, 32, 64, 128])
         self._axis_block = np.array([0, 0, 1])  # x and y use covariance block 0, z block 1
         self._y = np.zeros((3, 12))
         self._y[:, 8:12] = ground_z
@@ -113,19 +116,27 @@ class KalmanEstimator:
         self.freeze_tol = freeze_tol
         self._code, self._same, self._frozen = -1, 0, False
         self._Kt = np.zeros((2, 12, 6))
-        # process and measurement noise for each of the 16 contact patterns
-        self._q_tab = np.zeros((16, 6))
-        self._r_tab = np.zeros((16, 2, 12))
+        # process and measurement noise for each of the 256 (contact, slipping) patterns: bits 0-3 say
+        # which feet are in contact, bits 4-7 which of those slip. A slipping stance foot is no longer a
+        # fixed point: its zero-velocity measurement gets slip_noise and the foot may move (swing noise
+        # on its position state), so the base velocity follows the IMU and the other feet instead.
+        self.slip_noise = float(slip_noise)
+        self._q_tab = np.zeros((256, 6))
+        self._r_tab = np.zeros((256, 2, 12))
         big = self._INF
-        for code in range(16):
+        for code in range(256):
             c = np.array([(code >> i) & 1 for i in range(4)], bool)
+            slip = np.array([(code >> (4 + i)) & 1 for i in range(4)], bool) & c
+            fixed = c & ~slip
             self._q_tab[code, 0] = (0.5 * dt * dt * accel_noise) ** 2 + 1e-8
             self._q_tab[code, 1] = (dt * accel_noise) ** 2
-            self._q_tab[code, 2:] = np.where(c, foot_process_noise, swing_noise) ** 2 * dt
+            self._q_tab[code, 2:] = np.where(fixed, foot_process_noise, swing_noise) ** 2 * dt
             self._r_tab[code, :, 0:4] = np.where(c, foot_pos_noise ** 2, big)
-            self._r_tab[code, :, 4:8] = np.where(c, foot_vel_noise ** 2, big)
+            self._r_tab[code, :, 4:8] = np.where(fixed, foot_vel_noise ** 2, np.where(c, slip_noise ** 2, big))
             self._r_tab[code, 0, 8:12] = big
             self._r_tab[code, 1, 8:12] = np.where(c, foot_height_noise ** 2, big)
+        self.slipping = np.zeros(4, bool)  # stance feet whose velocity measurement was down-weighted this tick
+        self.foot_vel_world = np.zeros((4, 3))  # foot velocities, world, with the IMU-propagated base velocity
 
     def reset(self, pos=(0.0, 0.0, go2.STAND_BASE_HEIGHT)) -> None:
         self.x[:] = 0.0
@@ -162,20 +173,26 @@ class KalmanEstimator:
         acc = R @ (state.imu_accel - np.array([w1 * c2 - w2 * c1, w2 * c0 - w0 * c2, w0 * c1 - w1 * c0]))
         acc[2] -= GRAVITY
         x = self.x @ self.At + acc[:, None] * self.b
+        # ---- measurements (per axis): R r_i, R (J dq + w x r_i), ground height ---------------------------
+        fp = legs.foot_pos
+        Wt = np.array([[0.0, w2, -w1], [-w2, 0.0, w0], [w1, -w0, 0.0]])  # r @ Wt = w x r
+        y = self._y
+        y[:, 0:8] = (np.concatenate([fp, legs.foot_vel + fp @ Wt]) @ R.T).T
+        # slip gate: a stance foot moving faster than slip_gate over the ground, judged with the
+        # IMU-propagated base velocity (not yet pulled toward the feet), is slipping
+        self.vel_prior = x[:, 1].copy()
+        self.foot_vel_world = y[:, 4:8].T + self.vel_prior
+        if self.slip_gate > 0.0:
+            fv = self.foot_vel_world
+            self.slipping = contact & (fv[:, 0] ** 2 + fv[:, 1] ** 2 > self.slip_gate ** 2)
         # x and y share one covariance (identical models and noises); z has the ground-height rows too
-        code = int(contact @ self._bits)  # contact pattern -> precomputed noise tables
+        code = int(contact @ self._bits) + int(self.slipping @ self._slip_bits)  # -> precomputed noise tables
         if code != self._code:
             self._code, self._same, self._frozen = code, 0, False
         self._same += 1
         if not self._frozen:
             P = self.A @ self.P @ self.At  # (2, 6, 6): [x/y, z]
             P.reshape(2, 36)[:, ::7] += self._q_tab[code]
-        # ---- measurements (per axis): R r_i, R (J dq + w x r_i), ground height ---------------------------
-        fp = legs.foot_pos
-        Wt = np.array([[0.0, w2, -w1], [-w2, 0.0, w0], [w1, -w0, 0.0]])  # r @ Wt = w x r
-        y = self._y
-        y[:, 0:8] = (np.concatenate([fp, legs.foot_vel + fp @ Wt]) @ R.T).T
-        if not self._frozen:
             HP = self.H @ P  # (2, 12, 6)
             S = HP @ self.Ht  # (2, 12, 12)
             S.reshape(2, 144)[:, ::13] += self._r_tab[code]
@@ -208,9 +225,13 @@ class GroundTruthEstimator:
 
     name = "ground_truth"
 
-    def __init__(self):
+    def __init__(self, slip_gate: float = 0.25):
         self._truth = None
         self.estimate: BaseEstimate | None = None
+        self.slip_gate = float(slip_gate)
+        self.vel_prior = np.zeros(3)
+        self.foot_vel_world = np.zeros((4, 3))
+        self.slipping = np.zeros(4, bool)
 
     def feed(self, truth) -> None:
         self._truth = truth
@@ -223,6 +244,12 @@ class GroundTruthEstimator:
         if t is None:
             raise RuntimeError("GroundTruthEstimator: feed(sim.ground_truth()) before every update")
         R = _quat_wxyz_to_mat(t.quat)
+        self.vel_prior = np.array(t.lin_vel_world, float)
+        w = np.array(t.ang_vel_body, float)
+        self.foot_vel_world = (legs.foot_vel + cross3(w, legs.foot_pos)) @ R.T + self.vel_prior
+        fv = self.foot_vel_world
+        contact = np.asarray(state.foot_contact if contact is None else contact, bool)
+        self.slipping = contact & (fv[:, 0] ** 2 + fv[:, 1] ** 2 > self.slip_gate ** 2)
         self.estimate = BaseEstimate(pos=np.array(t.pos, float), vel=np.array(t.lin_vel_world, float), R=R,
                                      omega_body=np.array(t.ang_vel_body, float), rpy=rpy_from_R(R))
         return self.estimate
@@ -232,5 +259,5 @@ def make_estimator(name: str, dt: float = 0.002, **kwargs):
     if name == "kalman":
         return KalmanEstimator(dt=dt, **kwargs)
     if name == "ground_truth":
-        return GroundTruthEstimator()
+        return GroundTruthEstimator(**{k: v for k, v in kwargs.items() if k == "slip_gate"})
     raise ValueError(f"locomotion.estimator: unknown estimator {name!r} (kalman | ground_truth)")

@@ -31,6 +31,7 @@ from talk2escape.control.estimation import BaseEstimate, make_estimator
 from talk2escape.control.gait import NOMINAL_FOOT_XY, GaitScheduler, min_jerk, swing_point
 from talk2escape.control.kinematics import GRAVITY, LegKinematics
 from talk2escape.control.mpc import ConvexMpc
+from talk2escape.control.slip import SlipMonitor
 from talk2escape.robot import go2
 from talk2escape.robot.interface import LowCmd, LowState
 
@@ -71,8 +72,10 @@ class LocomotionController:
         self.gait = GaitScheduler(cfg.gait_period, "stand")
         self.estimator = make_estimator(cfg.estimator, dt, accel_noise=cfg.kf_accel_noise,
                                         foot_vel_noise=cfg.kf_foot_vel_noise,
-                                        freeze_tol=cfg.kf_gain_freeze_tol) if cfg.estimator == "kalman" \
-            else make_estimator(cfg.estimator, dt)
+                                        freeze_tol=cfg.kf_gain_freeze_tol, slip_gate=cfg.kf_slip_gate,
+                                        slip_noise=cfg.kf_slip_noise) if cfg.estimator == "kalman" \
+            else make_estimator(cfg.estimator, dt, slip_gate=cfg.kf_slip_gate)
+        self.slip = SlipMonitor(cfg, dt)
         self.ground_z = go2.FOOT_RADIUS  # foot-centre height of a foot on the ground (estimator frame)
         self.swing_kp = np.asarray(cfg.swing_kp, float)
         self.swing_kd = np.asarray(cfg.swing_kd, float)
@@ -124,6 +127,11 @@ class LocomotionController:
             return
         self.mode = "stand_up_pending"
 
+    @property
+    def slipping(self) -> bool:
+        """A stance foot slipped within the last ``slip_hold_s``: the MPC assumes ``slip_mu``; slow down."""
+        return self.slip.slipping
+
     def stop(self) -> None:
         """Zero velocity command; the auto gait settles into standing."""
         self.set_command(0.0, 0.0, 0.0)
@@ -166,6 +174,7 @@ class LocomotionController:
             self._force_mpc = True
             self.accel_bias = np.zeros(3)
             self._prev_vel = None
+            self.slip.reset()
 
     def _stand_up(self, state: LowState) -> LowCmd:
         c = self.cfg
@@ -179,11 +188,18 @@ class LocomotionController:
     # ---- balance: gait + MPC + leg control -------------------------------------------------------
     def _balance(self, state: LowState, legs, est: BaseEstimate) -> LowCmd:
         c, dt = self.cfg, self.dt
-        # command ramp (acceleration limits)
+        # slip check on the stance the estimator just used (the plan before this tick's advance)
+        stance_now = self.gait.contact() & self._prev_loaded & np.asarray(state.foot_contact, bool)
+        est_slip = getattr(self.estimator, "foot_vel_world", None)
+        if est_slip is not None:
+            self.slip.update(state.time, est_slip, stance_now, self.gait.stance_progress(), self.forces[:, 2],
+                             state.foot_force)
+        # command ramp (acceleration limits); slower right after a slip
         cs, cmd = self.command_smooth, self.command
-        for j, lim in ((0, c.lin_accel_limit), (1, c.lin_accel_limit), (2, c.yaw_accel_limit)):
+        sl, sw = self.slip.speed_scale, self.slip.yaw_scale
+        for j, lim, scale in ((0, c.lin_accel_limit, sl), (1, c.lin_accel_limit, sl), (2, c.yaw_accel_limit, sw)):
             step = lim * dt
-            cs[j] += min(step, max(-step, cmd[j] - cs[j]))
+            cs[j] += min(step, max(-step, cmd[j] * scale - cs[j]))
         vx, vy, wz = float(cs[0]), float(cs[1]), float(cs[2])
         # gait selection
         moving_cmd = max(abs(cmd[0]), abs(cmd[1])) > 0.02 or abs(cmd[2]) > 0.05
@@ -358,7 +374,7 @@ class LocomotionController:
         r = feet - com_w[:, None, :]
         sched = sched.copy()
         sched[0] &= loaded
-        sol = self.mpc.solve(x0, x_ref, r, sched, accel_bias=self.accel_bias,
+        sol = self.mpc.solve(x0, x_ref, r, sched, mu=self.slip.mu_feet, accel_bias=self.accel_bias,
                              shift=self._ticks_since_mpc >= self.cfg.mpc_every_ticks // 2)
         self.forces = sol.first.copy()
         self.mpc_status = sol.status

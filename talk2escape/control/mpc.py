@@ -165,10 +165,18 @@ class ConvexMpc:
         self._slots[self._sl["vb"]] = -self.dt / self.mass
         self._set_mu(self.mu)
 
-    def _set_mu(self, mu: float) -> None:
-        self.mu = float(mu)
-        block = np.array([1.0, -mu, 1.0, mu, 1.0, -mu, 1.0, mu, 1.0])
-        self._slots[self._sl["fr"]] = np.tile(block, 4 * self.N)
+    def _set_mu(self, mu) -> None:
+        """Friction coefficient of the pyramid: one value, or one per foot (4,). Only slot values change:
+        the next :meth:`solve` hands them to OSQP with the other in-place ``Ax`` updates (no re-setup)."""
+        mu_feet = np.broadcast_to(np.asarray(mu, float), (4,)).copy()
+        if np.any(mu_feet <= 0.0):
+            raise ValueError(f"mpc mu must be > 0 per foot, got {mu_feet.tolist()}")
+        self.mu_feet = mu_feet
+        self.mu = float(mu_feet.min())
+        blocks = np.ones((4, 9))
+        blocks[:, [1, 5]] = -mu_feet[:, None]
+        blocks[:, [3, 7]] = mu_feet[:, None]
+        self._slots[self._sl["fr"]] = np.tile(blocks.ravel(), self.N)
 
     # ---- per-cycle values --------------------------------------------------------------------------
     def _values(self, yaw: np.ndarray, r_feet: np.ndarray) -> np.ndarray:
@@ -216,16 +224,17 @@ class ConvexMpc:
 
     # ---- the cycle ---------------------------------------------------------------------------------
     def solve(self, x0: np.ndarray, x_ref: np.ndarray, r_feet: np.ndarray, contact: np.ndarray,
-              mu: float | None = None, accel_bias: np.ndarray | None = None, shift: bool = False) -> MpcSolution:
+              mu: float | np.ndarray | None = None, accel_bias: np.ndarray | None = None, shift: bool = False) -> MpcSolution:
         """One MPC cycle.
 
         x0: (12,) current state; x_ref: (N, 12) reference for x_1..x_N; r_feet: (N, 4, 3) CoM -> foot
-        vectors (world) at each step u_k acts; contact: (N, 4) bool stance schedule; accel_bias: (3,)
+        vectors (world) at each step u_k acts; contact: (N, 4) bool stance schedule; mu: friction
+        coefficient (one, or (4,) per foot; None keeps the last one), updated in place; accel_bias: (3,)
         estimated unmodelled linear acceleration (world) that the forces must also compensate; shift:
         warm-start from the previous solution advanced by one step (else from it as it is).
         """
         N = self.N
-        if mu is not None and mu != self.mu:
+        if mu is not None and not np.array_equal(np.broadcast_to(np.asarray(mu, float), (4,)), self.mu_feet):
             self._set_mu(mu)
         yaw_steps = np.empty(N)
         yaw_steps[0] = x0[2]

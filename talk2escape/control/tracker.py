@@ -146,6 +146,8 @@ class PointToPointTracker:
         self._obstacle_dist = math.inf
         self.replans = 0
         self.safety_stops = 0
+        self.slippery = False  # the locomotion controller reports slipping feet: slow down on this stretch
+        self.slippery_ticks = 0
         self.plan_ms: list[float] = []
 
     # ---- verbs -------------------------------------------------------------------------------
@@ -172,6 +174,10 @@ class PointToPointTracker:
         ahead = p[in_height & (p[:, 0] > c.body_front) & (np.abs(p[:, 1]) < c.safety_half_width)]
         self._obstacle_dist = float(ahead[:, 0].min() - c.body_front) if len(ahead) else math.inf
 
+    def set_slippery(self, slipping: bool) -> None:
+        """Told every tick by the stack (``LocomotionController.slipping``): scale the speeds down while set."""
+        self.slippery = bool(slipping)
+
     @property
     def obstacle_distance(self) -> float:
         """Free distance ahead of the body's front, m."""
@@ -188,6 +194,9 @@ class PointToPointTracker:
             desired = np.array([0.0, 0.0, desired[2]])  # may still turn away
         elif self.status == TrackerStatus.BLOCKED:
             self.status = TrackerStatus.ACTIVE
+        if self.slippery:
+            self.slippery_ticks += 1
+            desired = desired * self.cfg.slip_speed_scale
         return self._smooth(desired)
 
     # ---- internals -----------------------------------------------------------------------------

@@ -77,6 +77,7 @@ class RobotStack:
             if self._path and np.linalg.norm(pose[:2] - self._current) < self.cfg.tracker.corner_radius:
                 self._current = self._path.pop(0)  # corner reached: on to the next (preempts)
                 self.tracker.set_target(*self._current)
+            self.tracker.set_slippery(self.loco.slipping)
             v = self.tracker.step(pose, state.time)
             self.loco.set_command(*v)
         return cmd
