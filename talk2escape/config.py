@@ -113,6 +113,18 @@ class LocomotionConfig(_Section):
     stand_up_kp: float = Field(60.0, gt=0.0)
     stand_up_kd: float = Field(2.0, ge=0.0)
     fall_angle: float = Field(1.0, gt=0.0, description="rad of roll/pitch beyond which the legs go limp-damped")
+    fall_height: float = Field(0.14, ge=0.0, description="m; a balancing trunk lower than this over its lowest "
+                               "foot (leg kinematics) for fall_height_s has fallen too (0: off)")
+    fall_height_s: float = Field(0.3, gt=0.0)
+    # fall recovery (control/recovery.py). None: the caller decides (the simulated episode and benches
+    # turn it on; `t2e deploy` only with --auto-recover); True/False: always / never.
+    fall_recovery: bool | None = None
+    recovery_damping_s: float = Field(0.5, ge=0.0, description="s of joint damping after a fall before recovering")
+    recovery_settle_rate: float = Field(0.5, gt=0.0, description="rad/s of trunk rotation below which it lies still")
+    recovery_settle_max_s: float = Field(0.6, ge=0.0, description="s the recovery waits for it to lie still per move")
+    recovery_kp: float = Field(50.0, gt=0.0, description="joint PD stiffness of the recovery moves")
+    recovery_kd: float = Field(2.0, ge=0.0)
+    recovery_max_moves: int = Field(6, ge=1, description="roll moves before the recovery gives up (stays fallen)")
     # Kalman filter
     kf_accel_noise: float = Field(0.5, gt=0.0, description="m/s^2 IMU acceleration noise")
     kf_foot_vel_noise: float = Field(0.05, gt=0.0, description="m/s stance-foot velocity noise")

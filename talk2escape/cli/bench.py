@@ -52,6 +52,24 @@ def locomotion(
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
 
 
+@app.command("fall-recovery")
+def fall_recovery(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    trials: int = typer.Option(10, min=1, max=200, help="Seeded pushes."),
+    seed: int = typer.Option(0, help="Seed of the pushes (force, direction)."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """Seeded pushes that knock the trotting robot over: recovery rate and time to stand again."""
+    import sys
+
+    from talk2escape.bench.fall_recovery import run_fall_recovery_bench
+
+    result = run_fall_recovery_bench(build_config(config, set_), trials=trials, seed=seed,
+                                     progress=lambda m: print(m, file=sys.stderr, flush=True))
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
 @app.command("odometry")
 def odometry(
     json_: bool = typer.Option(False, "--json", help="Print JSON only."),

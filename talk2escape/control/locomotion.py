@@ -12,7 +12,10 @@ Usage (simulation or hardware alike)::
 
 Modes: ``passive`` (joint damping only, waiting for :meth:`stand_up`), ``stand_up`` (joint-space
 minimum-jerk interpolation from the current pose to ``go2.STAND_Q``), ``balance`` (convex MPC with
-the stand or trot gait) and ``fallen`` (joint damping after roll/pitch exceeded ``fall_angle``).
+the stand or trot gait), ``fallen`` (joint damping after roll/pitch exceeded ``fall_angle`` or the
+trunk sank below ``fall_height``) and, with :attr:`fall_recovery` on, ``recovering`` (the recovery
+stand of control/recovery.py: damping, roll onto the belly, fold the legs; then ``stand_up``). A
+recovery that runs out of moves leaves the controller ``fallen`` with :attr:`recovery_failed` set.
 
 In ``balance`` every leg is torque controlled: stance legs ``tau = g_leg(q) - J^T R^T f`` with the
 MPC's ground-reaction force ``f``; swing legs ``tau = g_leg(q) + J^T (Kp e + Kd de)`` along a
@@ -31,6 +34,7 @@ from talk2escape.control.estimation import BaseEstimate, make_estimator
 from talk2escape.control.gait import NOMINAL_FOOT_XY, GaitScheduler, min_jerk, swing_point
 from talk2escape.control.kinematics import GRAVITY, LegKinematics
 from talk2escape.control.mpc import ConvexMpc
+from talk2escape.control.recovery import BELLY_PITCH, BELLY_ROLL, next_moves
 from talk2escape.control.slip import SlipMonitor
 from talk2escape.robot import go2
 from talk2escape.robot.interface import LowCmd, LowState
@@ -107,6 +111,19 @@ class LocomotionController:
         self.accel_bias = np.zeros(3)  # disturbance observer: unmodelled trunk acceleration, world
         self._prev_vel: np.ndarray | None = None
         self._applied_accel = np.zeros(3)
+        # falls and the recovery stand
+        self.fall_recovery = bool(cfg.fall_recovery)  # None in the config: off unless the caller turns it on
+        self.falls = 0
+        self.recoveries = 0
+        self.recovery_failed = False
+        self.recovery_phase = ""
+        self._low_since: float | None = None
+        self._fall_t = 0.0
+        self._moves: list[tuple[np.ndarray, float]] = []
+        self._move_t0 = 0.0
+        self._move_q0 = np.zeros(12)
+        self._roll_moves = 0
+        self._recovering_stand = False
 
     # ---- commands ------------------------------------------------------------------------------
     def set_command(self, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0) -> None:
@@ -126,6 +143,12 @@ class LocomotionController:
         if self.mode in ("balance", "stand_up"):
             return
         self.mode = "stand_up_pending"
+
+    @property
+    def recovering(self) -> bool:
+        """Down and getting up again (damping before the recovery, the recovery stand, its stand-up)."""
+        return (self.mode == "fallen" and self.fall_recovery and not self.recovery_failed) or \
+            self.mode == "recovering" or self._recovering_stand
 
     @property
     def slipping(self) -> bool:
@@ -152,8 +175,21 @@ class LocomotionController:
             self._enter("balance" if standing else "passive", state)
         if self.mode == "stand_up_pending":
             self._enter("stand_up", state)
-        if self.mode in ("balance", "stand_up") and max(abs(est.rpy[0]), abs(est.rpy[1])) > self.cfg.fall_angle:
+        if self.mode in ("balance", "stand_up") and (max(abs(est.rpy[0]), abs(est.rpy[1])) > self.cfg.fall_angle
+                                                     or self._sunk(state, legs, est)):
+            self.falls += 1
+            self._fall_t = state.time
+            self._recovering_stand = False
             self._enter("fallen", state)
+        if self.mode == "fallen" and self.fall_recovery and not self.recovery_failed:
+            still = float(np.linalg.norm(state.imu_gyro)) < self.cfg.recovery_settle_rate
+            if state.time - self._mode_t0 >= self.cfg.recovery_damping_s and still:
+                self._roll_moves = 0
+                self._moves = []
+                self.recovery_phase = "start"
+                self._enter("recovering", state)
+        if self.mode == "recovering":
+            return self._recover(state, est)
         if self.mode in ("passive", "fallen"):
             return LowCmd(kd=np.full(12, 1.0))
         if self.mode == "stand_up":
@@ -176,12 +212,68 @@ class LocomotionController:
             self._prev_vel = None
             self.slip.reset()
 
+    def _sunk(self, state: LowState, legs, est: BaseEstimate) -> bool:
+        """The trunk has sat down (a fall without much tilt): lower than fall_height over its lowest foot."""
+        c = self.cfg
+        if self.mode != "balance" or c.fall_height <= 0.0:
+            self._low_since = None
+            return False
+        height = -float(np.min((legs.foot_pos @ est.R.T)[:, 2]))
+        if height >= c.fall_height:
+            self._low_since = None
+            return False
+        if self._low_since is None:
+            self._low_since = state.time
+        return state.time - self._low_since >= c.fall_height_s
+
+    def _recover(self, state: LowState, est: BaseEstimate) -> LowCmd:
+        """The recovery stand, one joint-space move at a time (control/recovery.py)."""
+        c = self.cfg
+        if self.recovery_phase == "start":
+            self._hold_q = np.asarray(state.q, float).copy()
+            self._move_t0 = state.time
+            self.recovery_phase = "settle"
+        if self._moves and state.time - self._move_t0 >= self._moves[0][1]:
+            self._moves.pop(0)
+            self._move_t0 = state.time
+            self._move_q0 = np.asarray(state.q, float).copy()
+        if not self._moves:
+            # judge the pose only once the trunk has stopped rolling (or after recovery_settle_max_s)
+            still = float(np.linalg.norm(state.imu_gyro)) < c.recovery_settle_rate
+            if not still and state.time - self._move_t0 < c.recovery_settle_max_s:
+                return LowCmd(q=self._hold_q, kp=np.full(12, c.recovery_kp), kd=np.full(12, c.recovery_kd))
+            belly = abs(est.rpy[0]) <= BELLY_ROLL and abs(est.rpy[1]) <= BELLY_PITCH
+            if self.recovery_phase == "fold" and belly:  # folded on the belly: stand up from here
+                self._recovering_stand = True
+                # the tumble left the leg odometry's velocity and feet meaningless: restart it where it is
+                self.estimator.reset(pos=tuple(est.pos))
+                self._enter("stand_up", state)
+                return self._stand_up(state)
+            if self._roll_moves >= c.recovery_max_moves:
+                self.recovery_failed = True
+                self.recovery_phase = "failed"
+                self._enter("fallen", state)
+                return LowCmd(kd=np.full(12, 1.0))
+            self.recovery_phase, self._moves = next_moves(float(est.rpy[0]), float(est.rpy[1]))
+            self._roll_moves += self.recovery_phase != "fold"
+            self._move_t0 = state.time
+            self._move_q0 = np.asarray(state.q, float).copy()
+        target, seconds = self._moves[0]
+        s, _ = min_jerk((state.time - self._move_t0) / (0.5 * seconds))
+        q_des = self._move_q0 + (target - self._move_q0) * s
+        self._hold_q = target
+        return LowCmd(q=q_des, kp=np.full(12, c.recovery_kp), kd=np.full(12, c.recovery_kd))
+
     def _stand_up(self, state: LowState) -> LowCmd:
         c = self.cfg
         t = state.time - self._mode_t0
         s, _ = min_jerk(t / c.stand_up_time)
         q_des = self._q0 + (go2.STAND_Q - self._q0) * s
         if t > c.stand_up_time + 0.3 and np.all(state.foot_contact):
+            if self._recovering_stand:
+                self._recovering_stand = False
+                self.recoveries += 1
+                self.recovery_phase = ""
             self._enter("balance", state)
         return LowCmd(q=q_des, kp=np.full(12, c.stand_up_kp), kd=np.full(12, c.stand_up_kd))
 

@@ -46,6 +46,8 @@ def run_campaign(cfg: RunConfig, episodes: Sequence[Episode], out: Path,
             EpisodeRunner(cfg, ep, run_dir, progress=lambda m, e=ep.episode_id: progress(f"  ep{e} {m}")).run()
         rows.append(json.loads(done.read_text()))
     summary = {"episodes": [r["episode_id"] for r in rows], "mean": aggregate(rows),
-               "falls": sum(bool(r.get("fell")) for r in rows), "per_episode": rows}
+               "falls": sum(bool(r.get("fell")) for r in rows),  # episodes ended by a fall (not recovered)
+               "falls_total": sum(int(r.get("falls", int(bool(r.get("fell"))))) for r in rows),
+               "recoveries": sum(int(r.get("recoveries", 0)) for r in rows), "per_episode": rows}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary

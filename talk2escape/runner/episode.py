@@ -45,6 +45,7 @@ from talk2escape.sim.worlds import Pose2D, world_for_scene
 FALL_HEIGHT = 0.15
 FALL_ANGLE = 0.8
 SAMPLE_PERIOD = 0.1  # s between recorded trajectory samples
+FALL_GIVE_UP_S = 15.0  # s down (ground truth) after which a fall counts as not recovered
 BLOCKED_GIVE_UP_S = 2.0  # s held by the safety stop before the step ends and the agent re-plans
 
 
@@ -102,8 +103,13 @@ class EpisodeRunner:
         self.est_track: list[list[float]] = []
         self._next_sample = 0.0
         self._blocked_ticks = 0
-        self.fell = False
-        self.fall_info: dict | None = None
+        self.fell = False  # a fall that ended the episode (not recovered)
+        self.fall_info: dict | None = None  # the first fall
+        self.falls, self.recoveries, self.fall_time_lost = 0, 0, 0.0
+        self.fall_log: list[dict] = []
+        self._down_since: float | None = None
+        if cfg.locomotion.fall_recovery is None:  # unset: in simulation the robot gets up again
+            self.stack.loco.fall_recovery = True
         self.fallbacks = 0
         self.mllm_calls = 0
         self.mllm_latency: list[float] = []
@@ -131,12 +137,33 @@ class EpisodeRunner:
             self.gt_track.append([t, *g])
             self.est_track.append([t, *e])
             self.recorder.log_pose(t, g, e)
-        if not self.fell and (gt.pos[2] < FALL_HEIGHT or abs(gt.rpy[0]) > FALL_ANGLE or abs(gt.rpy[1]) > FALL_ANGLE):
+        if not self.fell:
+            self._watch_falls(t, gt)
+
+    def _watch_falls(self, t: float, gt) -> None:
+        """Falls (ground truth), recoveries and the time they cost (issue 11). A fall the controller gets up
+        from lets the episode go on; one it cannot recover from (or with recovery off) ends it as before."""
+        loco = self.stack.loco
+        down = gt.pos[2] < FALL_HEIGHT or abs(gt.rpy[0]) > FALL_ANGLE or abs(gt.rpy[1]) > FALL_ANGLE
+        if down and self._down_since is None:
+            self._down_since = t
+            self.falls += 1
+            v = loco.command
+            info = {"time": round(t, 3), "pos": gt.pos.round(3).tolist(), "rpy": gt.rpy.round(3).tolist(),
+                    "command": np.round(v, 3).tolist(), "tracker": self.stack.tracker.status.value,
+                    "obstacle_ahead_m": round(self.stack.tracker.obstacle_distance, 3), "recovered": False}
+            self.fall_log.append(info)
+            self.fall_info = self.fall_info or info
+        if self._down_since is None:
+            return
+        if not down and loco.mode == "balance":
+            self.recoveries += 1
+            self.fall_time_lost += t - self._down_since
+            self.fall_log[-1]["recovered"] = True
+            self.fall_log[-1]["time_lost_s"] = round(t - self._down_since, 3)
+            self._down_since = None
+        elif not loco.fall_recovery or loco.recovery_failed or t - self._down_since > FALL_GIVE_UP_S:
             self.fell = True
-            v = self.stack.loco.command
-            self.fall_info = {"time": round(t, 3), "pos": gt.pos.round(3).tolist(), "rpy": gt.rpy.round(3).tolist(),
-                              "command": np.round(v, 3).tolist(), "tracker": self.stack.tracker.status.value,
-                              "obstacle_ahead_m": round(self.stack.tracker.obstacle_distance, 3)}
 
     def _step_done(self) -> bool:
         """Arrived, or the safety stop has held the robot for a while (the next step re-plans)."""
@@ -339,6 +366,8 @@ class EpisodeRunner:
             "mllm_latency_s_mean": round(float(lat.mean()), 3),
             "trigger": self.cfg.dialogue.trigger, "count": d["count"], "rate": round(d["rate"], 4),
             "stop_called": stop_called, "fell": self.fell, "fall": self.fall_info,
+            "falls": self.falls, "recoveries": self.recoveries, "fall_time_lost_s": round(self.fall_time_lost, 2),
+            "fall_log": self.fall_log,
             "agent": self.cfg.navigation.agent, "mllm": self.cfg.mllm.backend, "faults": self.cfg.faults.preset,
             "pose_source": self.cfg.dialogue.pose_source,
             "final_est_error_m": round(float(np.linalg.norm(est[-1] - gt[-1])), 3),
