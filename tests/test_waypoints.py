@@ -82,3 +82,39 @@ def test_waypoint_path_goes_around_obstacles(demo_views):
     for a, b in zip(wp.path[:-1], wp.path[1:]):
         assert line_of_sight(blocked, a, b)  # every leg of the path is clear of (inflated) obstacles
     assert not line_of_sight(blocked, wp.path[0], [2.4, 0.0])  # while the sofa itself is not
+
+
+def _wall_map(wall_y: float, params):
+    """A 4 m x 4 m map around the origin with a wall along x at y = wall_y."""
+    n = int(round(4.0 / params.resolution))
+    origin = (-2.0, -2.0)
+    occ = np.zeros((n, n), bool)
+    row = int((wall_y - origin[1]) / params.resolution)
+    occ[row, :] = True
+    return FreeSpace.from_occupancy(occ, origin, np.zeros(2), params)
+
+
+def test_footprint_check_refuses_an_in_place_turn_next_to_a_wall_that_the_radius_check_allows():
+    from talk2escape.navigation.waypoints import WaypointParams, turn_where_it_fits
+
+    params = WaypointParams()
+    free = _wall_map(0.34, params)  # the issue's fall: turning 0.34 m from a wall
+    # the current check: the robot's cell is outside the wall inflated by robot_radius, so it may stand
+    # and turn there
+    centre = int(2.0 / params.resolution)  # the robot's cell (the map's origin is at (-2, -2))
+    assert free.traversable[centre, centre] and free.free[centre, centre]
+    assert 0.3 < free.clearance_at((0.0, 0.0)) < 0.36
+    # the footprint check: a Go2 (0.70 x 0.31 m + swing margin) sweeps 0.43 m when it turns
+    assert params.turn_radius == pytest.approx(0.433, abs=0.01)
+    assert not free.can_turn_in_place((0.0, 0.0))
+    assert free.footprint_fits((0.0, 0.0), 0.0)  # standing parallel to the wall fits ...
+    assert not free.footprint_fits((0.0, 0.0), np.pi / 2)  # ... facing the wall does not
+    # a path that starts with a turn toward the wall's end first steps away from the wall
+    path = np.array([[0.0, 0.0], [0.0, -1.5]])  # the robot faces +x, the path leaves toward -y
+    new, spot = turn_where_it_fits(free, path, yaw=0.0)
+    assert spot is not None and len(new) == 3 and np.allclose(new[1], spot)
+    assert free.can_turn_in_place(spot) and spot[1] < -0.05 and np.linalg.norm(spot) <= params.turn_spot_search
+    # far enough from the wall, the same turn is allowed where it is
+    far = _wall_map(0.6, params)
+    assert far.can_turn_in_place((0.0, 0.0))
+    assert turn_where_it_fits(far, path, yaw=0.0)[1] is None

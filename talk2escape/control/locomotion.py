@@ -183,7 +183,8 @@ class LocomotionController:
             self._enter("fallen", state)
         if self.mode == "fallen" and self.fall_recovery and not self.recovery_failed:
             still = float(np.linalg.norm(state.imu_gyro)) < self.cfg.recovery_settle_rate
-            if state.time - self._mode_t0 >= self.cfg.recovery_damping_s and still:
+            waited = state.time - self._mode_t0 - self.cfg.recovery_damping_s
+            if waited >= 0.0 and (still or waited >= self.cfg.recovery_settle_max_s):
                 self._roll_moves = 0
                 self._moves = []
                 self.recovery_phase = "start"

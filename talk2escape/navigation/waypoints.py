@@ -40,6 +40,19 @@ class WaypointParams:
     nominal_base_height: float = 0.27  # m, fallback floor estimate below the base
     blind_radius: float = 0.8  # m around the robot that the camera cannot see but is free
     path_weight: float = 0.2  # m of target gap one metre of extra path is worth
+    # the Go2's footprint (0.70 x 0.31 m standing) plus how far a swinging foot reaches beyond it: an
+    # in-place turn sweeps the circle of the footprint's half-diagonal plus the margin (issue 11)
+    footprint_length: float = 0.70  # m
+    footprint_width: float = 0.31  # m
+    swing_margin: float = 0.05  # m
+    turn_check: bool = True  # move to where the turn fits before turning in place toward the path
+    turn_angle: float = 0.6  # rad of heading change to the path's first leg that counts as a turn in place
+    turn_spot_search: float = 0.6  # m around the robot searched for a spot where the turn fits
+
+    @property
+    def turn_radius(self) -> float:
+        """m from the base origin that an in-place turn sweeps (footprint half-diagonal + swing margin)."""
+        return math.hypot(self.footprint_length / 2, self.footprint_width / 2) + self.swing_margin
 
 
 @dataclass
@@ -53,6 +66,7 @@ class Waypoint:
     moved_m: float  # how far the reachability fix moved it
     path_m: float  # free-space path length from the robot
     path: np.ndarray | None = None  # (N, 2) odometry frame: robot -> corners -> xy, around obstacles
+    turn_spot: np.ndarray | None = None  # (2,) where the robot moves first because its turn does not fit here
 
 
 def pixel_of(view: View, u: float, v: float) -> tuple[int, int]:
@@ -135,6 +149,25 @@ class FreeSpace:
             self._mark_rays(seen, origin, cam[:2], pts[floor, :2])
             rc = self._cells(pts[obstacle, :2], origin, n, p.resolution)
             occ[rc[:, 0], rc[:, 1]] = True
+        self._finish(occ, seen, np.asarray(robot_xy, float), origin)
+
+    @classmethod
+    def from_occupancy(cls, obstacles: np.ndarray, origin: tuple[float, float], robot_xy,
+                       params: WaypointParams = WaypointParams(), seen: np.ndarray | None = None,
+                       floor_z: float = 0.0) -> "FreeSpace":
+        """A map from an obstacle grid (rows = y, cols = x, ``params.resolution`` m cells) instead of views."""
+        self = cls.__new__(cls)
+        self.params = params
+        self.floor_z = floor_z
+        self.grid_origin = (float(origin[0]), float(origin[1]))
+        occ = np.asarray(obstacles, bool)
+        self._finish(occ, np.ones_like(occ) if seen is None else np.asarray(seen, bool),
+                     np.asarray(robot_xy, float), self.grid_origin)
+        return self
+
+    def _finish(self, occ: np.ndarray, seen: np.ndarray, robot_xy: np.ndarray, origin) -> None:
+        p = self.params
+        n = occ.shape[0]
         # The camera cannot see the floor within ~0.8 m of the robot (it looks over the body): that
         # ring, where the robot has just walked or stands, counts as seen.
         rr, cc = self._cells(np.array([robot_xy]), origin, n, p.resolution)[0]
@@ -148,6 +181,52 @@ class FreeSpace:
         # ... but a waypoint is only placed where the robot has seen free floor
         self.free = self.traversable & (seen | near)
         self.grid = OccupancyGrid(~self.free, origin, p.resolution)
+        # distance (m) from every cell to the nearest obstacle, for the footprint checks
+        self.clearance = ndimage.distance_transform_edt(~occ) * p.resolution if occ.any() \
+            else np.full(occ.shape, np.inf)
+
+    # ---- footprint checks (issue 11) ------------------------------------------------------------
+    def clearance_at(self, xy) -> float:
+        """m from ``xy`` to the nearest obstacle seen (inf when none)."""
+        n = self.obstacles.shape[0]
+        r, c = _to_cells(np.array([xy], float), self.grid_origin, n, self.params.resolution)[0]
+        return float(self.clearance[r, c])
+
+    def can_turn_in_place(self, xy) -> bool:
+        """The footprint and the swinging feet clear every obstacle through a full turn at ``xy``."""
+        # half a cell of slack for the obstacle cell's own extent
+        return self.clearance_at(xy) >= self.params.turn_radius + 0.5 * self.params.resolution
+
+    def footprint_fits(self, xy, yaw: float) -> bool:
+        """No obstacle inside the footprint (plus swing margin) placed at ``xy`` facing ``yaw``."""
+        p = self.params
+        hl, hw = p.footprint_length / 2 + p.swing_margin, p.footprint_width / 2 + p.swing_margin
+        r = math.hypot(hl, hw) + p.resolution
+        rows, cols = np.nonzero(self.obstacles)
+        if not len(rows):
+            return True
+        ox = self.grid_origin[0] + (cols + 0.5) * p.resolution - xy[0]
+        oy = self.grid_origin[1] + (rows + 0.5) * p.resolution - xy[1]
+        near = ox * ox + oy * oy <= r * r
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        bx, by = c * ox[near] + s_ * oy[near], -s_ * ox[near] + c * oy[near]
+        return not bool(np.any((np.abs(bx) <= hl) & (np.abs(by) <= hw)))
+
+    def turn_spot(self, robot_xy) -> np.ndarray | None:
+        """The nearest traversable point within ``turn_spot_search`` where an in-place turn fits (None: none)."""
+        p = self.params
+        robot_xy = np.asarray(robot_xy, float)
+        if self.can_turn_in_place(robot_xy):
+            return robot_xy.copy()
+        ok = self.traversable & (self.clearance >= p.turn_radius + 0.5 * p.resolution)
+        rows, cols = np.nonzero(ok)
+        if not len(rows):
+            return None
+        xy = np.column_stack([self.grid_origin[0] + (cols + 0.5) * p.resolution,
+                              self.grid_origin[1] + (rows + 0.5) * p.resolution])
+        d = np.linalg.norm(xy - robot_xy, axis=1)
+        k = int(np.argmin(d))
+        return xy[k] if d[k] <= p.turn_spot_search else None
 
     @staticmethod
     def _cells(xy: np.ndarray, origin: tuple[float, float], n: int, res: float) -> np.ndarray:
@@ -228,9 +307,32 @@ def waypoint_from_answer(views: Sequence[View], view_heading: int, u: float, v: 
         raise ValueError(f"view {view_heading} is not among the captured views {sorted(by_heading)}")
     free = free or FreeSpace(views, robot_xy, params)
     raw, hit = backproject_uv(by_heading[view_heading], u, v, free.floor_z, params)
-    xy, path_m, path = free.reachable_path(np.asarray(robot_xy, float), raw[:2])
+    robot_xy = np.asarray(robot_xy, float)
+    xy, path_m, path = free.reachable_path(robot_xy, raw[:2])
+    spot = None
+    if params.turn_check and path is not None and len(path) >= 2:
+        T = views[0].base_pose_odom
+        yaw = math.atan2(T[1, 0], T[0, 0])
+        path, spot = turn_where_it_fits(free, path, yaw)
     return Waypoint(xy=xy, raw=raw, view=view_heading, u=u, v=v, depth_hit=hit,
-                    moved_m=float(np.linalg.norm(xy - raw[:2])), path_m=path_m, path=path)
+                    moved_m=float(np.linalg.norm(xy - raw[:2])), path_m=path_m, path=path, turn_spot=spot)
+
+
+def turn_where_it_fits(free: FreeSpace, path: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """If the path's first leg needs an in-place turn that the footprint does not fit here, step first
+    (without turning: the spot is close) to the nearest spot where it fits. Returns the path and the spot."""
+    p = free.params
+    lead = path[1] - path[0]
+    far = float(np.linalg.norm(lead))
+    if far < 1e-6:
+        return path, None
+    turn = abs(math.remainder(math.atan2(lead[1], lead[0]) - yaw, math.tau))
+    if turn < p.turn_angle or free.can_turn_in_place(path[0]):
+        return path, None
+    spot = free.turn_spot(path[0])
+    if spot is None or np.linalg.norm(spot - path[0]) < 0.5 * p.resolution:
+        return path, None
+    return np.vstack([path[:1], spot[None], path[1:]]), spot
 
 
 class TopologicalGraph:
