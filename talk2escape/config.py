@@ -108,6 +108,14 @@ class LocomotionConfig(_Section):
     touchdown_speed: float = Field(0.3, ge=0.0, description="m/s, a late foot keeps reaching down this fast")
     late_contact_phase: float = Field(0.25, ge=0.0, le=1.0,
                                       description="stance share after which a foot is loaded even without contact")
+    # a leg touching an obstacle: unexpected swing-leg effort (feedback force beyond the free swing)
+    leg_contact_detect: bool = False  # experimental, not validated yet (docs/locomotion.md)
+    leg_contact_force: float = Field(120.0, gt=0.0, description="N of horizontal swing feedback force that means "
+                                     "the leg is pushing against something")
+    leg_contact_ticks: int = Field(8, ge=1, description="500 Hz ticks in a row above leg_contact_force")
+    leg_contact_phase: tuple[float, float] = (0.15, 0.85)  # swing share judged (not liftoff or touchdown)
+    leg_contact_backoff_speed: float = Field(0.15, ge=0.0, description="m/s away from the touched obstacle")
+    leg_contact_backoff_s: float = Field(0.6, ge=0.0, description="s of backing off after a touch")
     # stand up / safety
     stand_up_time: float = Field(1.2, gt=0.0, description="s, lying -> standing joint interpolation")
     stand_up_kp: float = Field(60.0, gt=0.0)
@@ -119,11 +127,12 @@ class LocomotionConfig(_Section):
     # fall recovery (control/recovery.py). None: the caller decides (the simulated episode and benches
     # turn it on; `t2e deploy` only with --auto-recover); True/False: always / never.
     fall_recovery: bool | None = None
-    recovery_damping_s: float = Field(0.5, ge=0.0, description="s of joint damping after a fall before recovering")
+    recovery_damping_s: float = Field(0.3, ge=0.0, description="s of joint damping after a fall before recovering")
     recovery_settle_rate: float = Field(0.5, gt=0.0, description="rad/s of trunk rotation below which it lies still")
-    recovery_settle_max_s: float = Field(0.6, ge=0.0, description="s the recovery waits for it to lie still per move")
+    recovery_settle_max_s: float = Field(0.3, ge=0.0, description="s the recovery waits for it to lie still per move")
     recovery_kp: float = Field(50.0, gt=0.0, description="joint PD stiffness of the recovery moves")
     recovery_kd: float = Field(2.0, ge=0.0)
+    recovery_stand_up_time: float = Field(0.8, gt=0.0, description="s of the stand-up that ends a recovery")
     recovery_max_moves: int = Field(6, ge=1, description="roll moves before the recovery gives up (stays fallen)")
     # Kalman filter
     kf_accel_noise: float = Field(0.5, gt=0.0, description="m/s^2 IMU acceleration noise")

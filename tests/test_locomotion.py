@@ -285,3 +285,35 @@ def test_no_slip_detected_on_a_grippy_floor():
         ctrl.set_command(*cmd)
         _run(sim, ctrl, 1.5, lambda _k: raised.append(ctrl.slipping))
     assert not any(raised) and ctrl.slip.events == 0
+
+
+# ---- fall recovery (issue 11) ----------------------------------------------------------------------
+def test_a_forced_fall_is_standing_again_within_5_s():
+    """A 333 N push for 0.2 s (seeded trial 6 of the fall-recovery bench) throws the trotting robot onto its
+    back; the recovery stand rolls it over, folds the legs and stands it up, and it balances again."""
+    from talk2escape.bench.fall_recovery import run_trial
+
+    cfg = RunConfig()
+    r = run_trial(cfg, seed=0, trial=6)
+    assert r["fell"] and r["controller_falls"] >= 1  # ground truth: it really went down
+    assert r["recovered"] and r["controller_recoveries"] >= 1 and r["final_mode"] == "balance"
+    assert r["time_to_stand_s"] < 5.0, r
+    assert any(p.startswith("roll") for p in r["phases"]) and r["phases"][-1] == "fold"
+
+
+def test_recovery_is_off_unless_asked_for():
+    """With fall_recovery unset (what `t2e deploy` gets without --auto-recover) a fall stays a fall."""
+    cfg = RunConfig()
+    assert cfg.locomotion.fall_recovery is None
+    sim = _sim(cfg)
+    ctrl = LocomotionController(cfg.locomotion)
+    assert not ctrl.fall_recovery
+    ctrl.set_command(0.3, 0.0, 0.0)
+    _run(sim, ctrl, 0.5)
+    sim.apply_perturbation(np.array([0.0, -400.0, 0.0]))
+    _run(sim, ctrl, 0.2)
+    sim.apply_perturbation(np.zeros(3))
+    _run(sim, ctrl, 4.0)
+    assert ctrl.mode == "fallen" and ctrl.falls == 1 and ctrl.recoveries == 0
+    cmd = ctrl.update(sim.read_state())
+    assert np.all(cmd.kp == 0.0) and np.all(cmd.tau == 0.0)  # damping only

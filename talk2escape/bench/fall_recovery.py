@@ -30,10 +30,13 @@ STAND_TILT = 0.2
 STAND_HOLD_S = 0.5
 
 
-def run_trial(cfg: RunConfig, seed: int, trial: int) -> dict:
+def run_trial(cfg: RunConfig, seed: int, trial: int, force: float | None = None,
+              direction: float | None = None) -> dict:
+    """One seeded trial (``force`` N / ``direction`` rad override the seeded draw)."""
     rng = np.random.default_rng([seed, trial])
-    force = float(rng.uniform(*FORCE_RANGE))
-    direction = float(rng.uniform(-math.pi, math.pi))
+    f_draw, d_draw = float(rng.uniform(*FORCE_RANGE)), float(rng.uniform(-math.pi, math.pi))
+    force = f_draw if force is None else float(force)
+    direction = d_draw if direction is None else float(direction)
     push = force * np.array([math.cos(direction), math.sin(direction), 0.0])
     sim = make_sim(cfg)
     ctrl = LocomotionController(cfg.locomotion, dt=sim.dt)

@@ -118,6 +118,16 @@ class LocomotionController:
         self.recovery_failed = False
         self.recovery_phase = ""
         self._low_since: float | None = None
+        # leg touching an obstacle (unexpected swing effort) and the back-off
+        self.swing_effort = np.zeros(4)  # N, horizontal feedback force per swing leg
+        self.swing_error = np.zeros(4)  # m, horizontal swing tracking error per swing leg
+        self.leg_contact = np.zeros(4, bool)
+        self.leg_contacts = 0
+        self._swing_force = np.zeros((4, 2))
+        self._leg_count = np.zeros(4, int)
+        self._backoff_v = np.zeros(2)
+        self._backoff_until = -math.inf
+        self._t_now = 0.0
         self._fall_t = 0.0
         self._moves: list[tuple[np.ndarray, float]] = []
         self._move_t0 = 0.0
@@ -268,9 +278,10 @@ class LocomotionController:
     def _stand_up(self, state: LowState) -> LowCmd:
         c = self.cfg
         t = state.time - self._mode_t0
-        s, _ = min_jerk(t / c.stand_up_time)
+        t_up = c.recovery_stand_up_time if self._recovering_stand else c.stand_up_time
+        s, _ = min_jerk(t / t_up)
         q_des = self._q0 + (go2.STAND_Q - self._q0) * s
-        if t > c.stand_up_time + 0.3 and np.all(state.foot_contact):
+        if t > t_up + 0.3 and np.all(state.foot_contact):
             if self._recovering_stand:
                 self._recovering_stand = False
                 self.recoveries += 1
@@ -289,6 +300,9 @@ class LocomotionController:
                              state.foot_force)
         # command ramp (acceleration limits); slower right after a slip
         cs, cmd = self.command_smooth, self.command
+        self._t_now = state.time
+        if self.backing_off:  # a leg touched something: step away from it, the command waits
+            cmd = np.array([self._backoff_v[0], self._backoff_v[1], 0.0])
         sl, sw = self.slip.speed_scale, self.slip.yaw_scale
         for j, lim, scale in ((0, c.lin_accel_limit, sl), (1, c.lin_accel_limit, sl), (2, c.yaw_accel_limit, sw)):
             step = lim * dt
@@ -378,6 +392,18 @@ class LocomotionController:
             p_b = (np.array(pts) - pos) @ R
             v_b = (np.array(vels) - vel) @ R - p_b @ Wt  # foot velocity relative to the rotating base
             F[idx] = self.swing_kp * (p_b - legs.foot_pos[idx]) + self.swing_kd * (v_b - legs.foot_vel[idx])
+            # unexpected joint torque on a swing leg: the feedback force beyond the model (gravity and the
+            # swing's feed-forward) that the joints have to produce, horizontal part, as a Cartesian force
+            e_xy = p_b[:, :2] - legs.foot_pos[idx, :2]
+            self.swing_error[:] = 0.0
+            self.swing_error[idx] = np.where(late[idx], 0.0, np.hypot(e_xy[:, 0], e_xy[:, 1]))
+            effort = np.hypot(F[idx, 0], F[idx, 1])
+            self.swing_effort[:] = 0.0
+            self.swing_effort[idx] = np.where(late[idx], 0.0, effort)
+            self._swing_force[idx] = F[idx, :2]
+        else:
+            self.swing_effort[:] = 0.0
+        self._check_leg_contact(state, swinging & ~(contact & ~loaded))
         tau += np.einsum("lij,li->lj", legs.jac, F).ravel()
         # motor/joint friction feed-forward (viscous + smoothed Coulomb)
         dq = state.dq
@@ -389,6 +415,34 @@ class LocomotionController:
         kd = np.repeat(np.where(stance, c.stance_kd, 0.0), 3) if c.stance_kd > 0.0 else self._zeros12
         z = self._zeros12
         return LowCmd(q=z, dq=z, kp=z, kd=kd, tau=self.tau)
+
+    def _check_leg_contact(self, state: LowState, swing: np.ndarray) -> None:
+        """A swing leg that needs far more horizontal force than its free swing does is pushing against
+        something (a wall, a chair leg): flag it and back off, away from where the leg was blocked."""
+        c = self.cfg
+        if not c.leg_contact_detect:
+            self.leg_contact[:] = False
+            return
+        s = self.gait.swing_progress()
+        judged = swing & (s > c.leg_contact_phase[0]) & (s < c.leg_contact_phase[1]) & \
+            ~np.asarray(state.foot_contact, bool)
+        over = judged & (self.swing_effort > c.leg_contact_force)
+        self._leg_count = np.where(over, self._leg_count + 1, 0)
+        hit = self._leg_count >= c.leg_contact_ticks
+        new = hit & ~self.leg_contact
+        self.leg_contact = hit
+        if new.any():
+            self.leg_contacts += int(new.sum())
+            push = self._swing_force[new].sum(axis=0)  # the leg was pulled toward the obstacle
+            n = float(np.hypot(push[0], push[1]))
+            if n > 1e-6:
+                self._backoff_v = -push / n * c.leg_contact_backoff_speed
+                self._backoff_until = state.time + c.leg_contact_backoff_s
+
+    @property
+    def backing_off(self) -> bool:
+        """Backing away from where a leg touched something (``leg_contact_backoff_s`` after the touch)."""
+        return self._t_now < self._backoff_until
 
     def _update_footholds(self, est: BaseEstimate, v_des: np.ndarray, wz: float, swinging: np.ndarray) -> None:
         """Raibert footholds (world) for the swing legs: hip at touchdown + T_st/2 v + k (v - v_des) + h/g v x w."""

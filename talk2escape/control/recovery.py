@@ -29,8 +29,10 @@ BELLY_PITCH = 0.6  # rad
 BACK_THIGH, BACK_THIGH_REAR, BACK_CALF, BACK_TIP_HIP = 3.4, 3.4, -0.9, 1.0
 SIDE_PUSH_HIP, SIDE_CATCH_HIP, SIDE_THIGH, SIDE_CALF = 1.0, 0.5, 0.9, -1.0
 WIDE_HIP = 0.4
-MOVE_S = 0.8  # s per roll move (min-jerk over the first half, then hold)
-FOLD_S = 0.5  # s per fold move
+BACK_PLANT_S = 0.6  # s to swing the legs over the back (min-jerk over the first half of each move, then hold)
+BACK_TIP_S = 0.8  # s to lever the trunk over
+SIDE_S = 0.8  # s of the push from a side
+FOLD_S = 0.3  # s per fold move
 
 _RIGHT = np.array([True, False, True, False])  # FR, FL, RR, RL
 _OUTWARD = np.where(_RIGHT, -1.0, 1.0)  # hip sign that moves a foot away from the body
@@ -53,8 +55,8 @@ def next_moves(roll: float, pitch: float) -> tuple[str, list[tuple[np.ndarray, f
         return "fold", [(wide, FOLD_S), (go2.LIE_Q.copy(), FOLD_S)]
     if abs(roll) > BACK_ROLL:
         thigh = np.array([BACK_THIGH, BACK_THIGH, BACK_THIGH_REAR, BACK_THIGH_REAR])
-        return "roll_from_back", [(_legs(0.0, thigh, BACK_CALF), MOVE_S),
-                                  (_legs(side * BACK_TIP_HIP, thigh, BACK_CALF), MOVE_S)]
+        return "roll_from_back", [(_legs(0.0, thigh, BACK_CALF), BACK_PLANT_S),
+                                  (_legs(side * BACK_TIP_HIP, thigh, BACK_CALF), BACK_TIP_S)]
     lower = _RIGHT if roll > 0.0 else ~_RIGHT
     hips = _OUTWARD * np.where(lower, SIDE_PUSH_HIP, SIDE_CATCH_HIP)
-    return "roll_from_side", [(_legs(hips, SIDE_THIGH, SIDE_CALF), MOVE_S)]
+    return "roll_from_side", [(_legs(hips, SIDE_THIGH, SIDE_CALF), SIDE_S)]
