@@ -317,3 +317,7 @@ def test_recovery_is_off_unless_asked_for():
     assert ctrl.mode == "fallen" and ctrl.falls == 1 and ctrl.recoveries == 0
     cmd = ctrl.update(sim.read_state())
     assert np.all(cmd.kp == 0.0) and np.all(cmd.tau == 0.0)  # damping only
+    ctrl.recover()  # asked for explicitly (the sport API's RecoveryStand): it gets up after all
+    _run(sim, ctrl, 10.0)
+    assert ctrl.mode == "balance" and ctrl.recoveries == 1
+    assert sim.ground_truth().pos[2] > 0.22

@@ -85,6 +85,8 @@ class LocomotionController:
         self.swing_kd = np.asarray(cfg.swing_kd, float)
         self.mode = "init"
         self.command = np.zeros(3)  # vx, vy (body frame), wz
+        # trunk attitude held while balancing (roll, pitch, yaw offset), rad: the sport API's Euler
+        self.orientation_offset = np.zeros(3)
         self.command_smooth = np.zeros(3)
         self.gait_request = "auto"
         self.estimate: BaseEstimate | None = None
@@ -165,6 +167,18 @@ class LocomotionController:
         """A stance foot slipped within the last ``slip_hold_s``: the MPC assumes ``slip_mu``; slow down."""
         return self.slip.slipping
 
+    def recover(self) -> None:
+        """The recovery stand now, from whatever pose (on the back, a side, the belly): roll over, fold the
+        legs, stand up, balance. What ``fall_recovery`` does by itself after a fall; this is the explicit
+        request (the Go2 sport API's RecoveryStand)."""
+        if self.mode in ("balance", "stand_up", "stand_up_pending", "recovering"):
+            return
+        self.recovery_failed = False
+        self._roll_moves = 0
+        self._moves = []
+        self.recovery_phase = "start"
+        self.mode = "recover_pending"
+
     def stop(self) -> None:
         """Zero velocity command; the auto gait settles into standing."""
         self.set_command(0.0, 0.0, 0.0)
@@ -185,6 +199,8 @@ class LocomotionController:
             self._enter("balance" if standing else "passive", state)
         if self.mode == "stand_up_pending":
             self._enter("stand_up", state)
+        if self.mode == "recover_pending":
+            self._enter("recovering", state)
         if self.mode in ("balance", "stand_up") and (max(abs(est.rpy[0]), abs(est.rpy[1])) > self.cfg.fall_angle
                                                      or self._sunk(state, legs, est)):
             self.falls += 1
@@ -487,7 +503,9 @@ class LocomotionController:
         vxw = np.cos(yaw_steps) * vx - np.sin(yaw_steps) * vy
         vyw = np.sin(yaw_steps) * vx + np.cos(yaw_steps) * vy
         x_ref = np.zeros((N, 12))
-        x_ref[:, 2] = yaw_ref
+        x_ref[:, 0] = self.orientation_offset[0]
+        x_ref[:, 1] = self.orientation_offset[1]
+        x_ref[:, 2] = yaw_ref + self.orientation_offset[2]
         x_ref[:, 3] = self._p_des[0] + np.cumsum(vxw) * h
         x_ref[:, 4] = self._p_des[1] + np.cumsum(vyw) * h
         x_ref[:, 5] = c.body_height
