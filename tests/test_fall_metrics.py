@@ -1,0 +1,52 @@
+"""The episode runner's fall bookkeeping (issue 11): falls, recoveries, time lost, and when a fall ends it."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from talk2escape.runner.episode import FALL_GIVE_UP_S, EpisodeRunner
+
+
+def _runner(recovery: bool):
+    loco = SimpleNamespace(mode="balance", fall_recovery=recovery, recovery_failed=False, command=np.zeros(3))
+    tracker = SimpleNamespace(status=SimpleNamespace(value="active"), obstacle_distance=1.0)
+    r = SimpleNamespace(stack=SimpleNamespace(loco=loco, tracker=tracker), fell=False, fall_info=None, falls=0,
+                        recoveries=0, fall_time_lost=0.0, fall_log=[], _down_since=None)
+    return r, loco
+
+
+def _gt(z: float, roll: float = 0.0):
+    return SimpleNamespace(pos=np.array([0.0, 0.0, z]), rpy=np.array([roll, 0.0, 0.0]))
+
+
+def test_a_recovered_fall_is_counted_and_the_episode_goes_on():
+    r, loco = _runner(recovery=True)
+    EpisodeRunner._watch_falls(r, 1.0, _gt(0.27))
+    assert r.falls == 0
+    loco.mode = "fallen"
+    EpisodeRunner._watch_falls(r, 2.0, _gt(0.06, roll=3.1))
+    loco.mode = "stand_up"
+    EpisodeRunner._watch_falls(r, 6.0, _gt(0.2))  # upright again but not balancing yet
+    assert r.falls == 1 and r.recoveries == 0 and not r.fell
+    loco.mode = "balance"
+    EpisodeRunner._watch_falls(r, 6.5, _gt(0.26))
+    assert r.recoveries == 1 and not r.fell and abs(r.fall_time_lost - 4.5) < 1e-9
+    assert r.fall_log[0]["recovered"] and r.fall_info["time"] == 2.0
+
+
+def test_a_fall_ends_the_episode_without_recovery_or_when_it_fails_or_lasts():
+    r, _ = _runner(recovery=False)
+    EpisodeRunner._watch_falls(r, 2.0, _gt(0.06, roll=3.1))
+    assert r.fell and r.falls == 1
+    r, loco = _runner(recovery=True)
+    EpisodeRunner._watch_falls(r, 2.0, _gt(0.06, roll=3.1))
+    assert not r.fell
+    loco.recovery_failed = True
+    EpisodeRunner._watch_falls(r, 9.0, _gt(0.06, roll=3.1))
+    assert r.fell and r.recoveries == 0
+    r, loco = _runner(recovery=True)
+    EpisodeRunner._watch_falls(r, 2.0, _gt(0.06, roll=3.1))
+    EpisodeRunner._watch_falls(r, 2.0 + FALL_GIVE_UP_S + 0.1, _gt(0.06, roll=3.1))
+    assert r.fell
