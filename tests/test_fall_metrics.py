@@ -50,3 +50,13 @@ def test_a_fall_ends_the_episode_without_recovery_or_when_it_fails_or_lasts():
     EpisodeRunner._watch_falls(r, 2.0, _gt(0.06, roll=3.1))
     EpisodeRunner._watch_falls(r, 2.0 + FALL_GIVE_UP_S + 0.1, _gt(0.06, roll=3.1))
     assert r.fell
+
+
+def test_the_loops_fall_check_fires_only_for_a_fall_that_ends_the_episode():
+    r, loco = _runner(recovery=True)
+    r.robot = SimpleNamespace(time=2.0, ground_truth=lambda: _gt(0.06, roll=3.1))
+    r._watch_falls = lambda t, gt: EpisodeRunner._watch_falls(r, t, gt)
+    assert EpisodeRunner._fall_check(r) is None  # down, but getting up: the episode goes on
+    loco.recovery_failed = True
+    info = EpisodeRunner._fall_check(r)
+    assert info is not None and info["time"] == 2.0 and r.fell
