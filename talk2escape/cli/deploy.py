@@ -40,8 +40,6 @@ def deploy(
                               "oracle (straight-line hint from the estimate; needs --goal)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Run folder (default runs/<time>_deploy_<trigger>)."),
     json_: bool = typer.Option(False, "--json", help="Print steps, stop_called, exit_reason, run_dir as JSON."),
-    auto_recover: bool = typer.Option(False, "--auto-recover", help="After a fall, let the controller roll the "
-                                      "robot over and stand it up again (off: it stays damped on the floor)."),
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
 ) -> None:
@@ -53,8 +51,7 @@ def deploy(
     from talk2escape.runner.deploy import DeployError, Deployment, PreflightError
 
     cfg = build_config(config, set_, **{"deploy.mode": mode, "mllm.backend": mllm, "navigation.agent": agent,
-                                        "dialogue.trigger": trigger, "navigation.max_steps": max_steps,
-                                        "locomotion.fall_recovery": True if auto_recover else None})
+                                        "dialogue.trigger": trigger, "navigation.max_steps": max_steps})
     goal_xy = _parse_goal(goal)
     run_dir = out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}_deploy_{cfg.dialogue.trigger}"
     human = None
