@@ -128,7 +128,7 @@ class LocomotionConfig(_Section):
                                "foot (leg kinematics) for fall_height_s has fallen too (0: off)")
     fall_height_s: float = Field(0.3, gt=0.0)
     # fall recovery (control/recovery.py). None: the caller decides (the simulated episode and benches
-    # turn it on; `t2e deploy` only with --auto-recover); True/False: always / never.
+    # turn it on; `t2e deploy` and `t2e sim serve` leave it off); True/False: always / never.
     fall_recovery: bool | None = None
     recovery_damping_s: float = Field(0.3, ge=0.0, description="s of joint damping after a fall before recovering")
     recovery_settle_rate: float = Field(0.5, gt=0.0, description="rad/s of trunk rotation below which it lies still")
