@@ -65,6 +65,22 @@ class SimConfig(_Section):
     gravity: float = 9.81
 
 
+class MjxConfig(_Section):
+    """The batched GPU backend (MuJoCo MJX + the controller in JAX; talk2escape.control.jax_locomotion).
+
+    The MJX scene is the built-in Go2 with its payload on flat ground with only the four foot spheres
+    colliding; the solver settings below were chosen by measurement (docs/mjx.md).
+    """
+
+    solver: Literal["newton", "cg"] = "newton"
+    iterations: int = Field(2, ge=1, le=100, description="constraint-solver iterations per physics step")
+    ls_iterations: int = Field(4, ge=1, le=50, description="line-search iterations per solver iteration")
+    cone: Literal["pyramidal", "elliptic"] = "pyramidal"
+    qp_iterations: int = Field(40, ge=5, le=500, description="fixed ADMM iterations per batched MPC solve")
+    qp_rho: float = Field(0.001, gt=0.0, description="ADMM penalty on the scaled problem (measured: docs/mjx.md)")
+    contact_threshold: float = Field(8.0, ge=0.0, description="N of foot normal force that counts as contact")
+
+
 class LocomotionConfig(_Section):
     """Convex-MPC trot controller (talk2escape.control; see docs/locomotion.md for tuning)."""
 
@@ -365,9 +381,6 @@ class BridgeConfig(_Section):
     servo_rate_hz: float = Field(100.0, gt=0.0, description="payload servo state rate")
     damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the sport service's Damp (joint damping)")
     stand_down_time: float = Field(1.2, gt=0.0, description="s of the StandDown joint interpolation")
-    lowcmd_grace_s: float = Field(0.0015, ge=0.0, le=0.002, description="s past its start a physics step waits "
-                                  "for the rt/lowcmd answering the last rt/lowstate (real motors apply a command "
-                                  "within microseconds of its arrival; a 2 ms physics step cannot, so it waits)")
     spin_s: float = Field(0.0003, ge=0.0, description="s of busy wait before each tick's deadline (sleep overshoot)")
     motor_ambient_c: float = Field(32.0, description="deg C of an idle motor")
     motor_heating_c_per_nm2: float = Field(0.03, ge=0.0, description="steady-state deg C per (N m)^2 of torque")
@@ -402,7 +415,8 @@ class DeployConfig(_Section):
     max_estimate_speed: float = Field(3.0, gt=0.0, description="m/s of the estimated base beyond which the estimator "
                                       "counts as diverged")
     damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the watchdog's joint damping (kp 0)")
-    sport_move_hz: float = Field(20.0, gt=0.0, description="rate of SportClient.Move calls in sport mode")
+    sport_move_hz: float = Field(50.0, gt=0.0, description="rate of SportClient.Move calls (both modes drive a sport "
+                                 "service: the Go2's own, or our controller process)")
     release_timeout_s: float = Field(10.0, gt=0.0, description="s to release the sport service before giving up")
     stand_up_timeout_s: float = Field(6.0, gt=0.0, description="s for the stand-up before the run is refused")
     payload_timeout_s: float = Field(3.0, gt=0.0, description="s to wait for the payload topics")
@@ -427,7 +441,6 @@ class PayloadConfig(_Section):
     clock: Literal["lowstate", "host"] = Field(
         "lowstate", description="stamps from the robot's rt/lowstate tick, or the onboard computer's clock")
     tick_s: float = Field(0.001, gt=0.0, description="s per LowState tick (the robot clock)")
-    client_timeout_s: float = Field(2.0, gt=0.0, description="deployment side: longest wait for a payload topic")
 
 
 class RunConfig(_Section):
@@ -447,6 +460,7 @@ class RunConfig(_Section):
     bridge: BridgeConfig = BridgeConfig()
     deploy: DeployConfig = DeployConfig()
     payload: PayloadConfig = PayloadConfig()
+    mjx: MjxConfig = MjxConfig()
 
     # ---- persistence -------------------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:

@@ -5,6 +5,7 @@
     python tests/payload_peers.py client DOMAIN OUT.json       # a PayloadClient: servo to 90 deg, grab frames
     python tests/payload_peers.py subscribe DOMAIN SECONDS     # subscribe, then idle (to be suspended)
     python tests/payload_peers.py wait DOMAIN TIMEOUT          # only wait_ready, print the error
+    python tests/payload_peers.py cli payload serve ...        # `t2e`, with FakeRealSense for the camera
 
 The server records what it rendered (stamp, depth median, intrinsics, labels) per published frame, so
 the test compares the client's frames against the server's own renders, matched by stamp.
@@ -12,6 +13,7 @@ the test compares the client's frames against the server's own renders, matched 
 
 from __future__ import annotations
 
+import faulthandler
 import json
 import math
 import signal
@@ -38,10 +40,38 @@ def _frame_summary(frame) -> dict:
             "rgb_mean": float(frame.rgb.mean()), "dropped": frame.dropped}
 
 
+class SimPayload:
+    """SimGo2's payload ports next to a physics thread: servo calls under the physics lock; a frame is
+    rendered from a copy of MjData taken under the lock (on a shallow twin of the SimGo2 sharing its
+    model), so rendering never holds the lock. (`t2e sim serve` renders in a child process instead.)"""
+
+    def __init__(self, sim, lock: threading.Lock):
+        import copy
+
+        import mujoco
+
+        self.sim, self.lock, self._mujoco = sim, lock, mujoco
+        self._twin = copy.copy(sim)
+        self._twin.data = mujoco.MjData(sim.model)
+        self._twin._renderer = None  # its own renderer, made in the thread that grabs frames
+
+    def command_servo(self, angle: float) -> None:
+        with self.lock:
+            self.sim.command_servo(angle)
+
+    def read_servo(self):
+        with self.lock:
+            return self.sim.read_servo()
+
+    def grab_frame(self):
+        with self.lock:
+            self._mujoco.mj_copyData(self._twin.data, self.sim.model, self.sim.data)
+        return self._twin.grab_frame()
+
+
 def server(domain: int, record_path: str) -> None:
     from talk2escape.robot.payload_dds import PayloadServer
     from talk2escape.robot.sim import SimGo2
-    from talk2escape.robot.sim_payload import SimPayload
 
     _init(domain)
     sim = SimGo2()  # default RunConfig: standing start, holding its stand (no controller needed)
@@ -72,6 +102,7 @@ def server(domain: int, record_path: str) -> None:
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda *_: stop.set())
     print("ready", flush=True)
+    faulthandler.cancel_dump_traceback_later()
     while not stop.is_set():
         stop.wait(0.1)
     srv.stop()
@@ -81,7 +112,7 @@ def server(domain: int, record_path: str) -> None:
 class FakeRealSense:
     """Stands in for RealSenseCamera (no device here): a fixed scene, depth in metres, colour intrinsics."""
 
-    def __init__(self, width: int = 64, height: int = 48):
+    def __init__(self, width: int = 64, height: int = 48, fps: int = 30, serial=None, **_):
         from talk2escape.robot.interface import CameraIntrinsics
 
         self.intrinsics = CameraIntrinsics(width, height, 60.5, 60.25, 31.5, 23.5)
@@ -101,7 +132,7 @@ class FakeRealSense:
 def hwserver(domain: int, record_path: str) -> None:
     """HardwarePayload (a Dynamixel emulated on a pty + FakeRealSense) stamped by LowStateClock, behind a
     PayloadServer; a LowState_ publisher in this process stands in for the robot's motion board."""
-    from dynamixel_emulator import EmulatedXM430
+    import dynamixel_emulator
     from unitree_sdk2py.core.channel import ChannelPublisher
     from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowState_
     from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowState_
@@ -109,6 +140,7 @@ def hwserver(domain: int, record_path: str) -> None:
     from talk2escape.robot.payload_dds import LowStateClock, PayloadServer
     from talk2escape.robot.payload_hw import DynamixelServo, HardwarePayload
 
+    emulator, port = dynamixel_emulator.spawn(servo_id=1)  # before DDS starts its threads
     _init(domain)
     stop = threading.Event()
     pub = ChannelPublisher("rt/lowstate", LowState_)
@@ -121,9 +153,8 @@ def hwserver(domain: int, record_path: str) -> None:
             pub.Write(msg)
             stop.wait(0.01)
 
-    threading.Thread(target=motion_board, daemon=True).start()
-    emu = EmulatedXM430(servo_id=1)
-    clock = LowStateClock(tick_s=0.001)
+    board = threading.Thread(target=motion_board, daemon=True)
+    board.start()
     record = open(record_path, "w")
 
     class Recording(HardwarePayload):
@@ -133,17 +164,24 @@ def hwserver(domain: int, record_path: str) -> None:
             record.flush()
             return frame
 
-    payload = Recording(DynamixelServo(emu.port, 57600, 1), FakeRealSense(), clock)
-    srv = PayloadServer(payload, clock, frame_rate_hz=10, servo_rate_hz=100).start()
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, lambda *_: stop.set())
-    print("ready", flush=True)
-    while not stop.is_set():
-        stop.wait(0.1)
-    srv.stop()
-    payload.close()
-    emu.close()
-    print(json.dumps({"stats": srv.stats.__dict__}), flush=True)
+    try:  # whatever happens, stop the publisher thread before the interpreter tears DDS down
+        clock = LowStateClock(tick_s=0.001)
+        payload = Recording(DynamixelServo(port, 57600, 1), FakeRealSense(), clock)
+        srv = PayloadServer(payload, clock, frame_rate_hz=10, servo_rate_hz=100).start()
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, lambda *_: stop.set())
+        print("ready", flush=True)
+        faulthandler.cancel_dump_traceback_later()
+        while not stop.is_set():
+            stop.wait(0.1)
+        srv.stop()
+        payload.close()
+        print(json.dumps({"stats": srv.stats.__dict__}), flush=True)
+    finally:
+        stop.set()
+        board.join(2.0)
+        emulator.stdin.close()
+        emulator.wait(10)
 
 
 def client(domain: int, out_path: str) -> None:
@@ -188,6 +226,7 @@ def subscribe(domain: int, seconds: str) -> None:
     c = PayloadClient(timeout_s=10.0)
     c.wait_ready(timeout=30.0)
     print("subscribed", flush=True)
+    faulthandler.cancel_dump_traceback_later()
     time.sleep(float(seconds))
 
 
@@ -205,7 +244,22 @@ def wait(domain: int, timeout: float) -> None:
     print(json.dumps({"error": None, "elapsed_s": time.monotonic() - t0}))
 
 
+def cli(args: list[str]) -> None:
+    """The real `t2e` command line with FakeRealSense in place of the RealSense driver (no device here)."""
+    from talk2escape.cli.main import app
+    from talk2escape.robot import payload_hw
+
+    payload_hw.RealSenseCamera = FakeRealSense
+    app(args)
+
+
 if __name__ == "__main__":
+    # a peer stuck before it is ready (or a client stuck anywhere) prints every thread's stack and exits
+    faulthandler.dump_traceback_later(90, exit=True)
+    if sys.argv[1] == "cli":
+        faulthandler.cancel_dump_traceback_later()
+        cli(sys.argv[2:])
+        sys.exit(0)
     role, domain, arg = sys.argv[1], int(sys.argv[2]), sys.argv[3]
     {"server": server, "hwserver": hwserver, "client": client, "subscribe": subscribe,
      "wait": lambda d, a: wait(d, float(a))}[role](domain, arg)

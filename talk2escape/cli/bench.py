@@ -126,3 +126,96 @@ def goto(
         print_json({k: v for k, v in result.items() if k != "per_target"})
     else:
         typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("mjx")
+def mjx_bench(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    batch: Optional[int] = typer.Option(None, "--batch", help="Robots in one batch (default: 4096 on a GPU, 4 on CPU)."),
+    seconds: Optional[float] = typer.Option(None, "--seconds",
+                                            help="Simulated seconds of the profile (default: all 18 on a GPU, 3 on CPU)."),
+    cpu_reference: bool = typer.Option(True, "--cpu-reference/--no-cpu-reference",
+                                       help="Also run the CPU controller (speed and equivalence)."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """The JAX controller on MuJoCo MJX, batched, vs the CPU controller: throughput and equivalence."""
+    try:
+        import jax
+        from mujoco import mjx  # noqa: F401
+    except ImportError as exc:
+        typer.echo(f"bench mjx: needs the 'mjx' extra (pip install '.[mjx]'): {exc}", err=True)
+        raise typer.Exit(2)
+    from talk2escape.bench.mjx import run_mjx_bench
+
+    gpu = jax.devices()[0].platform != "cpu"
+    batch = batch if batch is not None else (4096 if gpu else 4)
+    seconds = seconds if seconds is not None else (18.0 if gpu else 3.0)
+    try:
+        result = run_mjx_bench(build_config(config, set_), batch=batch, seconds=seconds, cpu_reference=cpu_reference)
+    except ValueError as exc:
+        typer.echo(f"bench mjx: {exc}", err=True)
+        raise typer.Exit(2)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("mjx-tune")
+def mjx_tune(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    population: int = typer.Option(16, help="Parameter sets per generation."),
+    seeds: int = typer.Option(64, help="Disturbance seeds per parameter set (robots = population x seeds)."),
+    generations: int = typer.Option(8, help="CMA-ES generations (one batched rollout each)."),
+    cpu: bool = typer.Option(True, "--cpu/--no-cpu", help="Re-score default and best on the CPU controller."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """CMA-ES over the example locomotion space, each generation one MJX rollout (the mjx backend of tuning)."""
+    try:
+        import jax  # noqa: F401
+        from mujoco import mjx  # noqa: F401
+    except ImportError as exc:
+        typer.echo(f"bench mjx-tune: needs the 'mjx' extra (pip install '.[mjx]'): {exc}", err=True)
+        raise typer.Exit(2)
+    from talk2escape.runner.mjx_population import run_population_search
+
+    if population < 2 or seeds < 1 or generations < 1:
+        raise typer.BadParameter("--population >= 2, --seeds >= 1, --generations >= 1")
+    result = run_population_search(build_config(config, set_), population, seeds, generations, cpu=cpu)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("bridge")
+def bridge(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    domain_id: int = typer.Option(201, "--domain-id", help="DDS domain on lo for the run."),
+    roundtrips: int = typer.Option(2000, help="LowCmd -> LowState round trips to time."),
+    seconds: float = typer.Option(3.0, help="Seconds of rt/lowstate counting."),
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """`t2e sim serve` from a client on loopback: rt/lowstate rate, LowCmd->LowState round trip, real-time
+    factor while serving, sport Move tracking (ground truth)."""
+    from talk2escape.bench.bridge import run_bridge_bench
+
+    extra = [a for s in (set_ or []) for a in ("--set", s)]
+    result = run_bridge_bench(domain_id, rate_window_s=seconds, roundtrips=roundtrips, bridge_args=extra)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("deploy")
+def deploy_bench(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    domain_id: int = typer.Option(202, "--domain-id", help="DDS domain on lo for the run."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Folder for the run folder."),
+    fault: bool = typer.Option(False, "--fault", help="The bridge stops publishing rt/lowstate 8 s after our "
+                               "controller takes over: the watchdog must damp."),
+    max_steps: int = typer.Option(4, "--max-steps"),
+) -> None:
+    """`t2e deploy --trigger repeat --mllm offline` against `t2e sim serve`, judged by the bridge's ground truth:
+    did the robot walk to the waypoints it chose."""
+    from talk2escape.bench.bridge import run_deploy_bench
+
+    bridge_args = ["--set", "bridge.frame_rate_hz=2"] + (["--set", "bridge.stop_lowstate_after_s=8"] if fault else [])
+    deploy_args = ["--instruction", "Walk forward to the table and stop.", "--trigger", "repeat", "--mllm", "offline",
+                   "--max-steps", str(max_steps), "--set", "navigation.depth_odometry=false"]
+    result = run_deploy_bench(domain_id, out, deploy_args, bridge_args)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))

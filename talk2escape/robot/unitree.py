@@ -159,13 +159,16 @@ class UnitreeGo2:
         from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowState_, SportModeState_
 
         self.stats = LoopStats()
-        self._state = LatestSample(TOPIC_LOWSTATE, LowState_, self._decode_checked)
+        # the states of a late tick are queued, so a controller can be fed every one in order (its gait,
+        # estimator and ramps count time in ticks)
+        self._state = LatestSample(TOPIC_LOWSTATE, LowState_, self._decode_checked, keep=16)
         self._sport_state = LatestSample(TOPIC_SPORTMODESTATE, SportModeState_,
                                          lambda b: decode_sportmodestate(SPORT_MODE_STATE_WIRE.from_bytes(b)))
         self._writer: RawWriter | None = None  # created only once low-level control starts
         self._lock = threading.Lock()
         self.tripped: str | None = None
         self.trip_state_age_ms: float | None = None
+        self.external_trip = None  # () -> cause | None: another watchdog's verdict (the controller process)
         self._deadline: float | None = None
         self._read_count = 0
         self._read_tick: int | None = None
@@ -229,6 +232,20 @@ class UnitreeGo2:
         self._read_tick = d.tick
         return _lowstate(d)
 
+    def read_states(self) -> list[LowState]:
+        """Every state since the last call, oldest first (at least the newest): a controller that runs
+        once per state catches up on the ones that came while it was busy."""
+        if self.tripped is not None:
+            raise SafetyStop(self.tripped)
+        pending = self._state.take_pending()
+        last_tick = self._read_tick
+        states = [d for d in pending if last_tick is None or d.tick > last_tick]
+        if not states:
+            return [self.read_state()]
+        self._read_count = self._state.count
+        self._read_tick = states[-1].tick
+        return [_lowstate(d) for d in states]
+
     def write_command(self, cmd: LowCmd | None) -> None:
         if cmd is None or not self.lowlevel:
             return  # sport mode: the robot's own controller drives the motors
@@ -265,6 +282,9 @@ class UnitreeGo2:
         want = (self._read_tick + self._tick_ms) if self._read_tick is not None else None
         while True:
             if not self._state.wait_newer(self._read_count, self.dt):
+                cause = self.external_trip() if self.external_trip is not None else None
+                if cause is not None and self.tripped is None:
+                    self.trip(cause)  # the controller next to the motors has judged already
                 if self.tripped is not None:
                     raise SafetyStop(self.tripped)
                 if self.state_age() > self.stale_limit_s + 0.05 and not self.watchdog.armed.is_set():
