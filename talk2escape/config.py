@@ -140,15 +140,54 @@ class LocomotionConfig(_Section):
     touchdown_speed: float = Field(0.3, ge=0.0, description="m/s, a late foot keeps reaching down this fast")
     late_contact_phase: float = Field(0.25, ge=0.0, le=1.0,
                                       description="stance share after which a foot is loaded even without contact")
+    # a leg touching an obstacle: unexpected swing-leg effort (feedback force beyond the free swing)
+    leg_contact_detect: bool = False  # experimental, not validated yet (docs/locomotion.md)
+    leg_contact_force: float = Field(120.0, gt=0.0, description="N of horizontal swing feedback force that means "
+                                     "the leg is pushing against something")
+    leg_contact_ticks: int = Field(8, ge=1, description="500 Hz ticks in a row above leg_contact_force")
+    leg_contact_phase: tuple[float, float] = (0.15, 0.85)  # swing share judged (not liftoff or touchdown)
+    leg_contact_backoff_speed: float = Field(0.15, ge=0.0, description="m/s away from the touched obstacle")
+    leg_contact_backoff_s: float = Field(0.6, ge=0.0, description="s of backing off after a touch")
     # stand up / safety
     stand_up_time: float = Field(1.2, gt=0.0, description="s, lying -> standing joint interpolation")
     stand_up_kp: float = Field(60.0, gt=0.0)
     stand_up_kd: float = Field(2.0, ge=0.0)
     fall_angle: float = Field(1.0, gt=0.0, description="rad of roll/pitch beyond which the legs go limp-damped")
+    fall_height: float = Field(0.14, ge=0.0, description="m; a balancing trunk lower than this over its lowest "
+                               "foot (leg kinematics) for fall_height_s has fallen too (0: off)")
+    fall_height_s: float = Field(0.3, gt=0.0)
+    # fall recovery (control/recovery.py). None: the caller decides (the simulated episode and benches
+    # turn it on; `t2e deploy` and `t2e sim serve` leave it off); True/False: always / never.
+    fall_recovery: bool | None = None
+    recovery_damping_s: float = Field(0.3, ge=0.0, description="s of joint damping after a fall before recovering")
+    recovery_settle_rate: float = Field(0.5, gt=0.0, description="rad/s of trunk rotation below which it lies still")
+    recovery_settle_max_s: float = Field(0.3, ge=0.0, description="s the recovery waits for it to lie still per move")
+    recovery_kp: float = Field(50.0, gt=0.0, description="joint PD stiffness of the recovery moves")
+    recovery_kd: float = Field(2.0, ge=0.0)
+    recovery_stand_up_time: float = Field(0.8, gt=0.0, description="s of the stand-up that ends a recovery")
+    recovery_max_moves: int = Field(6, ge=1, description="roll moves before the recovery gives up (stays fallen)")
     # Kalman filter
     kf_accel_noise: float = Field(0.5, gt=0.0, description="m/s^2 IMU acceleration noise")
     kf_foot_vel_noise: float = Field(0.05, gt=0.0, description="m/s stance-foot velocity noise")
     kf_gain_freeze_tol: float = Field(1e-4, ge=0.0, description="reuse a converged Kalman gain (0: recompute every tick)")
+    kf_slip_gate: float = Field(0.25, ge=0.0, description="m/s; a stance foot faster than this over the ground "
+                                "(IMU-propagated base velocity) is down-weighted in the filter (0: off)")
+    kf_slip_noise: float = Field(1.0, gt=0.0, description="m/s, velocity noise of a down-weighted (slipping) foot")
+    # slip detection and reaction (control/slip.py)
+    slip_detect: bool = True
+    slip_speed: float = Field(0.2, gt=0.0, description="m/s of stance-foot speed over the ground that counts as a slip")
+    slip_min_stance_phase: float = Field(0.15, ge=0.0, lt=1.0, description="stance share before a foot is judged "
+                                         "(touchdown transients)")
+    slip_confirm_ticks: int = Field(3, ge=1, description="500 Hz ticks in a row a foot must slip")
+    slip_force_ratio: float = Field(0.35, ge=0.0, le=1.0, description="measured/planned normal force below which a "
+                                    "loaded foot is not bearing its share")
+    slip_min_planned_fz: float = Field(30.0, ge=0.0, description="N of planned normal force for the force test")
+    slip_mu: float = Field(0.2, gt=0.0, le=2.0, description="MPC friction coefficient right after a slip")
+    slip_hold_s: float = Field(1.5, ge=0.0, description="s the lowered friction (and the slipping flag) is held")
+    slip_mu_recover_rate: float = Field(0.1, gt=0.0, description="1/s, ramp of the MPC friction back to mu")
+    slip_speed_scale: float = Field(0.6, gt=0.0, le=1.0, description="command speed factor right after a slip")
+    slip_yaw_scale: float = Field(0.5, gt=0.0, le=1.0, description="command yaw-rate factor right after a slip")
+    slip_slow_tau: float = Field(0.5, gt=0.0, description="s, the slow-down relaxes back to 1 with this time constant")
 
 
 class WorldConfig(_Section):
@@ -286,6 +325,8 @@ class TrackerConfig(_Section):
     body_front: float = Field(0.33, ge=0.0, description="m from the base origin to the nose")
     obstacle_min_height: float = Field(0.05, description="m above the base frame's floor projection")
     obstacle_max_height: float = Field(0.6, description="m")
+    slip_speed_scale: float = Field(0.5, gt=0.0, le=1.0, description="speed and yaw-rate factor while the locomotion "
+                                    "controller reports slipping (a slippery stretch)")
 
 
 class OdometryConfig(_Section):

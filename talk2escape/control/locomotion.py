@@ -12,7 +12,10 @@ Usage (simulation or hardware alike)::
 
 Modes: ``passive`` (joint damping only, waiting for :meth:`stand_up`), ``stand_up`` (joint-space
 minimum-jerk interpolation from the current pose to ``go2.STAND_Q``), ``balance`` (convex MPC with
-the stand or trot gait) and ``fallen`` (joint damping after roll/pitch exceeded ``fall_angle``).
+the stand or trot gait), ``fallen`` (joint damping after roll/pitch exceeded ``fall_angle`` or the
+trunk sank below ``fall_height``) and, with :attr:`fall_recovery` on, ``recovering`` (the recovery
+stand of control/recovery.py: damping, roll onto the belly, fold the legs; then ``stand_up``). A
+recovery that runs out of moves leaves the controller ``fallen`` with :attr:`recovery_failed` set.
 
 In ``balance`` every leg is torque controlled: stance legs ``tau = g_leg(q) - J^T R^T f`` with the
 MPC's ground-reaction force ``f``; swing legs ``tau = g_leg(q) + J^T (Kp e + Kd de)`` along a
@@ -31,6 +34,8 @@ from talk2escape.control.estimation import BaseEstimate, make_estimator
 from talk2escape.control.gait import NOMINAL_FOOT_XY, GaitScheduler, min_jerk, swing_point
 from talk2escape.control.kinematics import GRAVITY, LegKinematics
 from talk2escape.control.mpc import ConvexMpc
+from talk2escape.control.recovery import BELLY_PITCH, BELLY_ROLL, next_moves
+from talk2escape.control.slip import SlipMonitor
 from talk2escape.robot import go2
 from talk2escape.robot.interface import LowCmd, LowState
 
@@ -71,8 +76,10 @@ class LocomotionController:
         self.gait = GaitScheduler(cfg.gait_period, "stand")
         self.estimator = make_estimator(cfg.estimator, dt, accel_noise=cfg.kf_accel_noise,
                                         foot_vel_noise=cfg.kf_foot_vel_noise,
-                                        freeze_tol=cfg.kf_gain_freeze_tol) if cfg.estimator == "kalman" \
-            else make_estimator(cfg.estimator, dt)
+                                        freeze_tol=cfg.kf_gain_freeze_tol, slip_gate=cfg.kf_slip_gate,
+                                        slip_noise=cfg.kf_slip_noise) if cfg.estimator == "kalman" \
+            else make_estimator(cfg.estimator, dt, slip_gate=cfg.kf_slip_gate)
+        self.slip = SlipMonitor(cfg, dt)
         self.ground_z = go2.FOOT_RADIUS  # foot-centre height of a foot on the ground (estimator frame)
         self.swing_kp = np.asarray(cfg.swing_kp, float)
         self.swing_kd = np.asarray(cfg.swing_kd, float)
@@ -106,6 +113,29 @@ class LocomotionController:
         self.accel_bias = np.zeros(3)  # disturbance observer: unmodelled trunk acceleration, world
         self._prev_vel: np.ndarray | None = None
         self._applied_accel = np.zeros(3)
+        # falls and the recovery stand
+        self.fall_recovery = bool(cfg.fall_recovery)  # None in the config: off unless the caller turns it on
+        self.falls = 0
+        self.recoveries = 0
+        self.recovery_failed = False
+        self.recovery_phase = ""
+        self._low_since: float | None = None
+        # leg touching an obstacle (unexpected swing effort) and the back-off
+        self.swing_effort = np.zeros(4)  # N, horizontal feedback force per swing leg
+        self.swing_error = np.zeros(4)  # m, horizontal swing tracking error per swing leg
+        self.leg_contact = np.zeros(4, bool)
+        self.leg_contacts = 0
+        self._swing_force = np.zeros((4, 2))
+        self._leg_count = np.zeros(4, int)
+        self._backoff_v = np.zeros(2)
+        self._backoff_until = -math.inf
+        self._t_now = 0.0
+        self._fall_t = 0.0
+        self._moves: list[tuple[np.ndarray, float]] = []
+        self._move_t0 = 0.0
+        self._move_q0 = np.zeros(12)
+        self._roll_moves = 0
+        self._recovering_stand = False
 
     # ---- commands ------------------------------------------------------------------------------
     def set_command(self, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0) -> None:
@@ -125,6 +155,29 @@ class LocomotionController:
         if self.mode in ("balance", "stand_up"):
             return
         self.mode = "stand_up_pending"
+
+    @property
+    def recovering(self) -> bool:
+        """Down and getting up again (damping before the recovery, the recovery stand, its stand-up)."""
+        return (self.mode == "fallen" and self.fall_recovery and not self.recovery_failed) or \
+            self.mode == "recovering" or self._recovering_stand
+
+    @property
+    def slipping(self) -> bool:
+        """A stance foot slipped within the last ``slip_hold_s``: the MPC assumes ``slip_mu``; slow down."""
+        return self.slip.slipping
+
+    def recover(self) -> None:
+        """The recovery stand now, from whatever pose (on the back, a side, the belly): roll over, fold the
+        legs, stand up, balance. What ``fall_recovery`` does by itself after a fall; this is the explicit
+        request (the Go2 sport API's RecoveryStand)."""
+        if self.mode in ("balance", "stand_up", "stand_up_pending", "recovering"):
+            return
+        self.recovery_failed = False
+        self._roll_moves = 0
+        self._moves = []
+        self.recovery_phase = "start"
+        self.mode = "recover_pending"
 
     def stop(self) -> None:
         """Zero velocity command; the auto gait settles into standing."""
@@ -146,8 +199,24 @@ class LocomotionController:
             self._enter("balance" if standing else "passive", state)
         if self.mode == "stand_up_pending":
             self._enter("stand_up", state)
-        if self.mode in ("balance", "stand_up") and max(abs(est.rpy[0]), abs(est.rpy[1])) > self.cfg.fall_angle:
+        if self.mode == "recover_pending":
+            self._enter("recovering", state)
+        if self.mode in ("balance", "stand_up") and (max(abs(est.rpy[0]), abs(est.rpy[1])) > self.cfg.fall_angle
+                                                     or self._sunk(state, legs, est)):
+            self.falls += 1
+            self._fall_t = state.time
+            self._recovering_stand = False
             self._enter("fallen", state)
+        if self.mode == "fallen" and self.fall_recovery and not self.recovery_failed:
+            still = float(np.linalg.norm(state.imu_gyro)) < self.cfg.recovery_settle_rate
+            waited = state.time - self._mode_t0 - self.cfg.recovery_damping_s
+            if waited >= 0.0 and (still or waited >= self.cfg.recovery_settle_max_s):
+                self._roll_moves = 0
+                self._moves = []
+                self.recovery_phase = "start"
+                self._enter("recovering", state)
+        if self.mode == "recovering":
+            return self._recover(state, est)
         if self.mode in ("passive", "fallen"):
             return LowCmd(kd=np.full(12, 1.0))
         if self.mode == "stand_up":
@@ -168,24 +237,92 @@ class LocomotionController:
             self._force_mpc = True
             self.accel_bias = np.zeros(3)
             self._prev_vel = None
+            self.slip.reset()
+
+    def _sunk(self, state: LowState, legs, est: BaseEstimate) -> bool:
+        """The trunk has sat down (a fall without much tilt): lower than fall_height over its lowest foot."""
+        c = self.cfg
+        if self.mode != "balance" or c.fall_height <= 0.0:
+            self._low_since = None
+            return False
+        height = -float(np.min((legs.foot_pos @ est.R.T)[:, 2]))
+        if height >= c.fall_height:
+            self._low_since = None
+            return False
+        if self._low_since is None:
+            self._low_since = state.time
+        return state.time - self._low_since >= c.fall_height_s
+
+    def _recover(self, state: LowState, est: BaseEstimate) -> LowCmd:
+        """The recovery stand, one joint-space move at a time (control/recovery.py)."""
+        c = self.cfg
+        if self.recovery_phase == "start":
+            self._hold_q = np.asarray(state.q, float).copy()
+            self._move_t0 = state.time
+            self.recovery_phase = "settle"
+        if self._moves and state.time - self._move_t0 >= self._moves[0][1]:
+            self._moves.pop(0)
+            self._move_t0 = state.time
+            self._move_q0 = np.asarray(state.q, float).copy()
+        if not self._moves:
+            # judge the pose only once the trunk has stopped rolling (or after recovery_settle_max_s)
+            still = float(np.linalg.norm(state.imu_gyro)) < c.recovery_settle_rate
+            if not still and state.time - self._move_t0 < c.recovery_settle_max_s:
+                return LowCmd(q=self._hold_q, kp=np.full(12, c.recovery_kp), kd=np.full(12, c.recovery_kd))
+            belly = abs(est.rpy[0]) <= BELLY_ROLL and abs(est.rpy[1]) <= BELLY_PITCH
+            if self.recovery_phase == "fold" and belly:  # folded on the belly: stand up from here
+                self._recovering_stand = True
+                # the tumble left the leg odometry's velocity and feet meaningless: restart it where it is
+                self.estimator.reset(pos=tuple(est.pos))
+                self._enter("stand_up", state)
+                return self._stand_up(state)
+            if self._roll_moves >= c.recovery_max_moves:
+                self.recovery_failed = True
+                self.recovery_phase = "failed"
+                self._enter("fallen", state)
+                return LowCmd(kd=np.full(12, 1.0))
+            self.recovery_phase, self._moves = next_moves(float(est.rpy[0]), float(est.rpy[1]))
+            self._roll_moves += self.recovery_phase != "fold"
+            self._move_t0 = state.time
+            self._move_q0 = np.asarray(state.q, float).copy()
+        target, seconds = self._moves[0]
+        s, _ = min_jerk((state.time - self._move_t0) / (0.5 * seconds))
+        q_des = self._move_q0 + (target - self._move_q0) * s
+        self._hold_q = target
+        return LowCmd(q=q_des, kp=np.full(12, c.recovery_kp), kd=np.full(12, c.recovery_kd))
 
     def _stand_up(self, state: LowState) -> LowCmd:
         c = self.cfg
         t = state.time - self._mode_t0
-        s, _ = min_jerk(t / c.stand_up_time)
+        t_up = c.recovery_stand_up_time if self._recovering_stand else c.stand_up_time
+        s, _ = min_jerk(t / t_up)
         q_des = self._q0 + (go2.STAND_Q - self._q0) * s
-        if t > c.stand_up_time + 0.3 and np.all(state.foot_contact):
+        if t > t_up + 0.3 and np.all(state.foot_contact):
+            if self._recovering_stand:
+                self._recovering_stand = False
+                self.recoveries += 1
+                self.recovery_phase = ""
             self._enter("balance", state)
         return LowCmd(q=q_des, kp=np.full(12, c.stand_up_kp), kd=np.full(12, c.stand_up_kd))
 
     # ---- balance: gait + MPC + leg control -------------------------------------------------------
     def _balance(self, state: LowState, legs, est: BaseEstimate) -> LowCmd:
         c, dt = self.cfg, self.dt
-        # command ramp (acceleration limits)
+        # slip check on the stance the estimator just used (the plan before this tick's advance)
+        stance_now = self.gait.contact() & self._prev_loaded & np.asarray(state.foot_contact, bool)
+        est_slip = getattr(self.estimator, "foot_vel_world", None)
+        if est_slip is not None:
+            self.slip.update(state.time, est_slip, stance_now, self.gait.stance_progress(), self.forces[:, 2],
+                             state.foot_force)
+        # command ramp (acceleration limits); slower right after a slip
         cs, cmd = self.command_smooth, self.command
-        for j, lim in ((0, c.lin_accel_limit), (1, c.lin_accel_limit), (2, c.yaw_accel_limit)):
+        self._t_now = state.time
+        if self.backing_off:  # a leg touched something: step away from it, the command waits
+            cmd = np.array([self._backoff_v[0], self._backoff_v[1], 0.0])
+        sl, sw = self.slip.speed_scale, self.slip.yaw_scale
+        for j, lim, scale in ((0, c.lin_accel_limit, sl), (1, c.lin_accel_limit, sl), (2, c.yaw_accel_limit, sw)):
             step = lim * dt
-            cs[j] += min(step, max(-step, cmd[j] - cs[j]))
+            cs[j] += min(step, max(-step, cmd[j] * scale - cs[j]))
         vx, vy, wz = float(cs[0]), float(cs[1]), float(cs[2])
         # gait selection
         moving_cmd = max(abs(cmd[0]), abs(cmd[1])) > 0.02 or abs(cmd[2]) > 0.05
@@ -271,6 +408,18 @@ class LocomotionController:
             p_b = (np.array(pts) - pos) @ R
             v_b = (np.array(vels) - vel) @ R - p_b @ Wt  # foot velocity relative to the rotating base
             F[idx] = self.swing_kp * (p_b - legs.foot_pos[idx]) + self.swing_kd * (v_b - legs.foot_vel[idx])
+            # unexpected joint torque on a swing leg: the feedback force beyond the model (gravity and the
+            # swing's feed-forward) that the joints have to produce, horizontal part, as a Cartesian force
+            e_xy = p_b[:, :2] - legs.foot_pos[idx, :2]
+            self.swing_error[:] = 0.0
+            self.swing_error[idx] = np.where(late[idx], 0.0, np.hypot(e_xy[:, 0], e_xy[:, 1]))
+            effort = np.hypot(F[idx, 0], F[idx, 1])
+            self.swing_effort[:] = 0.0
+            self.swing_effort[idx] = np.where(late[idx], 0.0, effort)
+            self._swing_force[idx] = F[idx, :2]
+        else:
+            self.swing_effort[:] = 0.0
+        self._check_leg_contact(state, swinging & ~(contact & ~loaded))
         board_kd = board_dq = None
         if c.swing_joint_damping and not stance.all():
             # J^T Kd (v_des - J dq) = K (dq_des - dq) with K = J^T Kd J: its diagonal runs on the motor
@@ -302,6 +451,34 @@ class LocomotionController:
         if board_kd is not None:
             return LowCmd(q=z, dq=board_dq, kp=z, kd=kd + board_kd, tau=self.tau)
         return LowCmd(q=z, dq=z, kp=z, kd=kd, tau=self.tau)
+
+    def _check_leg_contact(self, state: LowState, swing: np.ndarray) -> None:
+        """A swing leg that needs far more horizontal force than its free swing does is pushing against
+        something (a wall, a chair leg): flag it and back off, away from where the leg was blocked."""
+        c = self.cfg
+        if not c.leg_contact_detect:
+            self.leg_contact[:] = False
+            return
+        s = self.gait.swing_progress()
+        judged = swing & (s > c.leg_contact_phase[0]) & (s < c.leg_contact_phase[1]) & \
+            ~np.asarray(state.foot_contact, bool)
+        over = judged & (self.swing_effort > c.leg_contact_force)
+        self._leg_count = np.where(over, self._leg_count + 1, 0)
+        hit = self._leg_count >= c.leg_contact_ticks
+        new = hit & ~self.leg_contact
+        self.leg_contact = hit
+        if new.any():
+            self.leg_contacts += int(new.sum())
+            push = self._swing_force[new].sum(axis=0)  # the leg was pulled toward the obstacle
+            n = float(np.hypot(push[0], push[1]))
+            if n > 1e-6:
+                self._backoff_v = -push / n * c.leg_contact_backoff_speed
+                self._backoff_until = state.time + c.leg_contact_backoff_s
+
+    @property
+    def backing_off(self) -> bool:
+        """Backing away from where a leg touched something (``leg_contact_backoff_s`` after the touch)."""
+        return self._t_now < self._backoff_until
 
     def _update_footholds(self, est: BaseEstimate, v_des: np.ndarray, wz: float, swinging: np.ndarray) -> None:
         """Raibert footholds (world) for the swing legs: hip at touchdown + T_st/2 v + k (v - v_des) + h/g v x w."""
@@ -382,7 +559,7 @@ class LocomotionController:
         r = feet - com_w[:, None, :]
         sched = sched.copy()
         sched[0] &= loaded
-        sol = self.mpc.solve(x0, x_ref, r, sched, accel_bias=self.accel_bias,
+        sol = self.mpc.solve(x0, x_ref, r, sched, mu=self.slip.mu_feet, accel_bias=self.accel_bias,
                              shift=self._ticks_since_mpc >= self.cfg.mpc_every_ticks // 2)
         self.forces = sol.first.copy()
         self.mpc_status = sol.status

@@ -65,6 +65,12 @@ class SportService:
         self.state = "balance"
 
     def recovery_stand(self, t: float) -> None:
+        if self.ctrl.mode in ("fallen", "passive"):  # from whatever pose: roll over, fold, stand (issue 11)
+            self.ctrl.set_command(0.0, 0.0, 0.0)
+            self.ctrl.orientation_offset[:] = 0.0
+            self.ctrl.recover()
+            self.state = "balance"
+            return
         self.stand_up(t)
 
     def stand_down(self, t: float, q_now: np.ndarray) -> None:
@@ -110,7 +116,7 @@ class SportService:
         if self.state == "stand_down":
             return SPORT_MODE["lie_down"]
         m = self.ctrl.mode
-        if m in ("stand_up", "stand_up_pending"):
+        if m in ("stand_up", "stand_up_pending", "recovering", "recover_pending"):
             return SPORT_MODE["recovery_stand"]
         if m in ("passive", "fallen", "init"):
             return SPORT_MODE["damping"]

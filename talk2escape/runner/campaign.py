@@ -355,7 +355,9 @@ def summarize(out: Path, episodes: Sequence[Episode]) -> dict:
             entry["errors"] = ["not run"]
         failed.append(entry)
     summary = {"episodes": [r["episode_id"] for r in rows], "mean": aggregate(rows),
-               "falls": sum(bool(r.get("fell")) for r in rows), "failed": failed, "per_episode": rows}
+               "falls": sum(bool(r.get("fell")) for r in rows),  # episodes ended by a fall (not recovered)
+               "falls_total": sum(int(r.get("falls", int(bool(r.get("fell"))))) for r in rows),
+               "recoveries": sum(int(r.get("recoveries", 0)) for r in rows), "failed": failed, "per_episode": rows}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
 

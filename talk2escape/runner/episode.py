@@ -37,6 +37,7 @@ __all__ = ["EpisodeOutcome", "EpisodeRunner", "StepLog", "FALL_HEIGHT", "FALL_AN
 
 FALL_HEIGHT = 0.15
 FALL_ANGLE = 0.8
+FALL_GIVE_UP_S = 15.0  # s down (ground truth) after which a fall counts as not recovered
 
 
 @dataclass
@@ -60,6 +61,15 @@ class EpisodeRunner:
         self.start = Pose2D(float(start[0]), float(start[1]), float(episode.start_yaw))
         self.robot = SimGo2(cfg, world=self.world, start=self.start)
         self.stack = RobotStack(self.robot, cfg)
+        # falls (issue 11): every ground-truth fall is counted; one the controller gets up from lets the
+        # episode go on, one it cannot recover from ends it (the loop's fall check then fires)
+        if cfg.locomotion.fall_recovery is None:  # unset: in simulation the robot gets up again
+            self.stack.loco.fall_recovery = True
+        self.fell = False
+        self.fall_info: dict | None = None  # the first fall
+        self.falls, self.recoveries, self.fall_time_lost = 0, 0, 0.0
+        self.fall_log: list[dict] = []
+        self._down_since: float | None = None
         self.goal = np.asarray(episode.goal_ours[:2], float)
         self.geodesic = self.world.geodesic()
         self.offline = OfflineMllm()
@@ -87,13 +97,35 @@ class EpisodeRunner:
         return float(np.linalg.norm(xy[:2] - self.goal))  # d_t of the paper: planar Euclidean
 
     def _fall_check(self) -> dict | None:
-        gt = self.robot.ground_truth()
-        if gt.pos[2] < FALL_HEIGHT or abs(gt.rpy[0]) > FALL_ANGLE or abs(gt.rpy[1]) > FALL_ANGLE:
-            v = self.stack.loco.command
-            return {"time": round(self.robot.time, 3), "pos": gt.pos.round(3).tolist(), "rpy": gt.rpy.round(3).tolist(),
+        """The loop's fall check: the first fall's description once a fall ends the episode, else None."""
+        if not self.fell:
+            self._watch_falls(self.robot.time, self.robot.ground_truth())
+        return self.fall_info if self.fell else None
+
+    def _watch_falls(self, t: float, gt) -> None:
+        """Falls (ground truth), recoveries and the time they cost (issue 11). A fall the controller gets up
+        from lets the episode go on; one it cannot recover from (or with recovery off) ends it as before."""
+        loco = self.stack.loco
+        down = gt.pos[2] < FALL_HEIGHT or abs(gt.rpy[0]) > FALL_ANGLE or abs(gt.rpy[1]) > FALL_ANGLE
+        if down and self._down_since is None:
+            self._down_since = t
+            self.falls += 1
+            v = loco.command
+            info = {"time": round(t, 3), "pos": gt.pos.round(3).tolist(), "rpy": gt.rpy.round(3).tolist(),
                     "command": np.round(v, 3).tolist(), "tracker": self.stack.tracker.status.value,
-                    "obstacle_ahead_m": round(self.stack.tracker.obstacle_distance, 3)}
-        return None
+                    "obstacle_ahead_m": round(self.stack.tracker.obstacle_distance, 3), "recovered": False}
+            self.fall_log.append(info)
+            self.fall_info = self.fall_info or info
+        if self._down_since is None:
+            return
+        if not down and loco.mode == "balance":
+            self.recoveries += 1
+            self.fall_time_lost += t - self._down_since
+            self.fall_log[-1]["recovered"] = True
+            self.fall_log[-1]["time_lost_s"] = round(t - self._down_since, 3)
+            self._down_since = None
+        elif not loco.fall_recovery or loco.recovery_failed or t - self._down_since > FALL_GIVE_UP_S:
+            self.fell = True
 
     def _hint_source(self) -> HintSource:
         if self.cfg.dialogue.trigger == "human" and self.human is not None:
@@ -143,6 +175,8 @@ class EpisodeRunner:
             "stop_called": out.stop_called, "fell": out.fell, "fall": out.fall_info,
             # aborted_mllm: the model stopped answering; a campaign counts it as failed, not as navigation
             "status": "aborted_mllm" if out.exit_reason == "aborted_mllm" else "ok",
+            "falls": self.falls, "recoveries": self.recoveries, "fall_time_lost_s": round(self.fall_time_lost, 2),
+            "fall_log": self.fall_log,
             "agent": self.cfg.navigation.agent, "mllm": self.cfg.mllm.backend, "faults": self.cfg.faults.preset,
             "pose_source": self.cfg.dialogue.pose_source,
             "final_est_error_m": round(float(np.linalg.norm(est[-1] - gt[-1])), 3),
