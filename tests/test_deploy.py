@@ -139,3 +139,26 @@ def test_preflight_refuses_before_any_motor_command(tmp_path, case):
         assert "pre-flight: mllm" in err and "127.0.0.1:9" in err
     assert summary["lowcmd_received"] == 0  # no motor command from the deployment
     assert not {"StandDown", "ReleaseMode", "StandUp", "Move"} & set(summary["rpc_calls"])
+
+
+def test_l2_b_on_the_wireless_controller_is_an_estop(tmp_path):
+    bridge = Bridge(unique_domain(), *BRIDGE_ARGS)
+    p = deploy(bridge.domain, tmp_path / "run", "--max-steps", "5", wait=False)
+    try:
+        t_end = time.monotonic() + 150
+        seen = []
+        while time.monotonic() < t_end:  # the episode is under way
+            line = p.stderr.readline()
+            seen.append(line)
+            if "step 1/" in line:
+                break
+        # press L2+B on the (simulated) wireless controller: LowState.wireless_remote carries it
+        subprocess.run([PY, str(ROOT / "tests" / "dds" / "press_keys.py"), str(bridge.domain), "L2", "B"], env=env(),
+                       cwd=ROOT, timeout=60, check=True)
+        out, err = p.communicate(timeout=60)
+    finally:
+        summary = bridge.stop()
+    assert p.returncode == 1, ("".join(seen) + err)[-3000:]
+    res = json.loads(out)
+    assert res["safety_stop"] and "e-stop: L2+B" in res["exit_reason"]
+    assert summary["lowcmd_applied"] > 0

@@ -440,6 +440,7 @@ class SportModeLocomotion:
         self._next_send = 0.0
         self._period = 1.0 / robot.dcfg.sport_move_hz
         self.sport_mode = None
+        self.slipping = False  # a sport service does not report slips: the tracker keeps its speeds
         self.mpc_ms: list[float] = []
 
     def set_command(self, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0) -> None:

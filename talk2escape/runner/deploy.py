@@ -334,6 +334,11 @@ class Deployment:
             raise DeployError(str(exc), moved=True) from None
         except LoopStop as stop:  # raised while standing up
             out = loop._outcome([], False, stop.reason, stop, 0.0)
+        except BaseException as exc:  # a bug or an interrupt we did not plan for: damp before anything else
+            robot.trip(f"unexpected {type(exc).__name__}: damping")
+            if self.controller is not None:
+                self.controller.stop(sit=False)
+            raise
         if self.controller is not None and self.controller.poll() is not None and robot.tripped is None:
             robot.tripped = self.controller.tripped
         safety = robot.tripped is not None

@@ -410,7 +410,9 @@ class SimBridge:
             self._publish_truth()
             for msg in self.remote_reader.take(4):  # sim only: someone pressed the wireless controller's keys
                 if isinstance(msg, SimRemote_):
-                    self.remote = np.asarray(msg.wireless_remote, np.uint8)
+                    raw = msg.wireless_remote  # cyclonedds hands a uint8 array over as bytes
+                    self.remote = (np.frombuffer(bytes(raw), np.uint8) if isinstance(raw, (bytes, bytearray))
+                                   else np.asarray(raw, np.uint8)).copy()
 
     def _publish_sportmodestate(self, state: LowState, est) -> None:
         legs = self._kin.compute(state.q, state.dq)
