@@ -437,6 +437,8 @@ class DeployConfig(_Section):
     min_battery_soc: int = Field(20, ge=0, le=100, description="% below which pre-flight refuses to start")
     max_tilt_rad: float = Field(0.8, gt=0.0, description="roll or pitch beyond which the watchdog damps (a fall)")
     max_joint_velocity: float = Field(30.0, gt=0.0, description="rad/s of any leg joint beyond which the watchdog damps")
+    limit_debounce_s: float = Field(0.01, ge=0.0, description="s a joint must stay past its velocity or torque "
+                                    "limit before the watchdog damps (a contact impulse lasts one sample)")
     max_torque_ratio: float = Field(1.1, gt=0.0, description="|tau_est| beyond this share of the motor limit: damp")
     max_estimate_speed: float = Field(3.0, gt=0.0, description="m/s of the estimated base beyond which the estimator "
                                       "counts as diverged")

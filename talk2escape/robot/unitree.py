@@ -82,6 +82,15 @@ class Watchdog(threading.Thread):
         self.period_s = period_s
         self._stop = threading.Event()
         self.armed = threading.Event()  # checks run only once control has started
+        self._over_since: dict[str, float] = {}
+
+    def _held(self, name: str, over: bool, now: float, debounce_s: float) -> bool:
+        """True once ``over`` has held for ``debounce_s`` (a one-sample contact impulse is not a runaway)."""
+        if not over:
+            self._over_since.pop(name, None)
+            return False
+        since = self._over_since.setdefault(name, now)
+        return now - since >= debounce_s
 
     def check(self, judge_staleness: bool = True) -> str | None:
         r, dc = self.robot, self.robot.dcfg
@@ -96,12 +105,13 @@ class Watchdog(threading.Thread):
         if max(abs(roll), abs(pitch)) > dc.max_tilt_rad:
             return (f"tilt roll {math.degrees(roll):.0f} deg, pitch {math.degrees(pitch):.0f} deg past "
                     f"{math.degrees(dc.max_tilt_rad):.0f} deg (a fall): damping")
+        now = time.monotonic()
         j = int(np.argmax(np.abs(d.dq)))
-        if abs(d.dq[j]) > dc.max_joint_velocity:
+        if self._held("velocity", abs(d.dq[j]) > dc.max_joint_velocity, now, dc.limit_debounce_s):
             return f"joint {go2.MOTOR_NAMES[j]} at {d.dq[j]:.1f} rad/s past {dc.max_joint_velocity:g} rad/s: damping"
         ratio = np.abs(d.tau_est) / go2.TORQUE_LIMITS
         j = int(np.argmax(ratio))
-        if ratio[j] > dc.max_torque_ratio:
+        if self._held("torque", ratio[j] > dc.max_torque_ratio, now, dc.limit_debounce_s):
             return (f"joint {go2.MOTOR_NAMES[j]} torque {d.tau_est[j]:.1f} N m past "
                     f"{dc.max_torque_ratio:g} x its limit: damping")
         if estop_pressed(d.wireless_remote):
