@@ -35,7 +35,7 @@ class Bridge:
     def __init__(self, domain: int, *args: str, timeout: float = 120.0):
         self.domain = domain
         cmd = [PY, "-m", "talk2escape.cli.main", "sim", "serve", "--network", "lo", "--domain-id", str(domain), *args]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(),
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, errors="replace", env=env(),
                                      cwd=ROOT)
         self.stderr_lines: list[str] = []
         self.stdout_lines: list[str] = []
@@ -75,7 +75,7 @@ class Bridge:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-        self._err.join(timeout=5)
+        self._err.join(timeout=10)
         for line in reversed(self.stderr_lines):
             if line.startswith("t2e sim serve: stopped "):
                 return json.loads(line[len("t2e sim serve: stopped "):])

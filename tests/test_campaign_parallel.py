@@ -91,8 +91,11 @@ def test_killed_campaign_resumes_and_counts_every_episode_once(tmp_path):
                                 text=True).stdout
         workers = [int(line.split()[0]) for line in out_ps.splitlines() if "spawn_main" in line]
     assert workers, "no worker started"
-    time.sleep(3.0)
-    os.kill(workers[0], signal.SIGKILL)
+    time.sleep(1.0)
+    try:
+        os.kill(workers[0], signal.SIGKILL)
+    except ProcessLookupError:  # that worker finished its episode first: killing the parent still cuts the campaign
+        pass
     parent.send_signal(signal.SIGKILL)
     parent.wait()
     time.sleep(2.0)  # orphaned workers notice their parent is gone and exit

@@ -137,6 +137,7 @@ def test_preflight_refuses_before_any_motor_command(tmp_path, case):
         assert "pre-flight: rt/lowstate" in err
     else:
         assert "pre-flight: mllm" in err and "127.0.0.1:9" in err
+    assert summary, "the bridge printed no summary:\n" + "".join(bridge.stderr_lines[-20:])
     assert summary["lowcmd_received"] == 0  # no motor command from the deployment
     assert not {"StandDown", "ReleaseMode", "StandUp", "Move"} & set(summary["rpc_calls"])
 
