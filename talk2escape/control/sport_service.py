@@ -40,7 +40,6 @@ class SportService:
         self.last_move_t = -math.inf
         self._q0 = np.asarray(go2.STAND_Q, float)
         self._t0 = 0.0
-        self.requests = 0
 
     # RPC calls, carried out by the physics thread (t: robot time)
     def damp(self, t: float) -> None:

@@ -25,7 +25,6 @@ TOPIC_LOCAL_SPORTMODESTATE = "rt/t2e/sportmodestate"  # the estimate of the depl
 
 
 def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:  # pragma: no cover - child
-    import numpy as np
 
     from talk2escape.control.kinematics import LegKinematics
     from talk2escape.control.sport_service import SportService

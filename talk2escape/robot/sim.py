@@ -8,7 +8,6 @@ torque limit enforced by the position actuator's force range.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -55,11 +54,10 @@ class GroundTruth:
 
 
 def quat_to_rpy(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
+    """Roll, pitch, yaw of a w x y z quaternion (the same conversion the LowState encoder uses)."""
+    from talk2escape.robot.unitree_wire import quat_to_rpy as rpy
+
+    return np.array(rpy(q))
 
 
 StepHook = Callable[["SimGo2"], None]

@@ -23,7 +23,6 @@ Unitree's passive mode) and latches: from then on only damping is sent, and the 
 
 from __future__ import annotations
 
-import json
 import math
 import threading
 import time
@@ -34,7 +33,7 @@ import numpy as np
 from talk2escape.config import DeployConfig, RunConfig
 from talk2escape.robot import go2
 from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, LowCmd, LowState, ServoState
-from talk2escape.robot.unitree_dds import (TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SPORTMODESTATE, DdsError, LatestSample,
+from talk2escape.robot.unitree_dds import (TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SPORTMODESTATE, LatestSample,
                                            RawWriter, init_dds)
 from talk2escape.robot.unitree_wire import (LOW_STATE_WIRE, SPORT_MODE_STATE_WIRE, DecodedLowState, decode_lowstate,
                                             decode_sportmodestate, estop_pressed, quat_to_rpy, LowCmdEncoder)

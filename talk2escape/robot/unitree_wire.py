@@ -105,7 +105,6 @@ class CdrLayout:
                 self._c_from_cdr[f.c + k] = f.cdr + k
 
     def _walk(self, spec, prefix, cdr, c, acc):
-        c_base = c
         for name, kind, count in spec:
             path = prefix + name
             for _ in range(count):

@@ -39,8 +39,7 @@ from talk2escape.config import BridgeConfig, RunConfig
 from talk2escape.control.estimation import make_estimator
 from talk2escape.control.kinematics import LegKinematics
 from talk2escape.control.sport_service import SportService
-from talk2escape.robot import go2
-from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, LowCmd, LowState
+from talk2escape.robot.interface import CameraFrame, LowCmd, LowState
 from talk2escape.robot.unitree_wire import (LOW_CMD_WIRE, MOTOR_MODE_SERVO, SPORT_MODE, LowStateEncoder,
                                             decode_lowcmd, encode_sportmodestate, HEAD, LEVEL_FLAG_LOWLEVEL)
 from talk2escape.sim.bridge_msgs import TOPIC_SIM_REMOTE, TOPIC_SIM_TRUTH, SimRemote_, SimTruth_
