@@ -414,6 +414,8 @@ class BridgeConfig(_Section):
     battery_v: float = Field(28.8, gt=0.0, description="V reported in LowState.power_v")
     nice: int = Field(-10, ge=-20, le=19, description="process priority while serving (needs root; the physics loop "
                       "is a soft real-time loop on a shared machine)")
+    realtime_priority: int = Field(20, ge=0, le=99, description="SCHED_FIFO priority of the serving threads (needs "
+                                   "root; 0: normal scheduling): keeps the 500 Hz deadlines on a loaded machine")
     stop_lowstate_at_s: float | None = Field(None, gt=0.0, description="fault test: stop publishing rt/lowstate at "
                                              "this simulated time (a robot whose state went stale)")
     stop_lowstate_after_s: float | None = Field(None, gt=0.0, description="fault test: stop publishing rt/lowstate "
@@ -451,6 +453,8 @@ class DeployConfig(_Section):
     sit_down: bool = True  # lie down at the end of a run
     swing_damping_on_board: bool = True  # the controller process sets locomotion.swing_joint_damping
     nice: int = Field(-10, ge=-20, le=19, description="process priority of the control loop (needs root)")
+    realtime_priority: int = Field(20, ge=0, le=99, description="SCHED_FIFO priority of the leg controller's threads "
+                                   "(needs root; 0: normal scheduling)")
 
 
 class PayloadConfig(_Section):

@@ -70,7 +70,7 @@ def run_bridge_bench(domain: int = 201, rate_window_s: float = 3.0, roundtrips: 
 
     from talk2escape.robot.sport_rpc import sport_client
     from talk2escape.robot.unitree_dds import (TOPIC_LOWCMD, TOPIC_LOWSTATE, LatestSample, RawWriter, init_dds,
-                                               participant, quiet_gc, raise_priority)
+                                               make_realtime, participant, quiet_gc, raise_priority)
     from talk2escape.robot.unitree_wire import LOW_STATE_WIRE, LowCmdEncoder, decode_lowstate
     from talk2escape.sim.bridge_msgs import TOPIC_SIM_TRUTH, SimTruth_
 
@@ -82,6 +82,7 @@ def run_bridge_bench(domain: int = 201, rate_window_s: float = 3.0, roundtrips: 
         state = LatestSample(TOPIC_LOWSTATE, LowState_, lambda b: decode_lowstate(LOW_STATE_WIRE.from_bytes(b)))
         truth = DataReader(participant(), Topic(participant(), TOPIC_SIM_TRUTH, SimTruth_))
         quiet_gc()
+        make_realtime(20)  # the client is a control loop too (a user's runs at real-time priority)
         # 1. rt/lowstate as a client sees it
         ticks, crc_ok = [], True
         t0 = time.monotonic()

@@ -139,6 +139,11 @@ def serve(
               f"{cfg.faults.preset}): rt/lowstate {cfg.bridge.rate_hz:g} Hz, sport and motion_switcher services"
               f"{', payload topics' if payload else ''}", flush=True)
 
+    from talk2escape.robot.unitree_dds import make_realtime
+
+    note = make_realtime(cfg.bridge.realtime_priority)  # after set-up: the render process stays normal
+    if note:
+        typer.echo(f"t2e sim serve: {note}", err=True)
     try:
         bridge.serve(ready=ready, max_sim_s=seconds)
     finally:

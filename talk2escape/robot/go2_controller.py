@@ -58,6 +58,11 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
     server = start_sport_server(LOCAL_SPORT_SERVICE, lambda: service, lambda n, f, p: requests.put((n, f, p)),
                                 lambda: robot.time, lambda: robot.latest.q, calls)
     kin = LegKinematics(cfg.locomotion.payload_mass)
+    from talk2escape.robot.unitree_dds import make_realtime
+
+    note = make_realtime(cfg.deploy.realtime_priority)  # the loop, its watchdog and the DDS threads
+    if note:
+        print(f"t2e deploy: {note}", file=sys.stderr, flush=True)
     every = max(1, round(cfg.deploy.rate_hz / 100.0))  # estimate at 100 Hz
     robot.arm()
     conn.send(("ready", {"rate_hz": cfg.deploy.rate_hz}))

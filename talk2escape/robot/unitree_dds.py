@@ -72,6 +72,32 @@ def raise_priority(nice: int) -> str | None:
     return None
 
 
+def make_realtime(priority: int) -> str | None:
+    """Put every thread this process has now (the control loop and CycloneDDS' receive threads) under
+    SCHED_FIFO at ``priority``: on a shared machine a normal-priority loop waits behind whatever else
+    runs, and its 500 Hz deadlines slip by milliseconds. Called after set-up, so that child processes
+    and threads started later (renderer, logging) stay at normal priority; the kernel's real-time
+    throttling (95 % of each second) keeps a runaway loop from locking the machine. ``priority`` 0
+    leaves the scheduling as it is. Returns a note when the system refuses (not root)."""
+    import os
+
+    if priority <= 0:
+        return None
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    try:
+        for tid in tids:
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            except ProcessLookupError:  # a thread that ended meanwhile
+                pass
+    except (PermissionError, OSError, AttributeError) as exc:
+        return f"could not run at real-time priority {priority} ({getattr(exc, 'strerror', exc)}); normal scheduling"
+    return None
+
+
 def quiet_gc() -> None:
     """Move everything allocated so far out of the garbage collector's reach and make full collections
     rare: a full collection of a MuJoCo-sized heap takes tens of milliseconds, longer than the 50 ms the
