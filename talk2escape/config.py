@@ -420,6 +420,10 @@ class BridgeConfig(_Section):
                                              "this simulated time (a robot whose state went stale)")
     stop_lowstate_after_s: float | None = Field(None, gt=0.0, description="fault test: stop publishing rt/lowstate "
                                                 "this many s of simulated time after the first applied rt/lowcmd")
+    push_after_s: float | None = Field(None, gt=0.0, description="fault test: push the trunk sideways this many s of "
+                                       "simulated time after the first applied rt/lowcmd (knocks the robot over)")
+    push_force_n: float = Field(400.0, ge=0.0, description="N of the fault test's push (along +y of the world)")
+    push_duration_s: float = Field(0.2, gt=0.0, description="s of the fault test's push")
 
 
 class DeployConfig(_Section):
@@ -438,12 +442,18 @@ class DeployConfig(_Section):
     max_motor_temperature_c: float = Field(70.0, description="pre-flight and watchdog limit")
     min_battery_soc: int = Field(20, ge=0, le=100, description="% below which pre-flight refuses to start")
     max_tilt_rad: float = Field(0.8, gt=0.0, description="roll or pitch beyond which the watchdog damps (a fall)")
+    auto_recover: bool = Field(False, description="after a fall, the recovery stand (roll onto the belly, fold the "
+                               "legs, stand up) and the run goes on, instead of damping to the end (--auto-recover)")
+    recovery_timeout_s: float = Field(15.0, gt=0.0, description="s a fallen robot may take to stand again before the "
+                                      "run ends as a fall (with auto_recover)")
     max_joint_velocity: float = Field(30.0, gt=0.0, description="rad/s of any leg joint beyond which the watchdog damps")
     limit_debounce_s: float = Field(0.01, ge=0.0, description="s a joint must stay past its velocity or torque "
                                     "limit before the watchdog damps (a contact impulse lasts one sample)")
     max_torque_ratio: float = Field(1.1, gt=0.0, description="|tau_est| beyond this share of the motor limit: damp")
     max_estimate_speed: float = Field(3.0, gt=0.0, description="m/s of the estimated base beyond which the estimator "
                                       "counts as diverged")
+    estimate_speed_hold_s: float = Field(0.3, ge=0.0, description="s the estimate must stay past max_estimate_speed "
+                                         "(a push or a fall is that fast for a moment; a diverged estimate stays)")
     damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the watchdog's joint damping (kp 0)")
     sport_move_hz: float = Field(50.0, gt=0.0, description="rate of SportClient.Move calls (both modes drive a sport "
                                  "service: the Go2's own, or our controller process)")

@@ -163,3 +163,36 @@ def test_l2_b_on_the_wireless_controller_is_an_estop(tmp_path):
     res = json.loads(out)
     assert res["safety_stop"] and "e-stop: L2+B" in res["exit_reason"]
     assert summary["lowcmd_applied"] > 0
+
+
+@pytest.mark.parametrize("auto", [False, True], ids=["damps", "auto_recover"])
+def test_a_fall_damps_or_with_auto_recover_the_robot_gets_up(tmp_path, auto):
+    # the bridge knocks the robot over 5 s after our controller took the motors (a 400 N sideways push)
+    bridge = Bridge(unique_domain(), *BRIDGE_ARGS, "--set", "bridge.push_after_s=5", "--set", "bridge.push_force_n=400")
+    truth_file = tmp_path / "truth.jsonl"
+    rec = start_truth(bridge.domain, truth_file, 50.0)
+    try:
+        rc, out, err = deploy(bridge.domain, tmp_path / "run", "--max-steps", "3", *(["--auto-recover"] if auto else []))
+    finally:
+        rec.kill()
+        rec.wait()
+        bridge.stop()
+    truth = read_truth(truth_file)
+    down = [s for s in truth if max(abs(s["rpy"][0]), abs(s["rpy"][1])) > 1.0]
+    assert down, "the push did not knock the robot over (ground truth)"
+    res = json.loads(out)
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["auto_recover"] is auto
+    if not auto:  # the watchdogs damp as it falls (at the tilt limit, or a leg swinging past its speed limit)
+        assert rc == 1, err[-3000:]
+        assert res["safety_stop"] and "damping" in res["exit_reason"]
+        assert metrics["recoveries"] == 0
+    else:  # the recovery stand: back on its feet (ground truth), and the episode went on to its end
+        assert rc == 0, err[-3000:]
+        assert metrics["safety_stop"] is False and metrics["falls"] >= 1 and metrics["recoveries"] >= 1
+        assert res["exit_reason"] in ("max_steps", "stop_called")
+        t_down = down[0]["t"]
+        up = [s for s in truth if s["t"] > t_down and s["pos"][2] > 0.25
+              and max(abs(s["rpy"][0]), abs(s["rpy"][1])) < 0.2]
+        assert up, "the robot never stood again (ground truth)"
+        assert up[0]["t"] - t_down < 15.0

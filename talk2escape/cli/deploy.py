@@ -38,6 +38,8 @@ def deploy(
                                        "oracle."),
     hints: str = typer.Option("human", "--hints", help="Who answers the robot's questions: human (this terminal) | "
                               "oracle (straight-line hint from the estimate; needs --goal)."),
+    auto_recover: bool = typer.Option(False, "--auto-recover", help="After a fall, get up again (recovery stand) "
+                                      "and go on; without it a fall damps the motors and ends the run."),
     out: Optional[Path] = typer.Option(None, "--out", help="Run folder (default runs/<time>_deploy_<trigger>)."),
     json_: bool = typer.Option(False, "--json", help="Print steps, stop_called, exit_reason, run_dir as JSON."),
     config: Optional[Path] = ConfigOpt,
@@ -51,7 +53,8 @@ def deploy(
     from talk2escape.runner.deploy import DeployError, Deployment, PreflightError
 
     cfg = build_config(config, set_, **{"deploy.mode": mode, "mllm.backend": mllm, "navigation.agent": agent,
-                                        "dialogue.trigger": trigger, "navigation.max_steps": max_steps})
+                                        "dialogue.trigger": trigger, "navigation.max_steps": max_steps,
+                                        "deploy.auto_recover": True if auto_recover else None})
     goal_xy = _parse_goal(goal)
     run_dir = out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}_deploy_{cfg.dialogue.trigger}"
     human = None

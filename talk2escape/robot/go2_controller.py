@@ -53,6 +53,8 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
         conn.send(("error", str(exc)))
         return
     service = SportService(cfg, robot.dt)
+    service.ctrl.fall_recovery = cfg.deploy.auto_recover  # a fall: damp, roll over, stand up (--auto-recover)
+    robot.recovering = lambda: service.ctrl.recovering
     requests: queue.SimpleQueue = queue.SimpleQueue()
     calls: dict = {}
     server = start_sport_server(LOCAL_SPORT_SERVICE, lambda: service, lambda n, f, p: requests.put((n, f, p)),
@@ -84,6 +86,8 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
                 fn(p)
             for state in states:
                 cmd = service.update(state)
+            if service.ctrl.recovery_failed:
+                robot.trip("a fall the recovery stand could not get up from: damping")
             robot.write_command(cmd)
             k += 1
             est = service.ctrl.estimate

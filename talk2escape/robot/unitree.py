@@ -27,6 +27,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -72,6 +73,9 @@ class LoopStats:
     worst_lateness_ms: float = 0.0
 
 
+TIPPING_RAD = 0.5  # roll or pitch past which a robot under --auto-recover counts as falling (joint limits off)
+
+
 class Watchdog(threading.Thread):
     """Trips the robot to damping on a stale state or a state past the safety limits (own thread)."""
 
@@ -101,10 +105,15 @@ class Watchdog(threading.Thread):
         if d is None:
             return None
         roll, pitch, _ = quat_to_rpy(d.quaternion)
-        if max(abs(roll), abs(pitch)) > dc.max_tilt_rad:
+        if max(abs(roll), abs(pitch)) > dc.max_tilt_rad and not dc.auto_recover:  # else the recovery stand's
             return (f"tilt roll {math.degrees(roll):.0f} deg, pitch {math.degrees(pitch):.0f} deg past "
                     f"{math.degrees(dc.max_tilt_rad):.0f} deg (a fall): damping")
         now = time.monotonic()
+        if dc.auto_recover and (max(abs(roll), abs(pitch)) > TIPPING_RAD or r.recovering()):
+            # tipping over, lying, or getting up: the legs of a falling robot swing fast and the recovery
+            # stand folds them fast; the joint limits judge a runaway controller on a robot that stands
+            self._over_since.clear()
+            return self._estop(d)
         j = int(np.argmax(np.abs(d.dq)))
         if self._held("velocity", abs(d.dq[j]) > dc.max_joint_velocity, now, dc.limit_debounce_s):
             return f"joint {go2.MOTOR_NAMES[j]} at {d.dq[j]:.1f} rad/s past {dc.max_joint_velocity:g} rad/s: damping"
@@ -113,9 +122,11 @@ class Watchdog(threading.Thread):
         if self._held("torque", ratio[j] > dc.max_torque_ratio, now, dc.limit_debounce_s):
             return (f"joint {go2.MOTOR_NAMES[j]} torque {d.tau_est[j]:.1f} N m past "
                     f"{dc.max_torque_ratio:g} x its limit: damping")
-        if estop_pressed(d.wireless_remote):
-            return "e-stop: L2+B on the wireless controller: damping"
-        return None
+        return self._estop(d)
+
+    @staticmethod
+    def _estop(d) -> str | None:
+        return "e-stop: L2+B on the wireless controller: damping" if estop_pressed(d.wireless_remote) else None
 
     def run(self) -> None:
         last = time.monotonic()
@@ -158,6 +169,7 @@ class UnitreeGo2:
                  stale_limit_s: float | None = None, rate_hz: float | None = None):
         self.cfg = cfg
         self.dcfg: DeployConfig = cfg.deploy
+        self.recovering: Callable[[], bool] = lambda: False  # the controller's recovery stand is under way
         # the controller next to the motors judges a silent robot at deploy.stale_state_s (50 ms)
         self.stale_limit_s = stale_limit_s if stale_limit_s is not None else self.dcfg.stale_state_s
         self.network, self.domain_id = network, domain_id

@@ -252,6 +252,9 @@ class Deployment:
         self.stop_flag = StopFlag()
         self.payload_failed = False
         self.lowlevel = cfg.deploy.mode == "lowlevel"
+        self.fall_log: list[dict] = []  # every fall: when, the estimate's tilt, recovered or not, time lost
+        self._down_since: float | None = None
+        self.fall_time_lost = 0.0
 
     # -- phases ----------------------------------------------------------------------------------
     def run(self) -> DeployOutcome:
@@ -261,7 +264,7 @@ class Deployment:
         from talk2escape.robot.sport_rpc import LOCAL_SPORT_SERVICE, sport_client
         from talk2escape.robot.unitree import RobotConnectionError, SportModeLocomotion, UnitreeGo2
         from talk2escape.robot.unitree_dds import LatestSample, raise_priority
-        from talk2escape.robot.unitree_wire import SPORT_MODE_STATE_WIRE, decode_sportmodestate
+        from talk2escape.robot.unitree_wire import SPORT_MODE, SPORT_MODE_STATE_WIRE, decode_sportmodestate
 
         cfg = self.cfg
         sys.setswitchinterval(0.0005)  # the listener and watchdog threads must not wait 5 ms for the GIL
@@ -286,6 +289,7 @@ class Deployment:
         else:
             sc, state = robot.sport_client(), None
         loco = SportModeLocomotion(robot, sc, state)
+        robot.recovering = lambda: loco.sport_mode in (SPORT_MODE["recovery_stand"], SPORT_MODE["damping"])
         self.recorder = RunRecorder(self.run_dir, cfg)
         client = make_client(cfg.mllm, self.run_dir, offline=OfflineMllm())
         stack = RobotStack(_FieldRobot(robot), cfg, loco=loco)
@@ -342,13 +346,18 @@ class Deployment:
         if self.controller is not None and self.controller.poll() is not None and robot.tripped is None:
             robot.tripped = self.controller.tripped
         safety = robot.tripped is not None
+        if safety and "(a fall)" in robot.tripped and not self.fall_log:  # the watchdog saw it first
+            self.fall_log.append({"time": round(robot.time, 3), "cause": robot.tripped, "recovered": False})
         final = self._sit_down(sc, sit=not safety)
         metrics = loop.summary(out)
         metrics.update(exit_reason=out.exit_reason, safety_stop=safety, mode=cfg.deploy.mode,
                        network=self.network, domain_id=self.domain_id, goal=list(self.goal) if self.goal else None,
                        hints=self.hints_kind, navigation_ticks=robot.stats.ticks,
                        navigation_overruns=robot.stats.overruns, controller=final,
-                       preflight=[c.__dict__ for c in self.preflight_checks])
+                       preflight=[c.__dict__ for c in self.preflight_checks],
+                       auto_recover=cfg.deploy.auto_recover, falls=len(self.fall_log),
+                       recoveries=sum(f["recovered"] for f in self.fall_log),
+                       fall_time_lost_s=round(self.fall_time_lost, 2), fall_log=self.fall_log)
         self.recorder.finish(metrics, out.estimate, out.waypoints, out.trigger_points)
         robot.close()
         return DeployOutcome(out.exit_reason, safety, self.stop_flag.reason is not None, metrics, self.run_dir,
@@ -377,12 +386,20 @@ class Deployment:
         limit = self.cfg.deploy.max_estimate_speed
         robot = self.robot
 
+        over_since: list[float | None] = [None]
+
         def guard(t: float) -> None:
             est = stack.loco.estimate
             if est is None:
                 return
             speed = float(np.linalg.norm(est.vel[:2]))
-            if not np.all(np.isfinite(est.pos)) or speed > limit:
+            # a push or a fall moves the trunk this fast for a moment; a diverged estimate stays there
+            if speed <= limit or self._down_since is not None:
+                over_since[0] = None
+            elif over_since[0] is None:
+                over_since[0] = t
+            held = over_since[0] is not None and t - over_since[0] >= self.cfg.deploy.estimate_speed_hold_s
+            if not np.all(np.isfinite(est.pos)) or held:
                 cause = f"estimator diverged (speed {speed:.1f} m/s, limit {limit:g}): damping"
                 robot.trip(cause)
                 raise LoopStop(cause)
@@ -390,12 +407,47 @@ class Deployment:
         return guard
 
     def _fall_check(self, stack: RobotStack):
+        """The loop's fall check. Without ``--auto-recover`` the first fall ends the run (the watchdogs damp
+        the motors); with it the robot gets up again (our controller's recovery stand in low level, the
+        sport service's RecoveryStand otherwise) and the run goes on, unless it is still down after
+        ``deploy.recovery_timeout_s``."""
+        from talk2escape.robot.unitree_wire import SPORT_MODE
+
+        dc = self.cfg.deploy
         est = stack.loco.estimate
         if est is None:
             return None
         roll, pitch = float(est.rpy[0]), float(est.rpy[1])
-        if max(abs(roll), abs(pitch)) > self.cfg.deploy.max_tilt_rad:
-            return {"time": round(self.robot.time, 3), "rpy_est": [round(roll, 3), round(pitch, 3)]}
+        t = self.robot.time
+        tilted = max(abs(roll), abs(pitch)) > dc.max_tilt_rad
+        if tilted and self._down_since is None:
+            self._down_since = t
+            self.fall_log.append({"time": round(t, 3), "rpy_est": [round(roll, 3), round(pitch, 3)],
+                                  "recovered": False})
+            if dc.auto_recover:
+                self.progress(f"fall at t={t:.1f} s (roll {math.degrees(roll):.0f} deg, pitch "
+                              f"{math.degrees(pitch):.0f} deg): recovery stand")
+                if not self.lowlevel:  # our controller recovers by itself; the Go2's own service is asked
+                    stack.loco.sc.RecoveryStand()
+        if self._down_since is None:
+            return None
+        if not dc.auto_recover:  # the watchdogs damp at the same tilt; whichever sees it first ends the run
+            self.robot.trip(f"tilt roll {math.degrees(roll):.0f} deg, pitch {math.degrees(pitch):.0f} deg past "
+                            f"{math.degrees(dc.max_tilt_rad):.0f} deg (a fall): damping")
+            return self.fall_log[-1]
+        standing = (SPORT_MODE["balance_stand"], SPORT_MODE["locomotion"])
+        if max(abs(roll), abs(pitch)) < 0.3 and stack.loco.sport_mode in standing:
+            lost = t - self._down_since
+            self.fall_log[-1].update(recovered=True, time_lost_s=round(lost, 2))
+            self.fall_time_lost += lost
+            self._down_since = None
+            self.progress(f"standing again after {lost:.1f} s: the run goes on")
+            if not self.lowlevel:
+                stack.loco.sc.BalanceStand()
+            return None
+        if t - self._down_since > dc.recovery_timeout_s:
+            self.robot.trip(f"fallen and not standing after {dc.recovery_timeout_s:g} s: damping")
+            return self.fall_log[-1]
         return None
 
     def _stand_up(self, stack: RobotStack, loco, sc) -> None:

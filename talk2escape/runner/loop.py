@@ -441,6 +441,9 @@ class Talk2EscapeLoop:
                 self.truth_track.append([t, *g])
             self.est_track.append([t, *e])
             self.recorder.log_pose(t, e, g)
+        self._watch_falls()
+
+    def _watch_falls(self) -> None:
         self._ticks += 1
         if not self.fell and self.fall_check is not None and self._ticks % FALL_CHECK_TICKS == 0:
             info = self.fall_check()
@@ -448,11 +451,12 @@ class Talk2EscapeLoop:
                 self.fell, self.fall_info = True, info
 
     def _sweep_tick(self, state):
-        """The control tick during a sweep (the capture steps the robot itself): the hooks still run,
-        so a watchdog keeps watching while the camera turns."""
+        """The control tick during a sweep (the capture steps the robot itself): the hooks and the fall
+        check still run, so a watchdog keeps watching and a fall is seen while the camera turns."""
         cmd = self.stack.control_tick(state)
         for hook in self.tick_hooks:
             hook(state.time)  # may raise LoopStop
+        self._watch_falls()
         return cmd
 
     def _run_until(self, done: Callable[[], bool], max_s: float) -> None:

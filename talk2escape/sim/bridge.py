@@ -224,6 +224,7 @@ class SimBridge:
         self.payload = None
         self._payload_server = None
         self.remote = np.zeros(40, np.uint8)  # wireless controller bytes (sim-only topic can press keys)
+        self._push_done = False  # the fault test's push (bridge.push_after_s) went out
 
     # ---- DDS endpoints --------------------------------------------------------------------------
     def open(self, domain_id: int, interface: str) -> None:
@@ -370,6 +371,7 @@ class SimBridge:
                 cmd = self._lowcmd if self._lowcmd is not None else LowCmd(kd=np.full(12, self.bc.damping_kd))
                 est = None
             r.write_command(cmd)
+            self._fault_push(r.time)
             r.step()
             state = r.read_state()
         self._state = state
@@ -412,6 +414,20 @@ class SimBridge:
                     raw = msg.wireless_remote  # cyclonedds hands a uint8 array over as bytes
                     self.remote = (np.frombuffer(bytes(raw), np.uint8) if isinstance(raw, (bytes, bytearray))
                                    else np.asarray(raw, np.uint8)).copy()
+
+    def _fault_push(self, t: float) -> None:
+        """The fault test's push (``bridge.push_after_s``): a sideways force on the trunk for a moment, timed
+        from the first applied rt/lowcmd (our controller standing), enough to knock the robot over."""
+        bc = self.bc
+        if bc.push_after_s is None or self.stats.first_lowcmd_sim is None or self._push_done:
+            return
+        t_push = self.stats.first_lowcmd_sim + bc.push_after_s
+        if t >= t_push + bc.push_duration_s:
+            self.robot.apply_perturbation(np.zeros(3))
+            self._push_done = True
+            self.log(f"t2e sim serve: fault test: pushed {bc.push_force_n:g} N at t={t_push:.3f} s")
+        elif t >= t_push:
+            self.robot.apply_perturbation(np.array([0.0, bc.push_force_n, 0.0]))
 
     def _publish_sportmodestate(self, state: LowState, est) -> None:
         legs = self._kin.compute(state.q, state.dq)
