@@ -408,6 +408,8 @@ class BridgeConfig(_Section):
     damping_kd: float = Field(3.0, ge=0.0, description="N m s/rad of the sport service's Damp (joint damping)")
     stand_down_time: float = Field(1.2, gt=0.0, description="s of the StandDown joint interpolation")
     spin_s: float = Field(0.0003, ge=0.0, description="s of busy wait before each tick's deadline (sleep overshoot)")
+    cmd_poll_s: float = Field(5e-5, gt=0.0, description="s between looks for the controller's rt/lowcmd while a tick "
+                              "waits for it (finer: a shorter round trip, more CPU)")
     motor_ambient_c: float = Field(32.0, description="deg C of an idle motor")
     motor_heating_c_per_nm2: float = Field(0.03, ge=0.0, description="steady-state deg C per (N m)^2 of torque")
     battery_soc: int = Field(90, ge=0, le=100, description="% reported in LowState.bms_state")

@@ -63,7 +63,7 @@ def _pct(values, q) -> float | None:
 
 
 def run_bridge_bench(domain: int = 201, rate_window_s: float = 3.0, roundtrips: int = 2000,
-                     move_s: float = 4.0, bridge_args: list[str] | None = None) -> dict:
+                     move_s: float = 4.0, bridge_args: list[str] | None = None, poll_s: float = 0.0001) -> dict:
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
     from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_, LowState_
@@ -75,11 +75,12 @@ def run_bridge_bench(domain: int = 201, rate_window_s: float = 3.0, roundtrips: 
     from talk2escape.sim.bridge_msgs import TOPIC_SIM_TRUTH, SimTruth_
 
     bridge = _start_bridge(domain, bridge_args or [])
-    result: dict = {"device": "this machine (loopback)", "domain_id": domain}
+    result: dict = {"device": "this machine (loopback)", "domain_id": domain, "client_poll_s": round(poll_s, 7)}
     try:
         raise_priority(-10)
         init_dds(domain, "lo")
-        state = LatestSample(TOPIC_LOWSTATE, LowState_, lambda b: decode_lowstate(LOW_STATE_WIRE.from_bytes(b)))
+        state = LatestSample(TOPIC_LOWSTATE, LowState_, lambda b: decode_lowstate(LOW_STATE_WIRE.from_bytes(b)),
+                             poll_s=poll_s)
         truth = DataReader(participant(), Topic(participant(), TOPIC_SIM_TRUTH, SimTruth_))
         quiet_gc()
         make_realtime(20)  # the client is a control loop too (a user's runs at real-time priority)
@@ -170,6 +171,8 @@ def run_bridge_bench(domain: int = 201, rate_window_s: float = 3.0, roundtrips: 
             for old in [c for c, t in pending.items() if time.monotonic() - t > 0.5]:
                 pending.pop(old)
         result["lowcmd_roundtrip_ms_p50"] = _pct(rtts, 50)
+        result["lowcmd_roundtrip_ms_p90"] = _pct(rtts, 90)
+        result["lowcmd_roundtrip_ms_p95"] = _pct(rtts, 95)
         result["lowcmd_roundtrip_ms_p99"] = _pct(rtts, 99)
         result["lowcmd_roundtrip_ms_max"] = _pct(rtts, 100)
         result["roundtrips"] = len(rtts)

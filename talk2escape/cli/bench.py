@@ -216,6 +216,8 @@ def bridge(
     domain_id: int = typer.Option(201, "--domain-id", help="DDS domain on lo for the run."),
     roundtrips: int = typer.Option(2000, help="LowCmd -> LowState round trips to time."),
     seconds: float = typer.Option(3.0, help="Seconds of rt/lowstate counting."),
+    poll_us: float = typer.Option(100.0, "--poll-us", help="How often the client polls rt/lowstate (us); the "
+                                  "bridge's own wait for a command is bridge.cmd_poll_s."),
     set_: Optional[list[str]] = SetOpt,
 ) -> None:
     """`t2e sim serve` from a client on loopback: rt/lowstate rate, LowCmd->LowState round trip, real-time
@@ -223,7 +225,8 @@ def bridge(
     from talk2escape.bench.bridge import run_bridge_bench
 
     extra = [a for s in (set_ or []) for a in ("--set", s)]
-    result = run_bridge_bench(domain_id, rate_window_s=seconds, roundtrips=roundtrips, bridge_args=extra)
+    result = run_bridge_bench(domain_id, rate_window_s=seconds, roundtrips=roundtrips, bridge_args=extra,
+                              poll_s=poll_us * 1e-6)
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
 
 

@@ -488,7 +488,7 @@ class SimBridge:
                 while not self._fresh_cmd and time.monotonic() < start_at:
                     self._take_lowcmd()
                     if not self._fresh_cmd:
-                        time.sleep(0.00005)
+                        time.sleep(self.bc.cmd_poll_s)
             w0 = time.monotonic()
             self.tick()
             w1 = time.monotonic()
