@@ -211,6 +211,7 @@ class DialogueConfig(_Section):
     pose_source: Literal["fused", "ground_truth"] = "fused"  # which pose feeds the monitor
     human_timeout_s: float = Field(60.0, gt=0.0, description="s a person has to answer a question")
     human_poll_timeout_s: float = Field(3.0, gt=0.0, description="s for the per-step 'Intervene? [y/N]' poll")
+    human: Literal["terminal", "web"] = "terminal"  # where the person answers: this terminal or the web console
     translator: Literal["offline", "mllm"] = "offline"
     min_label_fraction: float = Field(0.005, ge=0.0, lt=1.0, description="share of a view a landmark must cover")
 
@@ -453,6 +454,18 @@ class DeployConfig(_Section):
     nice: int = Field(-10, ge=-20, le=19, description="process priority of the control loop (needs root)")
 
 
+class ConsoleConfig(_Section):
+    """The web console (``--human web``, ``t2e console``). The access token is never a field here: it would
+    be written into the run folder's config.yaml (``--console-token`` or T2E_CONSOLE_TOKEN instead)."""
+
+    host: str = Field("127.0.0.1", description="address the console binds; any non-loopback one requires the token")
+    port: int = Field(8765, ge=0, le=65535, description="TCP port (0: any free port, printed at start)")
+    poll_window_s: float = Field(0.0, ge=0.0, description="s each step's human-trigger poll waits for a Halt "
+                                 "(0: the supervisor watches the live page and presses Halt whenever they see fit)")
+    max_answer_chars: int = Field(500, ge=1, le=4000, description="longest hint a page may send")
+    state_period_s: float = Field(0.2, gt=0.0, description="wall s between live-state broadcasts")
+
+
 class PayloadConfig(_Section):
     """The servo camera on the robot: its drivers and how ``t2e payload serve`` publishes it over DDS."""
 
@@ -488,6 +501,7 @@ class RunConfig(_Section):
     bridge: BridgeConfig = BridgeConfig()
     deploy: DeployConfig = DeployConfig()
     payload: PayloadConfig = PayloadConfig()
+    console: ConsoleConfig = ConsoleConfig()
     mjx: MjxConfig = MjxConfig()
 
     # ---- persistence -------------------------------------------------------------------------

@@ -5,7 +5,8 @@ One protocol, :class:`HintSource`, with two implementations:
 * :class:`OracleHintSource` -- the paper's guide: a sentence computed from a pose and the goal (and,
   for the geodesic variant, the shortest path). In simulation the runner's wiring hands it the ground
   truth pose; in the field, with a goal measured on site, it can be handed the estimate.
-* :class:`HumanHintSource` -- a person at a terminal, over :class:`~talk2escape.dialogue.human.HumanChannel`.
+* :class:`HumanHintSource` -- a person at a terminal, over :class:`~talk2escape.dialogue.human.HumanChannel`,
+  or at the web console, over :class:`~talk2escape.dialogue.supervisor.SupervisorDesk` (same calls).
 
 Neither knows about simulators or worlds: what they see comes in as plain callables and arrays.
 """
@@ -69,6 +70,11 @@ class HumanHintSource:
         ans = self.channel.ask(question, image_paths=paths, timeout_s=self.timeout_s)
         return ans.text, self.name, ans.latency_s
 
-    def poll_intervene(self, step: int) -> tuple[bool, float]:
+    def poll_intervene(self, step: int) -> tuple:
         """The human trigger's per-step poll, on the same channel (lines read ahead are kept)."""
         return self.channel.poll_intervene(step)
+
+    def details(self) -> dict | None:
+        """What the last answer carried beyond its text (a console: which past steps were looked at)."""
+        details = getattr(self.channel, "details", None)
+        return details() if details is not None else None

@@ -226,8 +226,9 @@ class PeriodicTrigger:
         return TriggerDecision(fire, reason, "periodic", self.name)
 
 
-# A poll returns True/False, or (fire, latency_s); see talk2escape.dialogue.human.HumanChannel.
-HumanPoll = Callable[[int], "bool | tuple[bool, float]"]
+# A poll returns True/False, (fire, latency_s) or (fire, latency_s, reason); see talk2escape.dialogue.human.HumanChannel
+# and talk2escape.dialogue.supervisor.SupervisorDesk.
+HumanPoll = Callable[[int], "bool | tuple[bool, float] | tuple[bool, float, str]"]
 
 
 class HumanTrigger:
@@ -248,9 +249,11 @@ class HumanTrigger:
 
     def decide(self, step_index: int, positions: Any, goal_distances: Sequence[float]) -> TriggerDecision:
         out = self.poll(step_index)
-        fire, latency = (out if isinstance(out, tuple) else (out, 0.0))
+        fire, latency, *said = (out if isinstance(out, tuple) else (out, 0.0))
         fire = bool(fire)
         reason = "the human supervisor asked to intervene" if fire else "the human supervisor did not intervene"
+        if said and said[0]:  # a console says why (a Halt pressed during step k)
+            reason = str(said[0])
         return TriggerDecision(fire, reason, "human", self.name, float(latency))
 
 

@@ -33,7 +33,8 @@ from talk2escape.config import RunConfig
 from talk2escape.dialogue.assistance import DialogueHistory
 from talk2escape.dialogue.hints import HintSource
 from talk2escape.dialogue.translator import make_translator
-from talk2escape.dialogue.triggers import DialogueMonitor, HumanPoll, TriggerDecision, make_trigger
+from talk2escape.dialogue.triggers import (DialogueMonitor, HumanPoll, TriggerDecision, deviation_means, make_trigger,
+                                           repeat_count)
 from talk2escape.navigation.mllm.ask import AskResult, LatencyModel, ask_validated
 from talk2escape.navigation.mllm.factory import key_var
 from talk2escape.navigation.mllm.keys import redact_obj
@@ -82,6 +83,24 @@ class StopFlag:
     def __call__(self, t: float) -> None:
         if self.reason is not None:
             raise LoopStop(self.reason)
+
+
+class LoopObserver:
+    """Watches the loop from its own thread (the web console): each call must return at once.
+
+    The loop calls these at its stages, in order; ``sampled`` at every trajectory sample
+    (``SAMPLE_PERIOD`` of robot time). They see what the loop is about to record, nothing more.
+    """
+
+    def step_started(self, loop: "Talk2EscapeLoop", step: int) -> None: ...
+
+    def views_captured(self, loop: "Talk2EscapeLoop", step: int, views) -> None: ...
+
+    def monitor_checked(self, loop: "Talk2EscapeLoop", step: int, decision: TriggerDecision) -> None: ...
+
+    def step_recorded(self, loop: "Talk2EscapeLoop", record: dict) -> None: ...
+
+    def sampled(self, loop: "Talk2EscapeLoop", t: float) -> None: ...
 
 
 class GoalRequired(ValueError):
@@ -169,7 +188,9 @@ class Talk2EscapeLoop:
     the human trigger's per-step "Intervene?" poll; ``truth`` is the true pose where one exists;
     ``fall_check`` is asked every ``FALL_CHECK_TICKS`` ticks; ``tick_hooks`` run every tick and may raise :class:`LoopStop`;
     exceptions of the types in ``stop_on`` (raised by the robot, say) end the run the same way;
-    ``step_status`` adds text to the progress line.
+    ``step_status`` adds text to the progress line; ``observer`` (a :class:`LoopObserver`) watches the
+    stages; ``halt`` is asked every tick of a walk: True ends the walk at once (a supervisor's Halt),
+    the robot holds and the next decision point asks the human trigger's poll, which then fires.
     """
 
     def __init__(self, cfg: RunConfig, stack: RobotStack, instruction: str, pose: PoseSource,
@@ -183,7 +204,9 @@ class Talk2EscapeLoop:
                  realtime: bool = False,
                  title: str | None = None,
                  progress: Callable[[str], None] | None = None,
-                 step_status: Callable[[], str] | None = None):
+                 step_status: Callable[[], str] | None = None,
+                 observer: LoopObserver | None = None,
+                 halt: Callable[[], bool] | None = None):
         dia = cfg.dialogue
         if dia.trigger in GOAL_TRIGGERS and goal_distance is None:
             raise GoalRequired(
@@ -212,6 +235,8 @@ class Talk2EscapeLoop:
         self.realtime = realtime
         self.progress = progress or (lambda msg: None)
         self.step_status = step_status
+        self.observer = observer or LoopObserver()
+        self.halt = halt
         self.latency = LatencyModel.from_config(cfg.mllm.latency, seed=cfg.seed)
         self.monitor = DialogueMonitor(make_trigger(cfg, human_poll=human_poll))
         self.translator = make_translator(cfg)
@@ -270,11 +295,14 @@ class Talk2EscapeLoop:
     def reasoning_step(self, step: int) -> StepLog:
         """One step of the method; each stage is one of the methods below, in this order."""
         self._say_progress(step)
+        self.observer.step_started(self, step)
         views = self.look_around(step)
+        self.observer.views_captured(self, step, views)
         est = self.pose.pose()
         gt = self.truth() if self.truth is not None else None
         node = self.topo.visit(self.stack.pose2d[:2])
         decision = self.check_monitor(gt if self.cfg.dialogue.pose_source == "ground_truth" else est)
+        self.observer.monitor_checked(self, step, decision)
         exchange = self.consult(step, views, decision) if decision.fire else None
         prompt = self.build_prompt(step, views, node)
         result = self.ask_mllm(prompt)
@@ -316,8 +344,13 @@ class Talk2EscapeLoop:
         self.dialogue.record(step=step, trigger=decision.kind, reason=decision.reason, question=question,
                              hint=hint, source=source, latency_s=latency, time=self.robot.time)
         self.trigger_points.append([float(where[0]), float(where[1])])
-        return {"question": question, "hint": hint, "source": source, "latency_s": latency,
-                "translator": getattr(q, "source", "offline")}
+        exchange = {"question": question, "hint": hint, "source": source, "latency_s": latency,
+                    "translator": getattr(q, "source", "offline")}
+        details = getattr(self.hints, "details", None)  # a console's answer: which past steps were looked at
+        extra = details() if details is not None else None
+        if extra:
+            exchange.update(extra)
+        return exchange
 
     # ---- 3. the navigation prompt with the Navigation Assistance block ---------------------------
     def build_prompt(self, step: int, views, node):
@@ -395,8 +428,11 @@ class Talk2EscapeLoop:
         self._run_until(self._step_done, self.cfg.navigation.step_timeout_s)
         travelled = float(np.linalg.norm(self._where()[:2] - start_xy))
         status = self.stack.tracker.status.value
+        if self._halted() and status != "arrived":
+            status = "halted"
         outcome = {"arrived": "Reached it.", "blocked": "Stopped: obstacle ahead.",
-                   "active": "Did not get there in time."}.get(status, "")
+                   "active": "Did not get there in time.",
+                   "halted": "Stopped: the supervisor halted the robot."}.get(status, "")
         self.stack.hold()
         self.history.append(describe_action(answer, travelled, outcome))
         wxy = self.pose.to_map(wp.xy)
@@ -408,8 +444,9 @@ class Talk2EscapeLoop:
         return waypoint, outcome
 
     def _step_done(self) -> bool:
-        """Arrived, or the safety stop has held the robot for a while (the next step re-plans)."""
-        if self.stack.arrived:
+        """Arrived, halted by the supervisor, or the safety stop has held the robot for a while (the next
+        step re-plans)."""
+        if self.stack.arrived or self._halted():
             return True
         if self.stack.tracker.status.value == "blocked":
             self._blocked_ticks += 1
@@ -425,7 +462,9 @@ class Talk2EscapeLoop:
         if log.pose_gt_world is not None:
             record["pose_gt_world"] = log.pose_gt_world
         record["time"] = log.time
-        self.recorder.transcript(redact_obj(record, extra=[key_var(self.cfg.mllm)]))
+        record = redact_obj(record, extra=[key_var(self.cfg.mllm)])
+        self.recorder.transcript(record)
+        self.observer.step_recorded(self, record)
 
     # ---- the control loop -----------------------------------------------------------------------
     def _tick(self) -> None:
@@ -441,6 +480,7 @@ class Talk2EscapeLoop:
                 self.truth_track.append([t, *g])
             self.est_track.append([t, *e])
             self.recorder.log_pose(t, e, g)
+            self.observer.sampled(self, t)
         self._ticks += 1
         if not self.fell and self.fall_check is not None and self._ticks % FALL_CHECK_TICKS == 0:
             info = self.fall_check()
@@ -497,6 +537,40 @@ class Talk2EscapeLoop:
         return box["result"]
 
     # ---- helpers --------------------------------------------------------------------------------
+    def _halted(self) -> bool:
+        return self.halt is not None and bool(self.halt())
+
+    def live_state(self) -> dict:
+        """What a supervisor watches now: the estimate, speed, tracker, the monitor's quantities against
+        their thresholds, odometry health. Estimate only (no ground truth), as the robot knows it."""
+        dia = self.cfg.dialogue
+        est = self.pose.pose()
+        loco_est = getattr(self.stack.loco, "estimate", None)
+        speed = float(np.linalg.norm(loco_est.vel[:2])) if loco_est is not None else None
+        positions = self.monitor.positions
+        repeat_now = repeat_count(positions, dia.repeat_radius) if positions else 0
+        means = deviation_means(self.monitor.goal_distances, dia.deviation_window)
+        odo = self.stack.odometry
+        state = {
+            "time": round(float(self.robot.time), 2),
+            "pose_est": [round(float(v), 3) for v in est],
+            "speed": None if speed is None else round(speed, 3),
+            "tracker": self.stack.tracker.status.value,
+            "obstacle_ahead_m": round(float(self.stack.tracker.obstacle_distance), 2),
+            "monitor": {
+                "trigger": dia.trigger, "count": self.monitor.count,
+                "repeat": {"visits": repeat_now, "fires_at": dia.repeat_count, "radius_m": dia.repeat_radius},
+                "deviation": {"window": dia.deviation_window,
+                              "before_m": None if means is None else round(means[0], 3),
+                              "now_m": None if means is None else round(means[1], 3)},
+            },
+            "odometry": None if odo is None else {
+                "frames": odo.stats.frames, "fused": odo.stats.fused, "degenerate": odo.stats.degenerate_frames,
+                "map_resets": odo.stats.map_resets},
+            "fell": self.fell,
+        }
+        return state
+
     def _where(self) -> np.ndarray:
         """Where the robot is for measuring its own progress: the truth where there is one."""
         return self.truth() if self.truth is not None else self.pose.pose()
