@@ -25,6 +25,41 @@ def episode_overrides(agent, mllm, faults, trigger) -> dict[str, Any]:
     return {"navigation.agent": agent, "mllm.backend": mllm, "faults.preset": faults, "dialogue.trigger": trigger}
 
 
+# the web console (--human web, t2e console)
+HumanOpt = typer.Option(None, "--human", help="Where the person of the human trigger answers: terminal (default) | "
+                        "web (a console page served by this run).")
+ConsoleHostOpt = typer.Option(None, "--console-host", help="Address the console binds (default 127.0.0.1; any "
+                              "other address requires the token).")
+ConsolePortOpt = typer.Option(None, "--console-port", help="Console TCP port (default 8765; 0: any free port).")
+ConsoleTokenOpt = typer.Option(None, "--console-token", envvar="T2E_CONSOLE_TOKEN", show_envvar=True,
+                               help="Access token of the console (default: generated for a non-loopback address, "
+                               "none on loopback). Never written to the run folder.")
+
+
+def console_overrides(human, host, port) -> dict[str, Any]:
+    return {"dialogue.human": human, "console.host": host, "console.port": port}
+
+
+def check_human_web(cfg: RunConfig) -> None:
+    """--human web answers the human trigger: refuse it with any other trigger, before anything starts."""
+    if cfg.dialogue.human == "web" and cfg.dialogue.trigger != "human":
+        typer.echo(f"--human web: the console answers the human trigger; this run's trigger is "
+                   f"{cfg.dialogue.trigger!r} (add --trigger human)", err=True)
+        raise typer.Exit(2)
+
+
+def start_console_or_exit(cfg: RunConfig, run_dir: Path, instruction: str, title: str, token, estop: bool = False):
+    """The live console of a run, or exit 2 naming the address that could not be used."""
+    from talk2escape.runner.console import start_live_console
+
+    try:
+        return start_live_console(cfg, run_dir, instruction, title=title, token=token, estop_available=estop,
+                                  say=lambda line: typer.echo(line, err=True))
+    except (OSError, ValueError) as exc:
+        typer.echo(f"console: {exc}", err=True)
+        raise typer.Exit(2) from None
+
+
 SetOpt = typer.Option(
     None, "--set", help="Override a configuration field, e.g. --set camera.width=640 (repeatable)."
 )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from talk2escape.cli import bench, data, payload, sim
+from talk2escape.cli.console import console
 from talk2escape.cli.evaluate import evaluate
 from talk2escape.cli.deploy import deploy
 from talk2escape.cli.report import report
@@ -24,6 +25,7 @@ app.command("run")(run)
 app.command("eval")(evaluate)
 app.command("report")(report)
 app.command("deploy")(deploy)
+app.command("console")(console)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -9,8 +9,10 @@ from typing import Optional
 
 import typer
 
-from talk2escape.cli.common import (AgentOpt, ConfigOpt, DataOpt, FaultsOpt, MllmOpt, SetOpt, TriggerOpt,
-                                    build_config, episode_overrides, preflight_mllm, print_json)
+from talk2escape.cli.common import (AgentOpt, ConfigOpt, ConsoleHostOpt, ConsolePortOpt, ConsoleTokenOpt, DataOpt,
+                                    FaultsOpt, HumanOpt, MllmOpt, SetOpt, TriggerOpt, build_config, check_human_web,
+                                    console_overrides, episode_overrides, preflight_mllm, print_json,
+                                    start_console_or_exit)
 
 
 def run(
@@ -19,6 +21,10 @@ def run(
     mllm: Optional[str] = MllmOpt,
     faults: Optional[str] = FaultsOpt,
     trigger: Optional[str] = TriggerOpt,
+    human_: Optional[str] = HumanOpt,
+    console_host: Optional[str] = ConsoleHostOpt,
+    console_port: Optional[int] = ConsolePortOpt,
+    console_token: Optional[str] = ConsoleTokenOpt,
     replay_from: Optional[Path] = typer.Option(None, "--replay-from", help="Run folder to replay (with --mllm replay)."),
     data: Optional[Path] = DataOpt,
     out: Optional[Path] = typer.Option(None, "--out", help="Run folder (default: runs/<time>_ep<ID>_<trigger>)."),
@@ -33,7 +39,8 @@ def run(
     from talk2escape.runner.episode import EpisodeRunner
 
     extra = {**episode_overrides(agent, mllm, faults, trigger),
-             "mllm.replay_from": str(replay_from) if replay_from else None}
+             "mllm.replay_from": str(replay_from) if replay_from else None,
+             **console_overrides(human_, console_host, console_port)}
     if mllm == "replay" and replay_from is None:
         typer.echo("--mllm replay needs --replay-from RUN_DIR", err=True)
         raise typer.Exit(2)
@@ -41,6 +48,7 @@ def run(
         config = replay_from / "config.yaml"  # a replay reproduces the recorded run's configuration
         extra["mllm.backend"] = "replay"
     cfg = build_config(config, set_, **extra)
+    check_human_web(cfg)
     try:
         episodes = load_episodes(data) if data else load_default_episodes()
         ep = find_episode(episodes, episode)
@@ -49,8 +57,11 @@ def run(
         raise typer.Exit(2) from None
     preflight_mllm(cfg)  # before any run folder or robot exists
     run_dir = out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}_ep{ep.episode_id}_{cfg.dialogue.trigger}"
-    human = None
-    if cfg.dialogue.trigger == "human":
+    human, session = None, None
+    if cfg.dialogue.trigger == "human" and cfg.dialogue.human == "web":
+        session = start_console_or_exit(cfg, run_dir, ep.text, f"episode {ep.episode_id}", console_token)
+        human = session.desk
+    elif cfg.dialogue.trigger == "human":
         from talk2escape.dialogue.human import HumanChannel
 
         # questions go to stderr so that --json output on stdout stays one clean object
@@ -61,8 +72,11 @@ def run(
         print(f"[t2e run ep{ep.episode_id}] {msg}", file=sys.stderr, flush=True)
 
     try:
-        runner = EpisodeRunner(cfg, ep, run_dir, human=human, progress=progress)
+        runner = EpisodeRunner(cfg, ep, run_dir, human=human, progress=progress,
+                               observer=session.observer if session is not None else None)
         outcome = runner.run()
+        if session is not None:
+            session.finish(outcome.metrics)
     except UnknownSceneError as exc:
         typer.echo(str(exc), err=True)
         raise typer.Exit(2) from None

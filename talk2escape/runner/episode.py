@@ -29,7 +29,8 @@ from talk2escape.navigation.mllm.prompt import MllmClient
 from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.robot.sim import SimGo2
-from talk2escape.runner.loop import AlignedEstimate, LoopOutcome, StepLog, Talk2EscapeLoop, euclidean_goal_distance
+from talk2escape.runner.loop import (AlignedEstimate, LoopObserver, LoopOutcome, StepLog, Talk2EscapeLoop,
+                                     euclidean_goal_distance)
 from talk2escape.runner.recorder import RunRecorder
 from talk2escape.sim.worlds import Pose2D, world_for_scene
 
@@ -51,7 +52,10 @@ class EpisodeOutcome:
 class EpisodeRunner:
     def __init__(self, cfg: RunConfig, episode: Episode, run_dir: str | Path,
                  client: MllmClient | None = None, human: HumanChannel | None = None,
-                 progress: Callable[[str], None] | None = None):
+                 progress: Callable[[str], None] | None = None, observer: LoopObserver | None = None):
+        """``human`` answers the human trigger: a terminal :class:`HumanChannel`, or the web console's
+        :class:`~talk2escape.dialogue.supervisor.SupervisorDesk` (same calls; its Halt ends a walk at once).
+        ``observer`` watches the loop (the web console)."""
         self.cfg = cfg
         self.episode = episode
         self.run_dir = Path(run_dir)
@@ -83,7 +87,8 @@ class EpisodeRunner:
             human_poll=self._human_poll if cfg.dialogue.trigger == "human" else None,
             truth=self.gt_world, fall_check=self._fall_check,
             title=f"episode {episode.episode_id}: {episode.text}", progress=progress,
-            step_status=lambda: f"d_goal={self._goal_distance(self.gt_world()):.1f} m")
+            step_status=lambda: f"d_goal={self._goal_distance(self.gt_world()):.1f} m",
+            observer=observer, halt=getattr(human, "halted", None))
 
     # ---- what only the simulator knows ------------------------------------------------------------
     def gt_world(self) -> np.ndarray:
