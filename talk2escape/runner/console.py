@@ -38,6 +38,7 @@ from typing import Any, Callable
 from urllib.parse import urlsplit
 
 import numpy as np
+from fastapi import WebSocket  # at module level: FastAPI resolves the (postponed) annotations from here
 
 from talk2escape.dialogue.supervisor import AnswerRejected, SupervisorDesk
 from talk2escape.runner.loop import LoopObserver
@@ -343,7 +344,7 @@ def replay_hub(run_dir: Path) -> ConsoleHub:
 
 # ---- the app -------------------------------------------------------------------------------------------
 def build_app(hub: ConsoleHub, auth: ConsoleAuth, desk: SupervisorDesk | None = None):
-    from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
+    from fastapi import FastAPI, Request, WebSocketDisconnect
     from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, PlainTextResponse, RedirectResponse
 
     app = FastAPI(title="talk2escape console", docs_url=None, redoc_url=None, openapi_url=None)
