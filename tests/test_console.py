@@ -23,13 +23,13 @@ import httpx
 import numpy as np
 import pytest
 
+from talk2escape.bench.console import CHROMEDRIVER, CHROMIUM
 from talk2escape.dialogue.supervisor import AnswerRejected, SupervisorDesk
 
-CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 REPO = Path(__file__).resolve().parents[1]
 OUTPUT = REPO / "test-output"
 EASY_EPISODE = "3"  # house 0, goal visible from the start: three short steps (test_episode.py uses it too)
-HINT = "go straight to the gray wardrobe"
+HINT = "go straight to the gray wardrobe <i>now</i>"  # markup must come out as text
 
 needs_browser = pytest.mark.skipif(not (os.path.exists(CHROMIUM) and os.path.exists(CHROMEDRIVER)),
                                    reason="needs Debian's chromium and chromium-driver (scripts/setup.sh installs them)")
@@ -72,19 +72,38 @@ def test_desk_halt_is_an_intervention_at_the_next_poll_and_a_question_times_out(
         desk.answer(1, "too late")
 
 
+def test_estop_takes_the_damping_callback_and_foreign_origins_are_refused(tmp_path):
+    """The page's E-stop message reaches the hub's e-stop (t2e deploy wires it to UnitreeGo2.trip, the
+    watchdog's damping path); a run without motors says so; a WebSocket from another origin is refused."""
+    from starlette.testclient import TestClient
+    from starlette.websockets import WebSocketDisconnect
+
+    from talk2escape.runner.console import ConsoleAuth, ConsoleHub, build_app
+
+    (tmp_path / "transcript.jsonl").write_text("")
+    hub = ConsoleHub("live", tmp_path, instruction="<b>walk</b>", estop_available=True)
+    client = TestClient(build_app(hub, ConsoleAuth("127.0.0.1"), SupervisorDesk()))
+    with client.websocket_connect("/ws") as ws:
+        assert ws.receive_json()["state"]["instruction"] == "<b>walk</b>"  # text, escaped by the page
+        ws.send_json({"type": "estop"})
+        assert "no e-stop here" in ws.receive_json()["error"]
+        causes = []
+        hub.on_estop = causes.append
+        ws.send_json({"type": "estop"})
+        assert ws.receive_json() == {"type": "ack", "of": "estop"}
+        assert causes == ["e-stop from the console (page-1): damping"]
+        ws.send_text("x" * 30_000)
+        assert "too long" in ws.receive_json()["error"]
+    with pytest.raises(WebSocketDisconnect):
+        with client.websocket_connect("/ws", headers={"origin": "http://evil.example"}) as ws:
+            ws.receive_json()
+
+
 # ---- the browser --------------------------------------------------------------------------------------
 def make_browser(profile: Path):
-    from selenium import webdriver
-    from selenium.webdriver.chrome.options import Options
-    from selenium.webdriver.chrome.service import Service
+    from talk2escape.bench.console import headless_chromium
 
-    opts = Options()
-    opts.binary_location = CHROMIUM
-    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage",
-                f"--user-data-dir={profile}", "--window-size=1400,1200"):
-        opts.add_argument(arg)
-    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+    return headless_chromium(profile)
 
 
 def wait_for(cond, timeout: float, what: str, poll: float = 0.1):
@@ -205,6 +224,7 @@ def supervised(tmp_path_factory):
         driver.find_element(By.ID, "send").click()
         wait_for(lambda: HINT in driver.find_element(By.ID, "dialogue").text, 30, "the hint in the page's dialogue")
         seen["dialogue"] = driver.find_element(By.ID, "dialogue").text
+        seen["markup_elements"] = len(driver.find_elements(By.CSS_SELECTOR, "#dialogue i"))
         wait_for(lambda: "error" in other, 20, "the second page's late answer to be refused")
         wait_for(lambda: "finished" in driver.find_element(By.ID, "where").text, 120, "the end of the episode")
         OUTPUT.mkdir(exist_ok=True)
@@ -229,6 +249,7 @@ def supervised(tmp_path_factory):
 def test_views_question_and_hint_through_the_page(supervised):
     seen, records = supervised["seen"], supervised["records"]
     assert seen["first_views_step"] == "(step 0)" and "front" in seen["labels"] and "wardrobe" in seen["labels"]
+    assert HINT in seen["dialogue"] and seen["markup_elements"] == 0  # shown as typed, never parsed as HTML
     assert seen["quick"] == ["turn left", "turn right", "turn around", "go straight", "very close"]
     asked = [r for r in records if r["exchange"]]
     assert len(asked) == 1

@@ -27,6 +27,21 @@ def capture(
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
 
 
+@app.command("console")
+def console(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    episode_id: str = typer.Option("3", "--episode", "-e", help="Episode id in the built-in dataset."),
+    steps: int = typer.Option(5, "--steps", min=1, help="Reasoning steps (one capture each)."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """The web console's time-to-update after a capture, measured in headless Chromium (goal < 500 ms)."""
+    from talk2escape.bench.console import run_console_bench
+
+    result = run_console_bench(build_config(config, set_), episode_id, steps)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
 @app.command("payload")
 def payload(
     json_: bool = typer.Option(False, "--json", help="Print JSON only."),

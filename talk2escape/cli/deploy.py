@@ -9,7 +9,9 @@ from typing import Optional
 
 import typer
 
-from talk2escape.cli.common import ConfigOpt, MllmOpt, SetOpt, TriggerOpt, AgentOpt, build_config, print_json
+from talk2escape.cli.common import (AgentOpt, ConfigOpt, ConsoleHostOpt, ConsolePortOpt, ConsoleTokenOpt, HumanOpt,
+                                    MllmOpt, SetOpt, TriggerOpt, build_config, check_human_web, console_overrides,
+                                    print_json, start_console_or_exit)
 
 
 def _parse_goal(text: Optional[str]):
@@ -38,6 +40,10 @@ def deploy(
                                        "oracle."),
     hints: str = typer.Option("human", "--hints", help="Who answers the robot's questions: human (this terminal) | "
                               "oracle (straight-line hint from the estimate; needs --goal)."),
+    human_: Optional[str] = HumanOpt,
+    console_host: Optional[str] = ConsoleHostOpt,
+    console_port: Optional[int] = ConsolePortOpt,
+    console_token: Optional[str] = ConsoleTokenOpt,
     out: Optional[Path] = typer.Option(None, "--out", help="Run folder (default runs/<time>_deploy_<trigger>)."),
     json_: bool = typer.Option(False, "--json", help="Print steps, stop_called, exit_reason, run_dir as JSON."),
     config: Optional[Path] = ConfigOpt,
@@ -51,11 +57,20 @@ def deploy(
     from talk2escape.runner.deploy import DeployError, Deployment, PreflightError
 
     cfg = build_config(config, set_, **{"deploy.mode": mode, "mllm.backend": mllm, "navigation.agent": agent,
-                                        "dialogue.trigger": trigger, "navigation.max_steps": max_steps})
+                                        "dialogue.trigger": trigger, "navigation.max_steps": max_steps,
+                                        **console_overrides(human_, console_host, console_port)})
+    check_human_web(cfg)
+    if cfg.dialogue.human == "web" and hints != "human":
+        typer.echo("--human web: the console is where the person answers; drop --hints oracle", err=True)
+        raise typer.Exit(2)
     goal_xy = _parse_goal(goal)
     run_dir = out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}_deploy_{cfg.dialogue.trigger}"
-    human = None
-    if hints == "human":
+    human, session = None, None
+    if hints == "human" and cfg.dialogue.human == "web":
+        # the console's E-stop damps through the watchdog's path (Deployment wires it to the robot)
+        session = start_console_or_exit(cfg, run_dir, instruction, "deploy", console_token, estop=True)
+        human = session.desk
+    elif hints == "human":
         from talk2escape.dialogue.human import HumanChannel
 
         # questions go to stderr so that --json output on stdout stays one clean object
@@ -67,12 +82,14 @@ def deploy(
 
     try:
         outcome = Deployment(cfg, network, domain_id, instruction, run_dir, goal=goal_xy, hints=hints, human=human,
-                             progress=progress).run()
+                             progress=progress, console=session).run()
     except (DeployError, PreflightError, DdsError) as exc:
         typer.echo(f"t2e deploy: {exc}", err=True)
         typer.echo("t2e deploy: stopped (motors damped)" if getattr(exc, "moved", False) else
                    "t2e deploy: nothing moved", err=True)
         _exit(2)
+    if session is not None:
+        session.finish(outcome.metrics)
     if json_:
         print_json(outcome.as_json())
     else:

@@ -228,7 +228,9 @@ class Deployment:
 
     def __init__(self, cfg: RunConfig, network: str, domain_id: int, instruction: str, run_dir: str | Path,
                  goal: tuple[float, float] | None = None, hints: str = "human", human: HumanChannel | None = None,
-                 progress: Callable[[str], None] | None = None):
+                 progress: Callable[[str], None] | None = None, console=None):
+        """``console``: the web console of ``--human web`` (a runner.console.LiveSession): ``human`` is then its
+        desk; the loop feeds its pages, its Halt ends a walk, its E-stop trips the robot like the watchdog."""
         if not instruction.strip():
             raise DeployError("--instruction: empty instruction")
         if hints == "oracle" and goal is None:
@@ -249,6 +251,7 @@ class Deployment:
         self.hints_kind = hints
         self.human = human
         self.progress = progress or (lambda msg: None)
+        self.console = console
         self.stop_flag = StopFlag()
         self.payload_failed = False
         self.lowlevel = cfg.deploy.mode == "lowlevel"
@@ -274,6 +277,10 @@ class Deployment:
         robot = UnitreeGo2(cfg, self.network, self.domain_id, lowlevel=False,
                            stale_limit_s=cfg.deploy.link_timeout_s, rate_hz=cfg.deploy.navigation_rate_hz)
         self.robot = robot
+        if self.console is not None:
+            # the console's E-stop takes the watchdog's own path: damping at once, latched; the loop's next
+            # tick raises SafetyStop, the run ends as a safety stop (exit status 1) naming the e-stop
+            self.console.hub.on_estop = robot.trip
         payload = PayloadClient(timeout_s=cfg.deploy.payload_timeout_s)
         robot.payload = payload
         if self.lowlevel:
@@ -308,7 +315,9 @@ class Deployment:
                     hints, "poll_intervene") else None,
                 fall_check=lambda: self._fall_check(stack), tick_hooks=hooks,
                 realtime=True, title=f"deploy: {self.instruction}", progress=self.progress,
-                stop_on=(ServoSweepTimeout, PayloadTimeout))
+                stop_on=(ServoSweepTimeout, PayloadTimeout),
+                observer=self.console.observer if self.console is not None else None,
+                halt=self.console.desk.halted if self.console is not None else None)
         except (GoalRequired, ValueError) as exc:
             robot.close()
             raise DeployError(str(exc)) from None
