@@ -209,8 +209,9 @@ def supervised(tmp_path_factory):
         wait_for(lambda: views_loaded(driver, "views") == 4, 90, "the four views of the first step")
         seen["first_views_step"] = driver.find_element(By.ID, "viewstep").text
         seen["labels"] = driver.find_element(By.ID, "views").text
+        seen["header_before_halt"] = driver.find_element(By.ID, "where").text
         driver.find_element(By.ID, "halt").click()
-        seen["halt_clicked_during"] = driver.find_element(By.ID, "where").text
+        seen["header_after_halt"] = driver.find_element(By.ID, "where").text
         # the question appears, with the quick hints
         wait_for(lambda: driver.find_element(By.ID, "ask").get_attribute("class") == "open", 90, "the robot's question")
         seen["question"] = driver.find_element(By.ID, "question").text
@@ -278,7 +279,9 @@ def test_halt_raises_an_intervention_at_that_step(supervised):
     assert fired[0]["step"] == (clicked if phase == "looking" else clicked + 1)
     if phase == "walking":
         assert records[clicked]["waypoint"]["status"] == "halted"
-    assert "step 0" in supervised["seen"]["halt_clicked_during"]
+    # the step logged with the Halt is the one the page showed when it was clicked
+    shown = {supervised["seen"][k].split(":")[0] for k in ("header_before_halt", "header_after_halt")}
+    assert f"step {clicked}" in shown
 
 
 @needs_browser

@@ -100,6 +100,7 @@ class SupervisorDesk:
         with self._lock:
             q = OpenQuestion(next(self._ids), self.step, question, time.time(), timeout)
             self.current = q
+            self.phase = "asking"
         self.on_event("question", q.public())
         q.done.wait(timeout)
         with self._lock:
@@ -109,6 +110,7 @@ class SupervisorDesk:
                 self.on_event("answered", {"id": q.id, "text": None, "status": "timeout", "by": None})
             self.current = None
             self.closed.append(q)
+            self.phase = "walking"  # what the loop does next: the prompt, the model, the walk
         ans = q.answer
         return HumanAnswer(ans.text, self.clock() - t0, ans.status)
 

@@ -302,8 +302,10 @@ class LiveConsole(LoopObserver):
     def _desk_event(self, kind: str, payload: dict) -> None:
         if kind == "question":
             self.hub.publish("question", {"question": payload}, {"question": payload})
+            self.hub.publish("phase", {"step": payload["step"], "phase": "asking"}, {"phase": "asking"})
         elif kind == "answered":
             self.hub.publish("answered", payload, {"question": None})
+            self.hub.publish("phase", {"step": self.desk.step, "phase": "walking"}, {"phase": "walking"})
         elif kind == "halt":
             with self.hub._lock:
                 halts = self.hub.state["halts"] + [payload]
