@@ -82,8 +82,8 @@ def test_estop_takes_the_damping_callback_and_foreign_origins_are_refused(tmp_pa
 
     (tmp_path / "transcript.jsonl").write_text("")
     hub = ConsoleHub("live", tmp_path, instruction="<b>walk</b>", estop_available=True)
-    client = TestClient(build_app(hub, ConsoleAuth("127.0.0.1"), SupervisorDesk()))
-    with client.websocket_connect("/ws") as ws:
+    client = TestClient(build_app(hub, ConsoleAuth("127.0.0.1"), SupervisorDesk()), base_url="http://127.0.0.1:8765")
+    with client.websocket_connect("ws://127.0.0.1:8765/ws") as ws:
         assert ws.receive_json()["state"]["instruction"] == "<b>walk</b>"  # text, escaped by the page
         ws.send_json({"type": "estop"})
         assert "no e-stop here" in ws.receive_json()["error"]
@@ -95,8 +95,11 @@ def test_estop_takes_the_damping_callback_and_foreign_origins_are_refused(tmp_pa
         ws.send_text("x" * 30_000)
         assert "too long" in ws.receive_json()["error"]
     with pytest.raises(WebSocketDisconnect):
-        with client.websocket_connect("/ws", headers={"origin": "http://evil.example"}) as ws:
+        with client.websocket_connect("ws://127.0.0.1:8765/ws", headers={"origin": "http://evil.example"}) as ws:
             ws.receive_json()
+    # a name rebound to 127.0.0.1 (DNS rebinding) is not a loopback name
+    assert client.get("/api/state", headers={"host": "evil.example:8765"}).status_code == 403
+    assert client.get("/api/state", headers={"host": "localhost:8765"}).status_code == 200
 
 
 # ---- the browser --------------------------------------------------------------------------------------
@@ -348,9 +351,9 @@ def test_off_loopback_the_token_is_required(supervised):
     proc = T2eProcess(["console", str(supervised["run_dir"]), "--host", "0.0.0.0", "--port", "0",
                        "--console-token", token])
     try:
-        url = proc.url()
-        assert url.endswith(f"?token={token}")  # printed on the terminal, the only place it is shown
-        base = url.split("?")[0]
+        base = proc.url()
+        assert token not in "".join(proc.err)  # a token the operator chose is not echoed
+        url = base + f"?token={token}"
         assert httpx.get(base).status_code == 401
         assert httpx.get(base + "api/steps").status_code == 401
         assert httpx.get(base + "api/steps", headers={"Authorization": "Bearer wrong"}).status_code == 401

@@ -24,6 +24,7 @@ WebSocket origins must match the host (a page elsewhere cannot drive a loopback 
 from __future__ import annotations
 
 import asyncio
+import base64
 import hashlib
 import hmac
 import ipaddress
@@ -35,7 +36,7 @@ import time
 from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
-from urllib.parse import urlsplit
+from urllib.parse import urlencode, urlsplit
 
 import numpy as np
 from fastapi import WebSocket  # at module level: FastAPI resolves the (postponed) annotations from here
@@ -80,6 +81,13 @@ def _finite(x: Any) -> Any:
     return x
 
 
+def _data_url(path: Path) -> str | None:
+    try:
+        return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+    except OSError:
+        return None  # the page falls back to fetching the file
+
+
 def _thin(track: list, n: int = TRACK_POINTS) -> list[list[float]]:
     """(x, y) of at most ``n`` points of a (t, x, y, yaw) track, the last one always kept."""
     if not track:
@@ -115,6 +123,14 @@ class ConsoleAuth:
 
     def query_ok(self, query_token: str | None) -> bool:
         return self._same(query_token, self.token)
+
+    def host_ok(self, host_header: str | None) -> bool:
+        """Without a token the console answers only to loopback names: a page elsewhere whose name was
+        rebound to 127.0.0.1 (DNS rebinding) is not let in."""
+        if self.required:
+            return True
+        name = urlsplit("//" + (host_header or "")).hostname or ""
+        return is_loopback(name)
 
     def allowed(self, query_token: str | None, cookie: str | None, authorization: str | None) -> bool:
         if not self.required:
@@ -264,7 +280,10 @@ class LiveConsole(LoopObserver):
                         "src": f"views/step_{step:03d}_view_{int(v.heading_deg):03d}.png",
                         "labels": [lab.name for lab in labels[:8]]})
         views_state = {"step": step, "views": out}
-        self.hub.publish("views", views_state, {"views": views_state})
+        # the images ride in the message itself (the PNGs the recorder has just written): one message, no
+        # four requests that would each wait for the simulation thread to let go of the GIL
+        inline = [{**v, "data": _data_url(self.hub.run_dir / v["src"])} for v in out]
+        self.hub.publish("views", {"step": step, "views": inline}, {"views": views_state})
         self._state(loop, force=True)
 
     def monitor_checked(self, loop, step: int, decision) -> None:
@@ -336,6 +355,12 @@ def replay_hub(run_dir: Path) -> ConsoleHub:
         text = next((b.get("text", "") for b in blocks if b.get("type") == "text"), "")
         instruction = text.split("\n", 1)[1] if text.startswith("## Instruction\n") else text
     hub = ConsoleHub("replay", run_dir, instruction=instruction, title=run_dir.name)
+    if records:  # the last capture stands as the "current" step
+        last = step_summary(records[-1])
+        names = ("front", "left", "back", "right")
+        hub.state["views"] = {"step": last["step"], "views": [
+            {"heading": h, "name": n, "src": src, "labels": []}
+            for h, n, src in zip((0, 90, 180, 270), names, last["views"])]}
     keep = ("steps", "stop_called", "exit_reason", "sr", "ne", "spl", "count", "fell", "sim_time_s", "time_s")
     hub.state.update(_finite({
         "track": track, "waypoints": waypoints, "triggers": triggers, "dialogue": dialogue_from(records),
@@ -356,12 +381,14 @@ def build_app(hub: ConsoleHub, auth: ConsoleAuth, desk: SupervisorDesk | None = 
     @app.middleware("http")
     async def check_token(request: Request, call_next):
         query = request.query_params.get("token")
+        if not auth.host_ok(request.headers.get("host")):
+            return PlainTextResponse("console: this console answers to loopback names only", status_code=403)
         if not auth.allowed(query, request.cookies.get(COOKIE), request.headers.get("authorization")):
             return PlainTextResponse(refused, status_code=401)
         if auth.required and query is not None and request.method == "GET":
             # the token leaves the address bar at once; the cookie carries the session from now on
             rest = [(k, v) for k, v in request.query_params.multi_items() if k != "token"]
-            url = request.url.path + ("?" + "&".join(f"{k}={v}" for k, v in rest) if rest else "")
+            url = request.url.path + ("?" + urlencode(rest) if rest else "")
             resp = RedirectResponse(url, status_code=303)
             resp.set_cookie(COOKIE, auth.session, httponly=True, samesite="strict")
             return resp
@@ -408,7 +435,7 @@ def build_app(hub: ConsoleHub, auth: ConsoleAuth, desk: SupervisorDesk | None = 
     async def ws(websocket: WebSocket):
         origin = websocket.headers.get("origin")
         host = websocket.headers.get("host", "")
-        if origin is not None and urlsplit(origin).netloc != host:
+        if (origin is not None and urlsplit(origin).netloc != host) or not auth.host_ok(host):
             await websocket.close(code=1008)  # before accept: the handshake is refused with HTTP 403
             return
         if not auth.allowed(websocket.query_params.get("token"), websocket.cookies.get(COOKIE),
@@ -528,7 +555,11 @@ class ConsoleServer:
         return f"http://{host}:{self.port}/"
 
     def url_with_token(self) -> str:
-        return self.url + (f"?token={self.auth.token}" if self.auth.required else "")
+        """The address to open: with a generated token in it (the terminal is the only place it is
+        shown); a token the operator chose is not echoed."""
+        if self.auth.generated:
+            return self.url + f"?token={self.auth.token}"
+        return self.url + ("  (token required: open it once with ?token=YOUR_TOKEN)" if self.auth.required else "")
 
     def stop(self, timeout: float = 5.0) -> None:
         if self._server is not None:
