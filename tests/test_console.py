@@ -218,6 +218,8 @@ def supervised(tmp_path_factory):
         # the question appears, with the quick hints
         wait_for(lambda: driver.find_element(By.ID, "ask").get_attribute("class") == "open", 90, "the robot's question")
         seen["question"] = driver.find_element(By.ID, "question").text
+        OUTPUT.mkdir(exist_ok=True)
+        driver.save_screenshot(str(OUTPUT / "console-question.png"))  # the page while the robot asks
         seen["quick"] = [b.text for b in driver.find_elements(By.CSS_SELECTOR, "#quick button")]
         # look back at step 0 with the scrubber before answering
         wait_for(lambda: views_loaded(driver, "scrubviews") == 4, 30, "the scrubber's views")
@@ -231,10 +233,9 @@ def supervised(tmp_path_factory):
         seen["markup_elements"] = len(driver.find_elements(By.CSS_SELECTOR, "#dialogue i"))
         wait_for(lambda: "error" in other, 20, "the second page's late answer to be refused")
         wait_for(lambda: "finished" in driver.find_element(By.ID, "where").text, 120, "the end of the episode")
-        OUTPUT.mkdir(exist_ok=True)
         shot = OUTPUT / "console.png"
         driver.save_screenshot(str(shot))
-        print(f"\nconsole screenshot: {shot}")
+        print(f"\nconsole screenshots: {shot}, {OUTPUT / 'console-question.png'}")
         seen["latency"] = driver.execute_script("return window.t2eLatency")
         seen["page_text"] = driver.find_element(By.TAG_NAME, "body").text
         run.proc.wait(60)
