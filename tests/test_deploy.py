@@ -163,3 +163,42 @@ def test_l2_b_on_the_wireless_controller_is_an_estop(tmp_path):
     res = json.loads(out)
     assert res["safety_stop"] and "e-stop: L2+B" in res["exit_reason"]
     assert summary["lowcmd_applied"] > 0
+
+
+def test_the_console_estop_damps_through_the_watchdog_path(tmp_path):
+    """`--human web`: the console page's E-STOP message trips the robot as the watchdog does (exit 1)."""
+    import asyncio
+
+    import websockets
+
+    bridge = Bridge(unique_domain(), *BRIDGE_ARGS)
+    p = deploy(bridge.domain, tmp_path / "run", "--max-steps", "5", "--trigger", "human", "--human", "web",
+               "--console-port", "0", wait=False)
+    try:
+        t_end = time.monotonic() + 150
+        seen, url = [], None
+        while time.monotonic() < t_end:  # the episode is under way
+            line = p.stderr.readline()
+            seen.append(line)
+            if line.startswith("console: http"):
+                url = line.split()[1]
+            if "step 1/" in line:
+                break
+
+        async def press_estop():
+            async with websockets.connect(url.replace("http", "ws") + "ws") as ws:
+                assert json.loads(await ws.recv())["state"]["estop_available"] is True
+                await ws.send(json.dumps({"type": "estop"}))
+                while (reply := json.loads(await ws.recv()))["type"] != "ack":
+                    pass
+                return reply
+
+        assert url is not None, "".join(seen)
+        assert asyncio.run(press_estop()) == {"type": "ack", "of": "estop"}
+        out, err = p.communicate(timeout=60)
+    finally:
+        summary = bridge.stop()
+    assert p.returncode == 1, ("".join(seen) + err)[-3000:]
+    res = json.loads(out)
+    assert res["safety_stop"] and "e-stop from the console" in res["exit_reason"]
+    assert summary["lowcmd_applied"] > 0

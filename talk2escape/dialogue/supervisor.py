@@ -174,8 +174,10 @@ class SupervisorDesk:
         with self._lock:
             press = {"page": page, "step": self.step, "phase": self.phase, "wall": time.time()}
             self.halts.append(press)
-            if self._halt_pending is None:
+            if self.current is not None:  # the robot holds and asks already: the answer is what it waits for
+                press["note"] = "the robot was already holding and asking"
+            elif self._halt_pending is None:
                 self._halt_pending = press
-        self._halt_pressed.set()
+                self._halt_pressed.set()
         self.on_event("halt", dict(press))
         return press
