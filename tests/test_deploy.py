@@ -182,7 +182,7 @@ def test_the_console_estop_damps_through_the_watchdog_path(tmp_path):
             seen.append(line)
             if line.startswith("console: http"):
                 url = line.split()[1]
-            if "step 1/" in line:
+            if "step 1/" in line or (not line and p.poll() is not None):
                 break
 
         async def press_estop():
@@ -193,7 +193,7 @@ def test_the_console_estop_damps_through_the_watchdog_path(tmp_path):
                     pass
                 return reply
 
-        assert url is not None, "".join(seen)
+        assert url is not None and "step 1/" in seen[-1], "".join(seen)[-3000:]
         assert asyncio.run(press_estop()) == {"type": "ack", "of": "estop"}
         out, err = p.communicate(timeout=60)
     finally:
