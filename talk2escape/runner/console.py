@@ -539,9 +539,9 @@ class ConsoleServer:
         t0 = time.monotonic()
         while not server.started:
             if not self._thread.is_alive():
-                raise OSError(f"console: could not listen on {self.host}:{self.port} (is the port in use?)")
+                raise OSError(f"could not listen on {self.host}:{self.port} (is the port in use?)")
             if time.monotonic() - t0 > timeout:
-                raise OSError(f"console: uvicorn did not start on {self.host}:{self.port} within {timeout:g} s")
+                raise OSError(f"uvicorn did not start on {self.host}:{self.port} within {timeout:g} s")
             time.sleep(0.02)
         sock = server.servers[0].sockets[0]
         self.port = sock.getsockname()[1]
