@@ -289,6 +289,7 @@ class LiveConsole(LoopObserver):
     def monitor_checked(self, loop, step: int, decision) -> None:
         d = {"step": step, "fire": decision.fire, "kind": decision.kind, "reason": decision.reason}
         self.hub.publish("monitor", d, {"monitor_decision": d})
+        self._state(loop, force=True)  # the interventions count and the monitor's quantities, before any question
         self._phase(step, "walking")
 
     def step_recorded(self, loop, record: dict) -> None:
