@@ -558,9 +558,10 @@ class ConsoleServer:
     def url_with_token(self) -> str:
         """The address to open: with a generated token in it (the terminal is the only place it is
         shown); a token the operator chose is not echoed."""
+        every = "  (listening on every address: from elsewhere use this machine's)" if self.host in ("0.0.0.0", "::") else ""
         if self.auth.generated:
-            return self.url + f"?token={self.auth.token}"
-        return self.url + ("  (token required: open it once with ?token=YOUR_TOKEN)" if self.auth.required else "")
+            return self.url + f"?token={self.auth.token}" + every
+        return self.url + ("  (token required: open it once with ?token=YOUR_TOKEN)" if self.auth.required else "") + every
 
     def stop(self, timeout: float = 5.0) -> None:
         if self._server is not None:
