@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from talk2escape.cli import bench, data, payload, sim
+from talk2escape.cli import bench, data, payload, sim, tune
 from talk2escape.cli.evaluate import evaluate
 from talk2escape.cli.deploy import deploy
 from talk2escape.cli.report import report
@@ -20,6 +20,7 @@ app.add_typer(sim.app, name="sim", help="Simulator tools: export the scene, rend
 app.add_typer(bench.app, name="bench", help="Benchmarks that print JSON.")
 app.add_typer(data.app, name="data", help="Worlds and R2R-CE-format episodes.")
 app.add_typer(payload.app, name="payload", help="The servo camera on the robot, served over DDS.")
+app.add_typer(tune.app, name="tune", help="Controller tuning: an Optuna search against scored scenarios.")
 app.command("run")(run)
 app.command("eval")(evaluate)
 app.command("report")(report)

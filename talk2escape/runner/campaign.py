@@ -299,8 +299,9 @@ def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 1, backend: str = "lo
 class FolderLock:
     """An exclusive lock on a campaign folder: two processes never run the same campaign at once."""
 
-    def __init__(self, folder: Path):
+    def __init__(self, folder: Path, command: str = "t2e eval"):
         self.path = folder / ".lock"
+        self.command = command
         self._f = None
 
     def __enter__(self):
@@ -310,7 +311,7 @@ class FolderLock:
             fcntl.flock(self._f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             self._f.close()
-            raise CampaignError(f"{self.path.parent}: another t2e eval is running this campaign") from None
+            raise CampaignError(f"{self.path.parent}: another {self.command} is running in this folder") from None
         return self
 
     def __exit__(self, *exc):

@@ -1,0 +1,512 @@
+"""``t2e tune``: a resumable Optuna search over controller parameters against scored scenarios.
+
+A study is one folder::
+
+    DIR/tune.yaml     what is searched: the space, scenarios, seeds, sampler, objectives (a re-run must match)
+    DIR/config.yaml   the base run configuration every trial starts from
+    DIR/study.db      Optuna's RDB storage (SQLite): every trial, its parameters, scores and state
+    DIR/best.yaml     the base configuration with the best trial's parameters (``--config best.yaml``)
+    DIR/pareto.json   the Pareto front (two-objective mode)
+    DIR/report/       report.md, history.png, importance.png, trot.png, heldout.json (runner/tune_report.py)
+
+A trial sets every parameter of the space (``locomotion.*`` / ``tracker.*`` fields, ``[i]`` for an
+element of a tuple field), runs each training scenario under each training seed, and scores the mean of
+the scenario scores (lower is better); in the two-objective mode the objectives are the tracking part
+of the score and the energy per metre, and the report gives the Pareto front. A fall in any scenario
+ends the trial at once as *pruned* (the robot on the floor is all there is to know); the samplers are
+told the mean score so far, fall penalty included.
+
+Resuming and workers: the study lives in SQLite, so the same command after a kill goes on where it
+stopped. Finished trials (complete or pruned) are kept and never evaluated again; a trial that was
+running when its process died is marked failed and its parameters are queued again, so the sampler's
+proposal is not lost. ``--workers K`` starts K processes that share the study: each asks the storage
+for a new trial (Optuna hands every trial to exactly one of them) until the study has ``--trials``
+finished trials (K-1 more may finish when several end at once). A folder lock keeps a second
+``t2e tune`` off a study that is running.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import re
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field
+
+from talk2escape.config import ConfigError, RunConfig
+
+EXAMPLE_SPACE_FILE = Path(__file__).resolve().parents[1] / "assets" / "tune" / "example_space.yaml"
+STUDY_NAME = "tune"
+SPEC_FILE, DB_FILE, BEST_FILE = "tune.yaml", "study.db", "best.yaml"
+_KEY = re.compile(r"^(locomotion|tracker)\.([a-z_0-9]+)(?:\[(\d+)\])?$")
+
+
+class TuneError(ValueError):
+    """A study cannot start (bad space, another study in the folder); the message says what to fix."""
+
+
+# ---- the search space ----------------------------------------------------------------------------
+class ParamSpec(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    low: float | None = None
+    high: float | None = None
+    log: bool = False
+    int_: bool = Field(False, alias="int")
+    choices: list[Any] | None = None
+
+
+def parse_space(data: Any, source: str = "space") -> dict[str, ParamSpec]:
+    """Validate a search space (``{"params": {key: spec}}``) against the run configuration."""
+    if not isinstance(data, dict) or not isinstance(data.get("params"), dict) or not data["params"]:
+        raise TuneError(f"{source}: expected a mapping `params:` of field -> {{low, high[, log, int]}} or {{choices}}")
+    out: dict[str, ParamSpec] = {}
+    base = RunConfig()
+    for key, raw in data["params"].items():
+        where = f"{source}: {key}"
+        m = _KEY.match(str(key))
+        if not m:
+            raise TuneError(f"{where}: only locomotion.FIELD / tracker.FIELD (FIELD[i] for a tuple element) can be searched")
+        section, name, index = m.group(1), m.group(2), m.group(3)
+        sec = getattr(base, section)
+        if name not in type(sec).model_fields:
+            raise TuneError(f"{where}: {section} has no field {name!r}")
+        value = getattr(sec, name)
+        if index is not None and (not isinstance(value, tuple) or int(index) >= len(value)):
+            raise TuneError(f"{where}: {section}.{name} is not a tuple with an element {index}")
+        if index is None and isinstance(value, tuple):
+            raise TuneError(f"{where}: {section}.{name} is a tuple: search its elements ({key}[0], ...)")
+        try:
+            spec = ParamSpec.model_validate(raw if isinstance(raw, dict) else {})
+        except Exception as exc:  # pydantic's message names the bad key
+            raise TuneError(f"{where}: {exc}") from None
+        if spec.choices is not None:
+            if not spec.choices or spec.low is not None or spec.high is not None:
+                raise TuneError(f"{where}: either a non-empty `choices` list or `low`/`high`, not both")
+            samples = spec.choices
+        else:
+            if spec.low is None or spec.high is None or not spec.low < spec.high:
+                raise TuneError(f"{where}: needs low < high (got {spec.low}, {spec.high})")
+            if spec.log and spec.low <= 0.0:
+                raise TuneError(f"{where}: a log range needs low > 0")
+            samples = [spec.low, spec.high]
+        for v in samples:  # every end of the range must be a valid configuration value
+            try:
+                apply_params(base, {key: v})
+            except ConfigError as exc:
+                raise TuneError(f"{where}: value {v!r} is not valid here:\n{exc}") from None
+        out[str(key)] = spec
+    return out
+
+
+def load_space(path: str | Path) -> tuple[dict[str, ParamSpec], str]:
+    """The space of a YAML file and its text (kept in the study, so ``<(t2e tune example-space)`` works)."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise TuneError(f"{path}: cannot read the space file: {exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise TuneError(f"{path}: not valid YAML: {exc}") from None
+    return parse_space(data, str(path)), text
+
+
+def apply_params(cfg: RunConfig, params: dict[str, Any]) -> RunConfig:
+    """``cfg`` with the parameters set (``locomotion.q_weights[5]`` sets one element of the tuple)."""
+    overrides: dict[str, Any] = {}
+    tuples: dict[str, list] = {}
+    for key, value in params.items():
+        m = _KEY.match(key)
+        if m is None:
+            raise ConfigError(f"parameter {key!r}: not a locomotion.* / tracker.* field")
+        field = f"{m.group(1)}.{m.group(2)}"
+        if m.group(3) is None:
+            overrides[field] = value
+        else:
+            cur = tuples.setdefault(field, list(getattr(getattr(cfg, m.group(1)), m.group(2))))
+            cur[int(m.group(3))] = value
+    overrides.update(tuples)
+    return cfg.with_overrides(overrides)
+
+
+def default_params(cfg: RunConfig, space: dict[str, ParamSpec]) -> dict[str, Any] | None:
+    """The base configuration's values of the space's parameters, or None if one lies outside the space."""
+    out = {}
+    for key in space:
+        m = _KEY.match(key)
+        v = getattr(getattr(cfg, m.group(1)), m.group(2))
+        v = v[int(m.group(3))] if m.group(3) is not None else v
+        s = space[key]
+        if s.choices is not None:
+            if v not in s.choices:
+                return None
+        elif not s.low <= v <= s.high:
+            return None
+        out[key] = int(v) if s.int_ else v
+    return out
+
+
+def suggest(trial, space: dict[str, ParamSpec]) -> dict[str, Any]:
+    out = {}
+    for key, s in space.items():
+        if s.choices is not None:
+            out[key] = trial.suggest_categorical(key, s.choices)
+        elif s.int_:
+            out[key] = trial.suggest_int(key, int(s.low), int(s.high), log=s.log)
+        else:
+            out[key] = trial.suggest_float(key, s.low, s.high, log=s.log)
+    return out
+
+
+# ---- the study's specification -------------------------------------------------------------------
+class StudySpec(BaseModel):
+    """What a study searches; a resumed study must be given the same (the trial count may grow)."""
+
+    model_config = ConfigDict(extra="forbid")
+    space_yaml: str
+    scenarios: list[str]
+    train_seeds: list[int]
+    heldout_seeds: list[int]
+    sampler: str = "tpe"
+    multi_objective: bool = False
+    seed: int = 0
+    scenarios_file: str | None = None
+
+    def space(self) -> dict[str, ParamSpec]:
+        return parse_space(yaml.safe_load(self.space_yaml), "tune.yaml space")
+
+
+@dataclass
+class StudyPaths:
+    root: Path
+
+    @property
+    def spec(self) -> Path:
+        return self.root / SPEC_FILE
+
+    @property
+    def db(self) -> Path:
+        return self.root / DB_FILE
+
+    @property
+    def best(self) -> Path:
+        return self.root / BEST_FILE
+
+    @property
+    def storage_url(self) -> str:
+        return f"sqlite:///{self.db.resolve()}"
+
+
+def storage(paths: StudyPaths):
+    import optuna
+
+    # several worker processes write to one SQLite file: wait for the lock instead of failing at once
+    return optuna.storages.RDBStorage(paths.storage_url, engine_kwargs={"connect_args": {"timeout": 120}})
+
+
+def load_study(root: str | Path):
+    """The Optuna study of a study folder (read or resume)."""
+    import optuna
+
+    paths = StudyPaths(Path(root))
+    if not paths.db.exists():
+        raise TuneError(f"{root}: no {DB_FILE} (not a t2e tune study folder)")
+    return optuna.load_study(study_name=STUDY_NAME, storage=storage(paths))
+
+
+def make_sampler(spec: StudySpec, n_trials: int, offset: int):
+    """The spec's sampler, seeded by the study seed and ``offset`` (finished trials and worker index) so a
+    resumed or second worker does not replay the first one's random proposals."""
+    import optuna
+
+    seed = spec.seed * 1_000_003 + offset
+    startup = max(3, min(10, n_trials // 3))
+    if spec.sampler == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=startup, multivariate=True,
+                                          constant_liar=True)
+    if spec.sampler == "cmaes":
+        return optuna.samplers.CmaEsSampler(seed=seed, n_startup_trials=startup, warn_independent_sampling=False)
+    if spec.sampler == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    raise TuneError(f"--sampler {spec.sampler!r}: tpe | cmaes | random")
+
+
+# ---- one trial -----------------------------------------------------------------------------------
+def evaluate_config(cfg: RunConfig, scenarios: Sequence[str], seeds: Sequence[int], scenario_set=None,
+                    stop_on_fall: bool = True, on_result: Callable[[dict, list[dict]], None] | None = None) -> list[dict]:
+    """Run every scenario under every seed (scenario-major); stop after the first fall if asked."""
+    from talk2escape.bench.scenarios import run_scenario
+
+    results: list[dict] = []
+    for name in scenarios:
+        for seed in seeds:
+            r = run_scenario(cfg, name, seed, scenario_set)
+            r.pop("trajectory")
+            results.append(r)
+            if on_result:
+                on_result(r, results)
+            if stop_on_fall and r["metrics"]["fall"]:
+                return results
+    return results
+
+
+def objective_values(results: list[dict], multi: bool) -> float | tuple[float, float]:
+    score = float(np.mean([r["score"] for r in results]))
+    if not multi:
+        return score
+    return float(np.mean([r["tracking_score"] for r in results])), float(np.mean([r["metrics"]["energy_per_m"]
+                                                                                   for r in results]))
+
+
+class Objective:
+    def __init__(self, spec: StudySpec, base: RunConfig):
+        from talk2escape.bench.scenarios import load_scenarios
+
+        self.spec, self.base = spec, base
+        self.space = spec.space()
+        self.scenario_set = load_scenarios(spec.scenarios_file)
+
+    def __call__(self, trial):
+        import optuna
+
+        params = suggest(trial, self.space)
+        cfg = apply_params(self.base, params)  # a ConfigError fails the trial (optimize catches it)
+        trial.set_user_attr("pid", os.getpid())
+        t0 = time.perf_counter()
+        results = evaluate_config(cfg, self.spec.scenarios, self.spec.train_seeds, self.scenario_set)
+        trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 2))
+        trial.set_user_attr("results", [{k: r[k] for k in ("scenario", "seed", "score", "tracking_score")}
+                                        | {"fall": r["metrics"]["fall"]} for r in results])
+        trial.set_user_attr("score", float(np.mean([r["score"] for r in results])))
+        fallen = [f"{r['scenario']} seed {r['seed']}" for r in results if r["metrics"]["fall"]]
+        if fallen:
+            trial.set_user_attr("fell_in", fallen[0])
+            if not self.spec.multi_objective:  # the samplers learn from the value a pruned trial reported
+                trial.report(objective_values(results, False), len(results) - 1)
+            raise optuna.TrialPruned(f"fell in {fallen[0]}")
+        return objective_values(results, self.spec.multi_objective)
+
+
+FINISHED = ("COMPLETE", "PRUNED")
+
+
+def finished_count(study) -> int:
+    from optuna.trial import TrialState
+
+    return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED)))
+
+
+def _optimize(root: str, n_trials: int, worker: int, callbacks: list | None = None) -> None:
+    """One worker: trials until the study has ``n_trials`` finished ones."""
+    import optuna
+    from optuna.study import MaxTrialsCallback
+    from optuna.trial import TrialState
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    paths = StudyPaths(Path(root))
+    spec = StudySpec.model_validate(yaml.safe_load(paths.spec.read_text()))
+    base = RunConfig.load(paths.root)
+    st = storage(paths)
+    probe = optuna.load_study(study_name=STUDY_NAME, storage=st)
+    left = n_trials - finished_count(probe)
+    if left <= 0:
+        return
+    study = optuna.load_study(study_name=STUDY_NAME, storage=st,
+                              sampler=make_sampler(spec, n_trials, 7919 * finished_count(probe) + worker))
+    study.optimize(Objective(spec, base), n_trials=left, catch=(ConfigError,),
+                   callbacks=[MaxTrialsCallback(n_trials, states=(TrialState.COMPLETE, TrialState.PRUNED)),
+                              *(callbacks or [])])
+
+
+def _worker_main(root: str, n_trials: int, worker: int, parent_pid: int) -> None:
+    from talk2escape.runner.campaign import _watch_parent
+
+    _watch_parent(parent_pid)  # a killed `t2e tune` takes its workers with it (its trials are requeued on resume)
+    _optimize(root, n_trials, worker)
+
+
+# ---- the study -----------------------------------------------------------------------------------
+def prepare_study(root: Path, spec: StudySpec, base: RunConfig):
+    """Create the study folder or check that it holds the same study; requeue trials a kill interrupted."""
+    import optuna
+    from optuna.trial import TrialState
+
+    paths = StudyPaths(root)
+    root.mkdir(parents=True, exist_ok=True)
+    if paths.spec.exists():
+        old = StudySpec.model_validate(yaml.safe_load(paths.spec.read_text()))
+        diff = [k for k in StudySpec.model_fields if getattr(old, k) != getattr(spec, k)]
+        if diff:
+            raise TuneError(f"{root}: holds another study (different {', '.join(diff)}); use a new --study folder")
+        if RunConfig.load(root).model_dump() != base.model_dump():
+            raise TuneError(f"{root}: holds a study with another base configuration (--config/--set); "
+                            "use a new --study folder")
+    else:
+        paths.spec.write_text(yaml.safe_dump(spec.model_dump(), sort_keys=False))
+        base.save(root)
+    directions = ["minimize", "minimize"] if spec.multi_objective else ["minimize"]
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    st = storage(paths)
+    study = optuna.create_study(study_name=STUDY_NAME, storage=st, directions=directions, load_if_exists=True)
+    if not study.trials:
+        defaults = default_params(base, spec.space())
+        if defaults is not None:  # the base controller is trial 0: the search starts from a known point
+            study.enqueue_trial(defaults, user_attrs={"baseline": True})
+    requeued = 0
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        # only this process may run the study (folder lock), so a running trial belongs to a dead process
+        st.set_trial_state_values(t._trial_id, TrialState.FAIL)
+        st.set_trial_system_attr(t._trial_id, "fail_reason", "interrupted (process killed); parameters requeued")
+        if set(t.params) == set(spec.space()):
+            study.enqueue_trial(t.params, user_attrs={"requeued_from": t.number})
+            requeued += 1
+    return study, requeued
+
+
+class _Bar:
+    def __init__(self, total: int, done: int, enabled: bool):
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=done, unit="trial", desc="t2e tune", file=sys.stderr,
+                            dynamic_ncols=True)
+
+    def update(self, study) -> None:
+        if self.bar is None:
+            return
+        self.bar.n = min(self.bar.total, finished_count(study))
+        best = best_trials(study)
+        if best:
+            self.bar.set_postfix_str(f"best {best[0].user_attrs.get('score', float('nan')):.4f} (#{best[0].number})")
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_study(root: Path, spec: StudySpec, base: RunConfig, n_trials: int, workers: int = 1,
+              progress: bool = True, log: Callable[[str], None] = lambda m: None) -> dict:
+    """Run (or resume) the study to ``n_trials`` finished trials; write ``best.yaml``."""
+    from talk2escape.runner.campaign import CampaignError, FolderLock
+
+    if spec.multi_objective and spec.sampler == "cmaes":
+        raise TuneError("--sampler cmaes has one objective only: use tpe (or random) with --multi-objective")
+    root = Path(root)
+    try:
+        lock = FolderLock(root, command="t2e tune").__enter__()
+    except CampaignError as exc:
+        raise TuneError(str(exc)) from None
+    try:
+        study, requeued = prepare_study(root, spec, base)
+        done = finished_count(study)
+        if requeued:
+            log(f"{requeued} interrupted trial(s) requeued")
+        log(f"study {root}: {done} finished trial(s), {max(0, n_trials - done)} to go, {workers} worker(s)")
+        bar = _Bar(n_trials, done, progress)
+        t0 = time.perf_counter()
+        if done < n_trials:
+            if workers <= 1:
+                _optimize(str(root), n_trials, 0, callbacks=[lambda s, t: bar.update(s)])
+            else:
+                ctx = mp.get_context("spawn")
+                procs = [ctx.Process(target=_worker_main, args=(str(root), n_trials, w, os.getpid()), daemon=False)
+                         for w in range(workers)]
+                for p in procs:
+                    p.start()
+                while any(p.is_alive() for p in procs):
+                    bar.update(study)
+                    time.sleep(1.0)
+                bad = [p.exitcode for p in procs if p.exitcode]
+                if bad:
+                    log(f"worker(s) exited with {bad}")
+        wall = time.perf_counter() - t0
+        bar.update(study)
+        bar.close()
+        summary = study_summary(study)
+        summary["this_run"] = {"wall_s": round(wall, 1), "trials_finished": finished_count(study) - done,
+                               "workers": workers,
+                               "trials_per_hour": round(3600 * (finished_count(study) - done) / wall, 1)
+                               if wall > 0 and finished_count(study) > done else None}
+        write_best(root, study, base, spec)
+        return summary
+    finally:
+        lock.__exit__(None, None, None)
+
+
+def best_trials(study) -> list:
+    """The best trial (single objective) or the Pareto front sorted by the combined score."""
+    from optuna.trial import TrialState
+
+    complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    if not complete:
+        return []
+    if len(study.directions) == 1:
+        return [min(complete, key=lambda t: t.value)]
+    return sorted(study.best_trials, key=lambda t: t.user_attrs.get("score", math.inf))
+
+
+def write_best(root: Path, study, base: RunConfig, spec: StudySpec) -> Path | None:
+    import json
+
+    best = best_trials(study)
+    if not best:
+        return None
+    cfg = apply_params(base, best[0].params)
+    path = StudyPaths(root).best
+    header = (f"# t2e tune: the base configuration with trial {best[0].number}'s parameters "
+              f"(score {best[0].user_attrs.get('score', float('nan')):.5f} on {', '.join(spec.scenarios)}, "
+              f"training seeds {spec.train_seeds})\n# " +
+              "\n# ".join(f"{k}: {v}" for k, v in best[0].params.items()) + "\n")
+    path.write_text(header + yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False))
+    if spec.multi_objective:
+        front = [{"trial": t.number, "tracking": t.values[0], "energy_per_m": t.values[1],
+                  "score": t.user_attrs.get("score"), "params": t.params} for t in best]
+        (root / "pareto.json").write_text(json.dumps(front, indent=2))
+    return path
+
+
+def study_summary(study) -> dict:
+    from optuna.trial import TrialState
+
+    trials = study.get_trials(deepcopy=False)
+    count = {s.name.lower(): sum(t.state == s for t in trials) for s in TrialState}
+    best = best_trials(study)
+    started = [t.datetime_start for t in trials if t.datetime_start]
+    ended = [t.datetime_complete for t in trials if t.datetime_complete]
+    out: dict[str, Any] = {"trials": {k: v for k, v in count.items() if v}, "finished": finished_count(study)}
+    if started and ended:
+        out["study_wall_s"] = round((max(ended) - min(started)).total_seconds(), 1)
+    if best:
+        out["best"] = {"trial": best[0].number, "score": best[0].user_attrs.get("score"),
+                       "values": list(best[0].values), "params": best[0].params}
+        if len(study.directions) > 1:
+            out["pareto_front"] = [{"trial": t.number, "values": list(t.values)} for t in best]
+    return out
+
+
+def parse_seeds(text: str, what: str) -> list[int]:
+    """``0,1,2`` or ``0-4`` (inclusive)."""
+    try:
+        out: list[int] = []
+        for part in str(text).split(","):
+            part = part.strip()
+            if "-" in part[1:]:
+                a, b = part.split("-", 1)
+                out += list(range(int(a), int(b) + 1))
+            elif part:
+                out.append(int(part))
+    except ValueError:
+        raise TuneError(f"{what} {text!r}: expected integers like 0,1,2 or 0-4") from None
+    if not out:
+        raise TuneError(f"{what}: at least one seed")
+    return out
