@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# Create .venv (if missing) and install talk2escape with its test, hardware, MJX (CPU JAX) and campaign (Ray) extras. Idempotent.
+# Create .venv (if missing) and install talk2escape with its test, hardware, MJX (CPU JAX), campaign (Ray) and tune (Optuna) extras. Idempotent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
-.venv/bin/python -m pip install -q -e '.[test,hardware,mjx,campaign]'
+.venv/bin/python -m pip install -q -e '.[test,hardware,mjx,campaign,tune]'
 # pyrealsense2's wheel loads the system's libusb; install it where we can (root with apt), else say so
 if ! ldconfig -p 2>/dev/null | grep 'libusb-1.0.so.0' >/dev/null; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then

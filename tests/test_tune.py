@@ -1,0 +1,170 @@
+"""t2e tune (issue 15): scores on a hand-made trajectory, the search space, a study killed and resumed, pruning."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from talk2escape.bench.scenarios import (ScenarioError, Trajectory, load_scenarios, score_metrics, weighted_score)
+from talk2escape.config import RunConfig, load_config
+from talk2escape.runner.tune import (StudySpec, TuneError, apply_params, load_study, parse_space, run_study)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_scores_of_a_hand_made_trajectory():
+    # 4 ticks of 0.5 s; one foot (FR) in contact throughout, the others in the air
+    n, dt = 4, 0.5
+    tr = Trajectory.empty(n, dt)
+    tr.t[:] = [0.5, 1.0, 1.5, 2.0]
+    tr.cmd[:] = [0.5, 0.0, 1.0]
+    tr.vel[:] = [[0.3, 0.1, 1.0], [0.5, -0.1, 1.0], [0.6, 0.1, 0.5], [0.0, 0.0, 0.0]]
+    tr.scored[:] = [True, True, True, False]  # the last tick is not scored (settling)
+    tr.rpy[:] = [[0.1, -0.2, 0.0], [-0.3, 0.1, 0.0], [0.0, 0.0, 0.0], [0.05, 0.05, 0.0]]
+    tr.base_xy[:] = [[0.0, 0.0], [3.0, 4.0], [3.0, 4.0], [3.0, 5.0]]  # 5 m, then 0, then 1 m: 6 m walked
+    tr.tau[:, 0] = [2.0, -2.0, 1.0, 0.0]
+    tr.qd[:, 0] = [1.0, 3.0, -4.0, 5.0]  # |power| 2, 6, 4, 0 W -> 12 W x 0.5 s = 6 J
+    tr.foot_contact[:, 0] = True
+    tr.foot_xy[:, 0] = [[0.0, 0.0], [0.03, 0.04], [0.03, 0.04], [0.03, 0.05]]  # slides 0.05 + 0 + 0.01 m
+    tr.foot_xy[:, 1] = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]]  # in the air: swing, not slip
+    tr.mpc_ms = [1.0, 3.0, 2.0]
+    m = score_metrics(tr)
+    # vx errors -0.2, 0, 0.1 -> sqrt(0.05/3); vy 0.1, -0.1, 0.1 -> 0.1; wz 0, 0, -0.5 -> sqrt(0.25/3)
+    assert m["vx_rmse"] == pytest.approx(np.sqrt(0.05 / 3))
+    assert m["vy_rmse"] == pytest.approx(0.1)
+    assert m["wz_rmse"] == pytest.approx(np.sqrt(0.25 / 3))
+    assert m["peak_roll"] == pytest.approx(0.3) and m["peak_pitch"] == pytest.approx(0.2)
+    assert m["energy_j"] == pytest.approx(6.0)
+    assert m["distance_m"] == pytest.approx(6.0)
+    assert m["energy_per_m"] == pytest.approx(1.0)
+    assert m["torque_rms"] == pytest.approx(np.sqrt((4 + 4 + 1) / 48))
+    assert m["slip_m"] == pytest.approx(0.06)
+    assert m["mpc_ms"] == pytest.approx(2.0)
+    assert m["fall"] == 0.0
+    w = {"vx_rmse": 1.0, "fall": 10.0, "energy_per_m": 0.5, "slip_m": 2.0}
+    assert weighted_score(m, w) == pytest.approx(np.sqrt(0.05 / 3) + 0.5 + 0.12)
+    tr.fell = True
+    assert score_metrics(tr)["fall"] == 1.0
+    # standing still: energy is divided by the 1 m floor, not by ~0 m
+    tr.base_xy[:] = 0.0
+    assert score_metrics(tr)["energy_per_m"] == pytest.approx(6.0)
+
+
+def test_space_and_scenarios_refuse_bad_input(tmp_path):
+    assert set(parse_space({"params": {"locomotion.q_weights[5]": {"low": 10, "high": 90, "log": True}}}))
+    for bad, words in [({"params": {"locomotion.nope": {"low": 0, "high": 1}}}, "no field 'nope'"),
+                       ({"params": {"camera.width": {"low": 1, "high": 2}}}, "only locomotion"),
+                       ({"params": {"locomotion.q_weights": {"low": 1, "high": 2}}}, "is a tuple"),
+                       ({"params": {"locomotion.mu": {"low": 0.5, "high": 0.2}}}, "low < high"),
+                       ({"params": {"locomotion.mu": {"low": 0.1, "high": 5.0}}}, "not valid"),
+                       ({"params": {"tracker.max_vx": {"low": 0.0, "high": 1.0, "log": True}}}, "log range")]:
+        with pytest.raises(TuneError, match=words):
+            parse_space(bad)
+    cfg = apply_params(RunConfig(), {"locomotion.q_weights[5]": 77.0, "tracker.max_vx": 0.5})
+    assert cfg.locomotion.q_weights[5] == 77.0 and cfg.locomotion.q_weights[4] == 20.0 and cfg.tracker.max_vx == 0.5
+    s = load_scenarios()
+    assert {"bench", "push", "friction_035", "slip_patch_025", "field", "payload_1kg", "payload_3kg",
+            "field_payload_1kg", "stand_push", "goto", "corridor_door"} <= set(s.scenarios)
+    with pytest.raises(ScenarioError, match="not in the scenarios file"):
+        s.get("nope")
+    bad = tmp_path / "s.yaml"
+    bad.write_text("version: 1\nweights: {vx_rmse: 1}\nscenarios:\n  a: {profile: missing}\n")
+    with pytest.raises(ScenarioError, match="profile 'missing' is not defined"):
+        load_scenarios(bad)
+
+
+def _t2e(*args: str) -> list[str]:
+    return [sys.executable, "-m", "talk2escape.cli.main", *args]
+
+
+def _states(db: Path) -> list[tuple[int, str]]:
+    with sqlite3.connect(db, timeout=30) as con:
+        return con.execute("SELECT number, state FROM trials ORDER BY number").fetchall()
+
+
+def test_study_resumes_after_a_kill_and_writes_a_usable_best_yaml(tmp_path):
+    """`t2e tune --space <(t2e tune example-space) --scenarios tiny --trials 3`, SIGKILLed after its first finished
+    trial, then the same command again: no finished trial is evaluated twice, best.yaml is a run configuration."""
+    study = tmp_path / "study"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    example = " ".join(_t2e("tune", "example-space"))
+    cmd = " ".join(_t2e("tune", "--space", f"<({example})", "--scenarios", "tiny", "--trials", "3",
+                        "--study", str(study), "--train-seeds", "0", "--heldout-seeds", "100", "--no-progress"))
+    proc = subprocess.Popen(["bash", "-c", f"exec {cmd} --no-report"], env=env, cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if (study / "study.db").exists():
+            try:
+                if any(s == "COMPLETE" for _, s in _states(study / "study.db")):
+                    break
+            except sqlite3.OperationalError:  # tables not created yet
+                pass
+        assert proc.poll() is None, proc.stdout.read().decode()
+        time.sleep(0.05)
+    else:
+        pytest.fail("no trial finished within 120 s")
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = {t.number: t for t in load_study(study).trials if t.state.name == "COMPLETE"}
+    assert 1 <= len(before) < 3
+    first_pid = next(iter(before.values())).user_attrs["pid"]
+
+    out = subprocess.run(["bash", "-c", cmd], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    trials = load_study(study).trials
+    complete = [t for t in trials if t.state.name == "COMPLETE"]
+    assert len(complete) == 3  # 3 finished trials in all: the ones before the kill were not run again
+    for t in complete:
+        if t.number in before:
+            assert t.values == before[t.number].values and t.datetime_complete == before[t.number].datetime_complete
+            assert t.user_attrs["pid"] == first_pid
+        else:
+            assert t.user_attrs["pid"] != first_pid
+    failed = [t for t in trials if t.state.name == "FAIL"]
+    for t in failed:  # a trial the kill interrupted: its parameters were queued again and finished once
+        assert sum(c.params == t.params for c in complete) == 1
+    assert len(trials) == 3 + len(failed)
+    cfg = load_config(study / "best.yaml")
+    best = min(complete, key=lambda t: t.value)
+    assert cfg.locomotion.raibert_k == pytest.approx(best.params["locomotion.raibert_k"])
+    assert cfg.locomotion.q_weights[5] == pytest.approx(best.params["locomotion.q_weights[5]"])
+    report = json.loads((study / "report" / "report.json").read_text())
+    assert [r["scenario"] for r in report["table"]] == ["tiny"]
+    assert report["table"][0]["default"]["score"] > 0 and report["table"][0]["best"]["score"] > 0
+    for f in ("report.md", "history.png", "trot.png"):
+        assert (study / "report" / f).stat().st_size > 500
+    # a different study in the same folder is refused, naming what differs
+    again = subprocess.run(_t2e("tune", "--space", str(ROOT / "talk2escape/assets/tune/example_space.yaml"),
+                                "--scenarios", "bench", "--trials", "3", "--study", str(study)),
+                           env=env, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 2 and "holds another study" in again.stderr and "scenarios" in again.stderr
+
+
+def test_falling_region_is_pruned(tmp_path):
+    # MPC normal forces capped at 5 N per foot cannot carry the robot: those trials fall and are pruned
+    space = "params:\n  locomotion.fz_max: {choices: [5.0, 150.0]}\n"
+    spec = StudySpec(space_yaml=space, scenarios=["tiny"], train_seeds=[0], heldout_seeds=[100], sampler="random",
+                     seed=3)
+    summary = run_study(tmp_path / "s", spec, RunConfig(), n_trials=4, progress=False)
+    trials = load_study(tmp_path / "s").trials
+    assert summary["finished"] == 4
+    assert {t.params["locomotion.fz_max"] for t in trials} == {5.0, 150.0}
+    for t in trials:
+        if t.params["locomotion.fz_max"] == 5.0:
+            assert t.state.name == "PRUNED" and t.user_attrs["fell_in"] == "tiny seed 0"
+            assert t.intermediate_values and list(t.intermediate_values.values())[0] > 10.0  # the fall penalty
+        else:
+            assert t.state.name == "COMPLETE" and t.value < 1.0
+    best = yaml.safe_load((tmp_path / "s" / "best.yaml").read_text())
+    assert best["locomotion"]["fz_max"] == 150.0
