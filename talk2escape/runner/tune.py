@@ -225,8 +225,12 @@ def load_study(root: str | Path):
 def make_sampler(spec: StudySpec, n_trials: int, offset: int):
     """The spec's sampler, seeded by the study seed and ``offset`` (finished trials and worker index) so a
     resumed or second worker does not replay the first one's random proposals."""
+    import warnings
+
     import optuna
 
+    # multivariate TPE and the constant liar (pending trials of other workers count as bad) are "experimental"
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     seed = spec.seed * 1_000_003 + offset
     startup = max(3, min(10, n_trials // 3))
     if spec.sampler == "tpe":
