@@ -376,8 +376,11 @@ def prepare_study(root: Path, spec: StudySpec, base: RunConfig):
 
 
 class _Bar:
-    def __init__(self, total: int, done: int, enabled: bool):
+    """A tqdm bar of finished trials with the best score; without it (logs), one line per finished trial."""
+
+    def __init__(self, total: int, done: int, enabled: bool, log: Callable[[str], None] = lambda m: None):
         self.bar = None
+        self.log, self.seen = log, None
         if enabled:
             from tqdm import tqdm
 
@@ -386,12 +389,27 @@ class _Bar:
 
     def update(self, study) -> None:
         if self.bar is None:
+            self._log_new(study)
             return
         self.bar.n = min(self.bar.total, finished_count(study))
         best = best_trials(study)
         if best:
             self.bar.set_postfix_str(f"best {best[0].user_attrs.get('score', float('nan')):.4f} (#{best[0].number})")
         self.bar.refresh()
+
+    def _log_new(self, study) -> None:
+        from optuna.trial import TrialState
+
+        ended = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED))]
+        if self.seen is None:  # the trials of earlier runs are not news
+            self.seen = {t.number for t in ended}
+            return
+        for t in sorted(ended, key=lambda t: t.number):
+            if t.number not in self.seen:
+                self.seen.add(t.number)
+                what = f"pruned ({t.user_attrs.get('fell_in', 'fell')})" if t.state == TrialState.PRUNED else \
+                    f"score {t.user_attrs.get('score', float('nan')):.4f}"
+                self.log(f"trial {t.number}: {what}, {t.user_attrs.get('wall_s', 0):.0f} s")
 
     def close(self) -> None:
         if self.bar is not None:
@@ -416,7 +434,8 @@ def run_study(root: Path, spec: StudySpec, base: RunConfig, n_trials: int, worke
         if requeued:
             log(f"{requeued} interrupted trial(s) requeued")
         log(f"study {root}: {done} finished trial(s), {max(0, n_trials - done)} to go, {workers} worker(s)")
-        bar = _Bar(n_trials, done, progress)
+        bar = _Bar(n_trials, done, progress, log)
+        bar.update(study)
         t0 = time.perf_counter()
         if done < n_trials:
             if workers <= 1:
