@@ -183,7 +183,8 @@ def _trot_plot(out_dir: Path, scenario: str, seed: int) -> str | None:
     for ax, lab in zip(axes, ("vx (m/s)", "vy (m/s)", "wz (rad/s)")):
         ax.set_ylabel(lab)
     axes[0].legend(loc="upper right", fontsize=8)
-    axes[0].set_title(f"{scenario}, held-out seed {seed}: commanded vs measured (ground truth, body frame)")
+    axes[0].set_title(f"{scenario}, held-out seed {seed}: commanded vs measured (ground truth, body frame)",
+                      fontsize=10)
     axes[-1].set_xlabel("t (s)")
     fig.tight_layout()
     fig.savefig(out_dir / "trot.png", dpi=110)
