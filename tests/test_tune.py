@@ -168,3 +168,16 @@ def test_falling_region_is_pruned(tmp_path):
             assert t.state.name == "COMPLETE" and t.value < 1.0
     best = yaml.safe_load((tmp_path / "s" / "best.yaml").read_text())
     assert best["locomotion"]["fz_max"] == 150.0
+
+
+def test_two_workers_share_one_study(tmp_path):
+    space = "params:\n  locomotion.raibert_k: {low: 0.1, high: 0.2}\n"
+    spec = StudySpec(space_yaml=space, scenarios=["tiny"], train_seeds=[0], heldout_seeds=[100], sampler="random")
+    summary = run_study(tmp_path / "s", spec, RunConfig(), n_trials=4, workers=2, progress=False)
+    trials = load_study(tmp_path / "s").trials
+    assert 4 <= summary["finished"] <= 5  # a second worker may finish one more when both end together
+    assert all(t.state.name == "COMPLETE" for t in trials)
+    pids = {t.user_attrs["pid"] for t in trials}
+    assert os.getpid() not in pids and 1 <= len(pids) <= 2  # the trials ran in the worker processes
+    assert len({t.params["locomotion.raibert_k"] for t in trials}) == len(trials)  # no trial evaluated twice
+    assert summary["this_run"]["workers"] == 2 and summary["this_run"]["trials_per_hour"] > 0
