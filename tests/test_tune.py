@@ -181,3 +181,43 @@ def test_two_workers_share_one_study(tmp_path):
     assert os.getpid() not in pids and 1 <= len(pids) <= 2  # the trials ran in the worker processes
     assert len({t.params["locomotion.raibert_k"] for t in trials}) == len(trials)  # no trial evaluated twice
     assert summary["this_run"]["workers"] == 2 and summary["this_run"]["trials_per_hour"] > 0
+
+
+MJX_SPACE = """params:
+  locomotion.raibert_k: {low: 0.05, high: 0.3}
+  locomotion.q_weights[5]: {low: 20.0, high: 150.0, log: true}
+"""
+
+
+def test_mjx_backend_refuses_what_the_jax_controller_lacks(tmp_path):
+    pytest.importorskip("mujoco.mjx")
+    space = tmp_path / "space.yaml"
+    space.write_text("params:\n  tracker.max_vx: {low: 0.3, high: 0.8}\n")
+    p = subprocess.run([sys.executable, "-m", "talk2escape.cli.main", "tune", "--backend", "mjx", "--space", str(space),
+                        "--scenarios", "tiny", "--trials", "2", "--study", str(tmp_path / "st")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "tracker.max_vx" in p.stderr and "--backend cpu" in p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_mjx_backend_scores_a_generation_in_one_rollout(tmp_path):
+    """CPU JAX here (a GPU in use): 3 trials = one generation of 2 and one of 1 (padded), one seed each."""
+    pytest.importorskip("mujoco.mjx")
+    space = tmp_path / "space.yaml"
+    space.write_text(MJX_SPACE)
+    study = tmp_path / "st"
+    spec = StudySpec(space_yaml=MJX_SPACE, scenarios=["tiny"], train_seeds=[0], heldout_seeds=[100],
+                     sampler="cmaes", backend="mjx", population=2)
+    summary = run_study(study, spec, RunConfig(), 3)
+    assert summary["finished"] == 3 and summary["mjx"]["generations"] == 2
+    assert summary["mjx"]["robots_per_rollout"] == 2
+    st = load_study(study)
+    trials = [t for t in st.trials if t.state.name == "COMPLETE"]
+    assert len(trials) == 3 and all(t.user_attrs["backend"] == "mjx" for t in trials)
+    assert trials[0].user_attrs.get("baseline")  # the defaults are trial 0, scored in the same rollout
+    assert all(np.isfinite(t.value) and t.value > 0 for t in trials)
+    best = load_config(study / "best.yaml")  # a run configuration
+    assert best.locomotion.raibert_k == pytest.approx(summary["best"]["params"]["locomotion.raibert_k"])
+    # the same study resumes: already finished, nothing runs again
+    again = run_study(study, spec, RunConfig(), 3)
+    assert again["this_run"]["trials_finished"] == 0 and "mjx" not in again

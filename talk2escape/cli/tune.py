@@ -38,6 +38,10 @@ def tune(
     report: bool = typer.Option(True, "--report/--no-report", help="Write DIR/report after the search."),
     scenarios_file: Optional[Path] = typer.Option(None, "--scenarios-file", help="Another scenarios YAML."),
     seed: int = typer.Option(0, "--seed", help="Sampler seed."),
+    backend: str = typer.Option("cpu", "--backend", help="cpu: each trial runs the scenarios on the CPU controller | "
+                                "mjx: each generation of --population trials is one batched MJX rollout (GPU; the "
+                                "--train-seeds are its disturbance seeds, --scenarios the CPU re-score of the report)."),
+    population: int = typer.Option(16, "--population", min=1, help="--backend mjx: trials per rollout."),
     progress_bar: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),
     json_: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     config: Optional[Path] = ConfigOpt,
@@ -66,8 +70,16 @@ def tune(
         if set(train) & set(held):
             raise TuneError(f"--train-seeds and --heldout-seeds share {sorted(set(train) & set(held))}: "
                             "held-out seeds must not be seen by the search")
+        if backend not in ("cpu", "mjx"):
+            raise TuneError(f"--backend {backend!r}: cpu | mjx")
+        if backend == "mjx":
+            try:
+                from mujoco import mjx  # noqa: F401
+            except ImportError as exc:
+                raise TuneError(f"--backend mjx needs the 'mjx' extra (pip install '.[mjx]'): {exc}") from None
         spec = StudySpec(space_yaml=space_text, scenarios=names, train_seeds=train, heldout_seeds=held,
-                         sampler=sampler, multi_objective=multi_objective, seed=seed,
+                         sampler=sampler, multi_objective=multi_objective, seed=seed, backend=backend,
+                         population=population if backend == "mjx" else 16,
                          scenarios_file=str(scenarios_file.resolve()) if scenarios_file else None)
         bar = progress_bar and sys.stderr.isatty()
         summary = run_study(study, spec, cfg, trials, workers, progress=bar,

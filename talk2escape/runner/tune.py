@@ -35,7 +35,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
 import yaml
@@ -179,6 +179,8 @@ class StudySpec(BaseModel):
     multi_objective: bool = False
     seed: int = 0
     scenarios_file: str | None = None
+    backend: Literal["cpu", "mjx"] = "cpu"  # mjx: each generation of trials one batched MJX rollout (tune_mjx.py)
+    population: int = Field(16, ge=1)  # trials per MJX rollout (--backend mjx)
 
     def space(self) -> dict[str, ParamSpec]:
         return parse_space(yaml.safe_load(self.space_yaml), "tune.yaml space")
@@ -423,6 +425,14 @@ def run_study(root: Path, spec: StudySpec, base: RunConfig, n_trials: int, worke
 
     if spec.multi_objective and spec.sampler == "cmaes":
         raise TuneError("--sampler cmaes has one objective only: use tpe (or random) with --multi-objective")
+    if spec.backend == "mjx":
+        from talk2escape.runner.tune_mjx import check_mjx_space
+
+        check_mjx_space(spec.space())
+        if spec.multi_objective:
+            raise TuneError("--backend mjx scores tracking only: drop --multi-objective (or use --backend cpu)")
+        if workers > 1:
+            raise TuneError("--backend mjx: one process drives the GPU (its batch is the parallelism): use --workers 1")
     root = Path(root)
     try:
         lock = FolderLock(root, command="t2e tune").__enter__()
@@ -437,7 +447,12 @@ def run_study(root: Path, spec: StudySpec, base: RunConfig, n_trials: int, worke
         bar = _Bar(n_trials, done, progress, log)
         bar.update(study)
         t0 = time.perf_counter()
-        if done < n_trials:
+        mjx_info = None
+        if done < n_trials and spec.backend == "mjx":
+            from talk2escape.runner.tune_mjx import optimize_mjx
+
+            mjx_info = optimize_mjx(root, n_trials, on_generation=bar.update, log=log)
+        elif done < n_trials:
             if workers <= 1:
                 _optimize(str(root), n_trials, 0, callbacks=[lambda s, t: bar.update(s)])
             else:
@@ -460,6 +475,8 @@ def run_study(root: Path, spec: StudySpec, base: RunConfig, n_trials: int, worke
                                "workers": workers,
                                "trials_per_hour": round(3600 * (finished_count(study) - done) / wall, 1)
                                if wall > 0 and finished_count(study) > done else None}
+        if mjx_info is not None:
+            summary["mjx"] = mjx_info
         write_best(root, study, base, spec)
         return summary
     finally:
