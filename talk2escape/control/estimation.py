@@ -116,6 +116,7 @@ class KalmanEstimator:
         self.freeze_tol = freeze_tol
         self._code, self._same, self._frozen = -1, 0, False
         self._Kt = np.zeros((2, 12, 6))
+        self._Kt_axes = self._Kt[self._axis_block]
         # process and measurement noise for each of the 256 (contact, slipping) patterns: bits 0-3 say
         # which feet are in contact, bits 4-7 which of those slip. A slipping stance foot is no longer a
         # fixed point: its zero-velocity measurement gets slip_noise and the foot may move (swing noise
@@ -159,6 +160,7 @@ class KalmanEstimator:
         w = np.asarray(state.imu_gyro, float)
         contact = np.asarray(state.foot_contact if contact is None else contact, bool)
         feet_rel = legs.foot_pos @ R.T  # (4, 3): R r_i
+        self.feet_rel = feet_rel  # the controller reuses it this tick
         if not self.initialized:
             # start over the feet: height from the lowest foot, horizontal position kept
             self.x[2, 0] = self.ground_z - float(np.min(feet_rel[:, 2]))
@@ -182,11 +184,17 @@ class KalmanEstimator:
         # IMU-propagated base velocity (not yet pulled toward the feet), is slipping
         self.vel_prior = x[:, 1].copy()
         self.foot_vel_world = y[:, 4:8].T + self.vel_prior
+        contact_l = contact.tolist()
         if self.slip_gate > 0.0:
             fv = self.foot_vel_world
-            self.slipping = contact & (fv[:, 0] ** 2 + fv[:, 1] ** 2 > self.slip_gate ** 2)
+            fast = (fv[:, 0] ** 2 + fv[:, 1] ** 2 > self.slip_gate ** 2).tolist()
+            slipping = [cf and f for cf, f in zip(contact_l, fast)]
+            self.slipping = np.array(slipping)
+        else:
+            slipping = np.asarray(self.slipping, bool).tolist()
         # x and y share one covariance (identical models and noises); z has the ground-height rows too
-        code = int(contact @ self._bits) + int(self.slipping @ self._slip_bits)  # -> precomputed noise tables
+        code = sum(1 << i for i in range(4) if contact_l[i]) + \
+            sum(16 << i for i in range(4) if slipping[i])  # -> precomputed noise tables
         if code != self._code:
             self._code, self._same, self._frozen = code, 0, False
         self._same += 1
@@ -208,8 +216,9 @@ class KalmanEstimator:
             if self.freeze_tol > 0.0 and self._same >= 8 and np.abs(Kt - self._Kt).max() < self.freeze_tol:
                 self._frozen = True
             self._Kt = Kt
+            self._Kt_axes = Kt[self._axis_block]  # (3, 12, 6): the gain of each axis
         innov = y - x @ self.Ht  # (3, 12)
-        x += np.einsum("ai,aij->aj", innov, self._Kt[self._axis_block])
+        x += np.einsum("ai,aij->aj", innov, self._Kt_axes)
         self.x = x
         self.estimate = BaseEstimate(pos=x[:, 0].copy(), vel=x[:, 1].copy(), R=R, omega_body=w.copy(),
                                      rpy=rpy_from_R(R))
@@ -250,6 +259,7 @@ class GroundTruthEstimator:
         fv = self.foot_vel_world
         contact = np.asarray(state.foot_contact if contact is None else contact, bool)
         self.slipping = contact & (fv[:, 0] ** 2 + fv[:, 1] ** 2 > self.slip_gate ** 2)
+        self.feet_rel = legs.foot_pos @ R.T
         self.estimate = BaseEstimate(pos=np.array(t.pos, float), vel=np.array(t.lin_vel_world, float), R=R,
                                      omega_body=np.array(t.ang_vel_body, float), rpy=rpy_from_R(R))
         return self.estimate

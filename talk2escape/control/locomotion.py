@@ -99,11 +99,13 @@ class LocomotionController:
         self._ticks_since_mpc = 10 ** 6
         self._mode_t0 = 0.0
         self._q0 = None
-        self._prev_contact = np.ones(4, bool)
-        self._prev_loaded = np.ones(4, bool)
+        # per-leg flags as plain lists of bools: 4-element numpy boolean logic costs microseconds an
+        # operation, far more than the arithmetic at 500 Hz
+        self._prev_contact = [True] * 4
+        self._prev_loaded = [True] * 4
         self._zeros12 = np.zeros(12)
         self._swing_start = np.zeros((4, 3))
-        self._swing_active = np.zeros(4, bool)
+        self._swing_active = [False] * 4
         self._targets = np.zeros((4, 3))
         self._yaw = 0.0  # unwrapped yaw
         self._yaw_raw = 0.0
@@ -126,7 +128,7 @@ class LocomotionController:
         self.leg_contact = np.zeros(4, bool)
         self.leg_contacts = 0
         self._swing_force = np.zeros((4, 2))
-        self._leg_count = np.zeros(4, int)
+        self._leg_count = [0] * 4
         self._backoff_v = np.zeros(2)
         self._backoff_until = -math.inf
         self._t_now = 0.0
@@ -141,8 +143,9 @@ class LocomotionController:
     def set_command(self, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0) -> None:
         """Body-frame velocity command (m/s, m/s, rad/s), clipped to the configured limits."""
         c = self.cfg
-        self.command = np.array([np.clip(vx, -c.max_vx, c.max_vx), np.clip(vy, -c.max_vy, c.max_vy),
-                                 np.clip(wz, -c.max_wz, c.max_wz)], float)
+        # min/max on floats: np.clip on scalars costs more than the rest of the call (every tracker tick)
+        self.command = np.array([min(max(float(vx), -c.max_vx), c.max_vx), min(max(float(vy), -c.max_vy), c.max_vy),
+                                 min(max(float(wz), -c.max_wz), c.max_wz)], float)
 
     def set_gait(self, name: str) -> None:
         """``auto`` (trot while commanded to move, stand otherwise), ``stand`` or ``trot`` (trot in place too)."""
@@ -189,12 +192,17 @@ class LocomotionController:
         plan_contact = self.gait.contact() if self.mode == "balance" else np.ones(4, bool)
         est = self.estimator.update(state, legs, np.asarray(state.foot_contact, bool) & plan_contact)
         self.estimate = est
+        # R r_i of every foot (world-aligned, from the base): the estimator has it for this tick already
+        feet_rel = getattr(self.estimator, "feet_rel", None)
+        if feet_rel is None:
+            feet_rel = legs.foot_pos @ est.R.T
+        self._feet_rel = feet_rel
         yaw = float(est.rpy[2])
         self._yaw += _wrap(yaw - self._yaw_raw)
         self._yaw_raw = yaw
         self._ticks += 1
         if self.mode == "init":
-            height = -float(np.min((legs.foot_pos @ est.R.T)[:, 2]))
+            height = -min(feet_rel[:, 2].tolist())
             standing = bool(np.all(state.foot_contact)) and height > 0.18
             self._enter("balance" if standing else "passive", state)
         if self.mode == "stand_up_pending":
@@ -232,7 +240,7 @@ class LocomotionController:
             self._p_des = est.pos.copy()
             self._yaw_des = self._yaw
             self.gait = GaitScheduler(self.cfg.gait_period, "stand")
-            self._prev_contact = np.ones(4, bool)
+            self._prev_contact = [True] * 4
             self.command_smooth[:] = 0.0
             self._force_mpc = True
             self.accel_bias = np.zeros(3)
@@ -245,7 +253,7 @@ class LocomotionController:
         if self.mode != "balance" or c.fall_height <= 0.0:
             self._low_since = None
             return False
-        height = -float(np.min((legs.foot_pos @ est.R.T)[:, 2]))
+        height = -min(self._feet_rel[:, 2].tolist())
         if height >= c.fall_height:
             self._low_since = None
             return False
@@ -308,22 +316,26 @@ class LocomotionController:
     # ---- balance: gait + MPC + leg control -------------------------------------------------------
     def _balance(self, state: LowState, legs, est: BaseEstimate) -> LowCmd:
         c, dt = self.cfg, self.dt
+        measured = np.asarray(state.foot_contact, bool).tolist()
         # slip check on the stance the estimator just used (the plan before this tick's advance)
-        stance_now = self.gait.contact() & self._prev_loaded & np.asarray(state.foot_contact, bool)
+        stance_now = [p and l and m for p, l, m in zip(self.gait._contact_l, self._prev_loaded, measured)]
         est_slip = getattr(self.estimator, "foot_vel_world", None)
         if est_slip is not None:
             self.slip.update(state.time, est_slip, stance_now, self.gait.stance_progress(), self.forces[:, 2],
                              state.foot_force)
         # command ramp (acceleration limits); slower right after a slip
-        cs, cmd = self.command_smooth, self.command
+        cs = self.command_smooth
+        cmd = self.command.tolist()
         self._t_now = state.time
         if self.backing_off:  # a leg touched something: step away from it, the command waits
-            cmd = np.array([self._backoff_v[0], self._backoff_v[1], 0.0])
+            cmd = [float(self._backoff_v[0]), float(self._backoff_v[1]), 0.0]
         sl, sw = self.slip.speed_scale, self.slip.yaw_scale
+        cs_l = cs.tolist()
         for j, lim, scale in ((0, c.lin_accel_limit, sl), (1, c.lin_accel_limit, sl), (2, c.yaw_accel_limit, sw)):
             step = lim * dt
-            cs[j] += min(step, max(-step, cmd[j] * scale - cs[j]))
-        vx, vy, wz = float(cs[0]), float(cs[1]), float(cs[2])
+            cs_l[j] += min(step, max(-step, cmd[j] * scale - cs_l[j]))
+        cs[:] = cs_l
+        vx, vy, wz = cs_l
         # gait selection
         moving_cmd = max(abs(cmd[0]), abs(cmd[1])) > 0.02 or abs(cmd[2]) > 0.05
         vel = est.vel
@@ -333,12 +345,14 @@ class LocomotionController:
         if want != self.gait.name:
             self.gait.set_gait(want)
         self.gait.advance(dt)
-        contact = self.gait.contact()
-        stance_s = self.gait.stance_progress()
+        contact_a = self.gait.contact()
+        contact = self.gait._contact_l
+        stance_s = self.gait.stance_progress().tolist()
         # a planned stance foot that has not touched down yet keeps reaching down and gets no force
-        loaded = contact & (state.foot_contact | (stance_s > c.late_contact_phase))
-        liftoff = self._prev_contact & ~contact
-        touchdown = contact & ~self._prev_contact
+        late_phase = c.late_contact_phase
+        loaded = [p and (m or s > late_phase) for p, m, s in zip(contact, measured, stance_s)]
+        liftoff = [was and not p for was, p in zip(self._prev_contact, contact)]
+        touchdown = [p and not was for was, p in zip(self._prev_contact, contact)]
         self._prev_contact = contact
 
         R, pos = est.R, est.pos
@@ -356,46 +370,50 @@ class LocomotionController:
         self._yaw_des += wz * dt
         self._yaw_des = self._yaw + min(c.max_yaw_error, max(-c.max_yaw_error, self._yaw_des - self._yaw))
 
-        feet_w = pos + legs.foot_pos @ R.T  # (4, 3)
-        swinging = ~contact
-        new_swing = liftoff | (swinging & ~self._swing_active)
-        if new_swing.any():
-            self._swing_start[new_swing] = feet_w[new_swing]
-        self._swing_active = (self._swing_active | new_swing) & swinging
+        feet_w = pos + self._feet_rel  # (4, 3)
+        swinging = [not p for p in contact]
+        new_swing = [lo or (sw and not act) for lo, sw, act in zip(liftoff, swinging, self._swing_active)]
+        for i in range(4):
+            if new_swing[i]:
+                self._swing_start[i] = feet_w[i]
+        self._swing_active = [(act or new) and sw for act, new, sw in zip(self._swing_active, new_swing, swinging)]
 
         # disturbance observer: measured trunk acceleration minus what the applied forces explain
         if c.disturbance_tau > 0.0:
+            vel_l = vel.tolist()
             if self._prev_vel is not None:
                 alpha = dt / c.disturbance_tau
+                lim = c.disturbance_max
                 ab = self.accel_bias
-                ab += alpha * ((vel - self._prev_vel) / dt - self._applied_accel - ab)
-                np.minimum(ab, c.disturbance_max, out=ab)
-                np.maximum(ab, -c.disturbance_max, out=ab)
-            self._prev_vel = vel.copy()
+                ab[:] = [max(min(b + alpha * ((v - pv) / dt - a - b), lim), -lim) for b, v, pv, a in
+                         zip(ab.tolist(), vel_l, self._prev_vel, self._applied_accel.tolist())]
+            self._prev_vel = vel_l
 
         # footholds and MPC, at the MPC rate and at every contact change
         self._ticks_since_mpc += 1
-        new_load = loaded & ~self._prev_loaded
+        new_load = [now and not was for now, was in zip(loaded, self._prev_loaded)]
         self._prev_loaded = loaded
-        if (self._force_mpc or self._ticks_since_mpc >= c.mpc_every_ticks or liftoff.any() or touchdown.any()
-                or new_load.any()):
-            self._update_footholds(est, v_des, wz, swinging)
-            self._run_mpc(est, feet_w, contact, loaded, v_des, wz)
+        if (self._force_mpc or self._ticks_since_mpc >= c.mpc_every_ticks or True in liftoff or True in touchdown
+                or True in new_load):
+            self._update_footholds(est, v_des, wz, np.array(swinging))
+            self._run_mpc(est, feet_w, contact_a, np.array(loaded), v_des, wz)
             self._ticks_since_mpc = 0
             self._force_mpc = False
 
         # leg torques: stance -J^T R^T f, swing Cartesian PD + feed-forward, both plus leg gravity
         tau = self.kin.leg_gravity(state.q, R[2] * -GRAVITY)  # g in the base frame = R^T (0, 0, -g)
-        stance = contact & loaded
+        stance = [p and ld for p, ld in zip(contact, loaded)]
         F = -(self.forces @ R)  # rows: R^T f_i
-        if not stance.all():
-            late = contact & ~loaded
-            self._targets[stance] = feet_w[stance]  # a late foot holds the last known foothold
+        idx = [i for i in range(4) if not stance[i]]
+        if idx:
+            late = [p and not ld for p, ld in zip(contact, loaded)]
+            for i in range(4):
+                if stance[i]:
+                    self._targets[i] = feet_w[i]  # a late foot holds the last known foothold
             swing_s = self.gait.swing_progress()
             t_sw = self.gait.swing_time
-            idx = np.flatnonzero(~stance)
             pts, vels = [], []
-            for i in idx.tolist():
+            for i in idx:
                 if late[i]:  # hold the foothold in x/y and keep reaching down at touchdown_speed
                     pts.append([self._targets[i, 0], self._targets[i, 1], feet_w[i, 2]])
                     vels.append([0.0, 0.0, -c.touchdown_speed])
@@ -411,21 +429,25 @@ class LocomotionController:
             # unexpected joint torque on a swing leg: the feedback force beyond the model (gravity and the
             # swing's feed-forward) that the joints have to produce, horizontal part, as a Cartesian force
             e_xy = p_b[:, :2] - legs.foot_pos[idx, :2]
-            self.swing_error[:] = 0.0
-            self.swing_error[idx] = np.where(late[idx], 0.0, np.hypot(e_xy[:, 0], e_xy[:, 1]))
-            effort = np.hypot(F[idx, 0], F[idx, 1])
-            self.swing_effort[:] = 0.0
-            self.swing_effort[idx] = np.where(late[idx], 0.0, effort)
+            error = np.hypot(e_xy[:, 0], e_xy[:, 1]).tolist()
+            effort = np.hypot(F[idx, 0], F[idx, 1]).tolist()
+            swing_error, swing_effort = [0.0] * 4, [0.0] * 4
+            for n, i in enumerate(idx):
+                if not late[i]:
+                    swing_error[i], swing_effort[i] = error[n], effort[n]
+            self.swing_error[:] = swing_error
+            self.swing_effort[:] = swing_effort
             self._swing_force[idx] = F[idx, :2]
         else:
             self.swing_effort[:] = 0.0
-        self._check_leg_contact(state, swinging & ~(contact & ~loaded))
+        self._check_leg_contact(state, [sw and not (p and not ld) for sw, p, ld in zip(swinging, contact, loaded)],
+                                measured)
         board_kd = board_dq = None
-        if c.swing_joint_damping and not stance.all():
+        if c.swing_joint_damping and idx:
             # J^T Kd (v_des - J dq) = K (dq_des - dq) with K = J^T Kd J: its diagonal runs on the motor
             # boards with the freshest encoder velocity, the rest stays in the torque
             board_kd, board_dq = np.zeros(12), np.zeros(12)
-            for n, i in enumerate(idx.tolist()):
+            for n, i in enumerate(idx):
                 J = legs.jac[i]
                 try:
                     dq_des = np.linalg.solve(J, v_b[n])
@@ -443,28 +465,41 @@ class LocomotionController:
         dq = state.dq
         tau += c.joint_damping_comp * dq + c.joint_friction_comp * np.tanh(dq * 20.0)
         self.tau = np.minimum(np.maximum(tau, -go2.TORQUE_LIMITS), go2.TORQUE_LIMITS)
-        f = self.forces[stance].sum(axis=0) if stance.any() else np.zeros(3)
+        f = np.zeros(3)
+        first = True
+        for i in range(4):  # the row sum in order, as forces[stance].sum(axis=0) adds them
+            if stance[i]:
+                f = self.forces[i].copy() if first else f + self.forces[i]
+                first = False
         self._applied_accel = f / self.mass
         self._applied_accel[2] -= GRAVITY
-        kd = np.repeat(np.where(stance, c.stance_kd, 0.0), 3) if c.stance_kd > 0.0 else self._zeros12
+        if c.stance_kd > 0.0:
+            kd_leg = c.stance_kd
+            kd = np.array([kd_leg if st else 0.0 for st in stance for _ in range(3)])
+        else:
+            kd = self._zeros12
         z = self._zeros12
         if board_kd is not None:
             return LowCmd(q=z, dq=board_dq, kp=z, kd=kd + board_kd, tau=self.tau)
         return LowCmd(q=z, dq=z, kp=z, kd=kd, tau=self.tau)
 
-    def _check_leg_contact(self, state: LowState, swing: np.ndarray) -> None:
+    def _check_leg_contact(self, state: LowState, swing: list[bool], measured: list[bool]) -> None:
         """A swing leg that needs far more horizontal force than its free swing does is pushing against
         something (a wall, a chair leg): flag it and back off, away from where the leg was blocked."""
         c = self.cfg
         if not c.leg_contact_detect:
             self.leg_contact[:] = False
             return
-        s = self.gait.swing_progress()
-        judged = swing & (s > c.leg_contact_phase[0]) & (s < c.leg_contact_phase[1]) & \
-            ~np.asarray(state.foot_contact, bool)
-        over = judged & (self.swing_effort > c.leg_contact_force)
-        self._leg_count = np.where(over, self._leg_count + 1, 0)
-        hit = self._leg_count >= c.leg_contact_ticks
+        lo, hi = c.leg_contact_phase[0], c.leg_contact_phase[1]
+        force = c.leg_contact_force
+        over = [sw and lo < s < hi and not m and e > force for sw, s, m, e in
+                zip(swing, self.gait.swing_progress().tolist(), measured, self.swing_effort.tolist())]
+        self._leg_count = [n + 1 if o else 0 for n, o in zip(self._leg_count, over)]
+        hit_l = [n >= c.leg_contact_ticks for n in self._leg_count]
+        was = self.leg_contact.tolist()
+        if hit_l == was:  # nothing new (the common case): keep the flags
+            return
+        hit = np.array(hit_l)
         new = hit & ~self.leg_contact
         self.leg_contact = hit
         if new.any():

@@ -162,6 +162,14 @@ class _PlanarEkf:
     def x(self) -> np.ndarray:  # [px, py, yaw, k, b]
         return self.s[0:5]
 
+    def predicted_pose(self, d_leg: np.ndarray, dt: float) -> list[float]:
+        """The pose part of :meth:`predict` alone (no covariance): what the 500 Hz pose outputs need."""
+        px, py, th, k, b = self.s[0:5]
+        dx, dy, dth = d_leg
+        c, s = math.cos(th), math.sin(th)
+        ux, uy = k * dx, k * dy
+        return [px + c * ux - s * uy, py + s * ux + c * uy, wrap(th + dth - b * dt)]
+
     def predict(self, d_leg: np.ndarray, dt: float) -> None:
         """Propagate with a leg increment (dx, dy, dyaw in the previous body frame) over ``dt`` s."""
         cfg = self.cfg
@@ -335,7 +343,12 @@ class DepthOdometry:
     @property
     def pose2d(self) -> np.ndarray:
         """Fused (x, y, yaw) in the odometry frame, now (the newest leg pose)."""
-        return self._now().pose
+        if self._ekf is None:
+            raise RuntimeError("DepthOdometry: call update_leg(pose, time) before anything else")
+        # the state part of _now() only: the covariance prediction is not needed for the pose
+        leg = planar(self._leg_T)
+        return np.array(self._ekf.predicted_pose(between(self._leg_at_prop, leg),
+                                                 max(self._leg_time - self._time_at_prop, 0.0)))
 
     @property
     def odom_T_base(self) -> np.ndarray:

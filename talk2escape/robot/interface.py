@@ -49,10 +49,13 @@ class LowCmd:
         return cls(q=np.asarray(q, float).copy(), kp=np.full(12, kp), kd=np.full(12, kd))
 
 
+_NEG_TORQUE_LIMITS = -go2.TORQUE_LIMITS
+
+
 def lowcmd_torque(cmd: LowCmd, q_meas: np.ndarray, dq_meas: np.ndarray) -> np.ndarray:
     """The motor driver's torque law, clipped to each motor's limit (Unitree order)."""
     tau = cmd.tau + cmd.kp * (cmd.q - q_meas) + cmd.kd * (cmd.dq - dq_meas)
-    return np.clip(tau, -go2.TORQUE_LIMITS, go2.TORQUE_LIMITS)
+    return np.minimum(np.maximum(tau, _NEG_TORQUE_LIMITS), go2.TORQUE_LIMITS)  # np.clip, at half its cost
 
 
 @dataclass

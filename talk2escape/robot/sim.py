@@ -84,6 +84,10 @@ class SimGo2:
         sj = m.joint(SERVO_JOINT).id
         self._servo_qadr, self._servo_vadr = m.jnt_qposadr[sj], m.jnt_dofadr[sj]
         self._sensor = {m.sensor(i).name: (m.sensor_adr[i], m.sensor_dim[i]) for i in range(m.nsensor)}
+        # the 500 Hz reads, as index arrays / slices into sensordata (looked up once)
+        self._touch_adr = np.array([self._sensor[f"{leg}_touch"][0] for leg in go2.UNITREE_LEGS])
+        self._imu_slices = tuple(slice(int(self._sensor[n][0]), int(self._sensor[n][0] + self._sensor[n][1]))
+                                 for n in ("imu_quat", "imu_gyro", "imu_accel"))
         self._base = m.body("base").id
         self._cmd = LowCmd()
         self._servo_goal = 0.0
@@ -118,9 +122,11 @@ class SimGo2:
     # ---- robot interface ----------------------------------------------------------------------
     def read_state(self) -> LowState:
         d = self.data
-        forces = np.array([self._read(f"{leg}_touch")[0] for leg in go2.UNITREE_LEGS])
-        quat, gyro = self._read("imu_quat").copy(), self._read("imu_gyro").copy()
-        dq = d.qvel[self._vadr].copy()
+        sd = d.sensordata
+        forces = sd[self._touch_adr]
+        sq, sg, sa = self._imu_slices
+        quat, gyro = sd[sq].copy(), sd[sg].copy()
+        dq = d.qvel[self._vadr]
         if self.faults is not None:
             quat, gyro = self.faults.corrupt_imu(quat, gyro)
             dq = self.faults.corrupt_joint_velocity(dq)
@@ -130,7 +136,7 @@ class SimGo2:
             tau_est=d.actuator_force[self._act].copy(),
             imu_quat=quat,
             imu_gyro=gyro,
-            imu_accel=self._read("imu_accel").copy(),
+            imu_accel=sd[sa].copy(),
             foot_force=forces,
             foot_contact=forces > CONTACT_THRESHOLD,
             tick=self._tick,
@@ -139,7 +145,10 @@ class SimGo2:
 
     def write_command(self, cmd: LowCmd) -> None:
         for name in ("q", "dq", "kp", "kd", "tau"):
-            if np.shape(getattr(cmd, name)) != (12,):
+            value = getattr(cmd, name)
+            if type(value) is np.ndarray and value.shape == (12,):
+                continue
+            if np.shape(value) != (12,):
                 raise ValueError(f"LowCmd.{name}: expected 12 values in Unitree order, got shape {np.shape(getattr(cmd, name))}")
         self._cmd = cmd
 
@@ -156,7 +165,7 @@ class SimGo2:
             d.ctrl[self._act] = lowcmd_torque(self._cmd, d.qpos[self._qadr], d.qvel[self._vadr])
             # profile velocity: the setpoint travels toward the goal no faster than max_speed
             err = self._servo_goal - self._servo_setpoint
-            self._servo_setpoint += float(np.clip(err, -servo_step, servo_step))
+            self._servo_setpoint += min(max(err, -servo_step), servo_step)
             d.ctrl[self._servo_act] = self._servo_setpoint
             mujoco.mj_step(m, d)
         self._tick += 1

@@ -151,6 +151,8 @@ class FaultInjector:
         self._base = base_body
         self._patches = np.array([[model.geom_pos[g][0], model.geom_pos[g][1], model.geom_size[g][0]]
                                   for g in range(model.ngeom) if model.geom(g).name.startswith("floor/slip_patch/")])
+        self._foot_friction_l = self._foot_friction.tolist()
+        self._patches_l = [tuple(row) for row in self._patches.tolist()]
         self._slip_until = -1.0
         self._slip_foot = -1
         self._push_until = -1.0
@@ -178,13 +180,13 @@ class FaultInjector:
             self.stats.slip_events += 1
         # each foot's friction: its own, the patch's while over a patch, the slip's during an event
         # (all feet at once: this runs at 500 Hz)
-        mu = self._foot_friction.copy()
-        if len(self._patches):
-            xy = data.geom_xpos[self._foot_geoms, :2]  # (feet, 2)
-            pt = self._patches
-            over = ((np.abs(pt[None, :, 0] - xy[:, None, 0]) <= pt[None, :, 2]) &
-                    (np.abs(pt[None, :, 1] - xy[:, None, 1]) <= pt[None, :, 2])).any(axis=1)
-            mu[over] = np.minimum(mu[over], self.p.slip_patch_friction)
+        # plain floats: a handful of feet and patches, every physics step
+        mu = self._foot_friction_l.copy()
+        if self._patches_l:
+            patch_mu = self.p.slip_patch_friction
+            for i, (x, y) in enumerate(data.geom_xpos[self._foot_geoms, :2].tolist()):
+                if any(abs(cx - x) <= h and abs(cy - y) <= h for cx, cy, h in self._patches_l):
+                    mu[i] = min(mu[i], patch_mu)
         if self._slip_foot >= 0:
             mu[self._slip_foot] = min(mu[self._slip_foot], self.p.slip_event_friction)
         model.geom_friction[self._foot_geoms, 0] = mu
@@ -216,7 +218,7 @@ class FaultInjector:
         # bias about the world vertical, expressed in the IMU frame
         R = np.zeros(9)
         mujoco.mju_quat2Mat(R, quat)
-        g += self.yaw_bias * R.reshape(3, 3).T @ np.array([0.0, 0.0, 1.0])
+        g += self.yaw_bias * R[6:9]  # (bias R^T) (0, 0, 1): the third row of R
         return out, g
 
     def corrupt_joint_velocity(self, dq: np.ndarray) -> np.ndarray:
