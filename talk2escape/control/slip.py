@@ -43,7 +43,7 @@ class SlipMonitor:
         self.detections = 0  # ticks with at least one slipping foot
         self.last_slip_t = -math.inf
         self.foot_speed = np.zeros(4)
-        self._count = np.zeros(4, int)
+        self._count = [0] * 4
         self._decay = math.exp(-self.dt / max(cfg.slip_slow_tau, 1e-6))
 
     def reset(self) -> None:
@@ -51,7 +51,7 @@ class SlipMonitor:
         self.feet[:] = False
         self.level = 0.0
         self.last_slip_t = -math.inf
-        self._count[:] = 0
+        self._count = [0] * 4
 
     @property
     def slipping(self) -> bool:
@@ -81,14 +81,18 @@ class SlipMonitor:
         fv = np.asarray(foot_vel_world, float)
         speed = np.hypot(fv[:, 0], fv[:, 1])
         self.foot_speed = speed
-        judged = np.asarray(stance, bool) & (np.asarray(stance_phase, float) >= c.slip_min_stance_phase)
-        fz = np.asarray(planned_fz, float)
-        unloaded = (fz > c.slip_min_planned_fz) & (np.asarray(foot_force, float) < c.slip_force_ratio * fz)
-        candidate = judged & ((speed > c.slip_speed) | (unloaded & (speed > 0.5 * c.slip_speed)))
-        self._count = np.where(candidate, self._count + 1, 0)
+        # per foot in plain floats (4-element numpy logic costs more than it computes, at 500 Hz)
+        min_phase, min_fz, ratio = c.slip_min_stance_phase, c.slip_min_planned_fz, c.slip_force_ratio
+        fast, half = c.slip_speed, 0.5 * c.slip_speed
+        candidate = [bool(st) and ph >= min_phase and (v > fast or (fz > min_fz and f < ratio * fz and v > half))
+                     for st, ph, fz, f, v in zip(np.asarray(stance, bool).tolist(), np.asarray(stance_phase, float).tolist(),
+                                                 np.asarray(planned_fz, float).tolist(),
+                                                 np.asarray(foot_force, float).tolist(), speed.tolist())]
+        self._count = [n + 1 if cand else 0 for n, cand in zip(self._count, candidate)]
         was = self.feet.any()
-        self.feet = self._count >= c.slip_confirm_ticks
-        if self.feet.any():
+        feet = [n >= c.slip_confirm_ticks for n in self._count]
+        self.feet = np.array(feet)
+        if True in feet:
             self.detections += 1
             if not was:
                 self.events += 1
