@@ -187,7 +187,8 @@ class KalmanEstimator:
         contact_l = contact.tolist()
         if self.slip_gate > 0.0:
             fv = self.foot_vel_world
-            fast = (fv[:, 0] ** 2 + fv[:, 1] ** 2 > self.slip_gate ** 2).tolist()
+            gate2 = self.slip_gate ** 2
+            fast = [a * a + b * b > gate2 for a, b, _ in fv.tolist()]
             slipping = [cf and f for cf, f in zip(contact_l, fast)]
             self.slipping = np.array(slipping)
         else:

@@ -425,19 +425,32 @@ class LocomotionController:
             Wt = np.array([[0.0, w2, -w1], [-w2, 0.0, w0], [w1, -w0, 0.0]])  # r @ Wt = omega x r
             p_b = (np.array(pts) - pos) @ R
             v_b = (np.array(vels) - vel) @ R - p_b @ Wt  # foot velocity relative to the rotating base
-            F[idx] = self.swing_kp * (p_b - legs.foot_pos[idx]) + self.swing_kd * (v_b - legs.foot_vel[idx])
+            # F = Kp (p_b - p) + Kd (v_b - v) per swing leg, in plain floats (the same elementwise IEEE
+            # operations as the array expression)
+            pb, vb = p_b.tolist(), v_b.tolist()
+            fp, fv = legs.foot_pos.tolist(), legs.foot_vel.tolist()
+            kp, kd_sw = self.swing_kp.tolist(), self.swing_kd.tolist()
+            ex, ey, fx, fy = [], [], [], []
+            for n, i in enumerate(idx):
+                pn, vn, pi, vi = pb[n], vb[n], fp[i], fv[i]
+                row = [kp[j] * (pn[j] - pi[j]) + kd_sw[j] * (vn[j] - vi[j]) for j in range(3)]
+                F[i] = row
+                self._swing_force[i] = row[:2]
+                ex.append(pn[0] - pi[0])
+                ey.append(pn[1] - pi[1])
+                fx.append(row[0])
+                fy.append(row[1])
             # unexpected joint torque on a swing leg: the feedback force beyond the model (gravity and the
-            # swing's feed-forward) that the joints have to produce, horizontal part, as a Cartesian force
-            e_xy = p_b[:, :2] - legs.foot_pos[idx, :2]
-            error = np.hypot(e_xy[:, 0], e_xy[:, 1]).tolist()
-            effort = np.hypot(F[idx, 0], F[idx, 1]).tolist()
+            # swing's feed-forward) that the joints have to produce, horizontal part, as a Cartesian force;
+            # one hypot call for the tracking errors and the efforts (elementwise: the same values)
+            k = len(idx)
+            h = np.hypot(np.array(ex + fx), np.array(ey + fy)).tolist()
             swing_error, swing_effort = [0.0] * 4, [0.0] * 4
             for n, i in enumerate(idx):
                 if not late[i]:
-                    swing_error[i], swing_effort[i] = error[n], effort[n]
+                    swing_error[i], swing_effort[i] = h[n], h[k + n]
             self.swing_error[:] = swing_error
             self.swing_effort[:] = swing_effort
-            self._swing_force[idx] = F[idx, :2]
         else:
             self.swing_effort[:] = 0.0
         self._check_leg_contact(state, [sw and not (p and not ld) for sw, p, ld in zip(swinging, contact, loaded)],
