@@ -24,6 +24,16 @@ from talk2escape.robot import go2
 from talk2escape.robot.interface import LowState
 
 
+try:  # np.linalg.solve's own gufunc: the wrapper's checks and errstate cost more than a 12x12 solve
+    from numpy.linalg import _umath_linalg
+
+    def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        # S = H P H^T + R with R > 0 on its diagonal is positive definite, never singular
+        return _umath_linalg.solve(a, b, signature="dd->d")
+except ImportError:  # pragma: no cover - another numpy layout
+    _solve = np.linalg.solve
+
+
 @dataclass
 class BaseEstimate:
     """The base's state as the controllers see it (world = odometry frame, z up)."""
@@ -205,7 +215,7 @@ class KalmanEstimator:
             HP = self.H @ P  # (2, 12, 6)
             S = HP @ self.Ht  # (2, 12, 12)
             S.reshape(2, 144)[:, ::13] += self._r_tab[code]
-            Kt = np.linalg.solve(S, HP)  # (2, 12, 6) = S^-1 H P
+            Kt = _solve(S, HP)  # (2, 12, 6) = S^-1 H P
             P -= HP.transpose(0, 2, 1) @ Kt
             self._n += 1
             if self._n % 64 == 0:

@@ -185,8 +185,10 @@ class FaultInjector:
         if self._patches_l:
             patch_mu = self.p.slip_patch_friction
             for i, (x, y) in enumerate(data.geom_xpos[self._foot_geoms, :2].tolist()):
-                if any(abs(cx - x) <= h and abs(cy - y) <= h for cx, cy, h in self._patches_l):
-                    mu[i] = min(mu[i], patch_mu)
+                for cx, cy, h in self._patches_l:
+                    if abs(cx - x) <= h and abs(cy - y) <= h:
+                        mu[i] = min(mu[i], patch_mu)
+                        break
         if self._slip_foot >= 0:
             mu[self._slip_foot] = min(mu[self._slip_foot], self.p.slip_event_friction)
         model.geom_friction[self._foot_geoms, 0] = mu
