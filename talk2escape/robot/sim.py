@@ -131,9 +131,9 @@ class SimGo2:
             quat, gyro = self.faults.corrupt_imu(quat, gyro)
             dq = self.faults.corrupt_joint_velocity(dq)
         return LowState(
-            q=d.qpos[self._qadr].copy(),
+            q=d.qpos[self._qadr],  # (index arrays: these are copies already)
             dq=dq,
-            tau_est=d.actuator_force[self._act].copy(),
+            tau_est=d.actuator_force[self._act],
             imu_quat=quat,
             imu_gyro=gyro,
             imu_accel=sd[sa].copy(),
