@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from talk2escape.control.kinematics import GRAVITY, LegState, _quat_wxyz_to_mat
+from talk2escape.control.kinematics import GRAVITY, LegState, _quat_wxyz_to_mat, einsum
 from talk2escape.robot import go2
 from talk2escape.robot.interface import LowState
 
@@ -229,7 +229,7 @@ class KalmanEstimator:
             self._Kt = Kt
             self._Kt_axes = Kt[self._axis_block]  # (3, 12, 6): the gain of each axis
         innov = y - x @ self.Ht  # (3, 12)
-        x += np.einsum("ai,aij->aj", innov, self._Kt_axes)
+        x += einsum("ai,aij->aj", innov, self._Kt_axes)
         self.x = x
         self.estimate = BaseEstimate(pos=x[:, 0].copy(), vel=x[:, 1].copy(), R=R, omega_body=w.copy(),
                                      rpy=rpy_from_R(R))

@@ -20,6 +20,11 @@ from talk2escape.robot import go2
 LEGS = go2.UNITREE_LEGS  # FR, FL, RR, RL
 GRAVITY = 9.81
 
+try:  # what np.einsum runs without ``optimize``, minus its dispatch layers (500 Hz, tiny operands)
+    from numpy._core._multiarray_umath import c_einsum as einsum
+except ImportError:  # pragma: no cover - numpy 1.x layout
+    einsum = np.einsum
+
 
 def _quat_wxyz_to_mat(q) -> np.ndarray:
     w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else q
@@ -113,7 +118,7 @@ class LegKinematics:
         if dq is None:
             vel = np.zeros((4, 3))
         else:
-            vel = np.einsum("lij,lj->li", jac, np.asarray(dq).reshape(4, 3))
+            vel = einsum("lij,lj->li", jac, np.asarray(dq).reshape(4, 3))
         return LegState(foot_pos=pos, foot_vel=vel, jac=jac)
 
     def foot_positions(self, q: np.ndarray) -> np.ndarray:

@@ -32,7 +32,7 @@ import numpy as np
 from talk2escape.config import LocomotionConfig
 from talk2escape.control.estimation import BaseEstimate, make_estimator
 from talk2escape.control.gait import NOMINAL_FOOT_XY, GaitScheduler, min_jerk, swing_point
-from talk2escape.control.kinematics import GRAVITY, LegKinematics
+from talk2escape.control.kinematics import GRAVITY, LegKinematics, einsum
 from talk2escape.control.mpc import ConvexMpc
 from talk2escape.control.recovery import BELLY_PITCH, BELLY_ROLL, next_moves
 from talk2escape.control.slip import SlipMonitor
@@ -40,6 +40,7 @@ from talk2escape.robot import go2
 from talk2escape.robot.interface import LowCmd, LowState
 
 TICK = 0.002
+_NEG_TORQUE_LIMITS = -go2.TORQUE_LIMITS
 
 
 def _rotz(yaw: float) -> np.ndarray:
@@ -473,11 +474,11 @@ class LocomotionController:
                 tau_off = (K - np.diag(kdiag)) @ (dq_des - state.dq[sl])
                 board_kd[sl], board_dq[sl] = kdiag, dq_des
                 tau[sl] += tau_off
-        tau += np.einsum("lij,li->lj", legs.jac, F).ravel()
+        tau += einsum("lij,li->lj", legs.jac, F).ravel()
         # motor/joint friction feed-forward (viscous + smoothed Coulomb)
         dq = state.dq
         tau += c.joint_damping_comp * dq + c.joint_friction_comp * np.tanh(dq * 20.0)
-        self.tau = np.minimum(np.maximum(tau, -go2.TORQUE_LIMITS), go2.TORQUE_LIMITS)
+        self.tau = np.minimum(np.maximum(tau, _NEG_TORQUE_LIMITS), go2.TORQUE_LIMITS)
         f = np.zeros(3)
         first = True
         for i in range(4):  # the row sum in order, as forces[stance].sum(axis=0) adds them
