@@ -7,7 +7,7 @@ from talk2escape.config import RunConfig
 from talk2escape.control.locomotion import LocomotionController
 from talk2escape.robot.unitree import UnitreeGo2
 
-from talk2escape.robot.unitree_dds import raise_priority
+from talk2escape.robot.unitree_dds import make_realtime, raise_priority
 
 cfg = RunConfig()
 cfg.locomotion.swing_joint_damping = True  # as the deployment runs it: damping on the motor boards
@@ -17,6 +17,7 @@ robot.wait_for_state(5.0)
 out = {"state_rate_hz": robot.measure_state_rate(1.0)}
 robot.release_sport_service()
 ctrl = LocomotionController(cfg.locomotion, robot.dt)
+make_realtime(cfg.deploy.realtime_priority)  # as the deployment's controller process runs: SCHED_FIFO once set up
 robot.arm()
 t0 = robot.time
 phase, t_walk = "stand", None
