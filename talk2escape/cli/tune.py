@@ -25,7 +25,8 @@ def tune(
     space: Optional[Path] = typer.Option(None, "--space", help="Search space YAML (start from `t2e tune example-space`)."),
     scenarios: Optional[str] = typer.Option(None, "--scenarios", help="Comma-separated training scenarios (`t2e tune scenarios`)."),
     trials: int = typer.Option(30, "--trials", min=1, help="Finished trials (complete or pruned) the study should have."),
-    workers: int = typer.Option(1, "--workers", "-w", min=1, max=16, help="Processes sharing the study."),
+    workers: int = typer.Option(1, "--workers", "-w", min=1, max=16, help="Processes sharing the study (--backend "
+                                "mjx: processes of the report's CPU re-scores)."),
     study: Optional[Path] = typer.Option(None, "--study", help="Study folder (re-run the same command to resume)."),
     sampler: str = typer.Option("tpe", "--sampler", help="tpe | cmaes | random"),
     multi_objective: bool = typer.Option(False, "--multi-objective", help="Two objectives: tracking score and energy "
@@ -82,7 +83,8 @@ def tune(
                          population=population if backend == "mjx" else 16,
                          scenarios_file=str(scenarios_file.resolve()) if scenarios_file else None)
         bar = progress_bar and sys.stderr.isatty()
-        summary = run_study(study, spec, cfg, trials, workers, progress=bar,
+        # on mjx one process drives the GPU; --workers is the report's CPU re-scores
+        summary = run_study(study, spec, cfg, trials, 1 if backend == "mjx" else workers, progress=bar,
                             log=lambda m: print(f"[t2e tune] {m}", file=sys.stderr, flush=True))
         if report:
             from talk2escape.runner.tune_report import write_report
