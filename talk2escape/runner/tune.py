@@ -369,8 +369,9 @@ def prepare_study(root: Path, spec: StudySpec, base: RunConfig):
     requeued = 0
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         # only this process may run the study (folder lock), so a running trial belongs to a dead process
-        st.set_trial_state_values(t._trial_id, TrialState.FAIL)
+        # the reason first: a finished trial cannot be written to any more
         st.set_trial_system_attr(t._trial_id, "fail_reason", "interrupted (process killed); parameters requeued")
+        st.set_trial_state_values(t._trial_id, TrialState.FAIL)
         if set(t.params) == set(spec.space()):
             study.enqueue_trial(t.params, user_attrs={"requeued_from": t.number})
             requeued += 1
