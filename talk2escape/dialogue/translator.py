@@ -160,8 +160,13 @@ def _join(items: list[str]) -> str:
 def describe_scene(views: Sequence[Any], min_fraction: float = 0.005) -> str:
     """"I am facing a sofa, with a door on my left and a plant behind me" (no final punctuation)."""
     slots = landmarks_by_slot(views, min_fraction)
-    prominent = {s: names[0] for s, names in slots.items() if names}
-    blocked = front_blocked(views)
+    prominent = {s: humanize(names[0]) for s, names in slots.items() if names}
+    return scene_sentence(prominent, front_blocked(views))
+
+
+def scene_sentence(prominent: dict[str, str], blocked: bool) -> str:
+    """The scene part of the template from the most prominent landmark per slot (front/left/right/back,
+    names as spoken) and whether the way ahead is blocked."""
     others = [f"{_article(humanize(prominent[s]))} {humanize(prominent[s])} {_WHERE[s]}"
               for s in ("left", "right", "back") if s in prominent]
     if "front" in prominent:
@@ -180,9 +185,12 @@ def failure_sentence(trigger_kind: str) -> str:
 
 def offline_question(views: Sequence[Any], trigger_kind: str = "periodic", min_fraction: float = 0.005) -> str:
     """The template question; names only labels that are prominent in the current views."""
-    scene = describe_scene(views, min_fraction)
-    lead = failure_sentence(trigger_kind)
+    return template_question(describe_scene(views, min_fraction), trigger_kind)
+
+
+def template_question(scene: str, trigger_kind: str) -> str:
     q = f"{scene}; which direction should I take?"
+    lead = failure_sentence(trigger_kind)
     return f"{lead} {q}" if lead else q
 
 
@@ -206,20 +214,45 @@ TRANSLATOR_SYSTEM = (
 def translator_prompt(views: Sequence[Any], trigger_kind: str, reason: str = "",
                       min_fraction: float = 0.005) -> str:
     """The translator's full text prompt (system rules + this situation); images go alongside."""
+    return TRANSLATOR_SYSTEM + "\n\n" + translator_situation(views, trigger_kind, reason, min_fraction)
+
+
+def translator_situation(views: Sequence[Any], trigger_kind: str, reason: str = "",
+                         min_fraction: float = 0.005) -> str:
+    """This situation, for the translator: why the robot stopped, the failure mode, the landmarks per view."""
     slots = landmarks_by_slot(views, min_fraction)
-    lines = [TRANSLATOR_SYSTEM, "", "Situation:"]
+    lines = ["Situation:"]
     why = f"{trigger_kind} trigger" + (f": {reason}" if reason else "")
     lines.append(f"- Why the robot stopped: {why}.")
     lines.append(f"- Likely failure mode: {FAILURE_MODES.get(trigger_kind, 'unknown')}.")
     if front_blocked(views):
-        lines.append("- The way ahead is blocked at close range (possible dead end).")
+        lines.append(BLOCKED_LINE)
     lines.append("- Images, in order: " + ", ".join(slot_of(v) for v in _ordered(views)) + ".")
-    lines.append("- Landmarks recognised in each view (you may mention only these):")
+    lines.append(LANDMARKS_LINE)
     for s in ("front", "left", "back", "right"):
         if s in slots:
             names = ", ".join(humanize(n) for n in slots[s]) or "none"
             lines.append(f"  {s}: {names}")
     return "\n".join(lines)
+
+
+BLOCKED_LINE = "- The way ahead is blocked at close range (possible dead end)."
+LANDMARKS_LINE = "- Landmarks recognised in each view (you may mention only these):"
+_WHY_RE = re.compile(r"^- Why the robot stopped: (\w+) trigger", re.M)
+_SLOT_LINE_RE = re.compile(r"^  (front|left|back|right): (.*)$", re.M)
+
+
+def template_from_situation(text: str) -> str:
+    """The template question from the translator's situation text alone (what the offline stand-in
+    reads when it plays the translator): the same sentence :func:`offline_question` builds from the views."""
+    m = _WHY_RE.search(text)
+    kind = m.group(1) if m else "periodic"
+    prominent = {}
+    for slot, names in _SLOT_LINE_RE.findall(text.split(LANDMARKS_LINE, 1)[-1]):
+        first = names.split(", ")[0].strip()
+        if first and first != "none":
+            prominent[slot] = first
+    return template_question(scene_sentence(prominent, BLOCKED_LINE in text), kind)
 
 
 def _mention_re(label: str) -> re.Pattern:
@@ -272,6 +305,18 @@ def check_question(question: str, views: Sequence[Any], extra_vocabulary: Iterab
     return None
 
 
+REASK_QUESTION = "Your previous answer was not usable: {error}; answer again with the question only."
+
+
+def parse_question(raw: str, views: Sequence[Any], extra_vocabulary: Iterable[str] = ()) -> str:
+    """The model's answer as a question, or ValueError saying what is wrong with it (for re-asking)."""
+    q = clean_question(raw if isinstance(raw, str) else "")
+    problem = check_question(q, views, extra_vocabulary)
+    if problem:
+        raise ValueError(problem)
+    return q
+
+
 @dataclass(frozen=True)
 class TranslatorResult:
     question: str
@@ -294,10 +339,10 @@ def mllm_question(views: Sequence[Any], trigger_kind: str, reason: str, complete
         raw = complete(prompt, images)
     except Exception as exc:  # noqa: BLE001 - any client failure falls back to the template
         return TranslatorResult(fallback, "template", f"MLLM call failed: {type(exc).__name__}: {exc}", None, prompt)
-    q = clean_question(raw if isinstance(raw, str) else "")
-    problem = check_question(q, views, extra_vocabulary)
-    if problem:
-        return TranslatorResult(fallback, "template", problem, raw, prompt)
+    try:
+        q = parse_question(raw, views, extra_vocabulary)
+    except ValueError as problem:
+        return TranslatorResult(fallback, "template", str(problem), raw, prompt)
     return TranslatorResult(q, "mllm", None, raw, prompt)
 
 
@@ -324,7 +369,10 @@ class MllmTranslator:
 
 
 def make_translator(cfg: Any = None, complete: Complete | None = None):
-    """The configured translator (``DialogueConfig.translator``); ``mllm`` needs ``complete``."""
+    """The configured translator (``DialogueConfig.translator``); ``mllm`` needs ``complete``.
+
+    A run does not come through here for ``mllm``: the loop asks its own MLLM client
+    (:meth:`talk2escape.runner.loop.Talk2EscapeLoop.translate`), with its cache, replay, re-asks and latency."""
     if cfg is None:
         from talk2escape.config import DialogueConfig
 

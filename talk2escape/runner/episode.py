@@ -166,7 +166,8 @@ class EpisodeRunner:
             "scene_id": self.episode.scene_id,
             "ne": round(d["ne"], 3), "osr": d["osr"], "sr": d["sr"], "spl": round(d["spl"], 4),
             "tl": round(d["tl"], 3), "ndtw": round(d["ndtw"], 4), "sdtw": round(d["sdtw"], 4),
-            "steps": len(steps), "mllm_calls": out.mllm_calls, "fallbacks": out.fallbacks,
+            "steps": len(steps), "mllm_calls": out.mllm_calls, "translator_calls": out.translator_calls,
+            "fallbacks": out.fallbacks,
             # requests that went over the network (the offline stand-in and a replay make none)
             "api_calls": 0 if self.cfg.mllm.backend in ("offline", "replay") else int(
                 getattr(self.client, "api_calls", out.mllm_calls)),

@@ -32,12 +32,13 @@ import numpy as np
 from talk2escape.config import RunConfig
 from talk2escape.dialogue.assistance import DialogueHistory
 from talk2escape.dialogue.hints import HintSource
-from talk2escape.dialogue.translator import make_translator
+from talk2escape.dialogue.translator import (REASK_QUESTION, TRANSLATOR_SYSTEM, TranslatorResult, make_translator,
+                                             offline_question, parse_question, slot_of, translator_situation)
 from talk2escape.dialogue.triggers import DialogueMonitor, HumanPoll, TriggerDecision, make_trigger
 from talk2escape.navigation.mllm.ask import AskResult, LatencyModel, ask_validated
 from talk2escape.navigation.mllm.factory import key_var
 from talk2escape.navigation.mllm.keys import redact_obj
-from talk2escape.navigation.mllm.prompt import MllmClient
+from talk2escape.navigation.mllm.prompt import ImageBlock, MllmClient, Prompt, TextBlock
 from talk2escape.navigation.mllm.schema import parse_nav_answer
 from talk2escape.navigation.prompts import build_nav_prompt, describe_action, format_topological_map
 from talk2escape.navigation.stack import RobotStack
@@ -153,7 +154,8 @@ class LoopOutcome:
     truth: np.ndarray | None = None  # t, x, y, yaw of ground truth, where there is any
     waypoints: list[list[float]] = field(default_factory=list)  # map frame
     trigger_points: list[list[float]] = field(default_factory=list)  # map frame
-    mllm_calls: int = 0
+    mllm_calls: int = 0  # navigation calls (attempts)
+    translator_calls: int = 0  # the MLLM translator's calls (attempts), when dialogue.translator is mllm
     fallbacks: int = 0
     mllm_latency: list[float] = field(default_factory=list)
     interventions: int = 0
@@ -214,7 +216,8 @@ class Talk2EscapeLoop:
         self.step_status = step_status
         self.latency = LatencyModel.from_config(cfg.mllm.latency, seed=cfg.seed)
         self.monitor = DialogueMonitor(make_trigger(cfg, human_poll=human_poll))
-        self.translator = make_translator(cfg)
+        # the MLLM translator asks this loop's client (cache, replay, re-asks, latency: see translate)
+        self.translator = make_translator(cfg) if dia.translator != "mllm" else None
         self.dialogue = DialogueHistory()
         self.topo = TopologicalGraph(cfg.navigation.topo_merge_m)
         self.wp_params = WaypointParams(max_step=cfg.navigation.max_step_m)
@@ -227,6 +230,7 @@ class Talk2EscapeLoop:
         self.fall_info: dict | None = None
         self.fallbacks = 0
         self.mllm_calls = 0
+        self.translator_calls = 0
         self.mllm_latency: list[float] = []
         self.waypoints: list[list[float]] = []
         self.trigger_points: list[list[float]] = []
@@ -306,7 +310,7 @@ class Talk2EscapeLoop:
 
     def consult(self, step: int, views, decision: TriggerDecision) -> dict:
         """Translate the failure into a question, ask the hint source, record the exchange."""
-        q = self._blocking(lambda: self.translator.ask(views, decision.kind, decision.reason))
+        q = self.translate(views, decision)
         question = q.question
         where = self._where()
         hint, source, latency = self._blocking(lambda: self.hints.hint(question, views, decision, step))
@@ -317,7 +321,29 @@ class Talk2EscapeLoop:
                              hint=hint, source=source, latency_s=latency, time=self.robot.time)
         self.trigger_points.append([float(where[0]), float(where[1])])
         return {"question": question, "hint": hint, "source": source, "latency_s": latency,
-                "translator": getattr(q, "source", "offline")}
+                "translator": getattr(q, "source", "offline"),
+                **({"translator_rejected": q.rejected} if getattr(q, "rejected", None) else {})}
+
+    def translate(self, views, decision: TriggerDecision) -> TranslatorResult:
+        """The question Q_k. With ``dialogue.translator: mllm`` the run's MLLM client writes it, asked like a
+        navigation call (cache, replay, re-asks quoting what was wrong, latency paid in robot time); an
+        answer that still fails the check after the re-asks gives the template question."""
+        if self.translator is not None:
+            return self._blocking(lambda: self.translator.ask(views, decision.kind, decision.reason))
+        min_fraction = self.cfg.dialogue.min_label_fraction
+        order = {"front": 0, "left": 1, "back": 2, "right": 3}
+        ordered = sorted(views, key=lambda v: order[slot_of(v)])
+        blocks = [TextBlock(translator_situation(views, decision.kind, decision.reason, min_fraction))]
+        for v in ordered:
+            blocks.append(ImageBlock(view_for_prompt(v)[1], caption=f"[image: {slot_of(v)} view]"))
+        prompt = Prompt(system=TRANSLATOR_SYSTEM, blocks=tuple(blocks), expect_json=False)
+        result = self._ask(prompt, lambda raw: parse_question(raw, views), reask_template=REASK_QUESTION)
+        self.translator_calls += result.attempts
+        if result.answer is None:
+            why = "; ".join(result.errors) or "no answer"
+            return TranslatorResult(offline_question(views, decision.kind, min_fraction), "template", why,
+                                    None, prompt.render_text())
+        return TranslatorResult(result.answer, "mllm", None, result.raw, prompt.render_text())
 
     # ---- 3. the navigation prompt with the Navigation Assistance block ---------------------------
     def build_prompt(self, step: int, views, node):
@@ -334,6 +360,13 @@ class Talk2EscapeLoop:
 
     # ---- 4. the MLLM call, concurrent with control (re-asks and fallback inside) ----------------
     def ask_mllm(self, prompt) -> AskResult:
+        result = self._ask(prompt, parse_nav_answer)
+        self.mllm_calls += result.attempts
+        self.mllm_latency.append(result.charged_s)
+        return result
+
+    def _ask(self, prompt, parse, reask_template: str | None = None) -> AskResult:
+        """One validated call to the run's client, its latency paid in robot time (navigation and translator)."""
         lat = self.cfg.mllm.latency
         # Ticks before the answer is back never exceed what the call will be charged, so the total
         # simulated time of a call is exactly its charged latency (deterministic, replayable):
@@ -349,15 +382,13 @@ class Talk2EscapeLoop:
         if self.cfg.navigation.while_thinking == "hold":
             self.stack.hold()
         result: AskResult = self._beside_control(
-            lambda: ask_validated(self.client, prompt, parse_nav_answer,
-                                  max_reasks=self.cfg.mllm.max_reasks, latency=self.latency),
+            lambda: ask_validated(self.client, prompt, parse, max_reasks=self.cfg.mllm.max_reasks,
+                                  latency=self.latency, **({"reask_template": reask_template} if reask_template else {})),
             cap_s=cap, hold=False)
         # latency is paid in robot time: keep ticking until the charged time has passed
         remaining = result.charged_s - (self.robot.time - t0)
         if remaining > 0:
             self._run_for(remaining)
-        self.mllm_calls += result.attempts
-        self.mllm_latency.append(result.charged_s)
         self._count_failed_requests(result)
         return result
 
@@ -514,7 +545,7 @@ class Talk2EscapeLoop:
             estimate=np.array(self.est_track) if self.est_track else np.zeros((0, 4)),
             truth=np.array(self.truth_track) if self.truth is not None else None,
             waypoints=self.waypoints, trigger_points=self.trigger_points, mllm_calls=self.mllm_calls,
-            fallbacks=self.fallbacks, mllm_latency=self.mllm_latency, interventions=self.monitor.count,
+            translator_calls=self.translator_calls, fallbacks=self.fallbacks, mllm_latency=self.mllm_latency, interventions=self.monitor.count,
             time_s=self.robot.time, wall_s=wall_s)
 
     def summary(self, outcome: LoopOutcome) -> dict:
@@ -525,7 +556,8 @@ class Talk2EscapeLoop:
         return {
             "steps": len(outcome.steps), "stop_called": outcome.stop_called, "exit_reason": outcome.exit_reason,
             "fell": outcome.fell, "fall": outcome.fall_info,
-            "mllm_calls": outcome.mllm_calls, "fallbacks": outcome.fallbacks,
+            "mllm_calls": outcome.mllm_calls, "translator_calls": outcome.translator_calls,
+            "fallbacks": outcome.fallbacks,
             "api_calls": 0 if self.cfg.mllm.backend in ("offline", "replay") else int(
                 getattr(self.client, "api_calls", outcome.mllm_calls)),
             "mllm_latency_s_mean": round(float(lat.mean()), 3),

@@ -109,12 +109,12 @@ class AskResult(Generic[T]):
         }
 
 
-def reask_prompt(prompt: Prompt, raw: str, error: str) -> Prompt:
-    """``prompt`` plus the rejected answer and the reason, asking for JSON only."""
+def reask_prompt(prompt: Prompt, raw: str, error: str, template: str = REASK_TEMPLATE) -> Prompt:
+    """``prompt`` plus the rejected answer and the reason (``template`` says what to answer instead)."""
     quoted = raw if len(raw) <= _MAX_QUOTED else raw[:_MAX_QUOTED] + " ...(truncated)"
     return prompt.extended(
         TextBlock(f"Your previous answer was:\n{quoted}"),
-        TextBlock(REASK_TEMPLATE.format(error=error)),
+        TextBlock(template.format(error=error)),
     )
 
 
@@ -127,6 +127,7 @@ def ask_validated(
     latency: LatencyModel | None = None,
     propagate: tuple[type[BaseException], ...] = (ReplayMissError,),
     clock: Callable[[], float] = time.monotonic,
+    reask_template: str = REASK_TEMPLATE,
 ) -> AskResult[T]:
     """Ask ``client``; validate with ``parse`` (raises ``ValueError`` on a bad answer); re-ask.
 
@@ -165,8 +166,8 @@ def ask_validated(
             return result
         result.errors.append(error)
         if kind == "invalid":
-            current = reask_prompt(prompt, raw if raw is not None else "", error)
-            feedback = REASK_TEMPLATE.format(error=error)
+            current = reask_prompt(prompt, raw if raw is not None else "", error, reask_template)
+            feedback = reask_template.format(error=error)
         # a failed request is re-sent unchanged
     result.fallback = True
     return result
