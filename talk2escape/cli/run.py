@@ -62,6 +62,13 @@ def run(
 
     try:
         runner = EpisodeRunner(cfg, ep, run_dir, human=human, progress=progress)
+    except UnknownSceneError as exc:
+        typer.echo(str(exc), err=True)
+        raise typer.Exit(2) from None
+    except ValueError as exc:  # a configuration this run cannot carry out, refused before anything moves
+        typer.echo(f"configuration: {exc}", err=True)
+        raise typer.Exit(2) from None
+    try:
         outcome = runner.run()
     except UnknownSceneError as exc:
         typer.echo(str(exc), err=True)
