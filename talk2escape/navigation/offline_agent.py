@@ -61,6 +61,7 @@ CAMERA_HEIGHT = 0.41  # m above the floor (what the robot's description says abo
 VFOV_DEG = 58.0
 HFOV_DEG = 87.0
 _TAN_H = math.tan(math.radians(HFOV_DEG / 2))
+DOOR_WIDTH_M = 1.0  # a doorway is about a metre wide: what anyone looking at a door frame assumes
 
 
 @dataclass
@@ -106,6 +107,11 @@ class _Memory:
     last_hint_step: int | None = None
     goal_est: tuple[float, float] | None = None  # where the guide's last hint puts the goal
     very_close: bool = False
+    very_close_heard: int = 0  # "very close" hints so far: a repeated one means stop, never another approach
+    pursue_steps: int = 0  # steps left to keep heading for the hinted goal estimate
+    # my own map, in my own frame, from what I saw and where I walked (never the house's)
+    doors: list[list[float]] = field(default_factory=list)  # [x, y, times seen] of door frames I saw
+    blocked: list[tuple[float, float]] = field(default_factory=list)  # where a walk was stopped short
     # doors and objects found to be wrong
     entered_doors: list[tuple[float, float]] = field(default_factory=list)
     rejected: list[tuple[float, float]] = field(default_factory=list)
@@ -228,6 +234,18 @@ def _wrap(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
 
+def _door_range(s: Seen) -> float | None:
+    """Distance (m) to a door frame seen whole, from its apparent width (about a metre); None when it is cut
+    by the image's edge or too thin to judge."""
+    if s.u_lo <= 0.01 or s.u_hi >= 0.99:
+        return None
+    width = (s.u_hi - s.u_lo) * 2.0 * _TAN_H  # in tangent units at unit depth
+    if width < 0.03:
+        return None
+    depth = min(7.0, max(0.7, DOOR_WIDTH_M / width))
+    return depth / math.cos(u_angle(0.5 * (s.u_lo + s.u_hi)))
+
+
 class OfflineMllm:
     """Deterministic stand-in for an MLLM (backend ``offline``). One instance per episode."""
 
@@ -235,7 +253,8 @@ class OfflineMllm:
     model = "offline-rules-v2"
 
     def __init__(self, stop_percent: float = 12.0, approach_percent: float = 6.0, phase_patience: int = 3,
-                 far_goal_m: float = 2.6):
+                 far_goal_m: float = 2.6, pursue_patience: int = 3):
+        self.pursue_patience = pursue_patience  # steps after a hint that still head for the hinted place
         self.stop_percent = stop_percent
         self.approach_percent = approach_percent
         self.phase_patience = phase_patience
@@ -257,6 +276,7 @@ class OfflineMllm:
         mem.steps += 1
         self._last_move = last_move(history) if len(history) > mem.history_len else None
         self._update_pose(mem, history, map_text)
+        self._map_doors(mem, views)
         answer = self._decide(mem, views, latest_hint(assistance))
         mem.last_answer = answer
         mem.door_heading = answer.get("_door")
@@ -277,6 +297,8 @@ class OfflineMllm:
                 bearing = mem.yaw + math.radians(view) + u_angle(u)
                 mem.x += d * math.cos(bearing)
                 mem.y += d * math.sin(bearing)
+                if "obstacle ahead" in history[-1] or d < 0.4:  # something in the way, just beyond
+                    mem.blocked.append((mem.x + 0.5 * math.cos(bearing), mem.y + 0.5 * math.sin(bearing)))
                 if d > 0.3 or view != 0:
                     mem.yaw = _wrap(bearing)  # the robot turns to face its target
         mem.history_len = len(history)
@@ -314,10 +336,13 @@ class OfflineMllm:
             mem.last_hint_step = hint[0]
             h = parse_hint(hint[1])
             if h is not None and h.very_close:
-                mem.very_close, mem.goal_est = True, (mem.x, mem.y)
+                mem.very_close, mem.goal_est, mem.pursue_steps = True, (mem.x, mem.y), 0
+                mem.very_close_heard += 1
                 mem.phase = len(mem.plan) - 1
                 seen = self._best(views, goal_label)
-                if seen and not (seen[0] == 0 and seen[1].percent >= self.stop_percent):
+                # the goal object beside or behind me, heard for the first time: one step to face it;
+                # in front of me, out of sight, or said again: this is the place
+                if seen and seen[0] != 0 and mem.very_close_heard == 1:
                     return self._go_to(mem, seen, goal_label, "The guide says I am very close; approaching the goal.")
                 return {"reasoning": "The guide says I am very close to the goal; stopping.", "stop": True}
             if h is not None and h.turn_deg is not None:
@@ -325,8 +350,7 @@ class OfflineMllm:
                 turn = math.radians(h.turn_deg)
                 dist = h.distance_m if h.distance_m is not None else 3.0
                 mem.goal_est = self._ahead(mem, turn, dist)
-                view, u = self._heading_to_view(h.turn_deg)
-                d = min(dist, 2.5)
+                mem.pursue_steps = self.pursue_patience
                 mem.approached = None
                 if dist > self.far_goal_m:
                     # the goal object close by, but the guide points elsewhere: a look-alike. If the
@@ -337,9 +361,10 @@ class OfflineMllm:
                         mem.wrong_room = abs(_wrap(bearing - turn)) > math.radians(60)
                     else:
                         mem.wrong_room = False
-                return {"reasoning": f"Following the guide: turn {h.direction} about {h.angle_deg or 0:.0f} degrees "
-                                     f"and walk; the goal should be about {dist:.1f} m that way.",
-                        "view": view, "u": u, "v": v_for_distance(d)}
+                if not mem.wrong_room:
+                    return self._toward_goal(mem, views, f"The guide says the goal is {h.direction} about "
+                                                          f"{h.angle_deg or 0:.0f} degrees, {dist:.1f} m away")
+                mem.pursue_steps = 0
 
         if not mem.plan:
             return self._explore(mem, None, views)
@@ -366,6 +391,13 @@ class OfflineMllm:
 
         if mem.wrong_room:
             return self._leave_wrong_room(mem, views, far)
+
+        # the guide's goal, a few steps after the hint: still heading for it (my own estimate, in my frame)
+        if mem.pursue_steps > 0 and far is not None and far > self.far_goal_m:
+            mem.pursue_steps -= 1
+            return self._toward_goal(mem, views, f"Still heading for where the guide said the goal is, "
+                                                 f"about {far:.1f} m from here by my own reckoning")
+        mem.pursue_steps = 0
 
         # 3. the current sentence
         if sentence.kind in ("leave", "into"):
@@ -401,6 +433,88 @@ class OfflineMllm:
         if mem.steps_in_phase > self.phase_patience and not sentence.is_goal:
             self._advance(mem)
         return self._explore(mem, sentence, views)
+
+    # ---- the guide's goal: a direction to a place, not a path -------------------------------------
+    def _toward_goal(self, mem: _Memory, views, why: str) -> dict:
+        """Head for the hinted goal through the free space and the doors I know: a door that way if I see
+        one; straight on if that way is open; else the door (seen now or remembered) that makes the
+        shortest detour; else the open floor nearest that direction."""
+        gd, gb = self._to_local(mem, mem.goal_est)
+        visible = []
+        for h, s in self._doors(views, (0, 90, 270, 180)):
+            if self._stuck_on(h):
+                continue
+            b = math.radians(h) + u_angle(0.5 * (s.u_lo + s.u_hi))
+            r = _door_range(s) or 2.0
+            if r > 0.9:  # not the door I am standing in
+                visible.append((h, s, b, r))
+        on_the_way = [c for c in visible if abs(_wrap(c[2] - gb)) < math.radians(35) and c[3] < gd + 1.0]
+        if on_the_way:
+            h, s, _, _ = min(on_the_way, key=lambda c: abs(_wrap(c[2] - gb)))
+            return self._door_target(h, s, f"{why}; there is a door that way, going through it.", beyond=2.5)
+        view, u = self._heading_to_view(math.degrees(gb))
+        if not (self._view_blocked(views, view, u) or self._stuck_on(view) or self._blocked_on(mem, gb, min(gd, 2.5))):
+            return {"reasoning": f"{why}; the way there looks open.", "view": view, "u": round(u, 3),
+                    "v": round(v_for_distance(min(gd, 2.5)), 3)}
+        goal = mem.goal_est
+        cands = []
+        for h, s, b, r in visible:
+            p = self._ahead(mem, b, r)
+            cands.append((r + math.dist(p, goal), h, s, None))
+        for x, y, _ in mem.doors:  # doors I saw earlier and cannot see from here
+            d, b = self._to_local(mem, (x, y))
+            if d < 0.9 or any(math.dist((x, y), self._ahead(mem, c[2], c[3])) < 1.2 for c in visible):
+                continue
+            cands.append((d + math.dist((x, y), goal) + 0.5, None, None, (b, d)))
+        if cands:
+            _, h, s, remembered = min(cands, key=lambda c: c[0])
+            if s is not None:
+                return self._door_target(h, s, f"{why}; a wall is in the way, so through the door that leads "
+                                                "there.", beyond=2.5)
+            b, d = remembered
+            view, u = self._heading_to_view(math.degrees(b))
+            return {"reasoning": f"{why}; a wall is in the way; back to the door I saw earlier.", "view": view,
+                    "u": round(u, 3), "v": round(v_for_distance(min(d, 3.0)), 3)}
+        return self._explore(mem, None, views)
+
+    @staticmethod
+    def _view_blocked(views, view: int, u: float) -> bool:
+        """A wall close in front of that direction: little floor, none under that column, or a wall filling the
+        view above floor that ends just in front of me."""
+        labels = views.get(view, [])
+        floor = next((s for s in labels if s.name == "floor"), None)
+        wall = next((s for s in labels if s.name == "wall"), None)
+        if floor is None or floor.percent < 8 or not floor.u_lo - 0.05 <= u <= floor.u_hi + 0.05:
+            return True
+        return wall is not None and wall.percent >= 45 and floor.v >= 0.84
+
+    @staticmethod
+    def _blocked_on(mem: _Memory, bearing: float, dist: float) -> bool:
+        """A place where a walk of mine was stopped short lies on the straight line that way."""
+        a = mem.yaw + bearing
+        ux, uy = math.cos(a), math.sin(a)
+        for bx, by in mem.blocked:
+            dx, dy = bx - mem.x, by - mem.y
+            along = dx * ux + dy * uy
+            if 0.0 < along < dist + 0.5 and abs(-dx * uy + dy * ux) < 0.7:
+                return True
+        return False
+
+    def _map_doors(self, mem: _Memory, views) -> None:
+        """Door frames I see now, placed in my own frame (range from their apparent width), merged with the
+        ones seen before."""
+        for h, s in self._doors(views, (0, 90, 270, 180)):
+            r = _door_range(s)
+            if r is None:
+                continue
+            x, y = self._ahead(mem, math.radians(h) + u_angle(0.5 * (s.u_lo + s.u_hi)), r)
+            for d in mem.doors:
+                if math.dist((x, y), (d[0], d[1])) < 1.2:
+                    n = d[2]
+                    d[0], d[1], d[2] = (d[0] * n + x) / (n + 1), (d[1] * n + y) / (n + 1), n + 1
+                    break
+            else:
+                mem.doors.append([x, y, 1.0])
 
     # ---- doors ---------------------------------------------------------------------------------
     def _doors(self, views, headings, min_percent: float = 1.0) -> list[tuple[int, Seen]]:

@@ -1,0 +1,143 @@
+"""How the offline stand-in uses the guide's hints (issue 13), from scripted prompts: the stand-in sees only
+its prompt (instruction, history, Navigation Assistance, the views' recognised objects, the map for MapGPT)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from talk2escape.dialogue.assistance import DialogueHistory
+from talk2escape.navigation.offline_agent import OfflineMllm, u_angle
+from talk2escape.navigation.prompts import PromptView, build_nav_prompt, describe_action, format_topological_map
+from talk2escape.navigation.mllm.schema import NavAnswer
+
+PNG = b"\x89PNG\r\n\x1a\n"  # the stand-in reads the labels, not the pixels
+
+
+def label(name, u, v, u_lo, u_hi, percent):
+    return f"{name} (around u={u:.2f}, v={v:.2f}; u {u_lo:.2f}-{u_hi:.2f}; {percent:.0f}% of the view)"
+
+
+def open_view(heading, *extra):
+    """A view onto open floor (a long room or hallway), with whatever else is given."""
+    return PromptView(heading, PNG, (label("wall", 0.5, 0.3, 0.0, 1.0, 35), label("floor", 0.5, 0.72, 0.0, 1.0, 40),
+                                     *extra))
+
+
+def wall_view(heading, *extra):
+    """A wall close in front: floor only at the bottom of the image."""
+    return PromptView(heading, PNG, (label("wall", 0.5, 0.4, 0.0, 1.0, 68), label("floor", 0.5, 0.9, 0.0, 1.0, 20),
+                                     *extra))
+
+
+def ask(agent, mllm, instruction, history, dialogue, views, step, map_text=None):
+    block = dialogue.format_block(current_step=step) if dialogue.exchanges else None
+    prompt = build_nav_prompt(agent, instruction, history, block, views, map_text=map_text, step=step)
+    return json.loads(mllm.complete(prompt))
+
+
+def direction_deg(answer) -> float:
+    """The chosen point's direction (deg, left positive) relative to the robot's heading."""
+    return math.degrees(math.radians(answer["view"]) + u_angle(answer["u"]))
+
+
+def _wrap_deg(a):
+    return (a + 180.0) % 360.0 - 180.0
+
+
+HINT_THROUGH_WALL = "The goal is on your left, turn left about 60°. Distance to goal: 6.5 m."
+INSTRUCTION = "Walk out of the room. Walk to the gray sofa and stop."
+
+
+@pytest.mark.parametrize("agent", ["navgpt", "mapgpt"])
+@pytest.mark.parametrize("door_view, door", [
+    (0, (0.15, 0.08, 0.22)),  # ahead-left, a little less than 2 m to the side of the straight line
+    (90, (0.17, 0.10, 0.24)),  # further round to the left, farther from the line than the wall is
+])
+def test_a_straight_line_hint_through_a_wall_heads_for_the_door(agent, door_view, door):
+    u, lo, hi = door
+    door_label = label("door", u, 0.45, lo, hi, 3)
+    views = [wall_view(0), wall_view(90), open_view(180), wall_view(270)]
+    views[door_view // 90] = PromptView(door_view, PNG, tuple(views[door_view // 90].labels) + (door_label,))
+    dialogue = DialogueHistory()
+    dialogue.record(step=0, trigger="deviation", reason="moving away", question="Where now?", hint=HINT_THROUGH_WALL)
+    map_text = format_topological_map([(0, 0.0, 0.0)], (), 0, None, 0.0) if agent == "mapgpt" else None
+    answer = ask(agent, OfflineMllm(), INSTRUCTION, [], dialogue, views, 0, map_text)
+    assert not answer.get("stop")
+    # the next point is through the door frame, not the wall the straight line to the goal runs into
+    assert answer["view"] == door_view and lo <= answer["u"] <= hi, answer
+    wall_direction = 60.0
+    assert abs(_wrap_deg(direction_deg(answer) - wall_direction)) > 20.0
+
+
+def test_with_the_way_open_the_hint_is_followed_straight():
+    views = [open_view(0), open_view(90), open_view(180), open_view(270)]
+    dialogue = DialogueHistory()
+    dialogue.record(step=0, trigger="deviation", reason="moving away", question="Where now?", hint=HINT_THROUGH_WALL)
+    answer = ask("navgpt", OfflineMllm(), INSTRUCTION, [], dialogue, views, 0)
+    assert abs(_wrap_deg(direction_deg(answer) - 60.0)) < 5.0
+
+
+@pytest.mark.parametrize("agent", ["navgpt", "mapgpt"])
+def test_very_close_twice_with_the_goal_object_ahead_stops(agent):
+    instruction = "Walk down the hallway. Stop in front of the gray wardrobe."
+    sofa_ahead = label("wardrobe", 0.55, 0.4, 0.45, 0.65, 3)  # small: not yet "right in front"
+    views = [open_view(0, sofa_ahead), open_view(90), open_view(180), open_view(270)]
+    mllm, dialogue, history = OfflineMllm(), DialogueHistory(), []
+    answers = []
+    for step in range(2):
+        dialogue.record(step=step, trigger="deviation", reason="moving away", question="Am I there?",
+                        hint="You are very close to the goal.")
+        map_text = format_topological_map([(0, 0.0, 0.0)], (), 0, None, 0.0) if agent == "mapgpt" else None
+        answers.append(ask(agent, mllm, instruction, history, dialogue, views, step, map_text))
+        if answers[-1].get("stop"):
+            break
+        history.append(describe_action(NavAnswer(**answers[-1]), 0.3, "Reached it."))
+    assert answers[-1].get("stop") is True
+    # and behind me, heard twice: one step to face it, then stop (never a loop of approaches)
+    behind = [open_view(0), open_view(90), open_view(180, sofa_ahead), open_view(270)]
+    mllm, dialogue, history, answers = OfflineMllm(), DialogueHistory(), [], []
+    for step in range(4):
+        dialogue.record(step=step, trigger="deviation", reason="moving away", question="Am I there?",
+                        hint="You are very close to the goal.")
+        answers.append(ask(agent, mllm, instruction, history, dialogue, behind, step))
+        if answers[-1].get("stop"):
+            break
+        history.append(describe_action(NavAnswer(**answers[-1]), 0.3, "Reached it."))
+    assert len(answers) == 2 and answers[-1].get("stop") is True
+
+
+def test_navgpt_still_acts_on_a_hint_three_steps_later():
+    """The hint puts the goal back-left, 8 m away; the robot then walks as the stand-in chooses, each step a
+    little short of the point (as on a real floor). At steps k+1..k+3 the stand-in heads for the goal as its
+    own dead reckoning from the history places it -- not the hint's stale 135 degrees again, and not the door
+    on its right that the instruction's first sentence would take -- with nothing else in the views to go by."""
+    views = [open_view(h) for h in (0, 90, 180)] + [open_view(270, label("door", 0.5, 0.45, 0.4, 0.6, 4))]
+    mllm, dialogue, history = OfflineMllm(), DialogueHistory(), []
+    x, y, yaw = 0.0, 0.0, 0.0  # the test's own record of the robot, the stand-in never sees it
+    goal = (8.0 * math.cos(math.radians(135)), 8.0 * math.sin(math.radians(135)))
+
+    def walk(answer, travelled):
+        nonlocal x, y, yaw
+        bearing = yaw + math.radians(direction_deg(answer))
+        x, y, yaw = x + travelled * math.cos(bearing), y + travelled * math.sin(bearing), bearing
+        history.append(describe_action(NavAnswer(**answer), travelled, "Reached it."))
+
+    walk(ask("navgpt", mllm, "Walk out of the room. Walk to the gray sofa and stop.", history, dialogue, views, 0), 1.0)
+    k = 1
+    hint_deg = _wrap_deg(math.degrees(math.atan2(goal[1] - y, goal[0] - x) - yaw))
+    side = "left" if hint_deg > 0 else "right"
+    dialogue.record(step=k, trigger="deviation", reason="moving away", question="Where now?",
+                    hint=f"The goal is on your {side}, turn {side} about {abs(hint_deg):.0f}°. "
+                         f"Distance to goal: {math.hypot(goal[0] - x, goal[1] - y):.1f} m.")
+    errors = []
+    for step in range(k, k + 4):
+        answer = ask("navgpt", mllm, "Walk out of the room. Walk to the gray sofa and stop.", history, dialogue, views, step)
+        assert not answer.get("stop")
+        true_deg = math.degrees(math.atan2(goal[1] - y, goal[0] - x) - yaw)
+        errors.append(abs(_wrap_deg(direction_deg(answer) - true_deg)))
+        walk(answer, 1.6)
+    assert max(errors) < 25.0, errors
+    assert math.hypot(goal[0] - x, goal[1] - y) < 2.5  # it got there
