@@ -109,11 +109,14 @@ def test_very_close_twice_with_the_goal_object_ahead_stops(agent):
     assert len(answers) == 2 and answers[-1].get("stop") is True
 
 
-def test_navgpt_still_acts_on_a_hint_three_steps_later():
+@pytest.mark.parametrize("end_turn_deg", [0.0, 70.0, -50.0])
+def test_navgpt_still_acts_on_a_hint_three_steps_later(end_turn_deg):
     """The hint puts the goal back-left, 8 m away; the robot then walks as the stand-in chooses, each step a
     little short of the point (as on a real floor). At steps k+1..k+3 the stand-in heads for the goal as its
     own dead reckoning from the history places it -- not the hint's stale 135 degrees again, and not the door
-    on its right that the instruction's first sentence would take -- with nothing else in the views to go by."""
+    on its right that the instruction's first sentence would take -- with nothing else in the views to go by.
+    With ``end_turn_deg`` the robot ends each step facing that much off the way it walked (around a doorway,
+    say); the history line then says how far the body turned, as the loop writes it from its odometry."""
     views = [open_view(h) for h in (0, 90, 180)] + [open_view(270, label("door", 0.5, 0.45, 0.4, 0.6, 4))]
     mllm, dialogue, history = OfflineMllm(), DialogueHistory(), []
     x, y, yaw = 0.0, 0.0, 0.0  # the test's own record of the robot, the stand-in never sees it
@@ -122,8 +125,10 @@ def test_navgpt_still_acts_on_a_hint_three_steps_later():
     def walk(answer, travelled):
         nonlocal x, y, yaw
         bearing = yaw + math.radians(direction_deg(answer))
-        x, y, yaw = x + travelled * math.cos(bearing), y + travelled * math.sin(bearing), bearing
-        history.append(describe_action(NavAnswer(**answer), travelled, "Reached it."))
+        end_yaw = bearing + math.radians(end_turn_deg)
+        turned = _wrap_deg(math.degrees(end_yaw - yaw)) if end_turn_deg else None
+        x, y, yaw = x + travelled * math.cos(bearing), y + travelled * math.sin(bearing), end_yaw
+        history.append(describe_action(NavAnswer(**answer), travelled, "Reached it.", turned))
 
     walk(ask("navgpt", mllm, "Walk out of the room. Walk to the gray sofa and stop.", history, dialogue, views, 0), 1.0)
     k = 1
@@ -140,4 +145,4 @@ def test_navgpt_still_acts_on_a_hint_three_steps_later():
         errors.append(abs(_wrap_deg(direction_deg(answer) - true_deg)))
         walk(answer, 1.6)
     assert max(errors) < 25.0, errors
-    assert math.hypot(goal[0] - x, goal[1] - y) < 2.5  # it got there
+    assert math.hypot(goal[0] - x, goal[1] - y) < 3.0  # it got there (within the success radius)

@@ -183,6 +183,9 @@ def test_describe_action():
     a = parse_nav_answer('{"reasoning": "r", "view": 90, "u": 0.25, "v": 0.75}')
     assert describe_action(a, 1.23, "Reached it.") == (
         "Walked toward the point u=0.25, v=0.75 in the left view (90), travelled 1.2 m. Reached it.")
+    assert describe_action(a, 1.23, "Reached it.", -121.6) == (
+        "Walked toward the point u=0.25, v=0.75 in the left view (90), travelled 1.2 m, turned 122 degrees right. "
+        "Reached it.")
     assert describe_action(parse_nav_answer('{"reasoning": "r", "stop": true}')) == "Decided to stop."
 
 

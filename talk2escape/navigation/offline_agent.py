@@ -53,7 +53,8 @@ ROOM_WORDS = ("living room", "hallway", "bedroom", "kitchen", "bathroom", "offic
 
 _LABEL_RE = re.compile(r"([a-z][a-z ]*?) \(around u=([0-9.]+), v=([0-9.]+); u ([0-9.]+)-([0-9.]+); (\d+)% of the view\)")
 _VIEW_RE = re.compile(r"^View (\d+) \(\w+\): Recognised objects: (.*)$", re.S)
-_MOVE_RE = re.compile(r"u=([0-9.]+), v=([0-9.]+) in the \w+ view \((\d+)\)(?:, travelled ([0-9.]+) m)?")
+_MOVE_RE = re.compile(r"u=([0-9.]+), v=([0-9.]+) in the \w+ view \((\d+)\)(?:, travelled ([0-9.]+) m)?"
+                      r"(?:, turned ([0-9.]+) degrees (left|right))?")
 _HERE_RE = re.compile(r"- P\d+: \((-?[0-9.]+), (-?[0-9.]+)\) \([^)]*you are here")
 _HEADING_RE = re.compile(r"Your current heading: (-?[0-9.]+) degrees")
 
@@ -299,7 +300,10 @@ class OfflineMllm:
                 mem.y += d * math.sin(bearing)
                 if "obstacle ahead" in history[-1] or d < 0.4:  # something in the way, just beyond
                     mem.blocked.append((mem.x + 0.5 * math.cos(bearing), mem.y + 0.5 * math.sin(bearing)))
-                if d > 0.3 or view != 0:
+                if m.group(5) is not None:  # the history says how far I turned: my heading follows that
+                    turned = math.radians(float(m.group(5))) * (1.0 if m.group(6) == "left" else -1.0)
+                    mem.yaw = _wrap(mem.yaw + turned)
+                elif d > 0.3 or view != 0:
                     mem.yaw = _wrap(bearing)  # the robot turns to face its target
         mem.history_len = len(history)
         here, head = _HERE_RE.search(map_text or ""), _HEADING_RE.search(map_text or "")

@@ -147,14 +147,20 @@ def format_topological_map(
     return "\n".join(lines)
 
 
-def describe_action(answer: NavAnswer, travelled_m: float | None = None, outcome: str | None = None) -> str:
-    """A clean, action-centric history line for one step (what the agent chose, what happened)."""
+def describe_action(answer: NavAnswer, travelled_m: float | None = None, outcome: str | None = None,
+                    turned_deg: float | None = None) -> str:
+    """A clean, action-centric history line for one step (what the agent chose, what happened).
+
+    ``turned_deg`` is how far the body turned during the step (the robot's own odometry, left positive): the
+    robot walks around doorways and ends facing its last leg, not always the point it was sent to."""
     if answer.stop:
         text = "Decided to stop."
     else:
         text = f"Walked toward the point u={answer.u:.2f}, v={answer.v:.2f} in the {VIEW_NAMES[answer.view]} view ({answer.view})"
         if travelled_m is not None:
             text += f", travelled {travelled_m:.1f} m"
+        if turned_deg is not None:
+            text += f", turned {abs(turned_deg):.0f} degrees {'left' if turned_deg >= 0 else 'right'}"
         text += "."
     if outcome:
         text += f" {outcome.strip()}"

@@ -419,6 +419,7 @@ class Talk2EscapeLoop:
         free = FreeSpace(views, robot_xy, self.wp_params)
         wp = waypoint_from_answer(views, answer.view, answer.u, answer.v, robot_xy, self.wp_params, free)
         start_xy = self._where()[:2]
+        start_yaw = float(self.pose.pose()[2])  # the robot's own estimate: what it can tell of its turning
         if wp.path is not None and len(wp.path) > 2:
             self.stack.follow(wp.path)  # around the corner of a doorway, not through its jamb
         else:
@@ -429,7 +430,8 @@ class Talk2EscapeLoop:
         outcome = {"arrived": "Reached it.", "blocked": "Stopped: obstacle ahead.",
                    "active": "Did not get there in time."}.get(status, "")
         self.stack.hold()
-        self.history.append(describe_action(answer, travelled, outcome))
+        turned = math.degrees(math.remainder(float(self.pose.pose()[2]) - start_yaw, math.tau))
+        self.history.append(describe_action(answer, travelled, outcome, turned))
         wxy = self.pose.to_map(wp.xy)
         self.waypoints.append([float(wxy[0]), float(wxy[1])])
         waypoint = {"odom_xy": wp.xy.tolist(), "world_xy": wxy.tolist(), "raw_odom": wp.raw.tolist(),
