@@ -16,8 +16,9 @@ from talk2escape.runner.report import ReportError, bootstrap_ci, build_report, w
 BASE = {"ne": 0.0, "osr": 0.0, "sr": 0.0, "spl": 0.0, "tl": 5.0, "ndtw": 0.5, "sdtw": 0.0, "count": 0, "rate": 0.0}
 
 
-def _campaign(folder, trigger, rows):
-    cfg = RunConfig().with_overrides({"dialogue.trigger": trigger, "navigation.agent": "mapgpt"})
+def _campaign(folder, trigger, rows, oracle="euclidean"):
+    cfg = RunConfig().with_overrides({"dialogue.trigger": trigger, "navigation.agent": "mapgpt",
+                                      "dialogue.oracle": oracle})
     cfg.save(folder)
     for eid, values in rows.items():
         d = folder / f"ep{eid}"
@@ -73,3 +74,14 @@ def test_mismatched_episode_sets_are_refused(two, tmp_path):
         build_report([none, other])
     result = CliRunner().invoke(app, ["report", str(none), str(other), "--out", str(tmp_path / "r")])
     assert result.exit_code == 2 and "episode sets differ" in result.output
+
+
+def test_the_no_dialogue_campaign_is_the_baseline_of_every_oracle(two, tmp_path):
+    none, dev = two
+    geo = _campaign(tmp_path / "geo", "deviation", {1: {"sr": 1}, 2: {"sr": 1}, 3: {"sr": 1}}, oracle="geodesic")
+    rep = build_report([none, dev, geo])
+    by_oracle = {g["oracle"]: g for g in rep["groups"]}
+    assert set(by_oracle) == {"euclidean", "geodesic"}
+    base, cond = by_oracle["geodesic"]["conditions"]
+    assert base["trigger"] == "none" and base["folder"] == str(none)
+    assert cond["paired_vs_no_dialogue"]["sr"]["mean"] == pytest.approx(2 / 3)

@@ -155,6 +155,13 @@ def build_report(folders: Sequence[Path]) -> dict:
     groups: dict[tuple, list[Campaign]] = {}
     for c in campaigns:
         groups.setdefault(c.group, []).append(c)
+    # without dialogue the oracle is never asked: one no-dialogue campaign is the baseline of every oracle
+    nones = [c for c in campaigns if c.trigger == "none"]
+    for group, members in groups.items():
+        if not any(c.trigger == "none" for c in members):
+            shared = [c for c in nones if (c.group[0], c.group[1], c.group[3]) == (group[0], group[1], group[3])]
+            if len(shared) == 1:
+                members.append(shared[0])
     report = {"groups": []}
     for group, members in groups.items():
         members.sort(key=lambda c: TRIGGER_ORDER.index(c.trigger) if c.trigger in TRIGGER_ORDER else 99)
