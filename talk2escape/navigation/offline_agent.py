@@ -365,10 +365,10 @@ class OfflineMllm:
                         mem.wrong_room = abs(_wrap(bearing - turn)) > math.radians(60)
                     else:
                         mem.wrong_room = False
-                if not mem.wrong_room:
-                    return self._toward_goal(mem, views, f"The guide says the goal is {h.direction} about "
-                                                          f"{h.angle_deg or 0:.0f} degrees, {dist:.1f} m away")
-                mem.pursue_steps = 0
+                if mem.wrong_room:  # a look-alike room: leaving it comes first (later steps: _leave_wrong_room)
+                    mem.pursue_steps = 0
+                return self._toward_goal(mem, views, f"The guide says the goal is {h.direction} about "
+                                                      f"{h.angle_deg or 0:.0f} degrees, {dist:.1f} m away")
 
         if not mem.plan:
             return self._explore(mem, None, views)
