@@ -450,7 +450,8 @@ class OfflineMllm:
                 continue
             b = math.radians(h) + u_angle(0.5 * (s.u_lo + s.u_hi))
             r = _door_range(s) or 2.0
-            if r > 0.9:  # not the door I am standing in
+            # not the door I am standing in, nor one a walk of mine failed to reach
+            if r > 0.9 and not self._blocked_on(mem, b, min(r, 2.5)):
                 visible.append((h, s, b, r))
         on_the_way = [c for c in visible if abs(_wrap(c[2] - gb)) < math.radians(35) and c[3] < gd + 1.0]
         if on_the_way:
@@ -467,7 +468,8 @@ class OfflineMllm:
             cands.append((r + math.dist(p, goal), h, s, None))
         for x, y, _ in mem.doors:  # doors I saw earlier and cannot see from here
             d, b = self._to_local(mem, (x, y))
-            if d < 0.9 or any(math.dist((x, y), self._ahead(mem, c[2], c[3])) < 1.2 for c in visible):
+            failed = self._blocked_on(mem, b, min(d, 2.5)) or self._stuck_on(self._heading_to_view(math.degrees(b))[0])
+            if d < 0.9 or failed or any(math.dist((x, y), self._ahead(mem, c[2], c[3])) < 1.2 for c in visible):
                 continue
             cands.append((d + math.dist((x, y), goal) + 0.5, None, None, (b, d)))
         if cands:
