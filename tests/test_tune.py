@@ -132,8 +132,12 @@ def test_study_resumes_after_a_kill_and_writes_a_usable_best_yaml(tmp_path):
         else:
             assert t.user_attrs["pid"] != first_pid
     failed = [t for t in trials if t.state.name == "FAIL"]
+    space_keys = set(parse_space(yaml.safe_load(yaml.safe_load((study / "tune.yaml").read_text())["space_yaml"])))
     for t in failed:  # a trial the kill interrupted: its parameters were queued again and finished once
-        assert sum(c.params == t.params for c in complete) == 1
+        if set(t.params) == space_keys:
+            assert sum(c.params == t.params for c in complete) == 1
+        else:  # killed while the sampler was still drawing its parameters: nothing had been evaluated
+            assert not any(c.params == t.params for c in complete)
     assert len(trials) == 3 + len(failed)
     cfg = load_config(study / "best.yaml")
     best = min(complete, key=lambda t: t.value)

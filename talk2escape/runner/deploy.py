@@ -392,6 +392,8 @@ class Deployment:
                 pass
 
     def _estimator_guard(self, stack: RobotStack):
+        from talk2escape.robot.unitree import TIPPING_RAD
+
         limit = self.cfg.deploy.max_estimate_speed
         robot = self.robot
 
@@ -402,8 +404,11 @@ class Deployment:
             if est is None:
                 return
             speed = float(np.linalg.norm(est.vel[:2]))
-            # a push or a fall moves the trunk this fast for a moment; a diverged estimate stays there
-            if speed <= limit or self._down_since is not None:
+            # a push or a fall moves the trunk this fast for a moment, a tumble for longer (with --auto-recover
+            # the run goes on through it); a diverged estimate stays there
+            tipped = max(abs(float(est.rpy[0])), abs(float(est.rpy[1]))) > TIPPING_RAD
+            if speed <= limit or (self.cfg.deploy.auto_recover and (
+                    self._down_since is not None or tipped or robot.recovering())):
                 over_since[0] = None
             elif over_since[0] is None:
                 over_since[0] = t
