@@ -535,13 +535,7 @@ class RunConfig(_Section):
         path = Path(path)
         if path.is_dir():
             path = path / "config.yaml"
-        try:
-            data = yaml.safe_load(path.read_text()) or {}
-        except FileNotFoundError:
-            raise ConfigError(f"{path}: no such configuration file") from None
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML: {exc}") from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_yaml(path, "configuration", ConfigError), source=str(path))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "config") -> "RunConfig":
@@ -564,6 +558,16 @@ class RunConfig(_Section):
                 raise ConfigError(f"override {key!r}: unknown field {parts[-1]!r}")
             node[parts[-1]] = value
         return RunConfig.from_dict(data, source="overrides")
+
+
+def read_yaml(path: Path, what: str, error: type[Exception]) -> dict:
+    """A YAML mapping from ``path``; ``error`` naming the file when it is missing or not YAML."""
+    try:
+        return yaml.safe_load(Path(path).read_text()) or {}
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what} file") from None
+    except yaml.YAMLError as exc:
+        raise error(f"{path}: not valid YAML: {exc}") from None
 
 
 class ConfigError(ValueError):

@@ -25,11 +25,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from talk2escape.bench.locomotion import FALL_ANGLE, FALL_HEIGHT, SETTLE_S, add_trunk_payload, make_sim
-from talk2escape.config import RunConfig
+from talk2escape.config import RunConfig, read_yaml
 from talk2escape.robot import go2
 from talk2escape.robot.sim import CONTACT_THRESHOLD, SimGo2
 
@@ -121,12 +120,7 @@ class ScenarioSet(_Strict):
 def load_scenarios(path: str | Path | None = None) -> ScenarioSet:
     """The scenario set of ``path`` (default: the shipped one); a clear error naming the file otherwise."""
     path = Path(path) if path else SCENARIOS_FILE
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenarios file") from None
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
+    data = read_yaml(path, "scenarios", ScenarioError)
     try:
         for name, sc in (data.get("scenarios") or {}).items():
             if isinstance(sc, dict):

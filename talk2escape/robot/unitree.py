@@ -76,6 +76,12 @@ class LoopStats:
 TIPPING_RAD = 0.5  # roll or pitch past which a robot under --auto-recover counts as falling (joint limits off)
 
 
+def tilt_cause(roll: float, pitch: float, limit: float) -> str:
+    """The trip cause of a fall (the watchdog's and the navigation process's fall check say the same)."""
+    return (f"tilt roll {math.degrees(roll):.0f} deg, pitch {math.degrees(pitch):.0f} deg past "
+            f"{math.degrees(limit):.0f} deg (a fall): damping")
+
+
 class Watchdog(threading.Thread):
     """Trips the robot to damping on a stale state or a state past the safety limits (own thread)."""
 
@@ -106,8 +112,7 @@ class Watchdog(threading.Thread):
             return None
         roll, pitch, _ = quat_to_rpy(d.quaternion)
         if max(abs(roll), abs(pitch)) > dc.max_tilt_rad and not dc.auto_recover:  # else the recovery stand's
-            return (f"tilt roll {math.degrees(roll):.0f} deg, pitch {math.degrees(pitch):.0f} deg past "
-                    f"{math.degrees(dc.max_tilt_rad):.0f} deg (a fall): damping")
+            return tilt_cause(roll, pitch, dc.max_tilt_rad)
         now = time.monotonic()
         if dc.auto_recover and (max(abs(roll), abs(pitch)) > TIPPING_RAD or r.recovering()):
             # tipping over, lying, or getting up: the legs of a falling robot swing fast and the recovery

@@ -446,8 +446,9 @@ class Deployment:
         if self._down_since is None:
             return None
         if not dc.auto_recover:  # the watchdogs damp at the same tilt; whichever sees it first ends the run
-            self.robot.trip(f"tilt roll {math.degrees(roll):.0f} deg, pitch {math.degrees(pitch):.0f} deg past "
-                            f"{math.degrees(dc.max_tilt_rad):.0f} deg (a fall): damping")
+            from talk2escape.robot.unitree import tilt_cause
+
+            self.robot.trip(tilt_cause(roll, pitch, dc.max_tilt_rad))
             return self.fall_log[-1]
         standing = (SPORT_MODE["balance_stand"], SPORT_MODE["locomotion"])
         if max(abs(roll), abs(pitch)) < 0.3 and stack.loco.sport_mode in standing:
