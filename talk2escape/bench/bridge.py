@@ -181,7 +181,8 @@ def run_bridge_bench(domain: int = 201, rate_window_s: float = 3.0, roundtrips: 
     result["real_time_factor"] = summary.get("real_time_factor")
     result["bridge"] = {k: summary.get(k) for k in ("sim_time_s", "ticks", "overruns", "max_lowstate_gap_ms",
                                                     "lowstate_gaps_over_10ms", "lowcmd_applied", "lowcmd_late_steps",
-                                                    "crc_dropped")}
+                                                    "crc_dropped", "lowstate_interval_ms_p1",
+                                                    "lowstate_interval_ms_p50", "lowstate_interval_ms_p99")}
     return result
 
 

@@ -23,6 +23,8 @@ start of its next tick, so MuJoCo's data is touched by one thread at a time.
 
 from __future__ import annotations
 
+from collections import deque
+
 import json
 import math
 import multiprocessing as mp
@@ -162,6 +164,13 @@ def make_bridge_world(cfg: RunConfig, world_name: str | None, start=None):
 
 
 # ---- the bridge ----------------------------------------------------------------------------------
+def _interval_percentiles(intervals) -> dict:
+    if not intervals:
+        return {}
+    v = np.asarray(intervals)
+    return {f"lowstate_interval_ms_p{q}": round(float(np.percentile(v, q)), 3) for q in (1, 50, 99)}
+
+
 @dataclass
 class BridgeStats:
     ticks: int = 0
@@ -182,6 +191,9 @@ class BridgeStats:
     damping_after_stop_ms: float | None = None  # fault test: silence -> first damping command
     gaps_over_10ms: int = 0
     last_write: float = 0.0
+    # the last 20 s of wall time between two rt/lowstate writes: a controller that answers each state
+    # at once sees its round trip as one period minus its own reaction, plus this interval's jitter
+    write_intervals_ms: deque = field(default_factory=lambda: deque(maxlen=10000))
 
     def real_time_factor(self, sim_now: float, wall_now: float) -> float:
         wall = wall_now - self.wall_start
@@ -355,8 +367,18 @@ class SimBridge:
                 continue  # sport calls do nothing once the service is released
             fn(p)
 
-    def tick(self) -> None:
-        """One 500 Hz tick: requests, commands, physics, publication."""
+    def tick(self, publish_at: float | None = None) -> None:
+        """One 500 Hz tick: requests, commands, physics, publication (at ``publish_at`` on the monotonic
+        clock when given: the state of simulated time t goes out at its own moment on the wall clock)."""
+        state, est, buf = self._step_physics()
+        if buf is not None:
+            if publish_at is not None:
+                while time.monotonic() < publish_at:
+                    pass
+            self._write_lowstate(buf)
+        self._after_publish(state, est)
+
+    def _step_physics(self):
         r = self.robot
         self._run_requests()
         self._take_lowcmd()
@@ -375,10 +397,6 @@ class SimBridge:
             r.step()
             state = r.read_state()
         self._state = state
-        if est is None:
-            legs = self._kin.compute(state.q, state.dq)
-            est = self._estimator.update(state, legs, np.asarray(state.foot_contact, bool))
-        self._est = est
         # motors warm with torque^2 (first order, minutes): what pre-flight and the watchdog read
         tau = state.tau_est
         target = self.bc.motor_ambient_c + self.bc.motor_heating_c_per_nm2 * tau * tau
@@ -391,19 +409,32 @@ class SimBridge:
         if silent and not self.stats.lowstate_stopped_wall:
             self.stats.lowstate_stopped_wall = self.stats.last_write  # the last state that went out
             self.log(f"t2e sim serve: fault test: rt/lowstate stops at t={state.time:.3f} s")
+        buf = None
         if not silent:
             buf = self._encoder.encode(q=state.q, dq=state.dq, tau_est=state.tau_est, quaternion=state.imu_quat,
                                        gyroscope=state.imu_gyro, accelerometer=state.imu_accel,
                                        foot_force=state.foot_force, tick=int(round(state.time * 1000)),
                                        motor_temperature=self._motor_temp, power_v=self.bc.battery_v,
                                        bms_soc=self.bc.battery_soc, wireless_remote=self.remote)
-            self.lowstate_writer.write(buf)
-            now = time.monotonic()
-            if self.stats.last_write:
-                gap = (now - self.stats.last_write) * 1e3
-                self.stats.max_gap_ms = max(self.stats.max_gap_ms, gap)
-                self.stats.gaps_over_10ms += gap > 10.0
-            self.stats.last_write = now
+        return state, est, buf
+
+    def _write_lowstate(self, buf) -> None:
+        self.lowstate_writer.write(buf)
+        now = time.monotonic()
+        if self.stats.last_write:
+            gap = (now - self.stats.last_write) * 1e3
+            self.stats.max_gap_ms = max(self.stats.max_gap_ms, gap)
+            self.stats.gaps_over_10ms += gap > 10.0
+            self.stats.write_intervals_ms.append(gap)
+        self.stats.last_write = now
+
+    def _after_publish(self, state, est) -> None:
+        """What the controller's round trip does not wait on: the estimate behind the sport topic, the
+        sport and truth topics, the wireless controller."""
+        if est is None:
+            legs = self._kin.compute(state.q, state.dq)
+            est = self._estimator.update(state, legs, np.asarray(state.foot_contact, bool))
+        self._est = est
         k = self.stats.ticks
         if k % max(1, round(self.bc.rate_hz / self.bc.sportmodestate_hz)) == 0:
             self._publish_sportmodestate(state, est)
@@ -471,10 +502,11 @@ class SimBridge:
         while not self._stop.is_set():
             k += 1
             deadline = t0 + k * period
-            # A motor board applies a command the moment it arrives; a 2 ms physics step cannot. So once
-            # the step may run (never more than one period ahead of the wall clock) it runs as soon as
-            # the controller's answer to the last state is here, and at the latest so that its state
-            # goes out at the deadline. Real time holds: one step per period, on the wall clock.
+            # A motor board applies a command the moment it arrives; a 2 ms physics step cannot. So the
+            # step runs as soon as the controller's answer to the last state is here (at the latest so
+            # that it is done by the deadline), and its state goes out at the deadline: the state of
+            # simulated time t leaves at t on the wall clock, one period after the last, whatever the
+            # step cost. Real time holds: one step per period, on the wall clock.
             start_at = deadline - lead
             earliest = deadline - period
             now = time.monotonic()
@@ -490,8 +522,13 @@ class SimBridge:
                     if not self._fresh_cmd:
                         time.sleep(self.bc.cmd_poll_s)
             w0 = time.monotonic()
-            self.tick()
+            state, est, buf = self._step_physics()
             w1 = time.monotonic()
+            if buf is not None:
+                while time.monotonic() < deadline:
+                    pass
+                self._write_lowstate(buf)
+            self._after_publish(state, est)
             work.append(w1 - w0)
             if len(work) >= 250:
                 lead = min(0.8 * period, float(np.percentile(work, 90)) + 0.0001)
@@ -524,4 +561,5 @@ class SimBridge:
                 "lowcmd_ignored_sport": s.lowcmd_ignored_sport, "rpc_calls": dict(s.rpc_calls),
                 "max_lowstate_gap_ms": round(s.max_gap_ms, 2), "lowcmd_late_steps": s.cmd_late,
                 "damping_after_lowstate_stopped_ms": (round(s.damping_after_stop_ms, 1)
-                                                      if s.damping_after_stop_ms is not None else None), "lowstate_gaps_over_10ms": s.gaps_over_10ms}
+                                                      if s.damping_after_stop_ms is not None else None), "lowstate_gaps_over_10ms": s.gaps_over_10ms,
+                **_interval_percentiles(s.write_intervals_ms)}
