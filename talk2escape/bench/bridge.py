@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from talk2escape.bench.locomotion import FALL_ANGLE
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -253,7 +255,11 @@ def run_deploy_bench(domain: int = 202, out_dir: Path | None = None, deploy_args
     run = out_dir / "run"
     if (run / "trajectory.npz").exists() and truth:
         result["waypoints"] = waypoint_errors(run, truth)
-        result["fell_in_truth"] = bool(min(s["pos"][2] for s in truth[50:]) < 0.12) if len(truth) > 50 else None
+        # a fall tips the trunk; lying down on purpose (StandDown before our controller takes over, the
+        # sit-down at the end) keeps it level, so the trunk's height alone cannot tell them apart
+        tilt = max(max(abs(s["rpy"][0]), abs(s["rpy"][1])) for s in truth)
+        result["max_tilt_rad_in_truth"] = round(float(tilt), 3)
+        result["fell_in_truth"] = bool(tilt > FALL_ANGLE)
     result["bridge"] = {k: summary.get(k) for k in ("real_time_factor", "lowcmd_applied", "lowcmd_late_steps",
                                                     "crc_dropped", "rpc_calls", "damping_after_lowstate_stopped_ms")}
     return result
