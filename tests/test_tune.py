@@ -17,7 +17,8 @@ import yaml
 
 from talk2escape.bench.scenarios import (ScenarioError, Trajectory, load_scenarios, score_metrics, weighted_score)
 from talk2escape.config import RunConfig, load_config
-from talk2escape.runner.tune import (StudySpec, TuneError, apply_params, load_study, parse_space, run_study)
+from talk2escape.runner.tune import (StudySpec, TuneError, apply_params, load_study, parse_space, run_study,
+                                     start_point)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -172,6 +173,27 @@ def test_falling_region_is_pruned(tmp_path):
             assert t.state.name == "COMPLETE" and t.value < 1.0
     best = yaml.safe_load((tmp_path / "s" / "best.yaml").read_text())
     assert best["locomotion"]["fz_max"] == 150.0
+
+
+def test_start_from_a_configuration_is_tried_right_after_the_baseline(tmp_path):
+    space = "params:\n  locomotion.raibert_k: {low: 0.1, high: 0.2}\n  locomotion.q_weights[9]: {low: 3.0, high: 30.0}\n"
+    start = RunConfig()
+    start.locomotion.raibert_k = 0.123
+    qw = list(start.locomotion.q_weights)
+    qw[9] = 4.5
+    start.locomotion.q_weights = tuple(qw)
+    point = start_point(start, parse_space(yaml.safe_load(space)), "start.yaml")
+    assert point == {"locomotion.raibert_k": 0.123, "locomotion.q_weights[9]": 4.5}
+    spec = StudySpec(space_yaml=space, scenarios=["tiny"], train_seeds=[0], heldout_seeds=[100], sampler="random",
+                     start_points=[point])
+    run_study(tmp_path / "s", spec, RunConfig(), n_trials=3, progress=False)
+    trials = sorted(load_study(tmp_path / "s").trials, key=lambda t: t.number)
+    assert trials[0].user_attrs.get("baseline") and trials[0].params["locomotion.raibert_k"] == 0.15
+    assert trials[1].user_attrs.get("start_point") == 0 and trials[1].params == point
+    # a start point outside the space is refused, naming the parameter
+    start.locomotion.raibert_k = 0.5
+    with pytest.raises(TuneError, match=r"start.yaml: its locomotion.raibert_k lies outside"):
+        start_point(start, parse_space(yaml.safe_load(space)), "start.yaml")
 
 
 def test_two_workers_share_one_study(tmp_path):

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+import yaml
 
 from talk2escape.cli.common import ConfigOpt, SetOpt, build_config, print_json
 
@@ -43,6 +44,9 @@ def tune(
                                 "mjx: each generation of --population trials is one batched MJX rollout (GPU; the "
                                 "--train-seeds are its disturbance seeds, --scenarios the CPU re-score of the report)."),
     population: int = typer.Option(16, "--population", min=1, help="--backend mjx: trials per rollout."),
+    start_from: Optional[list[Path]] = typer.Option(None, "--start-from", help="A run configuration (e.g. an earlier "
+                                                    "study's best.yaml) whose values of the space's parameters are "
+                                                    "tried right after the baseline; repeatable."),
     progress_bar: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),
     json_: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     config: Optional[Path] = ConfigOpt,
@@ -58,7 +62,8 @@ def tune(
                    "`t2e tune scenarios`)", err=True)
         raise typer.Exit(2)
     from talk2escape.bench.scenarios import ScenarioError, load_scenarios
-    from talk2escape.runner.tune import StudySpec, TuneError, load_space, parse_seeds, run_study
+    from talk2escape.runner.tune import (StudySpec, TuneError, load_space, parse_seeds, parse_space, run_study,
+                                         start_point)
 
     cfg = build_config(config, set_)
     try:
@@ -78,7 +83,12 @@ def tune(
                 from mujoco import mjx  # noqa: F401
             except ImportError as exc:
                 raise TuneError(f"--backend mjx needs the 'mjx' extra (pip install '.[mjx]'): {exc}") from None
-        spec = StudySpec(space_yaml=space_text, scenarios=names, train_seeds=train, heldout_seeds=held,
+        points = []
+        for path in start_from or []:
+            if not path.is_file():
+                raise TuneError(f"--start-from {path}: no such file")
+            points.append(start_point(build_config(path, []), parse_space(yaml.safe_load(space_text)), str(path)))
+        spec = StudySpec(space_yaml=space_text, scenarios=names, train_seeds=train, heldout_seeds=held, start_points=points,
                          sampler=sampler, multi_objective=multi_objective, seed=seed, backend=backend,
                          population=population if backend == "mjx" else 16,
                          scenarios_file=str(scenarios_file.resolve()) if scenarios_file else None)

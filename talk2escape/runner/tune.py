@@ -154,6 +154,18 @@ def default_params(cfg: RunConfig, space: dict[str, ParamSpec]) -> dict[str, Any
     return out
 
 
+def start_point(cfg: RunConfig, space: dict[str, ParamSpec], source: str) -> dict[str, Any]:
+    """A configuration's values of the space's parameters (``--start-from``); refused, naming the parameter,
+    when one lies outside the space."""
+    point = default_params(cfg, space)
+    if point is None:
+        for key in space:
+            one = default_params(cfg, {key: space[key]})
+            if one is None:
+                raise TuneError(f"--start-from {source}: its {key} lies outside the search space")
+    return point
+
+
 def suggest(trial, space: dict[str, ParamSpec]) -> dict[str, Any]:
     out = {}
     for key, s in space.items():
@@ -181,6 +193,9 @@ class StudySpec(BaseModel):
     scenarios_file: str | None = None
     backend: Literal["cpu", "mjx"] = "cpu"  # mjx: each generation of trials one batched MJX rollout (tune_mjx.py)
     population: int = Field(16, ge=1)  # trials per MJX rollout (--backend mjx)
+    # --start-from: points enqueued after the baseline (a configuration's values of the space's
+    # parameters, e.g. an earlier study's best.yaml), so a new study can refine where another ended
+    start_points: list[dict[str, Any]] = Field(default_factory=list)
 
     def space(self) -> dict[str, ParamSpec]:
         return parse_space(yaml.safe_load(self.space_yaml), "tune.yaml space")
@@ -366,6 +381,8 @@ def prepare_study(root: Path, spec: StudySpec, base: RunConfig):
         defaults = default_params(base, spec.space())
         if defaults is not None:  # the base controller is trial 0: the search starts from a known point
             study.enqueue_trial(defaults, user_attrs={"baseline": True})
+        for k, point in enumerate(spec.start_points):
+            study.enqueue_trial(point, user_attrs={"start_point": k})
     requeued = 0
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         # only this process may run the study (folder lock), so a running trial belongs to a dead process
