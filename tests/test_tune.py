@@ -196,6 +196,15 @@ def test_start_from_a_configuration_is_tried_right_after_the_baseline(tmp_path):
         start_point(start, parse_space(yaml.safe_load(space)), "start.yaml")
 
 
+def test_worst_relative_objective_is_the_worst_scenario_against_the_base():
+    from talk2escape.runner.tune import objective_values
+
+    results = [{"scenario": "a", "score": 0.8}, {"scenario": "a", "score": 1.0}, {"scenario": "b", "score": 0.33}]
+    # a: 0.9 / 1.0 = 0.9, b: 0.33 / 0.3 = 1.1 -> the loss in b counts, not the mean
+    assert objective_values(results, False, {"a": 1.0, "b": 0.3}) == pytest.approx(1.1)
+    assert objective_values(results, False) == pytest.approx(0.71)
+
+
 def test_two_workers_share_one_study(tmp_path):
     space = "params:\n  locomotion.raibert_k: {low: 0.1, high: 0.2}\n"
     spec = StudySpec(space_yaml=space, scenarios=["tiny"], train_seeds=[0], heldout_seeds=[100], sampler="random")

@@ -44,6 +44,9 @@ def tune(
                                 "mjx: each generation of --population trials is one batched MJX rollout (GPU; the "
                                 "--train-seeds are its disturbance seeds, --scenarios the CPU re-score of the report)."),
     population: int = typer.Option(16, "--population", min=1, help="--backend mjx: trials per rollout."),
+    objective: str = typer.Option("mean", "--objective", help="mean: mean score over scenarios and seeds | "
+                                  "worst-relative: the worst training scenario's score relative to the base "
+                                  "configuration's (better everywhere, not on average)."),
     start_from: Optional[list[Path]] = typer.Option(None, "--start-from", help="A run configuration (e.g. an earlier "
                                                     "study's best.yaml) whose values of the space's parameters are "
                                                     "tried right after the baseline; repeatable."),
@@ -83,12 +86,19 @@ def tune(
                 from mujoco import mjx  # noqa: F401
             except ImportError as exc:
                 raise TuneError(f"--backend mjx needs the 'mjx' extra (pip install '.[mjx]'): {exc}") from None
+        if objective not in ("mean", "worst-relative"):
+            raise TuneError(f"--objective {objective!r}: mean | worst-relative")
+        if objective == "worst-relative" and multi_objective:
+            raise TuneError("--objective worst-relative has one objective: drop --multi-objective")
+        if objective == "worst-relative" and backend == "mjx":
+            raise TuneError("--objective worst-relative: --backend cpu only (the MJX rollout scores one profile)")
         points = []
         for path in start_from or []:
             if not path.is_file():
                 raise TuneError(f"--start-from {path}: no such file")
             points.append(start_point(build_config(path, []), parse_space(yaml.safe_load(space_text)), str(path)))
         spec = StudySpec(space_yaml=space_text, scenarios=names, train_seeds=train, heldout_seeds=held, start_points=points,
+                         objective=objective.replace("-", "_"),
                          sampler=sampler, multi_objective=multi_objective, seed=seed, backend=backend,
                          population=population if backend == "mjx" else 16,
                          scenarios_file=str(scenarios_file.resolve()) if scenarios_file else None)

@@ -196,6 +196,10 @@ class StudySpec(BaseModel):
     # --start-from: points enqueued after the baseline (a configuration's values of the space's
     # parameters, e.g. an earlier study's best.yaml), so a new study can refine where another ended
     start_points: list[dict[str, Any]] = Field(default_factory=list)
+    # mean: the mean score over scenarios and seeds. worst_relative: the largest ratio, over the training
+    # scenarios, of the trial's mean score to the base configuration's (< 1: better in every scenario), so
+    # a gain in one scenario cannot buy a loss in another (what "better without losing elsewhere" asks)
+    objective: Literal["mean", "worst_relative"] = "mean"
 
     def space(self) -> dict[str, ParamSpec]:
         return parse_space(yaml.safe_load(self.space_yaml), "tune.yaml space")
@@ -279,7 +283,20 @@ def evaluate_config(cfg: RunConfig, scenarios: Sequence[str], seeds: Sequence[in
     return results
 
 
-def objective_values(results: list[dict], multi: bool) -> float | tuple[float, float]:
+def scenario_means(results: list[dict]) -> dict[str, float]:
+    names = list(dict.fromkeys(r["scenario"] for r in results))
+    return {n: float(np.mean([r["score"] for r in results if r["scenario"] == n])) for n in names}
+
+
+def worst_relative(results: list[dict], baseline: dict[str, float]) -> float:
+    """max over the scenarios in ``results`` of mean score / the baseline's mean score."""
+    return max(m / max(baseline[n], 1e-9) for n, m in scenario_means(results).items())
+
+
+def objective_values(results: list[dict], multi: bool, baseline: dict[str, float] | None = None
+                     ) -> float | tuple[float, float]:
+    if baseline is not None:
+        return worst_relative(results, baseline)
     score = float(np.mean([r["score"] for r in results]))
     if not multi:
         return score
@@ -294,12 +311,24 @@ class Objective:
         self.spec, self.base = spec, base
         self.space = spec.space()
         self.scenario_set = load_scenarios(spec.scenarios_file)
+        self._baseline: dict[str, float] | None = None
+
+    def baseline(self) -> dict[str, float] | None:
+        """The base configuration's mean score per training scenario (worst_relative only; computed once
+        per worker: the simulation is deterministic, so every worker gets the same numbers)."""
+        if self.spec.objective != "worst_relative":
+            return None
+        if self._baseline is None:
+            self._baseline = scenario_means(evaluate_config(self.base, self.spec.scenarios, self.spec.train_seeds,
+                                                            self.scenario_set, stop_on_fall=False))
+        return self._baseline
 
     def __call__(self, trial):
         import optuna
 
         params = suggest(trial, self.space)
         cfg = apply_params(self.base, params)  # a ConfigError fails the trial (optimize catches it)
+        baseline = self.baseline()
         trial.set_user_attr("pid", os.getpid())
         t0 = time.perf_counter()
         results = evaluate_config(cfg, self.spec.scenarios, self.spec.train_seeds, self.scenario_set)
@@ -311,9 +340,12 @@ class Objective:
         if fallen:
             trial.set_user_attr("fell_in", fallen[0])
             if not self.spec.multi_objective:  # the samplers learn from the value a pruned trial reported
-                trial.report(objective_values(results, False), len(results) - 1)
+                trial.report(objective_values(results, False, baseline), len(results) - 1)
             raise optuna.TrialPruned(f"fell in {fallen[0]}")
-        return objective_values(results, self.spec.multi_objective)
+        if baseline is not None:
+            trial.set_user_attr("relative", {n: round(m / max(baseline[n], 1e-9), 5)
+                                             for n, m in scenario_means(results).items()})
+        return objective_values(results, self.spec.multi_objective, baseline)
 
 
 FINISHED = ("COMPLETE", "PRUNED")

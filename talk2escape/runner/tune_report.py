@@ -231,7 +231,7 @@ def _fmt_change(c: float | None) -> str:
 def _markdown(spec: StudySpec, summary: dict, table: list[dict], goal: dict, files: dict, best: list) -> str:
     lines = ["# t2e tune report", "",
              f"Training scenarios: {', '.join(spec.scenarios)}; training seeds {spec.train_seeds}; held-out seeds "
-             f"{spec.heldout_seeds}; sampler {spec.sampler}{', two objectives (tracking, energy per metre)' if spec.multi_objective else ''}.",
+             f"{spec.heldout_seeds}; sampler {spec.sampler}{', two objectives (tracking, energy per metre)' if spec.multi_objective else ''}{'; objective: the worst training scenario relative to the base configuration' if spec.objective == 'worst_relative' else ''}.",
              f"Trials: {summary['trials']} ({summary['finished']} finished)"
              + (f", study wall time {summary['study_wall_s']:.0f} s." if "study_wall_s" in summary else "."), ""]
     if best:
