@@ -373,6 +373,9 @@ class SimBridge:
         state, est, buf = self._step_physics()
         if buf is not None:
             if publish_at is not None:
+                wait = publish_at - time.monotonic()
+                if wait > self.bc.spin_s:
+                    time.sleep(wait - self.bc.spin_s)
                 while time.monotonic() < publish_at:
                     pass
             self._write_lowstate(buf)
@@ -525,6 +528,11 @@ class SimBridge:
             state, est, buf = self._step_physics()
             w1 = time.monotonic()
             if buf is not None:
+                # sleep to just before the deadline, then spin (a sleep overshoots by tens of us); a spin
+                # for the whole wait would hold a core at real-time priority
+                wait = deadline - time.monotonic()
+                if wait > spin:
+                    time.sleep(wait - spin)
                 while time.monotonic() < deadline:
                     pass
                 self._write_lowstate(buf)
