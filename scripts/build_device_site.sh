@@ -3,7 +3,7 @@
 # (docs/mjx.md, "On the device machine"): that machine has Python 3.12 with JAX, numpy and scipy, and no
 # package index. The bundle is everything else the CPU reference and the MJX rollout import, as cp312
 # wheels installed into one folder, trimmed (headers, static and unused Boost libraries, caches) and
-# packed with xz so that it travels inside the device tool's 64 MiB limit (~39 MB).
+# packed with xz so that it travels inside the device tool's 64 MiB limit (~38 MB).
 #
 #   scripts/build_device_site.sh            -> .dev/site312.tar.xz and .dev/t2e.py (git-ignored via .git/info/exclude)
 #
