@@ -65,12 +65,12 @@ def tune(
                    "`t2e tune scenarios`)", err=True)
         raise typer.Exit(2)
     from talk2escape.bench.scenarios import ScenarioError, load_scenarios
-    from talk2escape.runner.tune import (StudySpec, TuneError, load_space, parse_seeds, parse_space, run_study,
+    from talk2escape.runner.tune import (StudySpec, TuneError, load_space, parse_seeds, run_study,
                                          start_point)
 
     cfg = build_config(config, set_)
     try:
-        _, space_text = load_space(space)
+        space_params, space_text = load_space(space)
         scenario_set = load_scenarios(scenarios_file)
         names = [s.strip() for s in scenarios.split(",") if s.strip()]
         for n in names:
@@ -96,7 +96,7 @@ def tune(
         for path in start_from or []:
             if not path.is_file():
                 raise TuneError(f"--start-from {path}: no such file")
-            points.append(start_point(build_config(path, []), parse_space(yaml.safe_load(space_text)), str(path)))
+            points.append(start_point(build_config(path, []), space_params, str(path)))
         spec = StudySpec(space_yaml=space_text, scenarios=names, train_seeds=train, heldout_seeds=held, start_points=points,
                          objective=objective.replace("-", "_"),
                          sampler=sampler, multi_objective=multi_objective, seed=seed, backend=backend,
@@ -176,7 +176,6 @@ def report_cmd(
     workers: int = typer.Option(1, "--workers", "-w", min=1, max=16),
 ) -> None:
     """(Re)write DIR/report: history, importances, held-out before/after table, trot plot (cached evaluations)."""
-    import yaml
 
     from talk2escape.bench.scenarios import ScenarioError, load_scenarios
     from talk2escape.runner.tune import StudyPaths, StudySpec, TuneError

@@ -23,8 +23,6 @@ start of its next tick, so MuJoCo's data is touched by one thread at a time.
 
 from __future__ import annotations
 
-from collections import deque
-
 import json
 import math
 import multiprocessing as mp
@@ -32,6 +30,7 @@ import queue
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -367,19 +366,28 @@ class SimBridge:
                 continue  # sport calls do nothing once the service is released
             fn(p)
 
-    def tick(self, publish_at: float | None = None) -> None:
+    def tick(self, publish_at: float | None = None) -> float:
         """One 500 Hz tick: requests, commands, physics, publication (at ``publish_at`` on the monotonic
-        clock when given: the state of simulated time t goes out at its own moment on the wall clock)."""
+        clock when given: the state of simulated time t goes out at its own moment on the wall clock).
+        Returns the seconds the physics part took (what the serve loop schedules by)."""
+        w0 = time.monotonic()
         state, est, buf = self._step_physics()
+        work = time.monotonic() - w0
         if buf is not None:
             if publish_at is not None:
-                wait = publish_at - time.monotonic()
-                if wait > self.bc.spin_s:
-                    time.sleep(wait - self.bc.spin_s)
-                while time.monotonic() < publish_at:
-                    pass
+                self._sleep_until(publish_at)
             self._write_lowstate(buf)
         self._after_publish(state, est)
+        return work
+
+    def _sleep_until(self, t: float) -> None:
+        """Sleep to ``bridge.spin_s`` before ``t``, then spin (a sleep overshoots by tens of us; a spin for
+        the whole wait would hold a core at real-time priority)."""
+        wait = t - time.monotonic()
+        if wait > self.bc.spin_s:
+            time.sleep(wait - self.bc.spin_s)
+        while time.monotonic() < t:
+            pass
 
     def _step_physics(self):
         r = self.robot
@@ -490,7 +498,6 @@ class SimBridge:
     def serve(self, ready: Callable[[], None] | None = None, max_sim_s: float | None = None) -> None:
         """Run ticks paced to the wall clock until :meth:`stop` (or ``max_sim_s`` of simulated time)."""
         period = self.dt
-        spin = self.bc.spin_s
         lead = 0.0005  # s before the deadline the tick's work starts (adapted to the measured work)
         work = []
         from talk2escape.robot.unitree_dds import quiet_gc
@@ -512,32 +519,16 @@ class SimBridge:
             # step cost. Real time holds: one step per period, on the wall clock.
             start_at = deadline - lead
             earliest = deadline - period
-            now = time.monotonic()
             waiting_cmd = not self.sport_active and self._lowcmd is not None
-            first = earliest if waiting_cmd else start_at
-            if first - now > spin:
-                time.sleep(first - now - spin)
-            while time.monotonic() < first:
-                pass
+            self._sleep_until(earliest if waiting_cmd else start_at)
             if waiting_cmd:
                 while not self._fresh_cmd and time.monotonic() < start_at:
                     self._take_lowcmd()
                     if not self._fresh_cmd:
                         time.sleep(self.bc.cmd_poll_s)
             w0 = time.monotonic()
-            state, est, buf = self._step_physics()
-            w1 = time.monotonic()
-            if buf is not None:
-                # sleep to just before the deadline, then spin (a sleep overshoots by tens of us); a spin
-                # for the whole wait would hold a core at real-time priority
-                wait = deadline - time.monotonic()
-                if wait > spin:
-                    time.sleep(wait - spin)
-                while time.monotonic() < deadline:
-                    pass
-                self._write_lowstate(buf)
-            self._after_publish(state, est)
-            work.append(w1 - w0)
+            work.append(self.tick(publish_at=deadline))
+            w1 = w0 + work[-1]
             if len(work) >= 250:
                 lead = min(0.8 * period, float(np.percentile(work, 90)) + 0.0001)
                 self.stats.tick_work_ms.append(round(float(np.percentile(work, 50)) * 1e3, 3))
