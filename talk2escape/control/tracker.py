@@ -121,6 +121,9 @@ class RecedingHorizonPlanner:
         self._last = None
 
 
+MAX_SMOOTH_STEPS = 25  # control periods one late tick may catch up on (0.25 s at 100 Hz)
+
+
 class PointToPointTracker:
     """Few verbs: ``set_target``, ``cancel``, ``update_obstacles``, then ``step`` every control tick."""
 
@@ -149,6 +152,7 @@ class PointToPointTracker:
         self.slippery = False  # the locomotion controller reports slipping feet: slow down on this stretch
         self.slippery_ticks = 0
         self.plan_ms: list[float] = []
+        self._t_smooth: float | None = None  # time of the last velocity-smoothing step
 
     # ---- verbs -------------------------------------------------------------------------------
     def set_target(self, x: float, y: float, yaw: float | None = None) -> None:
@@ -197,7 +201,7 @@ class PointToPointTracker:
         if self.slippery:
             self.slippery_ticks += 1
             desired = desired * self.cfg.slip_speed_scale
-        return self._smooth(desired)
+        return self._smooth(desired, t)
 
     # ---- internals -----------------------------------------------------------------------------
     def _desired(self, pose: np.ndarray, t: float) -> np.ndarray:
@@ -232,8 +236,18 @@ class PointToPointTracker:
             self._next_plan_t = t + 1.0 / self.cfg.rate_hz
         return self._plan_cmd
 
-    def _smooth(self, desired: np.ndarray) -> np.ndarray:
+    def _smooth(self, desired: np.ndarray, t: float) -> np.ndarray:
+        # ruckig steps by control_dt; a loop that ran late (a deployment's navigation process on a busy
+        # computer) steps it by the time that really passed, or the command would brake and turn in
+        # slow motion and the robot orbit its waypoint. A longer gap (a camera sweep, a stall) is a
+        # pause, not a ramp: one step, as on a loop that keeps time
+        steps = 1
+        if self._t_smooth is not None:
+            late = round((t - self._t_smooth) / self.control_dt)
+            steps = late if 1 < late <= MAX_SMOOTH_STEPS else 1
+        self._t_smooth = t
         self._inp.target_velocity = [float(v) for v in desired]
-        self._otg.update(self._inp, self._out)
-        self._out.pass_to_input(self._inp)
+        for _ in range(steps):
+            self._otg.update(self._inp, self._out)
+            self._out.pass_to_input(self._inp)
         return np.array(self._out.new_velocity)

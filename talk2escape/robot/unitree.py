@@ -306,6 +306,15 @@ class UnitreeGo2:
                 self.stats.overruns += 1
                 self.stats.worst_lateness_ms = max(self.stats.worst_lateness_ms, lateness * 1e3)
         want = (self._read_tick + self._tick_ms) if self._read_tick is not None else None
+        if want is not None and self._deadline is not None:
+            # sleep to just before the state this loop wants, then poll: a poll every 0.1 ms for the whole
+            # wait was most of the 500 Hz controller's CPU time, and a loop slower than the robot (the
+            # navigation process at 100 Hz) would poll and decode each of the robot's states on the way
+            robot_period = 1.0 / self.dcfg.rate_hz
+            early = 1.5 * robot_period if self.dt > 1.5 * robot_period else 0.2 * robot_period
+            wake = self._deadline + self.dt - early
+            if wake > now:
+                time.sleep(wake - now)
         while True:
             if not self._state.wait_newer(self._read_count, self.dt):
                 cause = self.external_trip() if self.external_trip is not None else None

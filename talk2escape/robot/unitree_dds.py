@@ -203,8 +203,10 @@ class LatestSample:
         self._lock = threading.Lock()
         self.keep = keep  # >0: also queue up to this many samples, oldest first, for take_pending()
         self.pending: list = []
-        self.value: Any = None
-        self.t_arrival = 0.0
+        self._value: Any = None
+        self._t_value = 0.0  # arrival of the sample behind ``value``
+        self._raw: bytes | None = None  # keep == 0: the newest sample, decoded when first asked for
+        self._t_raw = 0.0
         self.count = 0
         self.errors = 0
         self._decode = decode
@@ -228,19 +230,39 @@ class LatestSample:
                 return
             with self._lock:
                 self.pending = (self.pending + decoded)[-self.keep:]
-                self.value, self.t_arrival = decoded[-1], now
+                self._value, self._t_value = decoded[-1], now
                 self.count += len(samples)
             return
-        for data in reversed(samples):  # newest first: older ones only count
-            try:
-                value = self._decode(data)
-            except ValueError:
-                self.errors += 1
-                continue
-            with self._lock:
-                self.value, self.t_arrival = value, now
-                self.count += len(samples)
+        # without a queue only the newest sample matters: it is decoded when someone reads it, so a
+        # reader that looks at 100 of the 500 states a second decodes 100 (a decode is ~0.1 ms of Python)
+        with self._lock:
+            self._raw, self._t_raw = samples[-1], now
+            self.count += len(samples)
+
+    def _decode_newest(self) -> None:
+        with self._lock:
+            raw, t, self._raw = self._raw, self._t_raw, None
+        if raw is None:
             return
+        try:
+            value = self._decode(raw)
+        except ValueError:  # a bad sample (CRC): the last good one stays, and its age keeps growing
+            self.errors += 1
+            return
+        with self._lock:
+            self._value, self._t_value = value, t
+
+    @property
+    def value(self) -> Any:
+        """The newest good sample (decoded), or None before the first."""
+        self._decode_newest()
+        return self._value
+
+    @property
+    def t_arrival(self) -> float:
+        """Monotonic time at which the newest good sample arrived (0 before the first)."""
+        self._decode_newest()
+        return self._t_value
 
     def take_pending(self) -> list:
         """The samples queued since the last call, oldest first (``keep`` > 0)."""

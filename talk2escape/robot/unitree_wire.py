@@ -139,10 +139,12 @@ class _CrcLib:
         if cls._fn is None:
             from unitree_sdk2py.utils.crc import CRC
 
-            lib = CRC().crc_lib
-            lib.crc32_core.argtypes = (ctypes.POINTER(ctypes.c_uint32), ctypes.c_uint32)
-            lib.crc32_core.restype = ctypes.c_uint32
-            cls._fn = lib.crc32_core
+            fn = CRC().crc_lib["crc32_core"]  # our own function object: the SDK's keeps its argtypes
+            # the words go in as an address (an int): numpy's ``ctypes.data_as`` goes through
+            # ``ctypes.cast``, whose result is a reference cycle, 500 of them a second for the collector
+            fn.argtypes = (ctypes.c_void_p, ctypes.c_uint32)
+            fn.restype = ctypes.c_uint32
+            cls._fn = fn
         return cls._fn
 
 
@@ -150,7 +152,7 @@ def unitree_crc(c_struct: np.ndarray) -> int:
     """CRC of a message in C layout: ``crc32_core`` over its 32-bit words, the CRC word excluded."""
     words = np.ascontiguousarray(c_struct[: (len(c_struct) // 4) * 4]).view("<u4")
     n = len(words) - 1
-    return int(_CrcLib.fn()(words.ctypes.data_as(ctypes.POINTER(ctypes.c_uint32)), n))
+    return int(_CrcLib.fn()(words.ctypes.data, n))  # ``words`` stays alive through the call
 
 
 class WireMessage:
@@ -337,17 +339,15 @@ class LowStateEncoder:
         self._full[LEG_MOTORS:] = 0.0
         self.wire.set(self.buf, name, self._full, self._v)
 
+    def _field(self, name: str, values) -> None:
+        # a method, not a class or closure made per call: each of those is a reference cycle that only
+        # the garbage collector frees, and 500 a second made a 90 ms collection every 6 s (longer than
+        # the controller's stale-state limit)
+        self.wire.set(self.buf, name, values, self._v)
+
     def encode(self, *, q, dq, tau_est, quaternion, gyroscope, accelerometer, foot_force, tick: int,
                motor_temperature=None, power_v: float = 28.8, power_a: float = 0.0, bms_soc: int = 100,
                wireless_remote=None, ddq=None) -> np.ndarray:
-        b, v = self.buf, self._v
-
-        class _W:  # the same setter with this buffer's cached views
-            @staticmethod
-            def set(_buf, name, values):
-                self.wire.set(b, name, values, v)
-
-        w = _W
         self._motors("motor_state.q", q)
         self._motors("motor_state.dq", dq)
         self._motors("motor_state.tau_est", tau_est)
@@ -358,21 +358,21 @@ class LowStateEncoder:
         if motor_temperature is not None:
             t = np.zeros(NUM_MOTORS)
             t[:LEG_MOTORS] = motor_temperature
-            w.set(b, "motor_state.temperature", np.clip(t, 0, 255))
-        w.set(b, "imu_state.quaternion", quaternion)
-        w.set(b, "imu_state.gyroscope", gyroscope)
-        w.set(b, "imu_state.accelerometer", accelerometer)
-        w.set(b, "imu_state.rpy", quat_to_rpy(quaternion))
-        w.set(b, "foot_force", np.clip(np.round(foot_force), -32768, 32767))
-        w.set(b, "foot_force_est", np.clip(np.round(foot_force), -32768, 32767))
-        w.set(b, "tick", tick & 0xFFFFFFFF)
-        w.set(b, "power_v", power_v)
-        w.set(b, "power_a", power_a)
-        w.set(b, "bms_state.soc", bms_soc)
+            self._field("motor_state.temperature", np.clip(t, 0, 255))
+        self._field("imu_state.quaternion", quaternion)
+        self._field("imu_state.gyroscope", gyroscope)
+        self._field("imu_state.accelerometer", accelerometer)
+        self._field("imu_state.rpy", quat_to_rpy(quaternion))
+        self._field("foot_force", np.clip(np.round(foot_force), -32768, 32767))
+        self._field("foot_force_est", np.clip(np.round(foot_force), -32768, 32767))
+        self._field("tick", tick & 0xFFFFFFFF)
+        self._field("power_v", power_v)
+        self._field("power_a", power_a)
+        self._field("bms_state.soc", bms_soc)
         if wireless_remote is not None:
-            w.set(b, "wireless_remote", wireless_remote)
-        self.wire.set(b, "crc", self.wire.crc(b), v)
-        return b
+            self._field("wireless_remote", wireless_remote)
+        self._field("crc", self.wire.crc(self.buf))
+        return self.buf
 
 
 # ---- the wireless controller's keys (LowState.wireless_remote) -----------------------------------
