@@ -36,6 +36,8 @@ def test_encoding_and_decoding_leave_no_garbage_for_the_collector():
     # a reference cycle per message is 500 cycles a second: the collector then frees them in one
     # pause of tens of milliseconds, longer than the controller's 50 ms stale-state limit allows
     enc, cmd = LowStateEncoder(), LowCmdEncoder()
+    decode_lowstate(LOW_STATE_WIRE.from_bytes(bytes(_encode(enc, 0))))  # one-off imports happen here, not below
+    cmd.encode(np.zeros(12), np.zeros(12), np.full(12, 30.0), np.ones(12), np.zeros(12))
     gc.collect()
     gc.disable()
     gc.set_debug(gc.DEBUG_SAVEALL)
