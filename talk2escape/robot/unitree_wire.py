@@ -334,16 +334,17 @@ class LowStateEncoder:
         self._full = np.zeros(NUM_MOTORS, np.float32)
         self._v = w.views(self.buf)
 
-    def _motors(self, name: str, values) -> None:
-        self._full[:LEG_MOTORS] = values
-        self._full[LEG_MOTORS:] = 0.0
-        self.wire.set(self.buf, name, self._full, self._v)
-
     def _field(self, name: str, values) -> None:
         # a method, not a class or closure made per call: each of those is a reference cycle that only
         # the garbage collector frees, and 500 a second made a 90 ms collection every 6 s (longer than
         # the controller's stale-state limit)
         self.wire.set(self.buf, name, values, self._v)
+
+    def _motors(self, name: str, values) -> None:
+        """The 12 leg motors' values; the 8 other slots zero."""
+        self._full[:LEG_MOTORS] = values
+        self._full[LEG_MOTORS:] = 0.0
+        self._field(name, self._full)
 
     def encode(self, *, q, dq, tau_est, quaternion, gyroscope, accelerometer, foot_force, tick: int,
                motor_temperature=None, power_v: float = 28.8, power_a: float = 0.0, bms_soc: int = 100,
@@ -356,9 +357,7 @@ class LowStateEncoder:
         if ddq is not None:
             self._motors("motor_state.ddq", ddq)
         if motor_temperature is not None:
-            t = np.zeros(NUM_MOTORS)
-            t[:LEG_MOTORS] = motor_temperature
-            self._field("motor_state.temperature", np.clip(t, 0, 255))
+            self._motors("motor_state.temperature", np.clip(motor_temperature, 0, 255))
         self._field("imu_state.quaternion", quaternion)
         self._field("imu_state.gyroscope", gyroscope)
         self._field("imu_state.accelerometer", accelerometer)
