@@ -1,8 +1,6 @@
 """The Unitree wire codecs that run 500 times a second on both sides of the DDS link."""
 from __future__ import annotations
 
-import gc
-
 import numpy as np
 import pytest
 
@@ -32,23 +30,38 @@ def test_a_state_round_trips_and_its_crc_is_the_sdks():
     assert CRC().Crc(msg) == msg.crc
 
 
+_GARBAGE_PROBE = """
+import gc, sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from tests.test_wire import _encode
+from talk2escape.robot.unitree_wire import LOW_STATE_WIRE, LowCmdEncoder, LowStateEncoder, decode_lowstate
+enc, cmd = LowStateEncoder(), LowCmdEncoder()
+def one(i):
+    decode_lowstate(LOW_STATE_WIRE.from_bytes(bytes(_encode(enc, i))))
+    cmd.encode(np.zeros(12), np.zeros(12), np.full(12, 30.0), np.ones(12), np.zeros(12))
+one(0)  # one-off imports and caches happen here, not below
+gc.collect()
+gc.disable()
+gc.set_debug(gc.DEBUG_SAVEALL)
+for i in range(500):
+    one(i)
+gc.collect()
+print(len(gc.garbage), [type(o).__name__ for o in gc.garbage[:5]])
+"""
+
+
 def test_encoding_and_decoding_leave_no_garbage_for_the_collector():
     # a reference cycle per message is 500 cycles a second: the collector then frees them in one
-    # pause of tens of milliseconds, longer than the controller's 50 ms stale-state limit allows
-    enc, cmd = LowStateEncoder(), LowCmdEncoder()
-    decode_lowstate(LOW_STATE_WIRE.from_bytes(bytes(_encode(enc, 0))))  # one-off imports happen here, not below
-    cmd.encode(np.zeros(12), np.zeros(12), np.full(12, 30.0), np.ones(12), np.zeros(12))
-    gc.collect()
-    gc.disable()
-    gc.set_debug(gc.DEBUG_SAVEALL)
-    try:
-        for i in range(500):
-            decode_lowstate(LOW_STATE_WIRE.from_bytes(bytes(_encode(enc, i))))
-            cmd.encode(np.zeros(12), np.zeros(12), np.full(12, 30.0), np.ones(12), np.zeros(12))
-        gc.collect()
-        garbage = list(gc.garbage)
-    finally:
-        gc.set_debug(0)
-        gc.garbage.clear()
-        gc.enable()
-    assert not garbage, f"{len(garbage)} objects in reference cycles, e.g. {[type(o).__name__ for o in garbage[:5]]}"
+    # pause of tens of milliseconds, longer than the controller's 50 ms stale-state limit allows.
+    # Counted in a fresh interpreter: in the full suite, other tests' libraries leave cycles of their own.
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "-c", _GARBAGE_PROBE, str(root)], capture_output=True, text=True,
+                       timeout=120, cwd=root)
+    assert r.returncode == 0, r.stderr[-2000:]
+    n, _, kinds = r.stdout.strip().partition(" ")
+    assert int(n) == 0, f"{n} objects in reference cycles over 500 messages, e.g. {kinds}"
