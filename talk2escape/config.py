@@ -411,6 +411,12 @@ class BridgeConfig(_Section):
     spin_s: float = Field(0.0003, ge=0.0, description="s of busy wait before each tick's deadline (sleep overshoot)")
     cmd_poll_s: float = Field(5e-5, gt=0.0, description="s between looks for the controller's rt/lowcmd while a tick "
                               "waits for it (finer: a shorter round trip, more CPU)")
+    lockstep_wait_s: float = Field(0.0, ge=0.0, le=1.0, description="s a physics step may wait past its deadline "
+                                   "for the controller's answer to the last state (0: free-running, as the real "
+                                   "robot is). Above 0 the simulation slows down for a late controller instead of "
+                                   "holding its last command (a lockstep simulator, as CARLA's synchronous mode): "
+                                   "the physics a loaded machine's controller sees stays the physics of an on-time "
+                                   "one; the summary reports the waits and the real-time factor")
     motor_ambient_c: float = Field(32.0, description="deg C of an idle motor")
     motor_heating_c_per_nm2: float = Field(0.03, ge=0.0, description="steady-state deg C per (N m)^2 of torque")
     battery_soc: int = Field(90, ge=0, le=100, description="% reported in LowState.bms_state")
@@ -466,6 +472,9 @@ class DeployConfig(_Section):
     sit_down: bool = True  # lie down at the end of a run
     swing_damping_on_board: bool = True  # the controller process sets locomotion.swing_joint_damping
     nice: int = Field(-10, ge=-20, le=19, description="process priority of the control loop (needs root)")
+    navigation_nice: int = Field(-5, ge=-20, le=19, description="process priority of the navigation process in low "
+                                 "level (its 100 Hz tracker): under the controller's real-time threads, above "
+                                 "logging, rendering and whatever else shares the machine (needs root)")
     realtime_priority: int = Field(20, ge=0, le=99, description="SCHED_FIFO priority of the leg controller's threads "
                                    "(needs root; 0: normal scheduling)")
 

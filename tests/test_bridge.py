@@ -72,13 +72,19 @@ def test_sdk_client_lowlevel_after_release_and_bad_crc_ignored(bridge, tmp_path)
     assert min(s["pos"][2] for s in bad) > 0.22
 
 
-def test_unitree_go2_trots_over_dds(bridge, tmp_path):
+def test_unitree_go2_trots_over_dds(tmp_path):
+    # lockstep (at most 0.1 s a step): a shared CI machine misses 500 Hz deadlines by tens of ms now and
+    # then, and a trot whose commands arrive that late falls; here the physics waits for them instead
+    bridge = Bridge(unique_domain(), "--no-payload", "--world", "empty", "--set", "bridge.lockstep_wait_s=0.1")
     truth_file = tmp_path / "truth.jsonl"
     rec = start_truth(bridge.domain, truth_file, 40.0)
-    r = run_py("go2_trot.py", bridge.domain, timeout=120)
-    rec.kill()
-    rec.wait()
-    assert r.returncode == 0, r.stderr[-2000:]
+    try:
+        r = run_py("go2_trot.py", bridge.domain, timeout=120)
+    finally:
+        rec.kill()
+        rec.wait()
+        summary = bridge.stop()
+    assert r.returncode == 0, r.stdout[-1000:] + r.stderr[-2000:]
     out = last_json(r.stdout)
     assert out["state_rate_hz"] > 400
     truth = read_truth(truth_file)
@@ -88,3 +94,4 @@ def test_unitree_go2_trots_over_dds(bridge, tmp_path):
     assert d > 0.4, f"trot at 0.3 m/s for 3 s moved {d:.2f} m"
     assert min(s["pos"][2] for s in walk) > 0.2
     assert out["controller_mode"] == "balance" and not out["tripped"]
+    assert summary["lowcmd_applied"] > 1000 and summary["crc_dropped"] == 0

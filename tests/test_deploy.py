@@ -18,8 +18,12 @@ from dds_peers import PY, ROOT, Bridge, env, last_json, read_truth, start_truth,
 pytest.importorskip("unitree_sdk2py")
 
 # this machine has two cores for the bridge's physics and renderer, the controller and the navigation:
-# camera frames at 2 Hz (captures wait for them), leg odometry (no ICP) and gentle speeds keep it real time
-BRIDGE_ARGS = ("--set", "bridge.frame_rate_hz=2")
+# camera frames at 2 Hz (captures wait for them), leg odometry (no ICP) and gentle speeds keep it real time.
+# A shared CI machine still misses 500 Hz deadlines by tens of ms now and then, even under SCHED_FIFO, and a
+# late answer is held on the motors as a real robot would: the physics then waits for it (lockstep, at most
+# 0.1 s a step), so these tests judge the deployment's logic, not the machine's scheduling (the timing is
+# `t2e bench bridge`'s to measure)
+BRIDGE_ARGS = ("--set", "bridge.frame_rate_hz=2", "--set", "bridge.lockstep_wait_s=0.1")
 DEPLOY_ARGS = ("--trigger", "repeat", "--mllm", "offline", "--set", "navigation.depth_odometry=false",
                "--set", "tracker.max_vx=0.4", "--set", "tracker.max_wz=0.6", "--set", "navigation.step_timeout_s=30")
 INSTRUCTION = "Walk forward to the table and stop."

@@ -38,7 +38,10 @@ def settle_servo(robot: Robot, angle: float, cfg: ServoConfig, on_tick: TickCall
         s = robot.read_servo()
         if abs(s.angle - angle) < cfg.settle_tolerance and abs(s.velocity) < cfg.settle_speed:
             return robot.time - t0
-        if robot.time - t0 > cfg.settle_timeout:
+        # judged on the reading's own clock: a reading that arrives late (a busy machine, a slow
+        # link) is late news of a moving servo, not a servo that failed to settle in time
+        elapsed = (s.stamp if s.stamp is not None else robot.time) - t0
+        if elapsed > cfg.settle_timeout:
             raise ServoSweepTimeout(
                 f"servo did not settle at {math.degrees(angle):.0f} deg within {cfg.settle_timeout} s "
                 f"(at {math.degrees(s.angle):.1f} deg, {s.velocity:.2f} rad/s)")

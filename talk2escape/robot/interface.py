@@ -64,6 +64,7 @@ class ServoState:
     velocity: float  # rad/s
     target: float  # rad, last commanded goal
     torque: float  # N m
+    stamp: float | None = None  # s on the robot's clock when it was read (None: now, as in simulation)
 
 
 @dataclass

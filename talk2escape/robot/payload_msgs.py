@@ -253,7 +253,7 @@ def servo_state_to_msg(state: ServoState, stamp: float) -> ServoState_:
 
 def msg_to_servo_state(msg: ServoState_) -> ServoState:
     return ServoState(angle=float(msg.angle), velocity=float(msg.velocity), target=float(msg.target),
-                      torque=float(msg.torque))
+                      torque=float(msg.torque), stamp=float(msg.stamp))
 
 
 def servo_cmd_msg(angle: float, stamp: float) -> ServoCmd_:

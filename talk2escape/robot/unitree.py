@@ -238,6 +238,18 @@ class UnitreeGo2:
             self._state.drain()
         return (self._state.count - n0) / (time.monotonic() - t0)
 
+    def freshest_state_age(self, window_s: float = 0.1) -> float:
+        """The smallest :meth:`state_age` seen over ``window_s``: a robot that stopped streaming is stale
+        at every look, while this process being descheduled for a moment (a busy machine) is not."""
+        best = math.inf
+        t_end = time.monotonic() + window_s
+        while True:
+            self._state.drain()
+            best = min(best, self.state_age())
+            if best < 0.002 or time.monotonic() >= t_end:
+                return best
+            time.sleep(0.001)
+
     def sport_state(self):
         self._sport_state.drain()
         return self._sport_state.value

@@ -144,7 +144,7 @@ def preflight(cfg: RunConfig, robot, payload, client) -> list[Check]:
     except RobotConnectionError as exc:
         need(Check("rt/lowstate", False, str(exc)))
     rate = robot.measure_state_rate(dc.preflight_window_s)
-    age = robot.state_age()
+    age = robot.freshest_state_age()
     need(Check("rt/lowstate", rate >= dc.min_state_rate_hz and age < dc.stale_state_s,
                f"{rate:.0f} Hz, newest {age * 1e3:.0f} ms old (need >= {dc.min_state_rate_hz:g} Hz, fresher than "
                f"{dc.stale_state_s * 1e3:.0f} ms)"))
@@ -271,10 +271,11 @@ class Deployment:
 
         cfg = self.cfg
         sys.setswitchinterval(0.0005)  # the listener and watchdog threads must not wait 5 ms for the GIL
-        if not self.lowlevel:  # in low level the controller process gets the priority, not this one
-            note = raise_priority(cfg.deploy.nice)
-            if note:
-                self.progress(note)
+        # in low level the controller process gets the real-time priority; this one, the tracker's loop,
+        # still comes before whatever else shares the machine
+        note = raise_priority(cfg.deploy.navigation_nice if self.lowlevel else cfg.deploy.nice)
+        if note:
+            self.progress(note)
         # this process reads the robot (time, IMU, watchdog) and never writes rt/lowcmd itself: in low
         # level the MPC runs in a controller process of its own (robot/go2_controller.py)
         robot = UnitreeGo2(cfg, self.network, self.domain_id, lowlevel=False,
@@ -476,12 +477,16 @@ class Deployment:
                 raise LoopStop(f"sport {name} failed (code {code}): is the controller running? damping")
         t0 = time.monotonic()
         standing = (SPORT_MODE["balance_stand"], SPORT_MODE["locomotion"])
-        while loco.sport_mode not in standing or time.monotonic() - t0 < 0.5:
+        while loco.sport_mode not in standing or time.monotonic() - t0 < 0.5 or self._down_since is not None:
             stack.tick()
             if self.stop_flag.reason is not None:
                 raise LoopStop(self.stop_flag.reason)
             self._controller_guard(0.0)
-            if time.monotonic() - t0 > self.cfg.deploy.stand_up_timeout_s:
+            # a robot knocked over while it stands up is a fall like any other: damped, or (with
+            # --auto-recover) stood up again and counted, before the run starts
+            if self._fall_check(stack) is not None:
+                raise LoopStop(self.robot.tripped or "a fall while standing up: damping")
+            if time.monotonic() - t0 > self.cfg.deploy.stand_up_timeout_s and self._down_since is None:
                 self.robot.trip("the robot did not stand up in time: damping")
                 raise LoopStop(f"stand-up did not finish within {self.cfg.deploy.stand_up_timeout_s:g} s: damping")
         stack.hold()

@@ -185,6 +185,8 @@ class BridgeStats:
     tick_work_ms: list = field(default_factory=list)
     max_gap_ms: float = 0.0  # longest wall time between two rt/lowstate writes
     cmd_late: int = 0  # physics steps that ran with the previous rt/lowcmd (the new one came too late)
+    lockstep_waits: int = 0  # steps that waited past their deadline for the controller (bridge.lockstep_wait_s)
+    lockstep_wait_s: float = 0.0  # the wall time those waits took together
     first_lowcmd_sim: float | None = None
     lowstate_stopped_wall: float = 0.0
     damping_after_stop_ms: float | None = None  # fault test: silence -> first damping command
@@ -222,6 +224,7 @@ class SimBridge:
         self._requests: queue.SimpleQueue = queue.SimpleQueue()
         self._lowcmd: LowCmd | None = None
         self._fresh_cmd = False  # a command arrived since the last rt/lowstate
+        self._fresh_cmd_wall = -math.inf  # when the last one arrived (monotonic s; lockstep waits on it)
         self.stats = BridgeStats()
         self._stop = threading.Event()
         self._encoder = LowStateEncoder()
@@ -345,6 +348,7 @@ class SimBridge:
                 continue
             on = cmd.mode[:12] == MOTOR_MODE_SERVO  # a motor not in servo mode gives no torque
             self._fresh_cmd = True
+            self._fresh_cmd_wall = time.monotonic()
             if self.stats.first_lowcmd_sim is None:
                 self.stats.first_lowcmd_sim = self.robot.time
             if (self.stats.lowstate_stopped_wall and self.stats.damping_after_stop_ms is None
@@ -522,10 +526,22 @@ class SimBridge:
             waiting_cmd = not self.sport_active and self._lowcmd is not None
             self._sleep_until(earliest if waiting_cmd else start_at)
             if waiting_cmd:
-                while not self._fresh_cmd and time.monotonic() < start_at:
+                # lockstep waits for a controller that answered within the wait; one that went silent
+                # (stopped, crashed) gets the free-running robot back: motors holding its last command
+                answering = time.monotonic() - self._fresh_cmd_wall < self.bc.lockstep_wait_s
+                wait_until = start_at + (self.bc.lockstep_wait_s if answering else 0.0)
+                while not self._fresh_cmd and time.monotonic() < wait_until:
                     self._take_lowcmd()
                     if not self._fresh_cmd:
                         time.sleep(self.bc.cmd_poll_s)
+                slip = time.monotonic() - start_at
+                if self.bc.lockstep_wait_s > 0 and slip > 0:
+                    # lockstep: the step waited for a late controller; simulated time stood still meanwhile,
+                    # so the schedule moves by the wait (the real-time factor drops, the physics is unchanged)
+                    t0 += slip
+                    deadline += slip
+                    self.stats.lockstep_waits += 1
+                    self.stats.lockstep_wait_s += slip
             w0 = time.monotonic()
             work.append(self.tick(publish_at=deadline))
             w1 = w0 + work[-1]
@@ -558,6 +574,7 @@ class SimBridge:
                 "lowcmd_received": s.lowcmd_received, "lowcmd_applied": s.lowcmd_applied,
                 "crc_dropped": s.crc_dropped, "header_dropped": s.header_dropped,
                 "lowcmd_ignored_sport": s.lowcmd_ignored_sport, "rpc_calls": dict(s.rpc_calls),
+                "lockstep_waits": s.lockstep_waits, "lockstep_wait_s": round(s.lockstep_wait_s, 3),
                 "max_lowstate_gap_ms": round(s.max_gap_ms, 2), "lowcmd_late_steps": s.cmd_late,
                 "damping_after_lowstate_stopped_ms": (round(s.damping_after_stop_ms, 1)
                                                       if s.damping_after_stop_ms is not None else None), "lowstate_gaps_over_10ms": s.gaps_over_10ms,

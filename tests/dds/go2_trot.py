@@ -3,9 +3,11 @@ import json
 import sys
 import time
 
+import numpy as np
+
 from talk2escape.config import RunConfig
 from talk2escape.control.locomotion import LocomotionController
-from talk2escape.robot.unitree import UnitreeGo2
+from talk2escape.robot.unitree import SafetyStop, UnitreeGo2
 
 from talk2escape.robot.unitree_dds import make_realtime, raise_priority
 
@@ -21,6 +23,7 @@ make_realtime(cfg.deploy.realtime_priority)  # as the deployment's controller pr
 robot.arm()
 t0 = robot.time
 phase, t_walk = "stand", None
+max_dq = np.zeros(12)  # what the watchdog judges (deploy.max_joint_velocity)
 while True:
     states = robot.read_states()  # every state since the last tick: the controller counts time in ticks
     state = states[-1]
@@ -31,8 +34,13 @@ while True:
         ctrl.set_command(0.3, 0.0, 0.0)
     for st in states:
         cmd = ctrl.update(st)
+        max_dq = np.maximum(max_dq, np.abs(st.dq))
     robot.write_command(cmd)
-    robot.step()
+    try:
+        robot.step()
+    except SafetyStop:
+        out["phase"] = phase
+        break
     if phase == "walk" and "t_walk_start" not in out and robot.time - t_walk > 1.0:
         out["t_walk_start"] = time.monotonic()  # measured after a second of getting into the trot
     if phase == "walk" and robot.time - t_walk > 4.0:
@@ -40,6 +48,8 @@ while True:
         break
     if robot.time - t0 > 30:
         break
-out.update(controller_mode=ctrl.mode, tripped=robot.tripped, overruns=robot.stats.overruns, ticks=robot.stats.ticks)
+out.update(controller_mode=ctrl.mode, tripped=robot.tripped, overruns=robot.stats.overruns, ticks=robot.stats.ticks,
+           worst_lateness_ms=round(robot.stats.worst_lateness_ms, 2), max_joint_speed=[round(float(v), 1) for v in max_dq])
 print(json.dumps(out), flush=True)
 robot.close()
+sys.exit(1 if robot.tripped else 0)
