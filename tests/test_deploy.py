@@ -79,13 +79,16 @@ def test_deploy_runs_a_short_episode_and_walks_to_its_waypoints(tmp_path, mode):
     steps = [json.loads(line) for line in (run / "transcript.jsonl").read_text().splitlines()]
     arrived = [st for st in steps if st.get("waypoint") and st["waypoint"]["status"] == "arrived"]
     assert arrived, "no waypoint was reached"
-    tol = 0.08 + 0.05  # the tracker's arrival radius, plus leg-odometry drift over a few metres
+    walked = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(T[:, 1:3], axis=0).T))])
     for st in arrived:
         i = int(np.argmin(abs(T[:, 0] - st["time"])))
         d = T[i, 1:3] - (x0, y0)
         at = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
         err_m = float(np.linalg.norm(at - np.array(st["waypoint"]["world_xy"])))
-        assert err_m < tol, f"step {st['step']}: ended {err_m:.3f} m from its waypoint"
+        # the tracker's arrival radius, plus leg-odometry drift: 2.3 % of the distance walked in
+        # `t2e bench odometry` (leg only), taken as 3 % and at least 5 cm
+        tol = 0.08 + max(0.05, 0.03 * float(walked[i] - walked[i0]))
+        assert err_m < tol, f"step {st['step']}: ended {err_m:.3f} m from its waypoint (tolerance {tol:.3f} m)"
 
 
 def test_watchdog_damps_when_lowstate_stops(tmp_path):
