@@ -459,6 +459,12 @@ class DeployConfig(_Section):
     limit_debounce_s: float = Field(0.01, ge=0.0, description="s a joint must stay past its velocity or torque "
                                     "limit before the watchdog damps (a contact impulse lasts one sample)")
     max_torque_ratio: float = Field(1.1, gt=0.0, description="|tau_est| beyond this share of the motor limit: damp")
+    shove_accel: float = Field(10.0, gt=0.0, description="m/s^2 of horizontal IMU acceleration that, held for "
+                               "shove_hold_s, means the trunk is being shoved: with --auto-recover the joint "
+                               "limits then wait (a 400 N push swings the legs past 30 rad/s before the trunk "
+                               "tips 0.5 rad; walking stays under 12 m/s^2 over any 20 ms, in simulation)")
+    shove_hold_s: float = Field(0.05, gt=0.0, description="s the shove acceleration must hold (a foot impact is shorter)")
+    shove_grace_s: float = Field(1.0, ge=0.0, description="s after a shove the joint limits stay off (--auto-recover)")
     max_estimate_speed: float = Field(3.0, gt=0.0, description="m/s of the estimated base beyond which the estimator "
                                       "counts as diverged")
     estimate_speed_hold_s: float = Field(0.3, ge=0.0, description="s the estimate must stay past max_estimate_speed "

@@ -174,12 +174,18 @@ def test_l2_b_on_the_wireless_controller_is_an_estop(tmp_path):
 
 @pytest.mark.parametrize("auto", [False, True], ids=["damps", "auto_recover"])
 def test_a_fall_damps_or_with_auto_recover_the_robot_gets_up(tmp_path, auto):
-    # the bridge knocks the robot over 5 s after our controller took the motors (a 400 N sideways push)
-    bridge = Bridge(unique_domain(), *BRIDGE_ARGS, "--set", "bridge.push_after_s=5", "--set", "bridge.push_force_n=400")
+    # the bridge knocks the robot over 2.5 s after our controller took the motors (a 400 N sideways push,
+    # which throws it about 2 m): as it stands up or stands for the first capture, at its start pose, in
+    # the open room (8 m x 8 m) where it lands clear of the walls. (Pushed later, in the small demo room,
+    # a slow start once had it walking by then and threw it against a wall, where no recovery stand
+    # rolls it over: it stayed propped at 35 deg.)
+    bridge = Bridge(unique_domain(), *BRIDGE_ARGS, "--world", "open_room", "--set", "bridge.push_after_s=2.5",
+                    "--set", "bridge.push_force_n=400")
     truth_file = tmp_path / "truth.jsonl"
     rec = start_truth(bridge.domain, truth_file, 50.0)
     try:
         rc, out, err = deploy(bridge.domain, tmp_path / "run", "--max-steps", "3", *(["--auto-recover"] if auto else []))
+        time.sleep(2.0)  # the ground truth of a damped robot's fall: it goes on after the run has ended
     finally:
         rec.kill()
         rec.wait()

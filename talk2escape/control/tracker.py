@@ -87,32 +87,26 @@ class RecedingHorizonPlanner:
                               "ipopt.max_iter": 60, "ipopt.tol": 1e-4, "ipopt.acceptable_tol": 1e-3,
                               "ipopt.warm_start_init_point": "yes"})
         self._opti, self._X, self._U = opti, X, U
-        self._p = dict(x0=x0, goal=goal, yaw_ref=yaw_ref, w_yaw=w_yaw, u_prev=u_prev)
+        # set up once, then arrays in and out: one Function call per plan, without Opti's per-call
+        # Python work (set_value, set_initial, solve: a third of a plan's time); the same IPOPT from
+        # the same initial point, so the same iterates
+        self._plan = opti.to_function("tracker_plan", [x0, goal, yaw_ref, w_yaw, u_prev, X, U], [X, U])
         self._last: tuple[np.ndarray, np.ndarray] | None = None
         self.failures = 0
 
     def solve(self, pose: np.ndarray, goal: np.ndarray, yaw_ref: float, w_yaw: float,
               u_prev: np.ndarray) -> np.ndarray:
-        o, p = self._opti, self._p
-        o.set_value(p["x0"], pose)
-        o.set_value(p["goal"], goal)
-        o.set_value(p["yaw_ref"], pose[2] + wrap(yaw_ref - pose[2]))  # nearest branch of the angle
-        o.set_value(p["w_yaw"], w_yaw)
-        o.set_value(p["u_prev"], u_prev)
+        N = self.cfg.horizon
         if self._last is not None:
             Xg, Ug = self._last
             Xg = Xg.copy()
             Xg[:, 0] = pose
-            o.set_initial(self._X, Xg)
-            o.set_initial(self._U, Ug)
         else:
-            o.set_initial(self._X, np.tile(pose.reshape(3, 1), (1, self.cfg.horizon + 1)))
-        try:
-            sol = o.solve()
-            Xs, Us = np.array(sol.value(self._X)), np.array(sol.value(self._U)).reshape(3, -1)
-        except RuntimeError:  # not converged in max_iter: use the best iterate, it is feasible-ish
-            self.failures += 1
-            Xs, Us = np.array(o.debug.value(self._X)), np.array(o.debug.value(self._U)).reshape(3, -1)
+            Xg, Ug = np.tile(np.reshape(pose, (3, 1)), (1, N + 1)), np.zeros((3, N))
+        Xs, Us = self._plan(pose, goal, pose[2] + wrap(yaw_ref - pose[2]), w_yaw, u_prev, Xg, Ug)  # nearest
+        # branch of the yaw angle; not converged in max_iter: the best iterate, feasible-ish
+        self.failures += not self._plan.stats()["success"]
+        Xs, Us = np.array(Xs), np.array(Us).reshape(3, -1)
         # shift for the next warm start
         self._last = (np.hstack([Xs[:, 1:], Xs[:, -1:]]), np.hstack([Us[:, 1:], Us[:, -1:]]))
         return Us[:, 0]

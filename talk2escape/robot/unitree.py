@@ -92,6 +92,8 @@ class Watchdog(threading.Thread):
         self._stop = threading.Event()
         self.armed = threading.Event()  # checks run only once control has started
         self._over_since: dict[str, float] = {}
+        self._shove_since: float | None = None  # the trunk's horizontal acceleration past deploy.shove_accel
+        self._shoved_until = -math.inf
 
     def _held(self, name: str, over: bool, now: float, debounce_s: float) -> bool:
         """True once ``over`` has held for ``debounce_s`` (a one-sample contact impulse is not a runaway)."""
@@ -114,9 +116,9 @@ class Watchdog(threading.Thread):
         if max(abs(roll), abs(pitch)) > dc.max_tilt_rad and not dc.auto_recover:  # else the recovery stand's
             return tilt_cause(roll, pitch, dc.max_tilt_rad)
         now = time.monotonic()
-        if dc.auto_recover and (max(abs(roll), abs(pitch)) > TIPPING_RAD or r.recovering()):
-            # tipping over, lying, or getting up: the legs of a falling robot swing fast and the recovery
-            # stand folds them fast; the joint limits judge a runaway controller on a robot that stands
+        if dc.auto_recover and (max(abs(roll), abs(pitch)) > TIPPING_RAD or self._shoved(d, now) or r.recovering()):
+            # shoved, tipping over, lying, or getting up: the legs of a falling robot swing fast and the
+            # recovery stand folds them fast; the joint limits judge a runaway controller on a robot that stands
             self._over_since.clear()
             return self._estop(d)
         j = int(np.argmax(np.abs(d.dq)))
@@ -128,6 +130,20 @@ class Watchdog(threading.Thread):
             return (f"joint {go2.MOTOR_NAMES[j]} torque {d.tau_est[j]:.1f} N m past "
                     f"{dc.max_torque_ratio:g} x its limit: damping")
         return self._estop(d)
+
+    def _shoved(self, d, now: float) -> bool:
+        """The trunk is being pushed (horizontal IMU acceleration past ``deploy.shove_accel`` for
+        ``deploy.shove_hold_s``), or was within ``deploy.shove_grace_s``: the start of a fall."""
+        dc = self.robot.dcfg
+        a = d.accelerometer
+        if math.hypot(float(a[0]), float(a[1])) > dc.shove_accel:
+            if self._shove_since is None:
+                self._shove_since = now
+            if now - self._shove_since >= dc.shove_hold_s:
+                self._shoved_until = now + dc.shove_grace_s
+        else:
+            self._shove_since = None
+        return now < self._shoved_until
 
     @staticmethod
     def _estop(d) -> str | None:
