@@ -108,3 +108,39 @@ def test_slippery_stretch_slows_the_tracker_down():
     tr.set_slippery(False)
     _, _, cmds = _run(tr, pose, 2.0, until_arrived=False)
     assert cmds[-1, 0] > 0.9 * cfg.max_vx
+
+
+def test_the_compiled_plan_gives_optis_iterates_across_resets():
+    """The planner solves through one CasADi Function; the same problem through Opti's own calls (set_value,
+    set_initial, solve; the inputs' guess kept over a reset, as Opti keeps it) gives the same commands."""
+    from talk2escape.control.tracker import RecedingHorizonPlanner, wrap
+
+    cfg = TrackerConfig()
+    fast, ref = RecedingHorizonPlanner(cfg), RecedingHorizonPlanner(cfg)
+    o, X, U = ref._opti, ref._X, ref._U
+    rng = np.random.default_rng(1)
+    pose, u, last = np.zeros(3), np.zeros(3), None
+    for k in range(120):
+        if k % 40 == 0:
+            fast.reset()
+            last = None
+            goal = rng.uniform(-3, 3, 2)
+        yaw_ref = float(rng.uniform(-3, 3))
+        cmd = fast.solve(pose, goal, yaw_ref, 1.0, u)
+        # the reference: Opti's calls on the same problem
+        if last is not None:
+            Xg = last[0].copy()
+            Xg[:, 0] = pose
+            o.set_initial(X, Xg)
+            o.set_initial(U, last[1])
+        else:
+            o.set_initial(X, np.tile(pose.reshape(3, 1), (1, cfg.horizon + 1)))
+        for name, value in (("x0", pose), ("goal", goal), ("yaw_ref", pose[2] + wrap(yaw_ref - pose[2])),
+                            ("w_yaw", 1.0), ("u_prev", u)):
+            o.set_value(ref._params[name], value)
+        sol = o.solve()
+        Xs, Us = np.array(sol.value(X)), np.array(sol.value(U)).reshape(3, -1)
+        last = (np.hstack([Xs[:, 1:], Xs[:, -1:]]), np.hstack([Us[:, 1:], Us[:, -1:]]))
+        np.testing.assert_allclose(cmd, Us[:, 0], atol=1e-9, err_msg=f"plan {k}")
+        u = cmd
+        pose = _integrate(pose, cmd, 0.1)

@@ -90,8 +90,10 @@ class RecedingHorizonPlanner:
         # set up once, then arrays in and out: one Function call per plan, without Opti's per-call
         # Python work (set_value, set_initial, solve: a third of a plan's time); the same IPOPT from
         # the same initial point, so the same iterates
+        self._params = dict(x0=x0, goal=goal, yaw_ref=yaw_ref, w_yaw=w_yaw, u_prev=u_prev)
         self._plan = opti.to_function("tracker_plan", [x0, goal, yaw_ref, w_yaw, u_prev, X, U], [X, U])
         self._last: tuple[np.ndarray, np.ndarray] | None = None
+        self._u_guess = np.zeros((3, cfg.horizon))
         self.failures = 0
 
     def solve(self, pose: np.ndarray, goal: np.ndarray, yaw_ref: float, w_yaw: float,
@@ -101,8 +103,9 @@ class RecedingHorizonPlanner:
             Xg, Ug = self._last
             Xg = Xg.copy()
             Xg[:, 0] = pose
-        else:
-            Xg, Ug = np.tile(np.reshape(pose, (3, 1)), (1, N + 1)), np.zeros((3, N))
+            self._u_guess = Ug
+        else:  # a fresh start: the state at the pose; the inputs as last guessed (as Opti keeps them)
+            Xg, Ug = np.tile(np.reshape(pose, (3, 1)), (1, N + 1)), self._u_guess
         Xs, Us = self._plan(pose, goal, pose[2] + wrap(yaw_ref - pose[2]), w_yaw, u_prev, Xg, Ug)  # nearest
         # branch of the yaw angle; not converged in max_iter: the best iterate, feasible-ish
         self.failures += not self._plan.stats()["success"]
