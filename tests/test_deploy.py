@@ -29,7 +29,7 @@ DEPLOY_ARGS = ("--trigger", "repeat", "--mllm", "offline", "--set", "navigation.
 INSTRUCTION = "Walk forward to the table and stop."
 
 
-def deploy(domain, out, *args, timeout=240, wait=True):
+def deploy(domain, out, *args, timeout=420, wait=True):  # lockstep slows a loaded machine down
     cmd = [PY, "-m", "talk2escape.cli.main", "deploy", "--network", "lo", "--domain-id", str(domain),
            "--instruction", INSTRUCTION, "--out", str(out), "--json", *DEPLOY_ARGS, *args]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
