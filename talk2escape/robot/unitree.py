@@ -92,8 +92,7 @@ class Watchdog(threading.Thread):
         self._stop = threading.Event()
         self.armed = threading.Event()  # checks run only once control has started
         self._over_since: dict[str, float] = {}
-        self._shove_since: float | None = None  # the trunk's horizontal acceleration past deploy.shove_accel
-        self._shoved_until = -math.inf
+        self._shoved_until = -math.inf  # a shove holds the joint limits off until then (--auto-recover)
 
     def _held(self, name: str, over: bool, now: float, debounce_s: float) -> bool:
         """True once ``over`` has held for ``debounce_s`` (a one-sample contact impulse is not a runaway)."""
@@ -119,7 +118,8 @@ class Watchdog(threading.Thread):
         if dc.auto_recover and (max(abs(roll), abs(pitch)) > TIPPING_RAD or self._shoved(d, now) or r.recovering()):
             # shoved, tipping over, lying, or getting up: the legs of a falling robot swing fast and the
             # recovery stand folds them fast; the joint limits judge a runaway controller on a robot that stands
-            self._over_since.clear()
+            for limit in ("velocity", "torque"):
+                self._over_since.pop(limit, None)
             return self._estop(d)
         j = int(np.argmax(np.abs(d.dq)))
         if self._held("velocity", abs(d.dq[j]) > dc.max_joint_velocity, now, dc.limit_debounce_s):
@@ -136,13 +136,8 @@ class Watchdog(threading.Thread):
         ``deploy.shove_hold_s``), or was within ``deploy.shove_grace_s``: the start of a fall."""
         dc = self.robot.dcfg
         a = d.accelerometer
-        if math.hypot(float(a[0]), float(a[1])) > dc.shove_accel:
-            if self._shove_since is None:
-                self._shove_since = now
-            if now - self._shove_since >= dc.shove_hold_s:
-                self._shoved_until = now + dc.shove_grace_s
-        else:
-            self._shove_since = None
+        if self._held("shove", math.hypot(float(a[0]), float(a[1])) > dc.shove_accel, now, dc.shove_hold_s):
+            self._shoved_until = now + dc.shove_grace_s
         return now < self._shoved_until
 
     @staticmethod
