@@ -365,6 +365,8 @@ class OdometryConfig(_Section):
     max_speed: float = Field(1.5, gt=0.0, description="m/s; an ICP step implying more is a jump no Go2 can make")
     max_yaw_rate: float = Field(3.0, gt=0.0, description="rad/s; likewise for turning")
     gate_chi2: float = Field(60.0, gt=0.0, description="Mahalanobis gate of the ICP step against the prediction")
+    reset_after_rejections: int = Field(1, ge=1, description="rejected registrations in a row (jump or inconsistent) "
+                                        "after which the kiss-icp map is rebuilt; a rejected frame never enters the map")
     # EKF (planar x, y, yaw + leg scale + yaw-rate bias; ICP position anchored in its map, ICP yaw as steps)
     leg_trans_noise: float = Field(0.05, gt=0.0, description="std of leg translation, per m travelled")
     leg_yaw_noise: float = Field(0.01, gt=0.0, description="std of leg/IMU yaw, per rad turned (gyro scale)")

@@ -241,3 +241,49 @@ def test_perception_never_imports_the_simulator():
             "bad = [m for m in sys.modules if m.startswith('talk2escape.sim') or m == 'talk2escape.robot.sim' "
             "or m.startswith('talk2escape.control')]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_propose_then_commit_is_kiss_icps_register_frame(sim):
+    """The split registration gives kiss-icp's own poses and map, frame for frame."""
+    from kiss_icp.kiss_icp import KissICP
+
+    from talk2escape.perception.depth_odometry import _GatedKissICP
+
+    odo = DepthOdometry(OdometryConfig())
+    clouds = [odo.cloud_from_frame(frame_at(sim, p, 0.1 * i)) for i, p in enumerate(scripted_path(1.0))]
+    ref = KissICP(odo._new_icp().config)
+    gated = _GatedKissICP(ref.config)
+    for cloud in clouds:
+        ref.register_frame(cloud, np.zeros(len(cloud)))
+        gated.commit(gated.propose(cloud))
+        assert np.array_equal(ref.last_pose, gated.last_pose)
+    assert np.array_equal(ref.local_map.point_cloud(), gated.local_map.point_cloud())
+
+
+def test_a_rejected_registration_leaves_the_map_alone(sim):
+    """With reset_after_rejections > 1, a jump is rejected without rebuilding the map: the next good
+    frame is fused against the map seeded before it (no new seed, map-anchored position kept)."""
+    odo = DepthOdometry(OdometryConfig(reset_after_rejections=3))
+    pose, t = np.array([3.0, 0.0, 0.0]), 0.0
+    odo.update_leg(pose2d_to_matrix(pose, BASE_Z), t)
+    assert odo.update_frame(frame_at(sim, pose, t)).reason == "seed"
+    points_before = len(odo._icp.local_map.point_cloud())
+    t += 0.1  # carried 0.6 m in 0.1 s: a jump, rejected
+    jumped = pose + np.array([0.6, 0.0, 0.0])
+    odo.update_leg(pose2d_to_matrix(jumped, BASE_Z), t)
+    assert odo.update_frame(frame_at(sim, jumped, t)).reason == "jump"
+    assert odo.stats.map_resets == 0 and len(odo._icp.local_map.point_cloud()) == points_before
+    t += 0.5  # the next frame, a plausible step from the last registered one, is fused against the old map
+    ahead = jumped + np.array([0.05, 0.0, 0.0])
+    odo.update_leg(pose2d_to_matrix(ahead, BASE_Z), t)
+    r = odo.update_frame(frame_at(sim, ahead, t))
+    assert r.used and r.reason is None and odo.stats.seeds == 1
+    assert r.icp_step[0] == pytest.approx(0.65, abs=0.05)
+    assert np.allclose(odo.pose2d[:2], ahead[:2], atol=0.05)
+    # three rejections in a row do rebuild it
+    for k in range(3):
+        t += 0.1
+        far = ahead + np.array([0.6 * (k + 1), 0.0, 0.0])
+        odo.update_leg(pose2d_to_matrix(far, BASE_Z), t)
+        assert odo.update_frame(frame_at(sim, far, t)).reason == "jump"
+    assert odo.stats.map_resets == 1 and odo._icp is None

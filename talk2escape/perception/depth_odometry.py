@@ -255,6 +255,52 @@ class _PlanarEkf:
         self._copy_pose_into(self.MAP)
 
 
+# ---- kiss-icp, registration and map update split ---------------------------------------------------
+@dataclass
+class _Proposal:
+    pose: np.ndarray  # map <- frame, as kiss-icp registered it
+    guess: np.ndarray  # the initial guess it started from
+    map_points: np.ndarray  # the frame at the map's resolution, to add if the registration is accepted
+
+
+def _gated_kiss_icp_class():
+    from kiss_icp.kiss_icp import KissICP
+
+    class GatedKissICP(KissICP):
+        """``KissICP.register_frame`` in two halves: :meth:`propose` (deskew, voxelise, threshold, ICP)
+        and :meth:`commit` (threshold, map, motion model). ``propose`` then ``commit`` is exactly
+        ``register_frame``; in between the caller may reject the registration, which then leaves no
+        trace in the map, the adaptive threshold or the motion model."""
+
+        def propose(self, frame: np.ndarray) -> _Proposal:
+            frame = self.preprocessor.preprocess(frame, np.zeros(len(frame)), self.last_delta)
+            source, frame_downsample = self.voxelize(frame)
+            sigma = self.adaptive_threshold.get_threshold()
+            guess = self.last_pose @ self.last_delta
+            pose = self.registration.align_points_to_map(points=source, voxel_map=self.local_map,
+                                                         initial_guess=guess, max_correspondance_distance=3 * sigma,
+                                                         kernel=sigma)
+            return _Proposal(pose=pose, guess=guess, map_points=frame_downsample)
+
+        def commit(self, p: _Proposal) -> None:
+            self.adaptive_threshold.update_model_deviation(np.linalg.inv(p.guess) @ p.pose)
+            self.local_map.update(p.map_points, p.pose)
+            self.last_delta = np.linalg.inv(self.last_pose) @ p.pose
+            self.last_pose = p.pose
+
+    return GatedKissICP
+
+
+def _GatedKissICP(config):  # noqa: N802 - a class built on first use (kiss-icp is imported lazily)
+    global _GATED
+    if _GATED is None:
+        _GATED = _gated_kiss_icp_class()
+    return _GATED(config)
+
+
+_GATED = None
+
+
 # ---- the pipeline -----------------------------------------------------------------------------------
 class DepthOdometry:
     """kiss-icp depth odometry fused with leg/IMU odometry into ``odom_T_base``.
@@ -285,6 +331,7 @@ class DepthOdometry:
         self._icp_seed: np.ndarray | None = None  # kiss-icp planar pose when its map was seeded
         self._icp_travelled = 0.0  # m of ICP steps since the seed (the map-anchored pose's error grows with it)
         self._icp_time_prev: float | None = None
+        self._rejected_in_row = 0  # consecutive rejected registrations against the current map
         self._last_attempt: float | None = None
         self._rng = np.random.default_rng(0)
         self._jitter_prev = np.eye(4)
@@ -440,13 +487,14 @@ class DepthOdometry:
             guess = pose2d_to_matrix(self._ekf.predicted_step())
             self._icp.last_delta = self._jitter_prev @ guess @ np.linalg.inv(jitter)
         t0, c0 = _time.perf_counter(), _time.thread_time()
-        self._icp.register_frame(transform_points(jitter, points_body), np.zeros(n))
+        proposal = self._icp.propose(transform_points(jitter, points_body))  # the map is not touched yet
         ms = (_time.perf_counter() - t0) * 1e3
         self.stats.icp_ms.append(ms)
         self.stats.icp_cpu_ms.append((_time.thread_time() - c0) * 1e3)
-        icp_pose = planar(self._icp.last_pose @ jitter)  # map <- F <- base
-        self._jitter_prev = jitter
+        icp_pose = planar(proposal.pose @ jitter)  # map <- F <- base
         if seeding:
+            self._icp.commit(proposal)
+            self._jitter_prev = jitter
             self._icp_pose_prev, self._icp_time_prev = icp_pose, float(time)
             self._icp_seed, self._icp_travelled = icp_pose, 0.0
             self._ekf.clone()
@@ -463,10 +511,16 @@ class DepthOdometry:
         if reason is None and self._ekf.mahalanobis(z_map, z, travelled) > self.cfg.gate_chi2:
             reason = "inconsistent"
         if reason is not None:
-            # kiss-icp already put the frame into its map at the wrong pose: start a fresh map
-            self._icp, self._icp_pose_prev = None, None
-            self.stats.map_resets += 1
+            # the frame stays out of the map, so the map-anchored position survives one bad registration;
+            # a run of them means the map itself is wrong: start a fresh one
+            self._rejected_in_row += 1
+            if self._rejected_in_row >= self.cfg.reset_after_rejections:
+                self._icp, self._icp_pose_prev, self._rejected_in_row = None, None, 0
+                self.stats.map_resets += 1
             return self._degenerate(time, reason, n, ms, z)
+        self._icp.commit(proposal)
+        self._jitter_prev = jitter
+        self._rejected_in_row = 0
         self._ekf.update(z_map, z, travelled)
         self._ekf.clone()
         self._icp_travelled = travelled
@@ -488,7 +542,6 @@ class DepthOdometry:
 
     def _new_icp(self):
         from kiss_icp.config import KISSConfig
-        from kiss_icp.kiss_icp import KissICP
 
         c = self.cfg
         kc = KISSConfig()
@@ -503,7 +556,7 @@ class DepthOdometry:
         kc.registration.max_num_iterations = c.max_iterations
         kc.registration.convergence_criterion = c.convergence
         kc.registration.max_num_threads = c.threads
-        return KissICP(kc)
+        return _GatedKissICP(kc)
 
     def _degenerate(self, time: float, reason: str, n: int, ms: float | None = None, z=None) -> FrameResult:
         if reason == "dropped":
