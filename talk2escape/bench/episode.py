@@ -15,6 +15,7 @@ directory. It reports
   icp (kiss-icp registration + fusion), capture (the four-view sweeps' frames), agent_prompt (prompt
   views, prompt, the MLLM call, waypoint selection), dialogue (monitor, translator, oracle), recording
   (the run folder), runner (ground-truth sampling, fall checks), other (the untimed rest);
+  ``breakdown_cpu_s`` (CPU time per component) with ``cpu_breakdown`` only, as it costs a few per cent;
 * ``metrics``: the episode's metrics, so a speed-up that changes behaviour shows.
 """
 
@@ -62,7 +63,7 @@ def instrument(runner, timer: SectionTimer) -> None:
 
 
 def run_episode_bench(cfg: RunConfig, episode_id: str = DEFAULT_EPISODE, data: Path | None = None,
-                      out: Path | None = None, progress=None) -> dict:
+                      out: Path | None = None, progress=None, cpu_breakdown: bool = False) -> dict:
     from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
     from talk2escape.runner.episode import EpisodeRunner
 
@@ -70,7 +71,7 @@ def run_episode_bench(cfg: RunConfig, episode_id: str = DEFAULT_EPISODE, data: P
     ep = find_episode(episodes, episode_id)
     with tempfile.TemporaryDirectory(prefix="t2e-bench-episode-") as tmp:
         run_dir = Path(out) if out else Path(tmp) / "run"
-        timer = SectionTimer()
+        timer = SectionTimer(cpu=cpu_breakdown)
         t0 = time.perf_counter()
         runner = EpisodeRunner(cfg, ep, run_dir, progress=progress)
         setup_s = time.perf_counter() - t0
@@ -94,7 +95,7 @@ def run_episode_bench(cfg: RunConfig, episode_id: str = DEFAULT_EPISODE, data: P
         "real_time_factor_cpu": round(sim_s / cpu, 3) if cpu > 0 else None,
         "breakdown_s": breakdown,
         "breakdown_pct": {k: round(100.0 * v / wall, 1) for k, v in breakdown.items()} if wall > 0 else {},
-        "breakdown_cpu_s": timer.report(cpu, cpu=True),
+        **({"breakdown_cpu_s": timer.report(cpu, cpu=True)} if cpu_breakdown else {}),
         "calls": dict(sorted(timer.calls.items())),
         "odometry": None if odo is None else {
             "frames": odo.stats.frames, "fused": odo.stats.fused, "degenerate": odo.stats.degenerate,

@@ -18,10 +18,13 @@ from typing import Any, Callable
 
 
 class SectionTimer:
-    """Wall time (``perf_counter``) and CPU time of the whole process (``process_time``: on a shared
-    machine the CPU figures are the ones that do not depend on what else runs) per section."""
+    """Wall time (``perf_counter``) per section and, with ``cpu``, CPU time of the whole process
+    (``process_time``: on a shared machine the CPU figures are the ones that do not depend on what else
+    runs). ``process_time`` is a system call of ~3 us here, against ~0.1 us for ``perf_counter``; at
+    five sections per 500 Hz tick it slowed the timed episode by a few per cent, so it is opt-in."""
 
-    def __init__(self) -> None:
+    def __init__(self, cpu: bool = False) -> None:
+        self.cpu = cpu
         self.totals: dict[str, float] = {}
         self.cpu_totals: dict[str, float] = {}
         self.calls: dict[str, int] = {}
@@ -29,11 +32,12 @@ class SectionTimer:
         self._thread = threading.get_ident()
 
     def _enter(self, name: str) -> None:
-        self._stack.append([name, time.perf_counter(), time.process_time(), 0.0, 0.0])
+        self._stack.append([name, time.perf_counter(), time.process_time() if self.cpu else 0.0, 0.0, 0.0])
 
     def _exit(self) -> None:
         name, t0, c0, child, child_cpu = self._stack.pop()
-        elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+        elapsed = time.perf_counter() - t0
+        cpu = time.process_time() - c0 if self.cpu else 0.0
         self.totals[name] = self.totals.get(name, 0.0) + elapsed - child
         self.cpu_totals[name] = self.cpu_totals.get(name, 0.0) + cpu - child_cpu
         self.calls[name] = self.calls.get(name, 0) + 1

@@ -152,6 +152,8 @@ def episode(
     data: Optional[Path] = typer.Option(None, "--data", help="R2R-CE episodes file (default: the built-in dataset)."),
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
+    cpu_breakdown: bool = typer.Option(False, "--cpu-breakdown", help="Also CPU time per component (two process_time "
+                                       "calls per timed section: the episode runs a few per cent slower)."),
 ) -> None:
     """One fixed episode (field faults, kiss-icp on): real-time factor, wall time per component, metrics."""
     import sys
@@ -161,7 +163,7 @@ def episode(
     # the fixed episode: the README's rescue episode (mapgpt, geodesic oracle); --set overrides these
     cfg = build_config(config, [*EPISODE_BENCH_DEFAULTS, *(set_ or [])], **{"faults.preset": faults})
     try:
-        result = run_episode_bench(cfg, episode_id, data=data,
+        result = run_episode_bench(cfg, episode_id, data=data, cpu_breakdown=cpu_breakdown,
                                    progress=lambda m: print(f"[bench episode] {m}", file=sys.stderr, flush=True))
     except (KeyError, ValueError, FileNotFoundError) as exc:
         typer.echo(f"bench episode: {exc}", err=True)
