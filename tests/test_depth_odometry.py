@@ -247,12 +247,12 @@ def test_propose_then_commit_is_kiss_icps_register_frame(sim):
     """The split registration gives kiss-icp's own poses and map, frame for frame."""
     from kiss_icp.kiss_icp import KissICP
 
-    from talk2escape.perception.depth_odometry import _GatedKissICP
+    from talk2escape.perception.depth_odometry import gated_kiss_icp_class
 
     odo = DepthOdometry(OdometryConfig())
     clouds = [odo.cloud_from_frame(frame_at(sim, p, 0.1 * i)) for i, p in enumerate(scripted_path(1.0))]
     ref = KissICP(odo._new_icp().config)
-    gated = _GatedKissICP(ref.config)
+    gated = gated_kiss_icp_class()(ref.config)
     for cloud in clouds:
         ref.register_frame(cloud, np.zeros(len(cloud)))
         gated.commit(gated.propose(cloud))

@@ -36,6 +36,7 @@ pitch from the leg/IMU pose), the pose the dialogue monitor uses.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import time as _time
 from collections import deque
@@ -263,7 +264,9 @@ class _Proposal:
     map_points: np.ndarray  # the frame at the map's resolution, to add if the registration is accepted
 
 
-def _gated_kiss_icp_class():
+@functools.cache
+def gated_kiss_icp_class():
+    """The class, built once on first use: kiss-icp is imported only when a map is made."""
     from kiss_icp.kiss_icp import KissICP
 
     class GatedKissICP(KissICP):
@@ -289,16 +292,6 @@ def _gated_kiss_icp_class():
             self.last_pose = p.pose
 
     return GatedKissICP
-
-
-def _GatedKissICP(config):  # noqa: N802 - a class built on first use (kiss-icp is imported lazily)
-    global _GATED
-    if _GATED is None:
-        _GATED = _gated_kiss_icp_class()
-    return _GATED(config)
-
-
-_GATED = None
 
 
 # ---- the pipeline -----------------------------------------------------------------------------------
@@ -556,7 +549,7 @@ class DepthOdometry:
         kc.registration.max_num_iterations = c.max_iterations
         kc.registration.convergence_criterion = c.convergence
         kc.registration.max_num_threads = c.threads
-        return _GatedKissICP(kc)
+        return gated_kiss_icp_class()(kc)
 
     def _degenerate(self, time: float, reason: str, n: int, ms: float | None = None, z=None) -> FrameResult:
         if reason == "dropped":
