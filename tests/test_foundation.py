@@ -180,6 +180,23 @@ def test_depth_range_limits():
     robot.close()
 
 
+def test_depth_stream_equals_the_frames_depth_in_its_own_buffer():
+    """grab_depth draws into an offscreen buffer of its own size without multisampling; at the colour
+    resolution its depth is the frame's depth bit for bit, and at half the width it sees the same wall."""
+    robot = SimGo2(RunConfig(), world=MarkerWorld())
+    frame, depth = robot.grab_frame(), robot.grab_depth()
+    assert depth.depth.shape == frame.depth.shape
+    assert np.array_equal(depth.depth, frame.depth) and (frame.depth > 0).mean() > 0.5
+    robot.close()
+    half = SimGo2(RunConfig().with_overrides({"camera.depth_width": 160}), world=MarkerWorld())
+    small = half.grab_depth().depth
+    assert small.shape == (120, 160)
+    ok = (small > 0) & (frame.depth[::2, ::2] > 0)
+    assert ok.mean() > 0.5
+    assert np.median(np.abs(small - frame.depth[::2, ::2])[ok]) < 0.01
+    half.close()
+
+
 # ---- config and export ---------------------------------------------------------------------------
 def test_config_round_trip_and_clear_errors(tmp_path):
     cfg = RunConfig().with_overrides({"camera.width": 160, "servo.max_speed": 6.0})

@@ -9,6 +9,8 @@ legible at 320x240, which changes nothing about the coordinates since they are n
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Iterable, Mapping, Sequence
 
@@ -121,9 +123,23 @@ def decode_png(data: bytes) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
+# The same view is encoded up to three times a step (the recorder's file, the navigation prompt, the
+# translator's prompt), at ~15 ms a PNG here: the last few results are kept, keyed by the pixels' digest
+# (a digest of 230 kB costs ~0.2 ms), so each is drawn and compressed once. The bytes are the same ones.
+_RECENT_GRID_PNGS: "OrderedDict[tuple, bytes]" = OrderedDict()
+_RECENT_GRID_PNGS_MAX = 16
+
+
 def grid_view_png(rgb: np.ndarray, step: float = 0.1, scale: int | None = None) -> bytes:
     """The image the model gets for one view: grid drawn, PNG-encoded."""
-    return encode_png(draw_grid(rgb, step=step, scale=scale))
+    img = np.ascontiguousarray(rgb)
+    key = (hashlib.blake2b(img.data, digest_size=16).digest(), img.shape, img.dtype.str, step, scale)
+    png = _RECENT_GRID_PNGS.get(key)
+    if png is None:
+        png = _RECENT_GRID_PNGS[key] = encode_png(draw_grid(img, step=step, scale=scale))
+        if len(_RECENT_GRID_PNGS) > _RECENT_GRID_PNGS_MAX:
+            _RECENT_GRID_PNGS.popitem(last=False)
+    return png
 
 
 # ---- visible labels (segmentation as a stand-in for recognition) ---------------------------------

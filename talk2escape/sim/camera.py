@@ -3,8 +3,13 @@
 Two GPU passes per frame: a lit colour pass, then one flat ID-colour pass whose colour buffer gives
 the segmentation and whose depth buffer gives metric depth (read together, which is why depth
 costs no extra pass). Odometry needs depth alone: :meth:`RgbdRenderer.render_depth` draws one flat
-pass into a smaller corner of the same offscreen buffer and reads back only its depth. Depth is planar (along the optical axis) like a RealSense stream; returns
-outside [depth_min, depth_max] read 0, as the D435 reports "no data".
+pass and reads back only its depth. Depth is planar (along the optical axis) like a RealSense stream;
+returns outside [depth_min, depth_max] read 0, as the D435 reports "no data".
+
+Every pass draws into an offscreen buffer of exactly its own size. On llvmpipe a 320x240 viewport in
+the scene's 640x480 4x-multisampled buffer cost 2.4x (colour) to 2.7x (depth) the time of the same
+viewport filling a buffer of its own size, for bit-identical pixels, depth and labels (measured in a
+house scene, issue 12). The depth buffer has no multisampling: the depth read back is the same without it.
 """
 
 from __future__ import annotations
@@ -51,13 +56,10 @@ class RgbdRenderer:
         if self.cam_id < 0:
             raise ValueError(f"camera {camera!r} not in model")
         w, h = cfg.width, cfg.height
-        if w > model.vis.global_.offwidth or h > model.vis.global_.offheight:
-            raise ValueError(f"camera.width/height {w}x{h} exceed the offscreen buffer "
-                             f"{model.vis.global_.offwidth}x{model.vis.global_.offheight}")
         self._gl = _gl_context_class()(w, h)
         self._gl.make_current()
-        self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
+        self._ctx = self._offscreen_context(w, h, model.vis.quality.offsamples)  # colour and labels
+        self._depth_ctxs: dict[tuple[int, int], mujoco.MjrContext] = {}
         self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom + 100))
         self._opt = mujoco.MjvOption()
         self._opt.geomgroup[:] = 1  # every group visible, robot included (it is in the real image too)
@@ -73,9 +75,21 @@ class RgbdRenderer:
         robot_geoms = {g for g in range(model.ngeom) if model.geom_group[g] == ROBOT_GEOM_GROUP}
         self.labels = LabelMap.from_model(model, robot_geoms)
 
+    def _offscreen_context(self, width: int, height: int, samples: int) -> mujoco.MjrContext:
+        """An MjrContext whose offscreen buffer is ``width`` x ``height`` with ``samples`` (MjrContext
+        takes both from the model's visual options, which are restored afterwards)."""
+        vis = self.model.vis
+        saved = vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples
+        vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples = width, height, samples
+        try:
+            return mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        finally:
+            vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples = saved
+
     def render(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return (rgb uint8 HxWx3, depth float32 HxW metres, label ids int32 HxW)."""
         self._gl.make_current()
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
         mujoco.mjv_updateScene(self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
         flags = self._scene.flags
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.cfg.shadows
@@ -99,9 +113,11 @@ class RgbdRenderer:
 
         The camera's intrinsic frustum does not depend on the viewport, so a viewport of the same
         aspect ratio gives the same image at a lower resolution (intrinsics scale with the size)."""
-        if width > self.model.vis.global_.offwidth or height > self.model.vis.global_.offheight:
-            raise ValueError(f"depth resolution {width}x{height} exceeds the offscreen buffer")
         self._gl.make_current()
+        ctx = self._depth_ctxs.get((width, height))
+        if ctx is None:
+            ctx = self._depth_ctxs[(width, height)] = self._offscreen_context(width, height, 0)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
         mujoco.mjv_updateScene(self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
         flags = self._scene.flags
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
@@ -111,8 +127,8 @@ class RgbdRenderer:
         zbuf = self._depth_bufs.get((width, height))
         if zbuf is None:
             zbuf = self._depth_bufs[(width, height)] = np.empty((height, width), np.float32)
-        mujoco.mjr_render(rect, self._scene, self._ctx)
-        mujoco.mjr_readPixels(None, zbuf, rect, self._ctx)
+        mujoco.mjr_render(rect, self._scene, ctx)
+        mujoco.mjr_readPixels(None, zbuf, rect, ctx)
         return self._linear_depth(np.flipud(zbuf))
 
     def _linear_depth(self, zbuf: np.ndarray) -> np.ndarray:
@@ -144,6 +160,9 @@ class RgbdRenderer:
         return T
 
     def close(self) -> None:
+        for ctx in self._depth_ctxs.values():
+            ctx.free()
+        self._depth_ctxs.clear()
         if self._ctx is not None:
             self._ctx.free()
             self._ctx = None
