@@ -205,6 +205,18 @@ def test_worst_relative_objective_is_the_worst_scenario_against_the_base():
     assert objective_values(results, False) == pytest.approx(0.71)
 
 
+def test_target_guarded_objective_is_the_target_plus_the_losses_elsewhere():
+    from talk2escape.runner.tune import GUARD_PENALTY, objective_values
+
+    results = [{"scenario": "a", "score": 0.8}, {"scenario": "a", "score": 1.0}, {"scenario": "b", "score": 0.33},
+               {"scenario": "c", "score": 0.1}]
+    base = {"a": 1.0, "b": 0.3, "c": 0.2}
+    # target a: 0.9; b is 10 % worse than the base (+GUARD_PENALTY x 0.1); c's gain (0.5) earns nothing
+    assert objective_values(results, False, base, "target_guarded", "a") == pytest.approx(0.9 + GUARD_PENALTY * 0.1)
+    better = [{"scenario": "a", "score": 0.85}, {"scenario": "b", "score": 0.3}]
+    assert objective_values(better, False, base, "target_guarded", "a") == pytest.approx(0.85)
+
+
 def test_two_workers_share_one_study(tmp_path):
     space = "params:\n  locomotion.raibert_k: {low: 0.1, high: 0.2}\n"
     spec = StudySpec(space_yaml=space, scenarios=["tiny"], train_seeds=[0], heldout_seeds=[100], sampler="random")

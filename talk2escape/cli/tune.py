@@ -46,7 +46,9 @@ def tune(
     population: int = typer.Option(16, "--population", min=1, help="--backend mjx: trials per rollout."),
     objective: str = typer.Option("mean", "--objective", help="mean: mean score over scenarios and seeds | "
                                   "worst-relative: the worst training scenario's score relative to the base "
-                                  "configuration's (better everywhere, not on average)."),
+                                  "configuration's (better everywhere, not on average) | target-guarded: the first "
+                                  "scenario's score relative to the base, plus 10x every other scenario's excess over "
+                                  "the base (gain on the target, nothing else worse)."),
     start_from: Optional[list[Path]] = typer.Option(None, "--start-from", help="A run configuration (e.g. an earlier "
                                                     "study's best.yaml) whose values of the space's parameters are "
                                                     "tried right after the baseline; repeatable."),
@@ -86,12 +88,12 @@ def tune(
                 from mujoco import mjx  # noqa: F401
             except ImportError as exc:
                 raise TuneError(f"--backend mjx needs the 'mjx' extra (pip install '.[mjx]'): {exc}") from None
-        if objective not in ("mean", "worst-relative"):
-            raise TuneError(f"--objective {objective!r}: mean | worst-relative")
-        if objective == "worst-relative" and multi_objective:
-            raise TuneError("--objective worst-relative has one objective: drop --multi-objective")
-        if objective == "worst-relative" and backend == "mjx":
-            raise TuneError("--objective worst-relative: --backend cpu only (the MJX rollout scores one profile)")
+        if objective not in ("mean", "worst-relative", "target-guarded"):
+            raise TuneError(f"--objective {objective!r}: mean | worst-relative | target-guarded")
+        if objective != "mean" and multi_objective:
+            raise TuneError(f"--objective {objective} has one objective: drop --multi-objective")
+        if objective != "mean" and backend == "mjx":
+            raise TuneError(f"--objective {objective}: --backend cpu only (the MJX rollout scores one profile)")
         points = []
         for path in start_from or []:
             if not path.is_file():

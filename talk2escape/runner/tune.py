@@ -198,8 +198,11 @@ class StudySpec(BaseModel):
     start_points: list[dict[str, Any]] = Field(default_factory=list)
     # mean: the mean score over scenarios and seeds. worst_relative: the largest ratio, over the training
     # scenarios, of the trial's mean score to the base configuration's (< 1: better in every scenario), so
-    # a gain in one scenario cannot buy a loss in another (what "better without losing elsewhere" asks)
-    objective: Literal["mean", "worst_relative"] = "mean"
+    # a gain in one scenario cannot buy a loss in another (what "better without losing elsewhere" asks).
+    # target_guarded: the first scenario's ratio to the base configuration, plus GUARD_PENALTY times every
+    # other training scenario's excess over the base (ratio - 1 where > 1): the issue's rule as an
+    # objective (gain on the target, nothing else worse), where worst_relative also rewards gains elsewhere
+    objective: Literal["mean", "worst_relative", "target_guarded"] = "mean"
 
     def space(self) -> dict[str, ParamSpec]:
         return parse_space(yaml.safe_load(self.space_yaml), "tune.yaml space")
@@ -293,9 +296,23 @@ def worst_relative(results: list[dict], baseline: dict[str, float]) -> float:
     return max(m / max(baseline[n], 1e-9) for n, m in scenario_means(results).items())
 
 
-def objective_values(results: list[dict], multi: bool, baseline: dict[str, float] | None = None
-                     ) -> float | tuple[float, float]:
+GUARD_PENALTY = 10.0  # target_guarded: 1 % worse on a guarded scenario costs as much as 10 % on the target
+
+
+def target_guarded(results: list[dict], baseline: dict[str, float], target: str) -> float:
+    """``target``'s mean score / the baseline's, plus GUARD_PENALTY x the excess ratio of every other scenario
+    in ``results`` that is worse than the baseline (a trial that stopped early is judged on what ran)."""
+    means = scenario_means(results)
+    ratio = {n: m / max(baseline[n], 1e-9) for n, m in means.items()}
+    value = ratio.get(target, max(ratio.values()))
+    return value + GUARD_PENALTY * sum(max(0.0, r - 1.0) for n, r in ratio.items() if n != target)
+
+
+def objective_values(results: list[dict], multi: bool, baseline: dict[str, float] | None = None,
+                     objective: str = "worst_relative", target: str | None = None) -> float | tuple[float, float]:
     if baseline is not None:
+        if objective == "target_guarded":
+            return target_guarded(results, baseline, target or results[0]["scenario"])
         return worst_relative(results, baseline)
     score = float(np.mean([r["score"] for r in results]))
     if not multi:
@@ -316,7 +333,7 @@ class Objective:
     def baseline(self) -> dict[str, float] | None:
         """The base configuration's mean score per training scenario (worst_relative only; computed once
         per worker: the simulation is deterministic, so every worker gets the same numbers)."""
-        if self.spec.objective != "worst_relative":
+        if self.spec.objective not in ("worst_relative", "target_guarded"):
             return None
         if self._baseline is None:
             self._baseline = scenario_means(evaluate_config(self.base, self.spec.scenarios, self.spec.train_seeds,
@@ -340,12 +357,16 @@ class Objective:
         if fallen:
             trial.set_user_attr("fell_in", fallen[0])
             if not self.spec.multi_objective:  # the samplers learn from the value a pruned trial reported
-                trial.report(objective_values(results, False, baseline), len(results) - 1)
+                trial.report(self._value(results, baseline), len(results) - 1)
             raise optuna.TrialPruned(f"fell in {fallen[0]}")
         if baseline is not None:
             trial.set_user_attr("relative", {n: round(m / max(baseline[n], 1e-9), 5)
                                              for n, m in scenario_means(results).items()})
-        return objective_values(results, self.spec.multi_objective, baseline)
+        return self._value(results, baseline)
+
+    def _value(self, results: list[dict], baseline: dict[str, float] | None):
+        return objective_values(results, self.spec.multi_objective, baseline, self.spec.objective,
+                                self.spec.scenarios[0])
 
 
 FINISHED = ("COMPLETE", "PRUNED")

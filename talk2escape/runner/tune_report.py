@@ -192,6 +192,13 @@ def _trot_plot(out_dir: Path, scenario: str, seed: int) -> str | None:
     return "trot.png"
 
 
+_OBJECTIVE_TEXT = {
+    "worst_relative": "; objective: the worst training scenario relative to the base configuration",
+    "target_guarded": "; objective: the first training scenario relative to the base configuration, plus 10x "
+                      "every other training scenario's excess over the base",
+}
+
+
 def write_report(root: str | Path, scenarios: Sequence[str], workers: int = 1,
                  log: Callable[[str], None] = lambda m: None) -> dict:
     root = Path(root)
@@ -231,7 +238,7 @@ def _fmt_change(c: float | None) -> str:
 def _markdown(spec: StudySpec, summary: dict, table: list[dict], goal: dict, files: dict, best: list) -> str:
     lines = ["# t2e tune report", "",
              f"Training scenarios: {', '.join(spec.scenarios)}; training seeds {spec.train_seeds}; held-out seeds "
-             f"{spec.heldout_seeds}; sampler {spec.sampler}{', two objectives (tracking, energy per metre)' if spec.multi_objective else ''}{'; objective: the worst training scenario relative to the base configuration' if spec.objective == 'worst_relative' else ''}.",
+             f"{spec.heldout_seeds}; sampler {spec.sampler}{', two objectives (tracking, energy per metre)' if spec.multi_objective else ''}{_OBJECTIVE_TEXT.get(spec.objective, '')}.",
              f"Trials: {summary['trials']} ({summary['finished']} finished)"
              + (f", study wall time {summary['study_wall_s']:.0f} s." if "study_wall_s" in summary else "."), ""]
     if best:
