@@ -291,9 +291,14 @@ def scenario_means(results: list[dict]) -> dict[str, float]:
     return {n: float(np.mean([r["score"] for r in results if r["scenario"] == n])) for n in names}
 
 
+def relative_scores(results: list[dict], baseline: dict[str, float]) -> dict[str, float]:
+    """Each scenario in ``results``: its mean score / the baseline's mean score (< 1: better)."""
+    return {n: m / max(baseline[n], 1e-9) for n, m in scenario_means(results).items()}
+
+
 def worst_relative(results: list[dict], baseline: dict[str, float]) -> float:
     """max over the scenarios in ``results`` of mean score / the baseline's mean score."""
-    return max(m / max(baseline[n], 1e-9) for n, m in scenario_means(results).items())
+    return max(relative_scores(results, baseline).values())
 
 
 GUARD_PENALTY = 10.0  # target_guarded: 1 % worse on a guarded scenario costs as much as 10 % on the target
@@ -301,11 +306,10 @@ GUARD_PENALTY = 10.0  # target_guarded: 1 % worse on a guarded scenario costs as
 
 def target_guarded(results: list[dict], baseline: dict[str, float], target: str) -> float:
     """``target``'s mean score / the baseline's, plus GUARD_PENALTY x the excess ratio of every other scenario
-    in ``results`` that is worse than the baseline (a trial that stopped early is judged on what ran)."""
-    means = scenario_means(results)
-    ratio = {n: m / max(baseline[n], 1e-9) for n, m in means.items()}
-    value = ratio.get(target, max(ratio.values()))
-    return value + GUARD_PENALTY * sum(max(0.0, r - 1.0) for n, r in ratio.items() if n != target)
+    in ``results`` that is worse than the baseline (a trial that stopped early is judged on what ran; the
+    scenarios run target first)."""
+    ratio = relative_scores(results, baseline)
+    return ratio[target] + GUARD_PENALTY * sum(max(0.0, r - 1.0) for n, r in ratio.items() if n != target)
 
 
 def objective_values(results: list[dict], multi: bool, baseline: dict[str, float] | None = None,
@@ -360,8 +364,7 @@ class Objective:
                 trial.report(self._value(results, baseline), len(results) - 1)
             raise optuna.TrialPruned(f"fell in {fallen[0]}")
         if baseline is not None:
-            trial.set_user_attr("relative", {n: round(m / max(baseline[n], 1e-9), 5)
-                                             for n, m in scenario_means(results).items()})
+            trial.set_user_attr("relative", {n: round(r, 5) for n, r in relative_scores(results, baseline).items()})
         return self._value(results, baseline)
 
     def _value(self, results: list[dict], baseline: dict[str, float] | None):

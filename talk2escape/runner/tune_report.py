@@ -19,7 +19,7 @@ import numpy as np
 import yaml
 
 from talk2escape.config import RunConfig
-from talk2escape.runner.tune import StudyPaths, StudySpec, TuneError, best_trials, load_study
+from talk2escape.runner.tune import GUARD_PENALTY, StudyPaths, StudySpec, TuneError, best_trials, load_study
 
 TABLE_METRICS = ("vx_rmse", "vy_rmse", "wz_rmse", "peak_roll", "peak_pitch", "energy_per_m", "slip_m", "mpc_ms")
 GOAL_IMPROVEMENT, GOAL_WORSE = 0.20, 0.05
@@ -194,8 +194,8 @@ def _trot_plot(out_dir: Path, scenario: str, seed: int) -> str | None:
 
 _OBJECTIVE_TEXT = {
     "worst_relative": "; objective: the worst training scenario relative to the base configuration",
-    "target_guarded": "; objective: the first training scenario relative to the base configuration, plus 10x "
-                      "every other training scenario's excess over the base",
+    "target_guarded": f"; objective: the first training scenario relative to the base configuration, plus "
+                      f"{GUARD_PENALTY:g}x every other training scenario's excess over the base",
 }
 
 

@@ -59,7 +59,8 @@ class RgbdRenderer:
         self._gl = _gl_context_class()(w, h)
         self._gl.make_current()
         self._ctx = self._offscreen_context(w, h, model.vis.quality.offsamples)  # colour and labels
-        self._depth_ctxs: dict[tuple[int, int], mujoco.MjrContext] = {}
+        # per depth size: its own offscreen context and the array its depth is read into
+        self._depth_targets: dict[tuple[int, int], tuple[mujoco.MjrContext, np.ndarray]] = {}
         self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom + 100))
         self._opt = mujoco.MjvOption()
         self._opt.geomgroup[:] = 1  # every group visible, robot included (it is in the real image too)
@@ -71,7 +72,6 @@ class RgbdRenderer:
         self._rgb = np.empty((h, w, 3), np.uint8)
         self._ids = np.empty((h, w, 3), np.uint8)
         self._zbuf = np.empty((h, w), np.float32)
-        self._depth_bufs: dict[tuple[int, int], np.ndarray] = {}
         robot_geoms = {g for g in range(model.ngeom) if model.geom_group[g] == ROBOT_GEOM_GROUP}
         self.labels = LabelMap.from_model(model, robot_geoms)
 
@@ -114,9 +114,11 @@ class RgbdRenderer:
         The camera's intrinsic frustum does not depend on the viewport, so a viewport of the same
         aspect ratio gives the same image at a lower resolution (intrinsics scale with the size)."""
         self._gl.make_current()
-        ctx = self._depth_ctxs.get((width, height))
-        if ctx is None:
-            ctx = self._depth_ctxs[(width, height)] = self._offscreen_context(width, height, 0)
+        target = self._depth_targets.get((width, height))
+        if target is None:
+            target = self._depth_targets[(width, height)] = (self._offscreen_context(width, height, 0),
+                                                             np.empty((height, width), np.float32))
+        ctx, zbuf = target
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
         mujoco.mjv_updateScene(self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
         flags = self._scene.flags
@@ -124,9 +126,6 @@ class RgbdRenderer:
         flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True  # flat colours: the cheapest fragment work
         flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
         rect = mujoco.MjrRect(0, 0, width, height)
-        zbuf = self._depth_bufs.get((width, height))
-        if zbuf is None:
-            zbuf = self._depth_bufs[(width, height)] = np.empty((height, width), np.float32)
         mujoco.mjr_render(rect, self._scene, ctx)
         mujoco.mjr_readPixels(None, zbuf, rect, ctx)
         return self._linear_depth(np.flipud(zbuf))
@@ -160,9 +159,9 @@ class RgbdRenderer:
         return T
 
     def close(self) -> None:
-        for ctx in self._depth_ctxs.values():
+        for ctx, _ in self._depth_targets.values():
             ctx.free()
-        self._depth_ctxs.clear()
+        self._depth_targets.clear()
         if self._ctx is not None:
             self._ctx.free()
             self._ctx = None
