@@ -146,3 +146,49 @@ def test_navgpt_still_acts_on_a_hint_three_steps_later(end_turn_deg):
         walk(answer, 1.6)
     assert max(errors) < 25.0, errors
     assert math.hypot(goal[0] - x, goal[1] - y) < 3.0  # it got there (within the success radius)
+
+
+@pytest.mark.parametrize("agent", ["navgpt", "mapgpt"])
+def test_the_goal_object_filling_a_side_view_is_reached(agent):
+    """Right beside the goal object (too close to turn and walk up to it), the stand-in stops instead of
+    asking, step after step, for a point a few centimetres away."""
+    instruction = "Walk past the bed. Stop next to the plant in the terracotta pot."
+    beside = label("plant", 0.5, 0.5, 0.2, 0.8, 35)
+    views = [wall_view(0), open_view(90), open_view(180), PromptView(270, PNG, (beside,))]
+    map_text = format_topological_map([(0, 0.0, 0.0)], (), 0, None, 0.0) if agent == "mapgpt" else None
+    answer = ask(agent, OfflineMllm(), instruction, [], DialogueHistory(), views, 0, map_text)
+    assert answer.get("stop") is True, answer
+
+
+def test_walking_up_to_the_goal_object_without_getting_closer_ends_in_a_stop():
+    """The goal object in sight at the side, walked toward step after step (the robot gets no closer):
+    after ``approach_patience`` approaches the stand-in calls it here, never a loop to the step limit."""
+    instruction = "Walk past the bed. Stop beside the white lamp."
+    lamp = label("lamp", 0.3, 0.5, 0.25, 0.35, 7)
+    views = [wall_view(0), open_view(90), open_view(180), open_view(270, lamp)]
+    mllm, history, answers = OfflineMllm(), [], []
+    for step in range(8):
+        answers.append(ask("navgpt", mllm, instruction, history, DialogueHistory(), views, step))
+        if answers[-1].get("stop"):
+            break
+        history.append(describe_action(NavAnswer(**answers[-1]), 0.2, "Reached it."))
+    assert answers[-1].get("stop") is True
+    assert len(answers) == mllm.approach_patience + 1
+
+
+def test_a_landmark_to_pass_still_ahead_means_the_goal_object_is_farther():
+    """'Walk straight toward the black table, passing the red sofa on your left': a table right in front
+    while the sofa is still small and ahead is the wrong table; the stand-in walks on, keeping the sofa on
+    its left, and stops at a table once the sofa is beside it."""
+    instruction = "Walk straight toward the black table, passing the red sofa on your left. Stop in front of the black table."
+    near_table = label("table", 0.5, 0.55, 0.35, 0.65, 22)
+    sofa_far = label("sofa", 0.3, 0.45, 0.25, 0.35, 3)
+    views = [open_view(0, near_table, sofa_far), open_view(90), open_view(180), open_view(270)]
+    mllm = OfflineMllm()
+    answer = ask("navgpt", mllm, instruction, [], DialogueHistory(), views, 0)
+    assert not answer.get("stop")
+    assert answer["view"] == 0 and answer["u"] > 0.35, answer  # to the right of the sofa: it stays on my left
+    history = [describe_action(NavAnswer(**answer), 2.0, "Reached it.")]
+    sofa_beside = label("sofa", 0.4, 0.5, 0.1, 0.7, 30)
+    views = [open_view(0, near_table), open_view(90, sofa_beside), open_view(180), open_view(270)]
+    assert ask("navgpt", mllm, instruction, history, DialogueHistory(), views, 1).get("stop") is True

@@ -83,6 +83,7 @@ class Sentence:
     side: str | None  # left / right / around / straight
     is_goal: bool
     kind: str  # leave | hall | side_door | into | toward | goal
+    passing_side: str | None = None  # "passing the X on your left": the side X stays on as I pass it
 
 
 @dataclass
@@ -118,6 +119,10 @@ class _Memory:
     rejected: list[tuple[float, float]] = field(default_factory=list)
     wrong_room: bool = False  # inside a room the hint says is not the goal's: leave it
     hall_dir: float | None = None  # heading (own frame) to keep along the hallway after a wrong room
+    # the last stretch: what it passes, and how long I have been walking up to the goal object
+    passed: set[str] = field(default_factory=set)  # landmarks of the last stretch I have gone past
+    passing_steps: int = 0  # steps spent walking past a landmark the route passes before its end
+    goal_approaches: int = 0  # consecutive steps walking toward the goal object
 
 
 def _norm(word: str) -> str:
@@ -145,6 +150,8 @@ def parse_plan(instruction: str) -> list[Sentence]:
         passed = re.split(r"\band (?:stop|walk|go|turn)\b", passed)[0]
         landmarks = [o for o in _objects(main) if o != "door"]
         passing = [o for o in _objects(passed) if o not in landmarks]
+        m_side = re.search(r"on your (left|right)", passed)
+        passing_side = m_side.group(1) if m_side else None
         side = None
         m = re.search(r"door on your (left|right)", low) or re.search(r"turn (left|right|around)", low)
         if m:
@@ -164,7 +171,7 @@ def parse_plan(instruction: str) -> list[Sentence]:
             kind = "into"
         else:
             kind = "toward"
-        plan.append(Sentence(s, landmarks, passing, side, is_goal, kind))
+        plan.append(Sentence(s, landmarks, passing, side, is_goal, kind, passing_side))
     return plan
 
 
@@ -251,10 +258,15 @@ class OfflineMllm:
     """Deterministic stand-in for an MLLM (backend ``offline``). One instance per episode."""
 
     name = "offline"
-    model = "offline-rules-v2"
+    model = "offline-rules-v3"
 
     def __init__(self, stop_percent: float = 12.0, approach_percent: float = 6.0, phase_patience: int = 3,
-                 far_goal_m: float = 2.6, pursue_patience: int = 3):
+                 far_goal_m: float = 2.6, pursue_patience: int = 3, beside_percent: float = 20.0,
+                 passed_percent: float = 8.0, passing_patience: int = 3, approach_patience: int = 3):
+        self.beside_percent = beside_percent  # the goal object this large in a side or back view: beside me
+        self.passed_percent = passed_percent  # a passed-by landmark ahead, smaller than this: not passed yet
+        self.passing_patience = passing_patience  # steps to spend walking past such a landmark
+        self.approach_patience = approach_patience  # approaches of a goal object in sight before I call it here
         self.pursue_patience = pursue_patience  # steps after a hint that still head for the hinted place
         self.stop_percent = stop_percent
         self.approach_percent = approach_percent
@@ -332,6 +344,7 @@ class OfflineMllm:
 
     # ---- policy --------------------------------------------------------------------------------
     def _decide(self, mem: _Memory, views: dict[int, list[Seen]], hint) -> dict:
+        approaches, mem.goal_approaches = mem.goal_approaches, 0  # consecutive: any other step resets it
         goal = next((s for s in mem.plan if s.is_goal), mem.plan[-1] if mem.plan else None)
         goal_label = goal.landmarks[-1] if goal and goal.landmarks else (goal.passing[-1] if goal and goal.passing else None)
 
@@ -382,15 +395,27 @@ class OfflineMllm:
         seen_goal = self._best(views, goal_label, exclude=self._rejected_views(mem, views, goal_label))
         if goal_label and seen_goal and route_done and not mem.wrong_room:
             heading, s = seen_goal
+            guide_agrees = far is None or far <= self.far_goal_m
+            # a landmark the last stretch passes is still ahead, farther than the object: this is not
+            # the object the instruction ends at (the route has not passed it yet); walk on past it
+            ahead = self._unpassed(mem, views, sentence) if far is None else None
+            if ahead is not None:
+                return ahead
             near = heading == 0 and (s.percent >= self.stop_percent or (mem.approached == goal_label and s.percent >= 4))
-            if near and (far is None or far <= self.far_goal_m):
-                return {"reasoning": f"The {goal_label} is right in front of me; the instruction ends here.", "stop": True}
+            # right beside or behind me (too close to turn and walk up to), or walked up to for several
+            # steps and still in sight: as close as I get
+            beside = heading != 0 and s.percent >= self.beside_percent
+            reached = approaches >= self.approach_patience and s.percent >= self.approach_percent
+            if (near or beside or reached) and guide_agrees:
+                where = "right in front of me" if near else ("right beside me" if beside else "here, as close as I get")
+                return {"reasoning": f"The {goal_label} is {where}; the instruction ends here.", "stop": True}
             if near:
                 # the guide said the goal is farther: a look-alike room; go back out and on
                 mem.rejected.append(self._ahead(mem, 0.0, 1.0))
                 mem.wrong_room = True
             else:
                 mem.phase = len(mem.plan) - 1
+                mem.goal_approaches = approaches + 1
                 return self._go_to(mem, seen_goal, goal_label, f"I can see the {goal_label} where the instruction ends.")
 
         if mem.wrong_room:
@@ -437,6 +462,36 @@ class OfflineMllm:
         if mem.steps_in_phase > self.phase_patience and not sentence.is_goal:
             self._advance(mem)
         return self._explore(mem, sentence, views)
+
+    def _unpassed(self, mem: _Memory, views, sentence: Sentence) -> dict | None:
+        """Walk past a landmark the last stretch passes ("..., passing the red sofa on your left") while it
+        is still ahead and small (far); once it is close, out of the front view, or after
+        ``passing_patience`` steps, it counts as passed."""
+        if mem.passing_steps >= self.passing_patience:
+            return None
+        for s_ in mem.plan[mem.phase:]:
+            if s_.kind not in ("toward", "goal"):
+                continue
+            for label in s_.passing:
+                if label in mem.passed:
+                    continue
+                front = next((s for s in views.get(0, []) if _norm(s.name) == label), None)
+                if front is None or front.percent >= self.passed_percent:
+                    mem.passed.add(label)  # beside me or behind me by now
+                    continue
+                mem.passing_steps += 1
+                mem.approached = None
+                # keep it on the side the instruction says: aim just past its other edge
+                if s_.passing_side == "left":
+                    u = min(0.95, front.u_hi + 0.08)
+                elif s_.passing_side == "right":
+                    u = max(0.05, front.u_lo - 0.08)
+                else:
+                    u = front.u
+                v = min(0.97, front.v + 0.25 * (1.0 - front.v) + 0.05)
+                return {"reasoning": f"The {label} I am to pass is still ahead; walking on past it "
+                                     f"('{s_.text}').", "view": 0, "u": round(u, 3), "v": round(v, 3)}
+        return None
 
     # ---- the guide's goal: a direction to a place, not a path -------------------------------------
     def _toward_goal(self, mem: _Memory, views, why: str) -> dict:
