@@ -10,6 +10,7 @@ import typer
 import yaml
 
 from talk2escape.cli.common import ConfigOpt, SetOpt, build_config, print_json
+from talk2escape.runner.tune import GUARD_PENALTY
 
 app = typer.Typer(invoke_without_command=True, no_args_is_help=False,
                   help="Tune locomotion.* / tracker.* fields with Optuna against scored scenarios.")
@@ -47,8 +48,8 @@ def tune(
     objective: str = typer.Option("mean", "--objective", help="mean: mean score over scenarios and seeds | "
                                   "worst-relative: the worst training scenario's score relative to the base "
                                   "configuration's (better everywhere, not on average) | target-guarded: the first "
-                                  "scenario's score relative to the base, plus 10x every other scenario's excess over "
-                                  "the base (gain on the target, nothing else worse)."),
+                                  f"scenario's score relative to the base, plus {GUARD_PENALTY:g}x every other scenario's "
+                                  "excess over the base (gain on the target, nothing else worse)."),
     start_from: Optional[list[Path]] = typer.Option(None, "--start-from", help="A run configuration (e.g. an earlier "
                                                     "study's best.yaml) whose values of the space's parameters are "
                                                     "tried right after the baseline; repeatable."),
