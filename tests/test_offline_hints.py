@@ -192,3 +192,20 @@ def test_a_landmark_to_pass_still_ahead_means_the_goal_object_is_farther():
     sofa_beside = label("sofa", 0.4, 0.5, 0.1, 0.7, 30)
     views = [open_view(0, near_table), open_view(90, sofa_beside), open_view(180), open_view(270)]
     assert ask("navgpt", mllm, instruction, history, DialogueHistory(), views, 1).get("stop") is True
+
+
+def test_a_thin_goal_object_walked_up_to_without_progress_ends_in_a_stop():
+    """A lamp stays a few per cent of the view however close; walked toward, step after step, with the walk
+    stopped short each time (the safety stop in front of it): after ``approach_patience`` approaches the
+    stand-in stops there."""
+    instruction = "Walk past the bed. Stop beside the white lamp."
+    lamp = label("lamp", 0.5, 0.45, 0.48, 0.52, 2)
+    views = [open_view(0, lamp), open_view(90), open_view(180), open_view(270)]
+    mllm, history, answers = OfflineMllm(), [], []
+    for step in range(8):
+        answers.append(ask("navgpt", mllm, instruction, history, DialogueHistory(), views, step))
+        if answers[-1].get("stop"):
+            break
+        history.append(describe_action(NavAnswer(**answers[-1]), 0.3, "Stopped short: obstacle ahead."))
+    assert answers[-1].get("stop") is True
+    assert len(answers) == mllm.approach_patience + 1

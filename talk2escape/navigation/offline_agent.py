@@ -258,7 +258,7 @@ class OfflineMllm:
     """Deterministic stand-in for an MLLM (backend ``offline``). One instance per episode."""
 
     name = "offline"
-    model = "offline-rules-v3"
+    model = "offline-rules-v4"
 
     def __init__(self, stop_percent: float = 12.0, approach_percent: float = 6.0, phase_patience: int = 3,
                  far_goal_m: float = 2.6, pursue_patience: int = 3, beside_percent: float = 20.0,
@@ -398,14 +398,16 @@ class OfflineMllm:
             guide_agrees = far is None or far <= self.far_goal_m
             # a landmark the last stretch passes is still ahead, farther than the object: this is not
             # the object the instruction ends at (the route has not passed it yet); walk on past it
-            ahead = self._unpassed(mem, views, sentence) if far is None else None
+            ahead = self._unpassed(mem, views, sentence) if mem.goal_est is None else None  # no hint yet
             if ahead is not None:
                 return ahead
             near = heading == 0 and (s.percent >= self.stop_percent or (mem.approached == goal_label and s.percent >= 4))
             # right beside or behind me (too close to turn and walk up to), or walked up to for several
             # steps and still in sight: as close as I get
             beside = heading != 0 and s.percent >= self.beside_percent
-            reached = approaches >= self.approach_patience and s.percent >= self.approach_percent
+            # (a thin object -- a lamp -- stays small however close: then the walk that got nowhere says it)
+            no_progress = self._last_move is not None and self._last_move[1] < 0.5
+            reached = approaches >= self.approach_patience and (s.percent >= self.approach_percent or no_progress)
             if (near or beside or reached) and guide_agrees:
                 where = "right in front of me" if near else ("right beside me" if beside else "here, as close as I get")
                 return {"reasoning": f"The {goal_label} is {where}; the instruction ends here.", "stop": True}
