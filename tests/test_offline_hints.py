@@ -148,6 +148,18 @@ def test_navgpt_still_acts_on_a_hint_three_steps_later(end_turn_deg):
     assert math.hypot(goal[0] - x, goal[1] - y) < 3.0  # it got there (within the success radius)
 
 
+def walk_until_stop(mllm, instruction, views, travelled, outcome, steps=8):
+    """The NavGPT-style stand-in asked step after step with the same views, each walk ``travelled`` metres
+    long; its answers up to the first stop."""
+    history, answers = [], []
+    for step in range(steps):
+        answers.append(ask("navgpt", mllm, instruction, history, DialogueHistory(), views, step))
+        if answers[-1].get("stop"):
+            break
+        history.append(describe_action(NavAnswer(**answers[-1]), travelled, outcome))
+    return answers
+
+
 @pytest.mark.parametrize("agent", ["navgpt", "mapgpt"])
 def test_the_goal_object_filling_a_side_view_is_reached(agent):
     """Right beside the goal object (too close to turn and walk up to it), the stand-in stops instead of
@@ -166,12 +178,8 @@ def test_walking_up_to_the_goal_object_without_getting_closer_ends_in_a_stop():
     instruction = "Walk past the bed. Stop beside the white lamp."
     lamp = label("lamp", 0.3, 0.5, 0.25, 0.35, 7)
     views = [wall_view(0), open_view(90), open_view(180), open_view(270, lamp)]
-    mllm, history, answers = OfflineMllm(), [], []
-    for step in range(8):
-        answers.append(ask("navgpt", mllm, instruction, history, DialogueHistory(), views, step))
-        if answers[-1].get("stop"):
-            break
-        history.append(describe_action(NavAnswer(**answers[-1]), 0.2, "Reached it."))
+    mllm = OfflineMllm()
+    answers = walk_until_stop(mllm, instruction, views, 0.2, "Reached it.")
     assert answers[-1].get("stop") is True
     assert len(answers) == mllm.approach_patience + 1
 
@@ -201,11 +209,7 @@ def test_a_thin_goal_object_walked_up_to_without_progress_ends_in_a_stop():
     instruction = "Walk past the bed. Stop beside the white lamp."
     lamp = label("lamp", 0.5, 0.45, 0.48, 0.52, 2)
     views = [open_view(0, lamp), open_view(90), open_view(180), open_view(270)]
-    mllm, history, answers = OfflineMllm(), [], []
-    for step in range(8):
-        answers.append(ask("navgpt", mllm, instruction, history, DialogueHistory(), views, step))
-        if answers[-1].get("stop"):
-            break
-        history.append(describe_action(NavAnswer(**answers[-1]), 0.3, "Stopped short: obstacle ahead."))
+    mllm = OfflineMllm()
+    answers = walk_until_stop(mllm, instruction, views, 0.3, "Stopped short: obstacle ahead.")
     assert answers[-1].get("stop") is True
     assert len(answers) == mllm.approach_patience + 1

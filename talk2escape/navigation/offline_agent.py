@@ -226,6 +226,11 @@ def last_move(history: list[str]) -> tuple[int, float] | None:
     return None
 
 
+def _floor_before(s: Seen) -> float:
+    """Image row (normalised) of the floor just in front of an object's bottom edge: where to walk to it."""
+    return min(0.97, s.v + 0.25 * (1.0 - s.v) + 0.05)
+
+
 def v_for_distance(d: float) -> float:
     """Image row (normalised) where the floor at distance d appears in a level camera."""
     below = math.atan2(CAMERA_HEIGHT, max(d, 0.5))
@@ -398,7 +403,7 @@ class OfflineMllm:
             guide_agrees = far is None or far <= self.far_goal_m
             # a landmark the last stretch passes is still ahead, farther than the object: this is not
             # the object the instruction ends at (the route has not passed it yet); walk on past it
-            ahead = self._unpassed(mem, views, sentence) if mem.goal_est is None else None  # no hint yet
+            ahead = self._unpassed(mem, views) if mem.goal_est is None else None  # no hint yet
             if ahead is not None:
                 return ahead
             near = heading == 0 and (s.percent >= self.stop_percent or (mem.approached == goal_label and s.percent >= 4))
@@ -465,7 +470,7 @@ class OfflineMllm:
             self._advance(mem)
         return self._explore(mem, sentence, views)
 
-    def _unpassed(self, mem: _Memory, views, sentence: Sentence) -> dict | None:
+    def _unpassed(self, mem: _Memory, views) -> dict | None:
         """Walk past a landmark the last stretch passes ("..., passing the red sofa on your left") while it
         is still ahead and small (far); once it is close, out of the front view, or after
         ``passing_patience`` steps, it counts as passed."""
@@ -490,9 +495,8 @@ class OfflineMllm:
                     u = max(0.05, front.u_lo - 0.08)
                 else:
                     u = front.u
-                v = min(0.97, front.v + 0.25 * (1.0 - front.v) + 0.05)
                 return {"reasoning": f"The {label} I am to pass is still ahead; walking on past it "
-                                     f"('{s_.text}').", "view": 0, "u": round(u, 3), "v": round(v, 3)}
+                                     f"('{s_.text}').", "view": 0, "u": round(u, 3), "v": round(_floor_before(front), 3)}
         return None
 
     # ---- the guide's goal: a direction to a place, not a path -------------------------------------
@@ -811,9 +815,7 @@ class OfflineMllm:
     def _go_to(self, mem: _Memory, seen: tuple[int, Seen], label: str, why: str) -> dict:
         heading, s = seen
         mem.approached = label
-        # aim at the floor just in front of the object's bottom edge
-        v = min(0.97, s.v + 0.25 * (1.0 - s.v) + 0.05)
-        return {"reasoning": why, "view": heading, "u": round(s.u, 3), "v": round(v, 3)}
+        return {"reasoning": why, "view": heading, "u": round(s.u, 3), "v": round(_floor_before(s), 3)}
 
     @staticmethod
     def _best(views: dict[int, list[Seen]], label: str | None, exclude: set[int] = frozenset()) -> tuple[int, Seen] | None:
