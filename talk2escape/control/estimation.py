@@ -19,19 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from talk2escape.control.kinematics import GRAVITY, LegState, _quat_wxyz_to_mat, einsum
+from talk2escape.control.kernels import kalman_step
+from talk2escape.control.kinematics import GRAVITY, LegState, _quat_wxyz_to_mat
 from talk2escape.robot import go2
 from talk2escape.robot.interface import LowState
-
-
-try:  # np.linalg.solve's own gufunc: the wrapper's checks and errstate cost more than a 12x12 solve
-    from numpy.linalg import _umath_linalg
-
-    def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        # S = H P H^T + R with R > 0 on its diagonal is positive definite, never singular
-        return _umath_linalg.solve(a, b, signature="dd->d")
-except ImportError:  # pragma: no cover - another numpy layout
-    _solve = np.linalg.solve
 
 
 @dataclass
@@ -113,20 +104,13 @@ class KalmanEstimator:
         self.ground_z = ground_z
         self.estimate: BaseEstimate | None = None
         self.vel_prior = np.zeros(3)
-        self._diag6 = np.diag_indices(6)
-        self._diag12 = np.diag_indices(12)
-        self.At = A.T.copy()
         self._imu_pos_f = tuple(float(v) for v in self.imu_pos)
-        self._bits = np.array([1, 2, 4, 8])
-        self._slip_bits = np.array([16, 32, 64, 128])
-        self._axis_block = np.array([0, 0, 1])  # x and y use covariance block 0, z block 1
         self._y = np.zeros((3, 12))
         self._y[:, 8:12] = ground_z
-        self._n = 0
         self.freeze_tol = freeze_tol
-        self._code, self._same, self._frozen = -1, 0, False
-        self._Kt = np.zeros((2, 12, 6))
-        self._Kt_axes = self._Kt[self._axis_block]
+        # [contact/slip code, ticks with it, gain frozen, covariance steps] (see kernels.kalman_step)
+        self._status = np.array([-1, 0, 0, 0], np.int64)
+        self._Kt = np.zeros((2, 12, 6))  # the gain S^-1 H P of each covariance block
         # process and measurement noise for each of the 256 (contact, slipping) patterns: bits 0-3 say
         # which feet are in contact, bits 4-7 which of those slip. A slipping stance foot is no longer a
         # fixed point: its zero-velocity measurement gets slip_noise and the foot may move (swing noise
@@ -154,7 +138,7 @@ class KalmanEstimator:
         self.x[:, 0] = pos
         self.P = np.tile(np.eye(6) * 0.01, (2, 1, 1))
         self.initialized = False
-        self._code, self._same, self._frozen = -1, 0, False
+        self._status[:3] = (-1, 0, 0)
 
     @property
     def pos(self) -> np.ndarray:
@@ -166,73 +150,24 @@ class KalmanEstimator:
 
     def update(self, state: LowState, legs: LegState, contact: np.ndarray | None = None) -> BaseEstimate:
         """One filter step; ``contact`` (4,) bool overrides the measured foot contacts (e.g. AND-ed with the plan)."""
-        R = _quat_wxyz_to_mat(state.imu_quat)
-        w = np.asarray(state.imu_gyro, float)
         contact = np.asarray(state.foot_contact if contact is None else contact, bool)
-        feet_rel = legs.foot_pos @ R.T  # (4, 3): R r_i
-        self.feet_rel = feet_rel  # the controller reuses it this tick
-        if not self.initialized:
-            # start over the feet: height from the lowest foot, horizontal position kept
-            self.x[2, 0] = self.ground_z - float(np.min(feet_rel[:, 2]))
-            self.x[:, 1] = 0.0
-            self.x[:, 2:] = self.x[:, 0:1] + feet_rel.T
-            self.initialized = True
-        # ---- predict with the IMU specific force (rotated to the world, gravity added back) -------------
-        # the IMU sits off the base origin: remove the centripetal term w x (w x r_imu)
-        w0, w1, w2 = w.tolist()
-        r0, r1, r2 = self._imu_pos_f
-        c0, c1, c2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
-        acc = R @ (state.imu_accel - np.array([w1 * c2 - w2 * c1, w2 * c0 - w0 * c2, w0 * c1 - w1 * c0]))
-        acc[2] -= GRAVITY
-        x = self.x @ self.At + acc[:, None] * self.b
-        # ---- measurements (per axis): R r_i, R (J dq + w x r_i), ground height ---------------------------
-        fp = legs.foot_pos
-        Wt = np.array([[0.0, w2, -w1], [-w2, 0.0, w0], [w1, -w0, 0.0]])  # r @ Wt = w x r
-        y = self._y
-        y[:, 0:8] = (np.concatenate([fp, legs.foot_vel + fp @ Wt]) @ R.T).T
-        # slip gate: a stance foot moving faster than slip_gate over the ground, judged with the
-        # IMU-propagated base velocity (not yet pulled toward the feet), is slipping
-        self.vel_prior = x[:, 1].copy()
-        self.foot_vel_world = y[:, 4:8].T + self.vel_prior
-        contact_l = contact.tolist()
+        R, feet_rel = np.empty((3, 3)), np.empty((4, 3))
+        self.vel_prior, self.foot_vel_world = np.empty(3), np.empty((4, 3))
         if self.slip_gate > 0.0:
-            fv = self.foot_vel_world
-            gate2 = self.slip_gate ** 2
-            fast = [a * a + b * b > gate2 for a, b, _ in fv.tolist()]
-            slipping = [cf and f for cf, f in zip(contact_l, fast)]
-            self.slipping = np.array(slipping)
+            self.slipping = np.zeros(4, bool)
         else:
-            slipping = np.asarray(self.slipping, bool).tolist()
-        # x and y share one covariance (identical models and noises); z has the ground-height rows too
-        code = sum(1 << i for i in range(4) if contact_l[i]) + \
-            sum(16 << i for i in range(4) if slipping[i])  # -> precomputed noise tables
-        if code != self._code:
-            self._code, self._same, self._frozen = code, 0, False
-        self._same += 1
-        if not self._frozen:
-            P = self.A @ self.P @ self.At  # (2, 6, 6): [x/y, z]
-            P.reshape(2, 36)[:, ::7] += self._q_tab[code]
-            HP = self.H @ P  # (2, 12, 6)
-            S = HP @ self.Ht  # (2, 12, 12)
-            S.reshape(2, 144)[:, ::13] += self._r_tab[code]
-            Kt = _solve(S, HP)  # (2, 12, 6) = S^-1 H P
-            P -= HP.transpose(0, 2, 1) @ Kt
-            self._n += 1
-            if self._n % 64 == 0:
-                P = 0.5 * (P + P.transpose(0, 2, 1))
-            self.P = P
-            # Steady state: with the contact pattern unchanged the gain converges (the unobservable
-            # common translation of base and feet only grows P along a direction H does not see);
-            # once it has stopped changing, reuse it until the pattern changes.
-            if self.freeze_tol > 0.0 and self._same >= 8 and np.abs(Kt - self._Kt).max() < self.freeze_tol:
-                self._frozen = True
-            self._Kt = Kt
-            self._Kt_axes = Kt[self._axis_block]  # (3, 12, 6): the gain of each axis
-        innov = y - x @ self.Ht  # (3, 12)
-        x += einsum("ai,aij->aj", innov, self._Kt_axes)
-        self.x = x
-        self.estimate = BaseEstimate(pos=x[:, 0].copy(), vel=x[:, 1].copy(), R=R, omega_body=w.copy(),
-                                     rpy=rpy_from_R(R))
+            self.slipping = np.array(self.slipping, bool)
+        # the predict / measure / gain / update arithmetic is one compiled call (control/kernels.py)
+        kalman_step(np.asarray(state.imu_quat, float), np.asarray(state.imu_gyro, float),
+                    np.asarray(state.imu_accel, float), contact, legs.foot_pos, legs.foot_vel, self.imu_pos,
+                    GRAVITY, self.ground_z, self.slip_gate, not self.initialized, self.A, self.b, self.H,
+                    self._q_tab, self._r_tab, self.x, self.P, self._Kt, self._y, self.slipping, R, feet_rel,
+                    self.vel_prior, self.foot_vel_world, self._status, self.freeze_tol)
+        self.initialized = True
+        self.feet_rel = feet_rel  # the controller reuses it this tick
+        x = self.x
+        self.estimate = BaseEstimate(pos=x[:, 0].copy(), vel=x[:, 1].copy(), R=R,
+                                     omega_body=np.array(state.imu_gyro, float), rpy=rpy_from_R(R))
         return self.estimate
 
 

@@ -3,9 +3,9 @@
 * :class:`GaitScheduler`: a phase clock with per-leg offsets and a duty factor. ``stand`` keeps every
   foot down; ``trot`` moves the diagonal pairs (FR+RL, FL+RR) half a period apart. Switching to
   ``stand`` waits for the next touchdown of a pair so that no foot is left in the air.
-* :func:`swing_reference` / :func:`swing_point`: minimum-jerk in x/y, two minimum-jerk halves in z
-  (up to the step height, back down to the ground), with the analytic velocity for the feed-forward
-  term. Raibert footholds are computed in ``LocomotionController._update_footholds`` (hip position at
+* :func:`swing_reference`: minimum-jerk in x/y, two minimum-jerk halves in z (up to the step height,
+  back down to the ground), with the analytic velocity for the feed-forward term (the 500 Hz loop runs
+  its one-leg form in control/kernels.py). Raibert footholds are computed in ``LocomotionController._update_footholds`` (hip position at
   touchdown + ``T_stance / 2 * v_des`` + ``k (v - v_des)`` + ``h / g * (v x omega)``).
 """
 
@@ -160,23 +160,4 @@ def swing_reference(start: np.ndarray, target: np.ndarray, s: np.ndarray, durati
     z1 = np.where(up, apex, target[:, 2])
     p[:, 2] = z0 + (z1 - z0) * bz
     v[:, 2] = (z1 - z0) * dbz
-    return p, v
-
-
-def swing_point(start, target, s: float, duration: float, height: float) -> tuple[list, list]:
-    """One leg of :func:`swing_reference` in plain floats (cheaper for the 500 Hz loop)."""
-    s = min(1.0, max(0.0, float(s)))
-    b = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
-    db = 30.0 * s * s * (1.0 - s) ** 2 / duration
-    sx, sy, sz = float(start[0]), float(start[1]), float(start[2])
-    tx, ty, tz = float(target[0]), float(target[1]), float(target[2])
-    apex = max(sz, tz) + height
-    if s < 0.5:
-        u, z0, z1 = 2.0 * s, sz, apex
-    else:
-        u, z0, z1 = 2.0 * s - 1.0, apex, tz
-    bz = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
-    dbz = 60.0 * u * u * (1.0 - u) ** 2 / duration
-    p = [sx + (tx - sx) * b, sy + (ty - sy) * b, z0 + (z1 - z0) * bz]
-    v = [(tx - sx) * db, (ty - sy) * db, (z1 - z0) * dbz]
     return p, v

@@ -436,7 +436,7 @@ def tick_post_mpc(p: LocoParams, k: RobotConstants, s: LocoState, ctx: TickConte
     targets = jnp.where((some_swing & stance)[:, None], ctx.feet_w, s.targets)
     late = ctx.contact & ~ctx.loaded
     t_sw = jnp.maximum(jnp.where(s.trot, (1.0 - TROT_DUTY) * p.gait_period, 0.0), 1e-6)
-    # minimum-jerk swing (gait.swing_point), all legs at once
+    # minimum-jerk swing (gait.swing_reference), all legs at once
     sw = jnp.clip(ctx.swing_s, 0.0, 1.0)
     b = sw ** 3 * (10.0 - 15.0 * sw + 6.0 * sw * sw)
     db = 30.0 * sw * sw * (1.0 - sw) ** 2 / t_sw

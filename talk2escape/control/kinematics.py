@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from talk2escape.control import kernels
 from talk2escape.robot import go2
 
 LEGS = go2.UNITREE_LEGS  # FR, FL, RR, RL
@@ -101,10 +102,20 @@ class LegKinematics:
         self._q = pin.neutral(self.model)  # base at identity: x y z qx qy qz qw
         self._v = np.zeros(self.model.nv)
         self._rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        self._zeros12 = np.zeros(12)
         self.total_mass = float(sum(i.mass for i in self.model.inertias))
 
     def compute(self, q: np.ndarray, dq: np.ndarray | None = None) -> LegState:
-        """Kinematics of all four legs at joint positions ``q`` (Unitree order)."""
+        """Kinematics of all four legs at joint positions ``q`` (Unitree order): the closed form of
+        control/kernels.py (500 Hz), equal to Pinocchio's to rounding (:meth:`compute_pinocchio`)."""
+        pos, vel, jac = np.empty((4, 3)), np.empty((4, 3)), np.empty((4, 3, 3))
+        q = np.asarray(q, float)
+        kernels.leg_kinematics(q, self._zeros12 if dq is None else np.asarray(dq, float), kernels.HIP_ORIGINS,
+                               kernels.SIDES, kernels.LEG_LENGTHS, pos, vel, jac)
+        return LegState(foot_pos=pos, foot_vel=vel, jac=jac)
+
+    def compute_pinocchio(self, q: np.ndarray, dq: np.ndarray | None = None) -> LegState:
+        """:meth:`compute` through the Pinocchio model (the reference the closed form is tested against)."""
         m, d = self.model, self.data
         self._q[7:] = q
         pin.computeJointJacobians(m, d, self._q)  # runs the forward kinematics too
@@ -115,17 +126,21 @@ class LegKinematics:
             pos[i] = d.oMf[fid].translation
             J = pin.getFrameJacobian(m, d, fid, self._rf)
             jac[i] = J[:3, 6 + 3 * i:9 + 3 * i]
-        if dq is None:
-            vel = np.zeros((4, 3))
-        else:
-            vel = einsum("lij,lj->li", jac, np.asarray(dq).reshape(4, 3))
+        vel = np.zeros((4, 3)) if dq is None else einsum("lij,lj->li", jac, np.asarray(dq).reshape(4, 3))
         return LegState(foot_pos=pos, foot_vel=vel, jac=jac)
 
     def foot_positions(self, q: np.ndarray) -> np.ndarray:
         return self.compute(q).foot_pos
 
     def leg_gravity(self, q: np.ndarray, gravity_base: np.ndarray) -> np.ndarray:
-        """Joint torques (12,) that hold each leg's own weight; ``gravity_base`` is g in the base frame."""
+        """Joint torques (12,) that hold each leg's own weight; ``gravity_base`` is g in the base frame
+        (closed form, control/kernels.py; :meth:`leg_gravity_pinocchio` is the reference)."""
+        tau = np.empty(12)
+        kernels.leg_gravity(np.asarray(q, float), np.asarray(gravity_base, float), kernels.SIDES, kernels.LEG_LENGTHS,
+                            kernels.COM_HIP, kernels.COM_THIGH, kernels.COM_CALF, kernels.LINK_MASSES, tau)
+        return tau
+
+    def leg_gravity_pinocchio(self, q: np.ndarray, gravity_base: np.ndarray) -> np.ndarray:
         m, d = self.model, self.data
         self._q[7:] = q
         m.gravity.linear = np.asarray(gravity_base, float)

@@ -31,8 +31,10 @@ import numpy as np
 
 from talk2escape.config import LocomotionConfig
 from talk2escape.control.estimation import BaseEstimate, make_estimator
-from talk2escape.control.gait import NOMINAL_FOOT_XY, GaitScheduler, min_jerk, swing_point
-from talk2escape.control.kinematics import GRAVITY, LegKinematics, einsum
+from talk2escape.control.gait import NOMINAL_FOOT_XY, GaitScheduler, min_jerk
+from talk2escape.control import kernels
+from talk2escape.control.kernels import leg_torques
+from talk2escape.control.kinematics import GRAVITY, LegKinematics
 from talk2escape.control.mpc import ConvexMpc
 from talk2escape.control.recovery import BELLY_PITCH, BELLY_ROLL, next_moves
 from talk2escape.control.slip import SlipMonitor
@@ -40,7 +42,6 @@ from talk2escape.robot import go2
 from talk2escape.robot.interface import LowCmd, LowState
 
 TICK = 0.002
-_NEG_TORQUE_LIMITS = -go2.TORQUE_LIMITS
 
 
 def _rotz(yaw: float) -> np.ndarray:
@@ -105,6 +106,8 @@ class LocomotionController:
         self._prev_contact = [True] * 4
         self._prev_loaded = [True] * 4
         self._zeros12 = np.zeros(12)
+        self._leg_consts = (kernels.SIDES, kernels.LEG_LENGTHS, kernels.COM_HIP, kernels.COM_THIGH, kernels.COM_CALF,
+                            kernels.LINK_MASSES)
         self._swing_start = np.zeros((4, 3))
         self._swing_active = [False] * 4
         self._targets = np.zeros((4, 3))
@@ -401,101 +404,21 @@ class LocomotionController:
             self._ticks_since_mpc = 0
             self._force_mpc = False
 
-        # leg torques: stance -J^T R^T f, swing Cartesian PD + feed-forward, both plus leg gravity
-        tau = self.kin.leg_gravity(state.q, R[2] * -GRAVITY)  # g in the base frame = R^T (0, 0, -g)
-        stance = [p and ld for p, ld in zip(contact, loaded)]
-        F = -(self.forces @ R)  # rows: R^T f_i
-        idx = [i for i in range(4) if not stance[i]]
-        if idx:
-            late = [p and not ld for p, ld in zip(contact, loaded)]
-            for i in range(4):
-                if stance[i]:
-                    self._targets[i] = feet_w[i]  # a late foot holds the last known foothold
-            swing_s = self.gait.swing_progress()
-            t_sw = self.gait.swing_time
-            pts, vels = [], []
-            for i in idx:
-                if late[i]:  # hold the foothold in x/y and keep reaching down at touchdown_speed
-                    pts.append([self._targets[i, 0], self._targets[i, 1], feet_w[i, 2]])
-                    vels.append([0.0, 0.0, -c.touchdown_speed])
-                else:
-                    pl, vl = swing_point(self._swing_start[i], self._targets[i], swing_s[i], t_sw, c.step_height)
-                    pts.append(pl)
-                    vels.append(vl)
-            w0, w1, w2 = est.omega_body.tolist()
-            Wt = np.array([[0.0, w2, -w1], [-w2, 0.0, w0], [w1, -w0, 0.0]])  # r @ Wt = omega x r
-            p_b = (np.array(pts) - pos) @ R
-            v_b = (np.array(vels) - vel) @ R - p_b @ Wt  # foot velocity relative to the rotating base
-            # F = Kp (p_b - p) + Kd (v_b - v) per swing leg, in plain floats (the same elementwise IEEE
-            # operations as the array expression)
-            pb, vb = p_b.tolist(), v_b.tolist()
-            fp, fv = legs.foot_pos.tolist(), legs.foot_vel.tolist()
-            kp, kd_sw = self.swing_kp.tolist(), self.swing_kd.tolist()
-            ex, ey, fx, fy = [], [], [], []
-            for n, i in enumerate(idx):
-                pn, vn, pi, vi = pb[n], vb[n], fp[i], fv[i]
-                row = [kp[j] * (pn[j] - pi[j]) + kd_sw[j] * (vn[j] - vi[j]) for j in range(3)]
-                F[i] = row
-                self._swing_force[i] = row[:2]
-                ex.append(pn[0] - pi[0])
-                ey.append(pn[1] - pi[1])
-                fx.append(row[0])
-                fy.append(row[1])
-            # unexpected joint torque on a swing leg: the feedback force beyond the model (gravity and the
-            # swing's feed-forward) that the joints have to produce, horizontal part, as a Cartesian force;
-            # one hypot call for the tracking errors and the efforts (elementwise: the same values)
-            k = len(idx)
-            h = np.hypot(np.array(ex + fx), np.array(ey + fy)).tolist()
-            swing_error, swing_effort = [0.0] * 4, [0.0] * 4
-            for n, i in enumerate(idx):
-                if not late[i]:
-                    swing_error[i], swing_effort[i] = h[n], h[k + n]
-            self.swing_error[:] = swing_error
-            self.swing_effort[:] = swing_effort
-        else:
-            self.swing_effort[:] = 0.0
+        # leg torques: stance -J^T R^T f, swing Cartesian PD + feed-forward, both plus leg gravity, the
+        # swing damping's joint-space diagonal on the motor boards (one compiled call, control/kernels.py)
+        tau, kd, dq_cmd = np.empty(12), np.empty(12), np.empty(12)
+        leg_torques(state.q, state.dq, R, pos, vel, est.omega_body, legs.foot_pos, legs.foot_vel, legs.jac,
+                            np.array(contact), np.array(loaded), feet_w, self._targets, self._swing_start,
+                            self.gait.swing_progress(), self.gait.swing_time, c.step_height, c.touchdown_speed,
+                            self.forces, self.swing_kp, self.swing_kd, c.swing_joint_damping, c.joint_damping_comp,
+                            c.joint_friction_comp, go2.TORQUE_LIMITS, c.stance_kd, GRAVITY, self.mass, *self._leg_consts,
+                            tau, kd, dq_cmd, self._swing_force, self.swing_error, self.swing_effort,
+                            self._applied_accel)
+        self.tau = tau
         self._check_leg_contact(state, [sw and not (p and not ld) for sw, p, ld in zip(swinging, contact, loaded)],
                                 measured)
-        board_kd = board_dq = None
-        if c.swing_joint_damping and idx:
-            # J^T Kd (v_des - J dq) = K (dq_des - dq) with K = J^T Kd J: its diagonal runs on the motor
-            # boards with the freshest encoder velocity, the rest stays in the torque
-            board_kd, board_dq = np.zeros(12), np.zeros(12)
-            for n, i in enumerate(idx):
-                J = legs.jac[i]
-                try:
-                    dq_des = np.linalg.solve(J, v_b[n])
-                except np.linalg.LinAlgError:
-                    continue  # singular leg: keep the Cartesian damping in the torque
-                K = J.T @ (self.swing_kd[:, None] * J)
-                sl = slice(3 * i, 3 * i + 3)
-                F[i] = self.swing_kp * (p_b[n] - legs.foot_pos[i])
-                kdiag = np.diag(K).copy()
-                tau_off = (K - np.diag(kdiag)) @ (dq_des - state.dq[sl])
-                board_kd[sl], board_dq[sl] = kdiag, dq_des
-                tau[sl] += tau_off
-        tau += einsum("lij,li->lj", legs.jac, F).ravel()
-        # motor/joint friction feed-forward (viscous + smoothed Coulomb)
-        dq = state.dq
-        tau += c.joint_damping_comp * dq + c.joint_friction_comp * np.tanh(dq * 20.0)
-        self.tau = np.minimum(np.maximum(tau, _NEG_TORQUE_LIMITS), go2.TORQUE_LIMITS)
-        f = np.zeros(3)
-        first = True
-        for i in range(4):  # the row sum in order, as forces[stance].sum(axis=0) adds them
-            if stance[i]:
-                f = self.forces[i].copy() if first else f + self.forces[i]
-                first = False
-        self._applied_accel = f / self.mass
-        self._applied_accel[2] -= GRAVITY
-        if c.stance_kd > 0.0:
-            kd_leg = c.stance_kd
-            kd = np.array([kd_leg if st else 0.0 for st in stance for _ in range(3)])
-        else:
-            kd = self._zeros12
         z = self._zeros12
-        if board_kd is not None:
-            return LowCmd(q=z, dq=board_dq, kp=z, kd=kd + board_kd, tau=self.tau)
-        return LowCmd(q=z, dq=z, kp=z, kd=kd, tau=self.tau)
+        return LowCmd(q=z, dq=dq_cmd, kp=z, kd=kd, tau=tau)  # dq_cmd: the boards' target, else zeros
 
     def _check_leg_contact(self, state: LowState, swing: list[bool], measured: list[bool]) -> None:
         """A swing leg that needs far more horizontal force than its free swing does is pushing against
