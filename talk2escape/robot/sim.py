@@ -10,15 +10,16 @@ from __future__ import annotations
 
 from collections import deque
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from talk2escape.config import RunConfig
 from talk2escape.robot import go2
-from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, DepthFrame, LowCmd, LowState, ServoState, lowcmd_torque
+from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, DepthFrame, LowCmd, LowState, ServoState
 from talk2escape.sim.faults import FaultInjector, resolve_faults
 from talk2escape.sim.payload import CAMERA_NAME, SERVO_ACTUATOR, SERVO_JOINT, SERVO_RANGE, camera_intrinsics_px
 from talk2escape.sim.scene import Scene, build_scene
@@ -26,6 +27,15 @@ from talk2escape.sim.worlds import Pose2D, World
 
 CONTROL_PERIOD = 0.002  # s: the Go2's low-level loop runs at 500 Hz
 CONTACT_THRESHOLD = 8.0  # N of normal force before a foot counts as in contact
+
+
+@njit(cache=True)
+def _motor_torques(q, dq, kp, kd, tau, qpos, qvel, qadr, vadr, act, limits, ctrl):
+    """The motor drivers' torque law (``interface.lowcmd_torque``) into the actuators' ``ctrl``, every
+    physics step."""
+    for j in range(12):
+        t = tau[j] + kp[j] * (q[j] - qpos[qadr[j]]) + kd[j] * (dq[j] - qvel[vadr[j]])
+        ctrl[act[j]] = min(max(t, -limits[j]), limits[j])
 
 
 @dataclass
@@ -144,25 +154,29 @@ class SimGo2:
         )
 
     def write_command(self, cmd: LowCmd) -> None:
+        fixed = {}
         for name in ("q", "dq", "kp", "kd", "tau"):
             value = getattr(cmd, name)
-            if type(value) is np.ndarray and value.shape == (12,):
+            if type(value) is np.ndarray and value.shape == (12,) and value.dtype == np.float64:
                 continue
             if np.shape(value) != (12,):
                 raise ValueError(f"LowCmd.{name}: expected 12 values in Unitree order, got shape {np.shape(getattr(cmd, name))}")
-        self._cmd = cmd
+            fixed[name] = np.asarray(value, float)  # the motor kernel takes float64 arrays
+        self._cmd = replace(cmd, **fixed) if fixed else cmd
 
     def step(self) -> None:
         """Advance one 500 Hz control tick (one or more physics steps)."""
         m, d = self.model, self.data
         servo_step = self.cfg.servo.max_speed * m.opt.timestep
+        cmd = self._cmd
         for _ in range(self._substeps):
             if self.faults is not None:
                 self.faults.pre_step(m, d)
             for hook in self.pre_step_hooks:
                 hook(self)
             # the motor drivers see the true encoder velocity; only the reported one is corrupted
-            d.ctrl[self._act] = lowcmd_torque(self._cmd, d.qpos[self._qadr], d.qvel[self._vadr])
+            _motor_torques(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr, self._act,
+                           go2.TORQUE_LIMITS, d.ctrl)
             # profile velocity: the setpoint travels toward the goal no faster than max_speed
             err = self._servo_goal - self._servo_setpoint
             self._servo_setpoint += min(max(err, -servo_step), servo_step)

@@ -34,6 +34,7 @@ from dataclasses import asdict, dataclass
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from talk2escape.config import FaultConfig
 
@@ -127,6 +128,23 @@ def add_slip_patches(spec: mujoco.MjSpec, params: FaultParams, centres: list[tup
 
 
 # ---- runtime faults -----------------------------------------------------------------------------
+@njit(cache=True)
+def _set_foot_friction(geom_xpos, foot_geoms, own_mu, patches, patch_mu, slip_foot, slip_mu, geom_friction):
+    """Each foot's sliding friction: its own, the patch's while over a patch (x, y, half size), the
+    slip event's on ``slip_foot`` (-1: none). Every physics step, so compiled."""
+    for i in range(foot_geoms.shape[0]):
+        g = foot_geoms[i]
+        mu = own_mu[i]
+        x, y = geom_xpos[g, 0], geom_xpos[g, 1]
+        for k in range(patches.shape[0]):
+            if abs(patches[k, 0] - x) <= patches[k, 2] and abs(patches[k, 1] - y) <= patches[k, 2]:
+                mu = min(mu, patch_mu)
+                break
+        if i == slip_foot:
+            mu = min(mu, slip_mu)
+        geom_friction[g, 0] = mu
+
+
 @dataclass
 class FaultStats:
     slip_events: int = 0
@@ -150,9 +168,8 @@ class FaultInjector:
         self._foot_friction = model.geom_friction[foot_geoms, 0].copy()
         self._base = base_body
         self._patches = np.array([[model.geom_pos[g][0], model.geom_pos[g][1], model.geom_size[g][0]]
-                                  for g in range(model.ngeom) if model.geom(g).name.startswith("floor/slip_patch/")])
-        self._foot_friction_l = self._foot_friction.tolist()
-        self._patches_l = [tuple(row) for row in self._patches.tolist()]
+                                  for g in range(model.ngeom) if model.geom(g).name.startswith("floor/slip_patch/")],
+                                 float).reshape(-1, 3)
         self._slip_until = -1.0
         self._slip_foot = -1
         self._push_until = -1.0
@@ -179,19 +196,9 @@ class FaultInjector:
             self._slip_until = t + self.p.slip_event_duration_s
             self.stats.slip_events += 1
         # each foot's friction: its own, the patch's while over a patch, the slip's during an event
-        # (all feet at once: this runs at 500 Hz)
-        # plain floats: a handful of feet and patches, every physics step
-        mu = self._foot_friction_l.copy()
-        if self._patches_l:
-            patch_mu = self.p.slip_patch_friction
-            for i, (x, y) in enumerate(data.geom_xpos[self._foot_geoms, :2].tolist()):
-                for cx, cy, h in self._patches_l:
-                    if abs(cx - x) <= h and abs(cy - y) <= h:
-                        mu[i] = min(mu[i], patch_mu)
-                        break
-        if self._slip_foot >= 0:
-            mu[self._slip_foot] = min(mu[self._slip_foot], self.p.slip_event_friction)
-        model.geom_friction[self._foot_geoms, 0] = mu
+        _set_foot_friction(data.geom_xpos, self._foot_geoms, self._foot_friction, self._patches,
+                           self.p.slip_patch_friction, self._slip_foot, self.p.slip_event_friction,
+                           model.geom_friction)
         # lateral pushes (perpendicular to the body heading, random side)
         if t >= self._next_push:
             R = data.xmat[self._base].reshape(3, 3)
@@ -213,14 +220,15 @@ class FaultInjector:
         if not self.yaw_error and not self.yaw_bias:
             return quat, gyro
         h = 0.5 * self.yaw_error
-        qz = np.array([math.cos(h), 0.0, 0.0, math.sin(h)])
-        out = np.zeros(4)
-        mujoco.mju_mulQuat(out, qz, quat)
-        g = gyro.copy()
-        # bias about the world vertical, expressed in the IMU frame
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, quat)
-        g += self.yaw_bias * R[6:9]  # (bias R^T) (0, 0, 1): the third row of R
+        ch, sh = math.cos(h), math.sin(h)
+        w, x, y, z = quat.tolist()
+        # (cos h, 0, 0, sin h) * quat, written out (500 Hz)
+        out = np.array([ch * w - sh * z, ch * x - sh * y, ch * y + sh * x, ch * z + sh * w])
+        # bias about the world vertical, expressed in the IMU frame: bias R^T (0, 0, 1), R's third row
+        b = self.yaw_bias
+        g0, g1, g2 = gyro.tolist()
+        g = np.array([g0 + b * 2.0 * (x * z - w * y), g1 + b * 2.0 * (y * z + w * x),
+                      g2 + b * (1.0 - 2.0 * (x * x + y * y))])
         return out, g
 
     def corrupt_joint_velocity(self, dq: np.ndarray) -> np.ndarray:
