@@ -27,8 +27,26 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from talk2escape.config import LocomotionConfig
+
+
+@njit(cache=True)
+def slip_candidates(foot_vel_world, stance, phase, planned_fz, foot_force, min_phase, min_fz, ratio, fast,
+                    confirm_ticks, count, speed, feet):
+    """Per foot (500 Hz, compiled): the speed over the ground into ``speed``; a stance foot past
+    ``min_phase`` that is faster than ``fast``, or loaded by the plan (> ``min_fz``) but bearing less
+    than ``ratio`` of it while faster than half of ``fast``, counts a tick in ``count``; ``feet``: the
+    feet with ``confirm_ticks`` such ticks in a row."""
+    for i in range(4):
+        v = math.hypot(foot_vel_world[i, 0], foot_vel_world[i, 1])
+        speed[i] = v
+        fz = planned_fz[i]
+        cand = stance[i] and phase[i] >= min_phase and (
+            v > fast or (fz > min_fz and foot_force[i] < ratio * fz and v > 0.5 * fast))
+        count[i] = count[i] + 1 if cand else 0
+        feet[i] = count[i] >= confirm_ticks
 
 
 class SlipMonitor:
@@ -43,7 +61,7 @@ class SlipMonitor:
         self.detections = 0  # ticks with at least one slipping foot
         self.last_slip_t = -math.inf
         self.foot_speed = np.zeros(4)
-        self._count = [0] * 4
+        self._count = np.zeros(4, np.int64)  # ticks in a row each foot has met a slip test
         self._decay = math.exp(-self.dt / max(cfg.slip_slow_tau, 1e-6))
 
     def reset(self) -> None:
@@ -51,7 +69,7 @@ class SlipMonitor:
         self.feet[:] = False
         self.level = 0.0
         self.last_slip_t = -math.inf
-        self._count = [0] * 4
+        self._count[:] = 0
 
     @property
     def slipping(self) -> bool:
@@ -78,21 +96,16 @@ class SlipMonitor:
         if not c.slip_detect:
             self.feet[:] = False
             return self.feet
-        fv = np.asarray(foot_vel_world, float)
-        speed = np.hypot(fv[:, 0], fv[:, 1])
+        speed = np.empty(4)
+        feet = np.zeros(4, bool)
+        slip_candidates(np.asarray(foot_vel_world, float), np.asarray(stance, bool), np.asarray(stance_phase, float),
+                        np.asarray(planned_fz, float), np.asarray(foot_force, float), c.slip_min_stance_phase,
+                        c.slip_min_planned_fz, c.slip_force_ratio, c.slip_speed, c.slip_confirm_ticks, self._count,
+                        speed, feet)
         self.foot_speed = speed
-        # per foot in plain floats (4-element numpy logic costs more than it computes, at 500 Hz)
-        min_phase, min_fz, ratio = c.slip_min_stance_phase, c.slip_min_planned_fz, c.slip_force_ratio
-        fast, half = c.slip_speed, 0.5 * c.slip_speed
-        candidate = [bool(st) and ph >= min_phase and (v > fast or (fz > min_fz and f < ratio * fz and v > half))
-                     for st, ph, fz, f, v in zip(np.asarray(stance, bool).tolist(), np.asarray(stance_phase, float).tolist(),
-                                                 np.asarray(planned_fz, float).tolist(),
-                                                 np.asarray(foot_force, float).tolist(), speed.tolist())]
-        self._count = [n + 1 if cand else 0 for n, cand in zip(self._count, candidate)]
         was = self.feet.any()
-        feet = [n >= c.slip_confirm_ticks for n in self._count]
-        self.feet = np.array(feet)
-        if True in feet:
+        self.feet = feet
+        if feet.any():
             self.detections += 1
             if not was:
                 self.events += 1

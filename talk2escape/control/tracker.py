@@ -83,7 +83,9 @@ class RecedingHorizonPlanner:
         opti.subject_to(opti.bounded(-cfg.max_vy, U[1, :], cfg.max_vy))
         opti.subject_to(opti.bounded(-cfg.max_wz, U[2, :], cfg.max_wz))
         opti.minimize(cost)
-        opti.solver("ipopt", {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+        # expand: the NLP's functions as SX expression graphs, not MX calls: a fifth of the solve time
+        # here went to evaluating them through the MX virtual machine (same iterates either way)
+        opti.solver("ipopt", {"print_time": False, "expand": True, "ipopt.print_level": 0, "ipopt.sb": "yes",
                               "ipopt.max_iter": 60, "ipopt.tol": 1e-4, "ipopt.acceptable_tol": 1e-3,
                               "ipopt.warm_start_init_point": "yes"})
         self._opti, self._X, self._U = opti, X, U
