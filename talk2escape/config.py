@@ -358,7 +358,10 @@ class OdometryConfig(_Section):
     # 1e-3 (fast.yaml) instead of kiss-icp's 1e-4: a 4x cheaper registration (29 vs 112 ms CPU per frame) at
     # the same bench drift (docs/odometry.md, "Cost vs drift")
     convergence: float = Field(1e-4, gt=0.0)
-    threads: int = Field(1, ge=0, description="kiss-icp threads (0: all cores)")
+    # one thread: kiss-icp's parallel reductions are not deterministic (two registrations of the same
+    # frames differ in the last bits with 2 threads, and closed loops amplify that), so more threads
+    # would make runs and campaigns unrepeatable
+    threads: int = Field(1, ge=0, description="kiss-icp threads (0: all cores; not repeatable above 1)")
     grid_jitter: bool = False  # hand kiss-icp each cloud in a randomly turned/shifted frame (see docs/odometry.md)
     # degenerate frames
     min_points: int = Field(200, ge=1, description="fewer points after filtering: skip the frame")
