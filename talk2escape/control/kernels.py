@@ -372,3 +372,72 @@ def leg_torques(q, dq, R, pos, vel, omega, foot_pos, foot_vel, jac, contact, loa
         for j in range(3):
             kd_out[3 * i + j] = kd_leg + board_kd[3 * i + j]
     return board
+
+
+@njit(cache=True)
+def mpc_references(rpy, yaw, pos, vel, omega_world, yaw_des, p_des, vx, vy, wz, h, body_height, orientation_offset,
+                   com_b, ground_z, stance_time, nominal_xy, feet_w, targets, sched, contact_now, loaded, x0, x_ref,
+                   r_feet):
+    """The MPC's inputs for one cycle (control/locomotion.py ``_run_mpc``): the state ``x0`` (12,), the
+    reference ``x_ref`` (N, 12) along the commanded velocity rotating at ``wz``, and the CoM -> foot
+    lever arms ``r_feet`` (N, 4, 3) at each step: a foot that stays in stance where it stands, a swing
+    foot at its foothold, a foot that lands again later under its hip, half a stance of travel ahead.
+    ``sched`` (N, 4) is the stance schedule; its first row is AND-ed with ``loaded`` in place."""
+    N = x_ref.shape[0]
+    x0[0], x0[1], x0[2] = rpy[0], rpy[1], yaw
+    for a in range(3):
+        x0[3 + a] = pos[a]
+        x0[6 + a] = omega_world[a]
+        x0[9 + a] = vel[a]
+    vxw = np.empty(N)
+    vyw = np.empty(N)
+    for k in range(N):
+        ys = yaw_des + wz * h * k
+        vxw[k] = math.cos(ys) * vx - math.sin(ys) * vy
+        vyw[k] = math.sin(ys) * vx + math.cos(ys) * vy
+    cx = cy = 0.0
+    px = pos[0]
+    py = pos[1]
+    stance_run = np.empty(4, np.bool_)
+    for j in range(4):
+        stance_run[j] = contact_now[j]
+    for k in range(N):
+        yaw_ref = yaw_des + wz * h * (k + 1)
+        cx += vxw[k]
+        cy += vyw[k]
+        for a in range(12):
+            x_ref[k, a] = 0.0
+        x_ref[k, 0] = orientation_offset[0]
+        x_ref[k, 1] = orientation_offset[1]
+        x_ref[k, 2] = yaw_ref + orientation_offset[2]
+        x_ref[k, 3] = p_des[0] + cx * h
+        x_ref[k, 4] = p_des[1] + cy * h
+        x_ref[k, 5] = body_height
+        x_ref[k, 8] = wz
+        x_ref[k, 9] = vxw[k + 1] if k + 1 < N else vxw[N - 1]
+        x_ref[k, 10] = vyw[k + 1] if k + 1 < N else vyw[N - 1]
+        # the base at step k along the commanded motion from where it is now (not from p_des)
+        if k > 0:
+            px += vxw[k - 1] * h
+            py += vyw[k - 1] * h
+        pz = pos[2] if k == 0 else body_height
+        yaw_k = yaw if k == 0 else yaw_des + wz * h * k
+        c, s = math.cos(yaw_k), math.sin(yaw_k)
+        comx = px + c * com_b[0] - s * com_b[1]
+        comy = py + s * com_b[0] + c * com_b[1]
+        comz = pz + com_b[2]
+        for j in range(4):
+            stance_run[j] = stance_run[j] and sched[k, j]
+            if stance_run[j]:
+                fx, fy, fz = feet_w[j, 0], feet_w[j, 1], feet_w[j, 2]
+            elif not contact_now[j]:
+                fx, fy, fz = targets[j, 0], targets[j, 1], targets[j, 2]
+            else:
+                fx = px + c * nominal_xy[j, 0] - s * nominal_xy[j, 1] + 0.5 * stance_time * vxw[k]
+                fy = py + s * nominal_xy[j, 0] + c * nominal_xy[j, 1] + 0.5 * stance_time * vyw[k]
+                fz = ground_z
+            r_feet[k, j, 0] = fx - comx
+            r_feet[k, j, 1] = fy - comy
+            r_feet[k, j, 2] = fz - comz
+    for j in range(4):
+        sched[0, j] = sched[0, j] and loaded[j]

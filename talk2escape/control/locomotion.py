@@ -485,52 +485,12 @@ class LocomotionController:
         c = self.cfg
         N, h = c.mpc_horizon, c.mpc_dt
         sched = self.gait.schedule(N, h)  # (N, 4), row k: step acting from t + k h
-        R = est.R
-        x0 = np.concatenate([[est.rpy[0], est.rpy[1], self._yaw], est.pos, R @ est.omega_body, est.vel])
-        k = np.arange(1, N + 1)
-        yaw_ref = self._yaw_des + wz * h * k
-        # reference positions: integrate the rotating commanded velocity
-        vx, vy, _ = self.command_smooth
-        yaw_steps = self._yaw_des + wz * h * np.arange(N)
-        vxw = np.cos(yaw_steps) * vx - np.sin(yaw_steps) * vy
-        vyw = np.sin(yaw_steps) * vx + np.cos(yaw_steps) * vy
-        x_ref = np.zeros((N, 12))
-        x_ref[:, 0] = self.orientation_offset[0]
-        x_ref[:, 1] = self.orientation_offset[1]
-        x_ref[:, 2] = yaw_ref + self.orientation_offset[2]
-        x_ref[:, 3] = self._p_des[0] + np.cumsum(vxw) * h
-        x_ref[:, 4] = self._p_des[1] + np.cumsum(vyw) * h
-        x_ref[:, 5] = c.body_height
-        x_ref[:, 8] = wz
-        x_ref[:, 9] = np.concatenate([vxw[1:], vxw[-1:]])
-        x_ref[:, 10] = np.concatenate([vyw[1:], vyw[-1:]])
-        # lever arms CoM -> foot at each step the force acts (step k uses the state x_k)
-        # base position at x_k along the commanded motion from where the base is now (not from p_des)
-        p_k = np.empty((N, 3))
-        p_k[:, 0] = est.pos[0] + np.concatenate([[0.0], np.cumsum(vxw[:-1]) * h])
-        p_k[:, 1] = est.pos[1] + np.concatenate([[0.0], np.cumsum(vyw[:-1]) * h])
-        p_k[:, 2] = est.pos[2]
-        p_k[1:, 2] = c.body_height
-        yaw_k = np.concatenate([[self._yaw], yaw_ref[:-1]])
-        cy, sy = np.cos(yaw_k), np.sin(yaw_k)
-        com_w = p_k.copy()
-        com_w[:, 0] += cy * self.com_b[0] - sy * self.com_b[1]
-        com_w[:, 1] += sy * self.com_b[0] + cy * self.com_b[1]
-        com_w[:, 2] += self.com_b[2]
-        same_stance = np.logical_and.accumulate(sched, axis=0) & contact_now[None, :]
-        # feet that land again later: under the hip at that step, ahead by half a stance of travel
-        nom = np.zeros((N, 4, 3))
-        nx, ny = NOMINAL_FOOT_XY[:, 0], NOMINAL_FOOT_XY[:, 1]
-        nom[:, :, 0] = p_k[:, 0:1] + cy[:, None] * nx - sy[:, None] * ny
-        nom[:, :, 1] = p_k[:, 1:2] + sy[:, None] * nx + cy[:, None] * ny
-        nom[:, :, 2] = self.ground_z
-        nom[:, :, 0] += 0.5 * self.gait.stance_time * vxw[:, None]
-        nom[:, :, 1] += 0.5 * self.gait.stance_time * vyw[:, None]
-        feet = np.where(same_stance[:, :, None], feet_w[None], np.where(~contact_now[None, :, None],
-                                                                         self._targets[None], nom))
-        r = feet - com_w[:, None, :]
-        sched = sched.copy()
-        sched[0] &= loaded
+        x0, x_ref, r = np.empty(12), np.empty((N, 12)), np.empty((N, 4, 3))
+        vx, vy, _ = self.command_smooth.tolist()
+        kernels.mpc_references(est.rpy, self._yaw, est.pos, est.vel, est.R @ est.omega_body, self._yaw_des,
+                               self._p_des, vx, vy, wz, h, c.body_height, self.orientation_offset, self.com_b,
+                               self.ground_z, self.gait.stance_time, NOMINAL_FOOT_XY, feet_w, self._targets, sched,
+                               contact_now, loaded, x0, x_ref, r)
         sol = self.mpc.solve(x0, x_ref, r, sched, mu=self.slip.mu_feet, accel_bias=self.accel_bias,
                              shift=self._ticks_since_mpc >= self.cfg.mpc_every_ticks // 2)
         self.forces = sol.first.copy()

@@ -25,23 +25,67 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 import osqp
 import scipy.sparse as sp
+from numba import njit
 
 NX = 12
 NU = 12
 GRAVITY = 9.81
 
 
-def skew(r: np.ndarray) -> np.ndarray:
-    """(..., 3) -> (..., 3, 3) cross-product matrices."""
-    r = np.asarray(r)
-    S = np.zeros(r.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -r[..., 2], r[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = r[..., 2], -r[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -r[..., 1], r[..., 0]
-    return S
+@njit(cache=True)
+def _cycle_data(x0, x_ref, r_feet, contact, accel_bias, dt, gravity, I_body_inv, fz_max, Qs, slots, rz_off, wb_off,
+                perm, l_tpl, u_tpl, q, l, u, Ax):
+    """One cycle's QP data in place (compiled: ~40 Hz of small array work): the constraint values that
+    change (``Rz^T`` of each step's yaw, ``I_w^-1 [r_i]x`` of each step and foot) gathered into ``Ax``
+    in CSC order, the bounds ``l``, ``u`` (gravity, the estimated bias, ``A_0 x_0``, the stance
+    schedule) and the linear cost ``q`` of the states."""
+    N = x_ref.shape[0]
+    for k in range(N):
+        yaw = x0[2] if k == 0 else x_ref[k - 1, 2]  # A_k and B_k use the yaw at x_k
+        c, s = math.cos(yaw), math.sin(yaw)
+        if k >= 1:
+            o = rz_off + 5 * (k - 1)
+            slots[o], slots[o + 1], slots[o + 2], slots[o + 3], slots[o + 4] = -dt * c, -dt * s, dt * s, -dt * c, -dt
+        # I_w^-1 = Rz I_b^-1 Rz^T
+        Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        Iw = Rz @ I_body_inv @ Rz.T
+        for j in range(4):
+            rx, ry, rz = r_feet[k, j, 0], r_feet[k, j, 1], r_feet[k, j, 2]
+            o = wb_off + 36 * k + 9 * j
+            for a in range(3):
+                # (I_w^-1 [r]x)[a, :], [r]x = [[0, -rz, ry], [rz, 0, -rx], [-ry, rx, 0]]
+                slots[o + 3 * a] = -dt * (Iw[a, 1] * rz - Iw[a, 2] * ry)
+                slots[o + 3 * a + 1] = -dt * (-Iw[a, 0] * rz + Iw[a, 2] * rx)
+                slots[o + 3 * a + 2] = -dt * (Iw[a, 0] * ry - Iw[a, 1] * rx)
+    for i in range(perm.shape[0]):
+        Ax[i] = slots[perm[i]]
+    for i in range(l_tpl.shape[0]):
+        l[i], u[i] = l_tpl[i], u_tpl[i]
+    off = np.zeros(NX)
+    off[11] = -gravity * dt
+    for a in range(3):
+        off[9 + a] += accel_bias[a] * dt
+    # A_0 x_0: x_0 moved one step by its own rates
+    c, s = math.cos(x0[2]), math.sin(x0[2])
+    a0 = x0.copy()
+    a0[0] += dt * (c * x0[6] + s * x0[7])
+    a0[1] += dt * (-s * x0[6] + c * x0[7])
+    a0[2] += dt * x0[8]
+    for a in range(3):
+        a0[3 + a] += dt * x0[9 + a]
+    for k in range(N):
+        for a in range(NX):
+            v = off[a] + (a0[a] if k == 0 else 0.0)
+            l[NX * k + a] = v
+            u[NX * k + a] = v
+            q[NX * k + a] = -2.0 * Qs[NX * k + a] * x_ref[k, a]
+        for j in range(4):
+            u[NX * N + 20 * k + 5 * j + 4] = fz_max if contact[k, j] else 0.0
 
 
 @dataclass
@@ -82,11 +126,19 @@ class ConvexMpc:
         self._Qs = self._Qs.ravel()
         P = sp.diags(np.concatenate([2.0 * self._Qs, np.full(NU * N, 2.0 * self.r_weight)])).tocsc()
         self._q = np.zeros(self.nz)
-        self._l, self._u = self._bounds(np.zeros(NX), np.ones((N, 4), bool))
+        n_con_rows = NX * N
+        self._l_tpl = np.concatenate([np.zeros(n_con_rows), np.tile([-np.inf, 0.0, -np.inf, 0.0, 0.0], 4 * N)])
+        self._u_tpl = np.concatenate([np.zeros(n_con_rows), np.tile([0.0, np.inf, 0.0, np.inf, self.fz_max], 4 * N)])
+        self._l, self._u = self._l_tpl.copy(), self._u_tpl.copy()
+        self._Ax = np.empty(len(self._perm))  # each cycle's constraint values, CSC order (_cycle_data)
         # non-zero placeholder values so that no structural entry is zero at setup
         r_nom = np.array([[0.19, -0.13, -0.27], [0.19, 0.13, -0.27], [-0.19, -0.13, -0.27], [-0.19, 0.13, -0.27]])
-        self._Ax = self._values(np.full(N, 0.3), np.tile(r_nom, (N, 1, 1)))
-        A = sp.csc_matrix((self._Ax[self._perm], self._A_pattern.indices, self._A_pattern.indptr),
+        x_nom = np.zeros((N, NX))
+        x_nom[:, 2] = 0.3
+        self._cycle(np.array([0, 0, 0.3, 0, 0, 0, 0, 0, 0, 0, 0, 0], float), x_nom, np.tile(r_nom, (N, 1, 1)),
+                    np.ones((N, 4), bool), np.zeros(3))
+        self._q[:] = 0.0
+        A = sp.csc_matrix((self._Ax.copy(), self._A_pattern.indices, self._A_pattern.indptr),
                           shape=self._A_pattern.shape)
         self.solver = osqp.OSQP()
         self.solver.setup(P=P, q=self._q, A=A, l=self._l, u=self._u, verbose=False, warm_starting=True,
@@ -179,48 +231,11 @@ class ConvexMpc:
         self._slots[self._sl["fr"]] = np.tile(blocks.ravel(), self.N)
 
     # ---- per-cycle values --------------------------------------------------------------------------
-    def _values(self, yaw: np.ndarray, r_feet: np.ndarray) -> np.ndarray:
-        """Slot values for reference yaws (N,) and CoM->foot lever arms (N, 4, 3) in the world frame."""
-        dt = self.dt
-        c, s = np.cos(yaw), np.sin(yaw)
-        rzt = np.stack([c, s, -s, c, np.ones_like(c)], axis=1)  # Rz^T entries per step
-        self._slots[self._sl["rz"]] = (-dt * rzt[1:]).ravel()
-        # I_w^-1 = Rz I_b^-1 Rz^T per step
-        Rz = np.zeros((self.N, 3, 3))
-        Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
-        Iinv = Rz @ self.I_body_inv @ Rz.transpose(0, 2, 1)
-        M = np.einsum("kab,kjbc->kjac", Iinv, skew(r_feet))  # (N, 4, 3, 3)
-        self._slots[self._sl["wb"]] = (-dt * M).ravel()
-        return self._slots
-
-    def _bounds(self, x0: np.ndarray, contact: np.ndarray, A0x0: np.ndarray | None = None,
-                accel_bias: np.ndarray | None = None):
-        """Constraint bounds (l, u): dynamics offsets (gravity, estimated bias, A_0 x_0) and the stance schedule."""
-        N = self.N
-        if not hasattr(self, "_l_tpl"):
-            self._l_tpl = np.concatenate([np.zeros(NX * N), np.tile([-np.inf, 0.0, -np.inf, 0.0, 0.0], 4 * N)])
-            self._u_tpl = np.concatenate([np.zeros(NX * N), np.tile([0.0, np.inf, 0.0, np.inf, self.fz_max], 4 * N)])
-        l, u = self._l_tpl.copy(), self._u_tpl.copy()
-        c = np.zeros(NX)
-        c[11] = -GRAVITY * self.dt
-        if accel_bias is not None:  # a known (estimated) extra acceleration of the trunk, world frame
-            c[9:12] += np.asarray(accel_bias, float) * self.dt
-        dyn = l[:NX * N].reshape(N, NX)
-        dyn[:] = c
-        if A0x0 is not None:
-            dyn[0] += A0x0
-        u[:NX * N] = l[:NX * N]
-        u[NX * N + 4::5] = np.where(np.asarray(contact, bool).ravel(), self.fz_max, 0.0)
-        return l, u
-
-    def _A0(self, x0: np.ndarray, yaw0: float) -> np.ndarray:
-        dt = self.dt
-        x = x0.copy()
-        c, s = np.cos(yaw0), np.sin(yaw0)
-        RzT = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        x[0:3] += dt * RzT @ x0[6:9]
-        x[3:6] += dt * x0[9:12]
-        return x
+    def _cycle(self, x0, x_ref, r_feet, contact, accel_bias) -> None:
+        """This cycle's Ax (CSC order), l, u and q, in place (see :func:`_cycle_data`)."""
+        _cycle_data(x0, x_ref, r_feet, contact, accel_bias, self.dt, GRAVITY, self.I_body_inv, self.fz_max,
+                    self._Qs, self._slots, self._sl["rz"].start, self._sl["wb"].start, self._perm, self._l_tpl,
+                    self._u_tpl, self._q, self._l, self._u, self._Ax)
 
     # ---- the cycle ---------------------------------------------------------------------------------
     def solve(self, x0: np.ndarray, x_ref: np.ndarray, r_feet: np.ndarray, contact: np.ndarray,
@@ -236,13 +251,9 @@ class ConvexMpc:
         N = self.N
         if mu is not None and not np.array_equal(np.broadcast_to(np.asarray(mu, float), (4,)), self.mu_feet):
             self._set_mu(mu)
-        yaw_steps = np.empty(N)
-        yaw_steps[0] = x0[2]
-        yaw_steps[1:] = x_ref[:-1, 2]  # A_k and B_k use the yaw at x_k
-        vals = self._values(yaw_steps, r_feet)
-        self._l, self._u = self._bounds(x0, contact, self._A0(x0, x0[2]), accel_bias)
-        self._q[:NX * N] = -2.0 * self._Qs * x_ref.ravel()
-        self.solver.update(q=self._q, l=self._l, u=self._u, Ax=vals[self._perm])
+        self._cycle(np.asarray(x0, float), np.asarray(x_ref, float), np.asarray(r_feet, float),
+                    np.asarray(contact, bool), np.zeros(3) if accel_bias is None else np.asarray(accel_bias, float))
+        self.solver.update(q=self._q, l=self._l, u=self._u, Ax=self._Ax)
         if shift and self._z is not None:
             # warm start from the previous plan moved one step on (the solve period is about one step)
             z, y = self._z, self._y
