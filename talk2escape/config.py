@@ -350,6 +350,8 @@ class OdometryConfig(_Section):
                                           "aligned through the leg/IMU attitude); None keeps the floor")
     # kiss-icp
     voxel_size: float = Field(0.04, gt=0.0, description="m, kiss-icp map voxel")
+    source_voxel_scale: float = Field(1.5, gt=0.0, description="ICP source voxel / voxel_size (kiss-icp: 1.5); "
+                                      "the registration's cost grows with the source points")
     max_points_per_voxel: int = Field(6, ge=1, description="3 gave the same bench drift, with fewer neighbours to search")
     initial_threshold: float = Field(0.3, gt=0.0, description="m, kiss-icp adaptive threshold before it has samples")
     min_motion_th: float = Field(0.01, ge=0.0, description="m, model deviations below this do not update the threshold")

@@ -48,17 +48,19 @@ class SectionTimer:
     def wrap(self, obj: Any, method: str, name: str | Callable[[], str]) -> None:
         """Replace ``obj.method`` by a timed version charging section ``name`` (or ``name()``)."""
         inner = getattr(obj, method)
-        timer = self
+        thread, get_ident = self._thread, threading.get_ident
+        enter, leave = self._enter, self._exit
+        pick = name if callable(name) else None  # a fixed name is not looked up per call (500 Hz sections)
 
         @functools.wraps(inner)
         def timed(*args, **kwargs):
-            if threading.get_ident() != timer._thread:
+            if get_ident() != thread:
                 return inner(*args, **kwargs)
-            timer._enter(name() if callable(name) else name)
+            enter(pick() if pick is not None else name)
             try:
                 return inner(*args, **kwargs)
             finally:
-                timer._exit()
+                leave()
 
         setattr(obj, method, timed)
 

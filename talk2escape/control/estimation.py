@@ -151,23 +151,22 @@ class KalmanEstimator:
     def update(self, state: LowState, legs: LegState, contact: np.ndarray | None = None) -> BaseEstimate:
         """One filter step; ``contact`` (4,) bool overrides the measured foot contacts (e.g. AND-ed with the plan)."""
         contact = np.asarray(state.foot_contact if contact is None else contact, bool)
-        R, feet_rel = np.empty((3, 3)), np.empty((4, 3))
+        R, feet_rel, pos, vel, rpy = np.empty((3, 3)), np.empty((4, 3)), np.empty(3), np.empty(3), np.empty(3)
         self.vel_prior, self.foot_vel_world = np.empty(3), np.empty((4, 3))
         if self.slip_gate > 0.0:
             self.slipping = np.zeros(4, bool)
         else:
             self.slipping = np.array(self.slipping, bool)
+        gyro = np.array(state.imu_gyro, float)
         # the predict / measure / gain / update arithmetic is one compiled call (control/kernels.py)
-        kalman_step(np.asarray(state.imu_quat, float), np.asarray(state.imu_gyro, float),
-                    np.asarray(state.imu_accel, float), contact, legs.foot_pos, legs.foot_vel, self.imu_pos,
-                    GRAVITY, self.ground_z, self.slip_gate, not self.initialized, self.A, self.b, self.H,
-                    self._q_tab, self._r_tab, self.x, self.P, self._Kt, self._y, self.slipping, R, feet_rel,
-                    self.vel_prior, self.foot_vel_world, self._status, self.freeze_tol)
+        kalman_step(np.asarray(state.imu_quat, float), gyro, np.asarray(state.imu_accel, float), contact,
+                    legs.foot_pos, legs.foot_vel, self.imu_pos, GRAVITY, self.ground_z, self.slip_gate,
+                    not self.initialized, self.A, self.b, self.H, self._q_tab, self._r_tab, self.x, self.P, self._Kt,
+                    self._y, self.slipping, R, feet_rel, self.vel_prior, self.foot_vel_world, self._status,
+                    self.freeze_tol, pos, vel, rpy)
         self.initialized = True
         self.feet_rel = feet_rel  # the controller reuses it this tick
-        x = self.x
-        self.estimate = BaseEstimate(pos=x[:, 0].copy(), vel=x[:, 1].copy(), R=R,
-                                     omega_body=np.array(state.imu_gyro, float), rpy=rpy_from_R(R))
+        self.estimate = BaseEstimate(pos=pos, vel=vel, R=R, omega_body=gyro, rpy=rpy)
         return self.estimate
 
 

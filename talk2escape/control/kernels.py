@@ -126,14 +126,15 @@ def quat_to_mat(quat, R):
 @njit(cache=True)
 def kalman_step(quat, gyro, accel, contact, foot_pos, foot_vel, imu_pos, gravity, ground_z, slip_gate,
                 initialize, A, bvec, H, q_tab, r_tab, x, P, Kt, y, slipping, R, feet_rel, vel_prior,
-                foot_vel_world, status, freeze_tol):
+                foot_vel_world, status, freeze_tol, pos, vel, rpy):
     """One step of the leg/IMU Kalman filter of ``control/estimation.py`` (three 6-state filters, one
     per axis; x and y share covariance block 0, z has block 1), in place on ``x`` (3, 6), ``P``
     (2, 6, 6) and the gain ``Kt`` (2, 12, 6).
 
     ``status`` (int64 array): [contact/slip code, ticks with that code, frozen (0/1), covariance
     steps]; the gain is reused (frozen) once it changed less than ``freeze_tol`` with an unchanged
-    code, until the code changes. ``slip_gate <= 0`` keeps the given ``slipping``."""
+    code, until the code changes. ``slip_gate <= 0`` keeps the given ``slipping``. The estimate goes to
+    ``pos``, ``vel`` (world) and ``rpy`` (roll, pitch, yaw of ``R``)."""
     quat_to_mat(quat, R)
     for i in range(4):
         for a in range(3):
@@ -236,6 +237,10 @@ def kalman_step(quat, gyro, accel, contact, foot_pos, foot_vel, imu_pos, gravity
             for j in range(12):
                 s += innov[j] * Kt[blk, j, k]
             x[a, k] = s
+        pos[a], vel[a] = x[a, 0], x[a, 1]
+    rpy[0] = math.atan2(R[2, 1], R[2, 2])
+    rpy[1] = -math.asin(min(1.0, max(-1.0, R[2, 0])))
+    rpy[2] = math.atan2(R[1, 0], R[0, 0])
 
 
 @njit(cache=True)

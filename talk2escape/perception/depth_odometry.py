@@ -268,6 +268,7 @@ class _Proposal:
 def gated_kiss_icp_class():
     """The class, built once on first use: kiss-icp is imported only when a map is made."""
     from kiss_icp.kiss_icp import KissICP
+    from kiss_icp.voxelization import voxel_down_sample
 
     class GatedKissICP(KissICP):
         """``KissICP.register_frame`` in two halves: :meth:`propose` (deskew, voxelise, threshold, ICP)
@@ -275,9 +276,13 @@ def gated_kiss_icp_class():
         ``register_frame``; in between the caller may reject the registration, which then leaves no
         trace in the map, the adaptive threshold or the motion model."""
 
+        source_voxel_scale = 1.5  # kiss-icp's: the ICP source is voxelised at 1.5 x the map voxel
+
         def propose(self, frame: np.ndarray) -> _Proposal:
             frame = self.preprocessor.preprocess(frame, np.zeros(len(frame)), self.last_delta)
-            source, frame_downsample = self.voxelize(frame)
+            voxel = self.config.mapping.voxel_size
+            frame_downsample = voxel_down_sample(frame, voxel * 0.5)
+            source = voxel_down_sample(frame_downsample, voxel * self.source_voxel_scale)
             sigma = self.adaptive_threshold.get_threshold()
             guess = self.last_pose @ self.last_delta
             pose = self.registration.align_points_to_map(points=source, voxel_map=self.local_map,
@@ -549,7 +554,9 @@ class DepthOdometry:
         kc.registration.max_num_iterations = c.max_iterations
         kc.registration.convergence_criterion = c.convergence
         kc.registration.max_num_threads = c.threads
-        return gated_kiss_icp_class()(kc)
+        icp = gated_kiss_icp_class()(kc)
+        icp.source_voxel_scale = c.source_voxel_scale
+        return icp
 
     def _degenerate(self, time: float, reason: str, n: int, ms: float | None = None, z=None) -> FrameResult:
         if reason == "dropped":

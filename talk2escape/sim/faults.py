@@ -251,7 +251,8 @@ def corrupt_depth(depth: np.ndarray, noise_coeff: float, hole_fraction: float, r
     valid = out > 0
     if noise_coeff > 0:
         z = out[valid]
-        out[valid] = z + (noise_coeff * z * z * rng.standard_normal(z.shape)).astype(np.float32)
+        # float32 draws: half the cost of float64 ones for a whole frame (every forward frame, 5-10 Hz)
+        out[valid] = z + np.float32(noise_coeff) * z * z * rng.standard_normal(z.shape, dtype=np.float32)
     if hole_fraction > 0:
         h, w = out.shape
         target = hole_fraction * h * w

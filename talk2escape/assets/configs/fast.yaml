@@ -11,3 +11,4 @@ odometry:
   max_points_per_voxel: 3
   max_iterations: 20
   convergence: 0.001
+  source_voxel_scale: 2.0  # ICP source at 0.08 m: a third less ICP time, drift within the bench's spread
