@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from talk2escape.control.kernels import gait_phases
 from talk2escape.robot import go2
 
 GAITS = {
@@ -42,7 +43,6 @@ class GaitScheduler:
         self.offsets, self.duty = GAITS["stand"]
         self._pending: str | None = None
         self._prev_contact = np.ones(4, bool)
-        self._prev_contact_l = [True] * 4
         self._refresh()
         self.set_gait(gait)
 
@@ -70,29 +70,19 @@ class GaitScheduler:
         self.phase = self.duty % 1.0
         self._refresh()
 
-    @property
-    def _offsets(self) -> list[float]:
-        return self.offsets.tolist()
-
     def leg_phases(self, phase: float | None = None) -> np.ndarray:
         p = self.phase if phase is None else phase
         return (p + self.offsets) % 1.0
 
     def _refresh(self) -> None:
         if self.duty >= 1.0:
-            self._contact_l = [True] * 4
             self._contact = np.ones(4, bool)
             self._stance_s = np.ones(4)
             self._swing_s = np.zeros(4)
             return
-        # per leg in plain floats (the same IEEE operations as the array form, a fraction of its cost at 500 Hz)
-        duty, swing = self.duty, 1.0 - self.duty
-        lp = [(self.phase + o) % 1.0 for o in self._offsets]
-        contact = [p < duty for p in lp]
-        self._contact_l = contact
-        self._contact = np.array(contact)
-        self._stance_s = np.array([p / duty if c else 0.0 for p, c in zip(lp, contact)])
-        self._swing_s = np.array([0.0 if c else (p - duty) / swing for p, c in zip(lp, contact)])
+        # fresh arrays every tick: callers keep the last ones (the controller's previous contact flags)
+        self._contact, self._stance_s, self._swing_s = np.empty(4, bool), np.empty(4), np.empty(4)
+        gait_phases(self.phase, self.offsets, self.duty, self._contact, self._stance_s, self._swing_s)
 
     def contact(self, phase: float | None = None) -> np.ndarray:
         """(4,) planned stance flags now (or at master ``phase``)."""
@@ -114,23 +104,18 @@ class GaitScheduler:
         """Advance the clock; returns (4,) bool of legs that touched down this step."""
         if self.duty >= 1.0:
             self._prev_contact = np.ones(4, bool)
-            self._prev_contact_l = [True] * 4
             self._refresh()
             return np.zeros(4, bool)
         self.phase = (self.phase + dt / self.period) % 1.0
-        prev = self._prev_contact_l
+        prev = self._prev_contact
         self._refresh()
-        c = self._contact
-        touchdown_l = [now and not was for now, was in zip(self._contact_l, prev)]
-        touchdown = np.array(touchdown_l)
-        self._prev_contact = c
-        self._prev_contact_l = self._contact_l
-        if self._pending == "stand" and True in touchdown_l:
+        touchdown = self._contact & ~prev
+        self._prev_contact = self._contact
+        if self._pending == "stand" and touchdown.any():
             self.offsets, self.duty = GAITS["stand"]
             self.name = "stand"
             self._pending = None
             self._prev_contact = np.ones(4, bool)
-            self._prev_contact_l = [True] * 4
             self._refresh()
         return touchdown
 

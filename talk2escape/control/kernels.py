@@ -446,3 +446,67 @@ def mpc_references(rpy, yaw, pos, vel, omega_world, yaw_des, p_des, vx, vy, wz, 
             r_feet[k, j, 2] = fz - comz
     for j in range(4):
         sched[0, j] = sched[0, j] and loaded[j]
+
+
+@njit(cache=True)
+def gait_phases(phase, offsets, duty, contact, stance_s, swing_s):
+    """Each leg's planned stance flag and its progress through stance or swing at master ``phase``."""
+    for i in range(4):
+        p = (phase + offsets[i]) % 1.0
+        c = p < duty
+        contact[i] = c
+        stance_s[i] = p / duty if c else 0.0
+        swing_s[i] = 0.0 if c else (p - duty) / (1.0 - duty)
+
+
+@njit(cache=True)
+def balance_references(contact, measured, stance_s, late_phase, prev_contact, prev_loaded, yaw, vx, vy, wz, dt,
+                       p_des, pos, max_pos_error, yaw_des, max_yaw_error, feet_rel, feet_w, swing_start,
+                       swing_active, disturbance_tau, disturbance_max, vel, prev_vel, have_prev_vel, applied_accel,
+                       accel_bias, loaded, v_des):
+    """The balance mode's bookkeeping between the gait clock and the MPC (control/locomotion.py):
+    which planned stance feet carry load (a late foot does not until it touches down or is well into
+    its stance), the world-frame desired velocity ``v_des`` and the integrated desired position and yaw
+    (clamped near the estimate), the feet in the world, where each swing started, and the disturbance
+    observer's unmodelled trunk acceleration. Updates the arrays in place; returns the new desired yaw
+    and whether a contact event (liftoff, touchdown, a foot taking load) calls for an MPC solve now."""
+    event = False
+    for i in range(4):
+        loaded_i = contact[i] and (measured[i] or stance_s[i] > late_phase)
+        if (prev_contact[i] and not contact[i]) or (contact[i] and not prev_contact[i]):
+            event = True  # liftoff or touchdown
+        if loaded_i and not prev_loaded[i]:
+            event = True  # a foot takes load
+        liftoff = prev_contact[i] and not contact[i]
+        swinging = not contact[i]
+        new_swing = liftoff or (swinging and not swing_active[i])
+        for a in range(3):
+            feet_w[i, a] = pos[a] + feet_rel[i, a]
+            if new_swing:
+                swing_start[i, a] = feet_w[i, a]
+        swing_active[i] = (swing_active[i] or new_swing) and swinging
+        loaded[i] = loaded_i
+        prev_loaded[i] = loaded_i
+        prev_contact[i] = contact[i]
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    v_des[0], v_des[1], v_des[2] = cy * vx - sy * vy, sy * vx + cy * vy, 0.0
+    # integrated desired position / yaw, clamped near the estimate (an integral action on velocity)
+    p_des[0] += v_des[0] * dt
+    p_des[1] += v_des[1] * dt
+    ex, ey = p_des[0] - pos[0], p_des[1] - pos[1]
+    n = math.hypot(ex, ey)
+    if n > max_pos_error:
+        k = max_pos_error / n
+        p_des[0], p_des[1] = pos[0] + ex * k, pos[1] + ey * k
+    yaw_des += wz * dt
+    yaw_des = yaw + min(max_yaw_error, max(-max_yaw_error, yaw_des - yaw))
+    # disturbance observer: measured trunk acceleration minus what the applied forces explain
+    if disturbance_tau > 0.0:
+        if have_prev_vel:
+            alpha = dt / disturbance_tau
+            for a in range(3):
+                b = accel_bias[a] + alpha * ((vel[a] - prev_vel[a]) / dt - applied_accel[a] - accel_bias[a])
+                accel_bias[a] = max(min(b, disturbance_max), -disturbance_max)
+        for a in range(3):
+            prev_vel[a] = vel[a]
+    return yaw_des, event

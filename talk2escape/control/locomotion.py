@@ -62,6 +62,28 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+_KERNELS_LOADED = False
+
+
+def _load_kernels(cfg: LocomotionConfig, dt: float) -> None:
+    """Run a throwaway controller through a few standing and trotting ticks, once per process: the
+    first call of each compiled kernel loads its machine code (tens of ms), which must not land in
+    the first ticks of a real-time loop (the DDS controller runs at 500 Hz)."""
+    global _KERNELS_LOADED
+    if _KERNELS_LOADED:
+        return
+    _KERNELS_LOADED = True
+    ctrl = LocomotionController(cfg, dt)
+    for tick in range(40):
+        state = LowState(q=go2.STAND_Q.copy(), dq=np.zeros(12), tau_est=np.zeros(12),
+                         imu_quat=np.array([1.0, 0.0, 0.0, 0.0]), imu_gyro=np.zeros(3),
+                         imu_accel=np.array([0.0, 0.0, GRAVITY]), foot_force=np.full(4, 40.0),
+                         foot_contact=np.ones(4, bool), tick=tick, time=tick * dt)
+        ctrl.update(state)
+        if tick == 10:
+            ctrl.set_command(0.3, 0.0, 0.2)  # trot: swing legs, footholds, the MPC with swing feet
+
+
 class LocomotionController:
     """Stand up, stand, trot and follow (vx, vy, wz) body-frame velocity commands."""
 
@@ -103,13 +125,13 @@ class LocomotionController:
         self._q0 = None
         # per-leg flags as plain lists of bools: 4-element numpy boolean logic costs microseconds an
         # operation, far more than the arithmetic at 500 Hz
-        self._prev_contact = [True] * 4
-        self._prev_loaded = [True] * 4
+        self._prev_contact = np.ones(4, bool)
+        self._prev_loaded = np.ones(4, bool)
         self._zeros12 = np.zeros(12)
         self._leg_consts = (kernels.SIDES, kernels.LEG_LENGTHS, kernels.COM_HIP, kernels.COM_THIGH, kernels.COM_CALF,
                             kernels.LINK_MASSES)
         self._swing_start = np.zeros((4, 3))
-        self._swing_active = [False] * 4
+        self._swing_active = np.zeros(4, bool)
         self._targets = np.zeros((4, 3))
         self._yaw = 0.0  # unwrapped yaw
         self._yaw_raw = 0.0
@@ -117,7 +139,8 @@ class LocomotionController:
         self._p_des = np.zeros(3)
         self._force_mpc = True
         self.accel_bias = np.zeros(3)  # disturbance observer: unmodelled trunk acceleration, world
-        self._prev_vel: np.ndarray | None = None
+        self._prev_vel = np.zeros(3)  # the last tick's estimated velocity (disturbance observer)
+        self._have_prev_vel = False
         self._applied_accel = np.zeros(3)
         # falls and the recovery stand
         self.fall_recovery = bool(cfg.fall_recovery)  # None in the config: off unless the caller turns it on
@@ -142,6 +165,7 @@ class LocomotionController:
         self._move_q0 = np.zeros(12)
         self._roll_moves = 0
         self._recovering_stand = False
+        _load_kernels(cfg, dt)
 
     # ---- commands ------------------------------------------------------------------------------
     def set_command(self, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0) -> None:
@@ -244,11 +268,11 @@ class LocomotionController:
             self._p_des = est.pos.copy()
             self._yaw_des = self._yaw
             self.gait = GaitScheduler(self.cfg.gait_period, "stand")
-            self._prev_contact = [True] * 4
+            self._prev_contact = np.ones(4, bool)
             self.command_smooth[:] = 0.0
             self._force_mpc = True
             self.accel_bias = np.zeros(3)
-            self._prev_vel = None
+            self._have_prev_vel = False
             self.slip.reset()
 
     def _sunk(self, state: LowState, legs, est: BaseEstimate) -> bool:
@@ -320,9 +344,9 @@ class LocomotionController:
     # ---- balance: gait + MPC + leg control -------------------------------------------------------
     def _balance(self, state: LowState, legs, est: BaseEstimate) -> LowCmd:
         c, dt = self.cfg, self.dt
-        measured = np.asarray(state.foot_contact, bool).tolist()
+        measured = np.asarray(state.foot_contact, bool)
         # slip check on the stance the estimator just used (the plan before this tick's advance)
-        stance_now = [p and l and m for p, l, m in zip(self.gait._contact_l, self._prev_loaded, measured)]
+        stance_now = self.gait.contact() & self._prev_loaded & measured
         est_slip = getattr(self.estimator, "foot_vel_world", None)
         if est_slip is not None:
             self.slip.update(state.time, est_slip, stance_now, self.gait.stance_progress(), self.forces[:, 2],
@@ -349,74 +373,36 @@ class LocomotionController:
         if want != self.gait.name:
             self.gait.set_gait(want)
         self.gait.advance(dt)
-        contact_a = self.gait.contact()
-        contact = self.gait._contact_l
-        stance_s = self.gait.stance_progress().tolist()
-        # a planned stance foot that has not touched down yet keeps reaching down and gets no force
-        late_phase = c.late_contact_phase
-        loaded = [p and (m or s > late_phase) for p, m, s in zip(contact, measured, stance_s)]
-        liftoff = [was and not p for was, p in zip(self._prev_contact, contact)]
-        touchdown = [p and not was for was, p in zip(self._prev_contact, contact)]
-        self._prev_contact = contact
-
+        contact = self.gait.contact()
+        loaded, v_des, feet_w = np.empty(4, bool), np.empty(3), np.empty((4, 3))
         R, pos = est.R, est.pos
-        cy, sy = math.cos(self._yaw), math.sin(self._yaw)
-        v_des = np.array([cy * vx - sy * vy, sy * vx + cy * vy, 0.0])
-        # integrated desired position / yaw, clamped near the estimate (an integral action on velocity)
-        pd = self._p_des
-        pd[0] += v_des[0] * dt
-        pd[1] += v_des[1] * dt
-        ex, ey = pd[0] - pos[0], pd[1] - pos[1]
-        n = math.hypot(ex, ey)
-        if n > c.max_pos_error:
-            k = c.max_pos_error / n
-            pd[0], pd[1] = pos[0] + ex * k, pos[1] + ey * k
-        self._yaw_des += wz * dt
-        self._yaw_des = self._yaw + min(c.max_yaw_error, max(-c.max_yaw_error, self._yaw_des - self._yaw))
-
-        feet_w = pos + self._feet_rel  # (4, 3)
-        swinging = [not p for p in contact]
-        new_swing = [lo or (sw and not act) for lo, sw, act in zip(liftoff, swinging, self._swing_active)]
-        for i in range(4):
-            if new_swing[i]:
-                self._swing_start[i] = feet_w[i]
-        self._swing_active = [(act or new) and sw for act, new, sw in zip(self._swing_active, new_swing, swinging)]
-
-        # disturbance observer: measured trunk acceleration minus what the applied forces explain
-        if c.disturbance_tau > 0.0:
-            vel_l = vel.tolist()
-            if self._prev_vel is not None:
-                alpha = dt / c.disturbance_tau
-                lim = c.disturbance_max
-                ab = self.accel_bias
-                ab[:] = [max(min(b + alpha * ((v - pv) / dt - a - b), lim), -lim) for b, v, pv, a in
-                         zip(ab.tolist(), vel_l, self._prev_vel, self._applied_accel.tolist())]
-            self._prev_vel = vel_l
+        self._yaw_des, contact_event = kernels.balance_references(
+            contact, measured, self.gait.stance_progress(), c.late_contact_phase, self._prev_contact,
+            self._prev_loaded, self._yaw, vx, vy, wz, dt, self._p_des, pos, c.max_pos_error, self._yaw_des,
+            c.max_yaw_error, self._feet_rel, feet_w, self._swing_start, self._swing_active, c.disturbance_tau,
+            c.disturbance_max, est.vel, self._prev_vel, self._have_prev_vel, self._applied_accel, self.accel_bias,
+            loaded, v_des)
+        self._have_prev_vel = c.disturbance_tau > 0.0
 
         # footholds and MPC, at the MPC rate and at every contact change
         self._ticks_since_mpc += 1
-        new_load = [now and not was for now, was in zip(loaded, self._prev_loaded)]
-        self._prev_loaded = loaded
-        if (self._force_mpc or self._ticks_since_mpc >= c.mpc_every_ticks or True in liftoff or True in touchdown
-                or True in new_load):
-            self._update_footholds(est, v_des, wz, np.array(swinging))
-            self._run_mpc(est, feet_w, contact_a, np.array(loaded), v_des, wz)
+        if self._force_mpc or self._ticks_since_mpc >= c.mpc_every_ticks or contact_event:
+            self._update_footholds(est, v_des, wz, ~contact)
+            self._run_mpc(est, feet_w, contact, loaded, v_des, wz)
             self._ticks_since_mpc = 0
             self._force_mpc = False
 
         # leg torques: stance -J^T R^T f, swing Cartesian PD + feed-forward, both plus leg gravity, the
         # swing damping's joint-space diagonal on the motor boards (one compiled call, control/kernels.py)
         tau, kd, dq_cmd = np.empty(12), np.empty(12), np.empty(12)
-        leg_torques(state.q, state.dq, R, pos, vel, est.omega_body, legs.foot_pos, legs.foot_vel, legs.jac,
-                            np.array(contact), np.array(loaded), feet_w, self._targets, self._swing_start,
-                            self.gait.swing_progress(), self.gait.swing_time, c.step_height, c.touchdown_speed,
-                            self.forces, self.swing_kp, self.swing_kd, c.swing_joint_damping, c.joint_damping_comp,
-                            c.joint_friction_comp, go2.TORQUE_LIMITS, c.stance_kd, GRAVITY, self.mass, *self._leg_consts,
-                            tau, kd, dq_cmd, self._swing_force, self.swing_error, self.swing_effort,
-                            self._applied_accel)
+        leg_torques(state.q, state.dq, R, pos, vel, est.omega_body, legs.foot_pos, legs.foot_vel, legs.jac, contact,
+                    loaded, feet_w, self._targets, self._swing_start, self.gait.swing_progress(), self.gait.swing_time,
+                    c.step_height, c.touchdown_speed, self.forces, self.swing_kp, self.swing_kd, c.swing_joint_damping,
+                    c.joint_damping_comp, c.joint_friction_comp, go2.TORQUE_LIMITS, c.stance_kd, GRAVITY, self.mass,
+                    *self._leg_consts, tau, kd, dq_cmd, self._swing_force, self.swing_error, self.swing_effort,
+                    self._applied_accel)
         self.tau = tau
-        self._check_leg_contact(state, [sw and not (p and not ld) for sw, p, ld in zip(swinging, contact, loaded)],
-                                measured)
+        self._check_leg_contact(state, (~contact).tolist(), measured.tolist())  # swing legs (a late foot is not)
         z = self._zeros12
         return LowCmd(q=z, dq=dq_cmd, kp=z, kd=kd, tau=tau)  # dq_cmd: the boards' target, else zeros
 
