@@ -62,7 +62,7 @@ class CameraConfig(_Section):
     # keep width x height. Height follows the aspect ratio. None: the colour resolution.
     # 320 with odometry.stride 2 feeds kiss-icp exactly the cloud it was tuned on; 160 with stride 1 (the
     # same point density, median over a 2x wider footprint) doubled the bench drift (1.1-1.8 % vs 0.55 %).
-    depth_width: int | None = Field(None, ge=16, le=4096, description="px, odometry depth frames")
+    depth_width: int | None = Field(320, ge=16, le=4096, description="px, odometry depth frames")
 
     @property
     def depth_size(self) -> tuple[int, int]:
@@ -299,7 +299,7 @@ class TrackerConfig(_Section):
     # The tracker's velocity smoothing (ruckig) and its pose read run every N control ticks: the
     # locomotion controller ramps the command at 500 Hz anyway, and 500 Hz Python work here cost
     # ~15 % of an episode's CPU. 1 = every tick.
-    control_every_ticks: int = Field(1, ge=1, le=50, description="500 Hz ticks per tracker step (fast.yaml: 5, 100 Hz)")
+    control_every_ticks: int = Field(5, ge=1, le=50, description="500 Hz ticks per tracker step (5: 100 Hz)")
     horizon: int = Field(12, ge=3, le=50, description="planner steps")
     horizon_dt: float = Field(0.15, gt=0.0, description="s per planner step")
     max_vx: float = Field(0.6, gt=0.0, description="m/s forward")
@@ -333,11 +333,10 @@ class TrackerConfig(_Section):
 class OdometryConfig(_Section):
     """Depth odometry: kiss-icp on the forward depth view, fused with leg/IMU odometry (docs/odometry.md)."""
 
-    # Defaults keep the behaviour the landed results were measured with. The fast set measured on the
-    # odometry bench (docs/odometry.md, "Cost vs drift"): rate_hz 5, max_points_per_voxel 3,
-    # max_iterations 20, convergence 1e-3, camera.depth_width 320, tracker.control_every_ticks 5
-    # (talk2escape/assets/configs/fast.yaml) -- opt-in until the episode campaigns are re-measured with it
-    rate_hz: float = Field(10.0, gt=0.0, description="Hz of simulated time at which forward frames are registered")
+    # The defaults are the set chosen on the odometry bench by drift against cost (docs/odometry.md,
+    # "Cost vs drift"; issue 12), the settings every campaign since has run with. The earlier set
+    # (10 Hz, 6 points per voxel, 100 iterations, 1e-4) is talk2escape/assets/configs/before_issue12.yaml.
+    rate_hz: float = Field(5.0, gt=0.0, description="Hz of simulated time at which forward frames are registered")
     frame_latency_s: float = Field(0.0, ge=0.0, le=0.5, description="s from a frame's capture to its time stamp (0 when "
                                    "the driver stamps capture time; the simulator stamps grab time: its camera latency)")
     # point cloud (perception/pointcloud.py)
@@ -350,16 +349,16 @@ class OdometryConfig(_Section):
                                           "aligned through the leg/IMU attitude); None keeps the floor")
     # kiss-icp
     voxel_size: float = Field(0.04, gt=0.0, description="m, kiss-icp map voxel")
-    source_voxel_scale: float = Field(1.5, gt=0.0, description="ICP source voxel / voxel_size (kiss-icp: 1.5); "
+    source_voxel_scale: float = Field(2.0, gt=0.0, description="ICP source voxel / voxel_size (kiss-icp: 1.5); "
                                       "the registration's cost grows with the source points")
-    max_points_per_voxel: int = Field(6, ge=1, description="3 gave the same bench drift, with fewer neighbours to search")
+    max_points_per_voxel: int = Field(3, ge=1, description="3 gave the same bench drift, with fewer neighbours to search")
     initial_threshold: float = Field(0.3, gt=0.0, description="m, kiss-icp adaptive threshold before it has samples")
     min_motion_th: float = Field(0.01, ge=0.0, description="m, model deviations below this do not update the threshold")
     fixed_threshold: float | None = Field(None, gt=0.0, description="m; set to disable the adaptive threshold")
-    max_iterations: int = Field(100, ge=1, description="ICP iterations per frame at most")
-    # 1e-3 (fast.yaml) instead of kiss-icp's 1e-4: a 4x cheaper registration (29 vs 112 ms CPU per frame) at
-    # the same bench drift (docs/odometry.md, "Cost vs drift")
-    convergence: float = Field(1e-4, gt=0.0)
+    max_iterations: int = Field(20, ge=1, description="ICP iterations per frame at most")
+    # 1e-3 instead of kiss-icp's 1e-4: a 4x cheaper registration (29 vs 112 ms CPU per frame) at the same
+    # bench drift (docs/odometry.md, "Cost vs drift")
+    convergence: float = Field(1e-3, gt=0.0)
     # one thread: kiss-icp's parallel reductions are not deterministic (two registrations of the same
     # frames differ in the last bits with 2 threads, and closed loops amplify that), so more threads
     # would make runs and campaigns unrepeatable

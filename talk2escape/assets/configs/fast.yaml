@@ -1,7 +1,7 @@
-# The episode speed settings of issue 12, measured on `t2e bench odometry` (docs/odometry.md): about 2.4x
-# less CPU per simulated second. Opt-in: `t2e run --config talk2escape/assets/configs/fast.yaml`. They change
-# the closed loop (the rescue episode of the README is not rescued with them), so the landed results keep
-# the defaults until campaigns are re-measured.
+# The episode speed settings of issue 12, measured on `t2e bench odometry` (docs/odometry.md). Since
+# 2026-12-18 they are the package defaults; this file stays so that the commands written with
+# `--config talk2escape/assets/configs/fast.yaml` run as they did. The earlier defaults are
+# before_issue12.yaml.
 camera:
   depth_width: 320
 tracker:
