@@ -7,6 +7,9 @@ PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
 .venv/bin/python -m pip install -q -e '.[test,hardware,mjx,campaign,console,tune]'
+# compile the 500 Hz controller kernels (numba, control/kernels.py) into their cache now, not in the first
+# run that needs them (about 20 s once; a real-time controller must not start with it)
+.venv/bin/python -c "from talk2escape.control.locomotion import LocomotionController; LocomotionController()"
 # pyrealsense2's wheel loads the system's libusb; install it where we can (root with apt), else say so
 if ! ldconfig -p 2>/dev/null | grep 'libusb-1.0.so.0' >/dev/null; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
