@@ -177,19 +177,9 @@ def _ry(a):
     return jnp.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def _mirror_pos(pos, mx: bool, my: bool) -> np.ndarray:
-    return np.array([-pos[0] if mx else pos[0], -pos[1] if my else pos[1], pos[2]], float)
-
-
-# per leg (Unitree order): hip origin, thigh offset (y), and the link CoMs in their joint frames
-_HIP = np.array([go2.HIP_OFFSETS[leg] for leg in go2.UNITREE_LEGS])
-_SIDE = np.array([1.0 if leg.endswith("L") else -1.0 for leg in go2.UNITREE_LEGS])
-_COM_HIP = np.array([_mirror_pos(go2.HIP_INERTIAL_FRONT_LEFT["pos"], not leg.startswith("F"), not leg.endswith("L"))
-                     for leg in go2.UNITREE_LEGS])
-_COM_THIGH = np.array([_mirror_pos(go2.THIGH_INERTIAL_LEFT["pos"], False, not leg.endswith("L"))
-                       for leg in go2.UNITREE_LEGS])
-_COM_CALF = np.array([_mirror_pos(go2.CALF_INERTIAL_LEFT["pos"], False, not leg.endswith("L"))
-                      for leg in go2.UNITREE_LEGS])
+# per leg (Unitree order): hip origin, thigh side, and the link CoMs in their joint frames
+_HIP, _SIDE = go2.LEG_HIP_ORIGINS, go2.LEG_SIDES
+_COM_HIP, _COM_THIGH, _COM_CALF = go2.LEG_COM_HIP, go2.LEG_COM_THIGH, go2.LEG_COM_CALF
 
 
 def _leg_frames(q3, leg: int):

@@ -18,21 +18,8 @@ from numba import njit
 
 from talk2escape.robot import go2
 
-HIP_ORIGINS = np.array([go2.HIP_OFFSETS[leg] for leg in go2.UNITREE_LEGS], float)  # (4, 3)
-SIDES = np.array([1.0 if leg.endswith("L") else -1.0 for leg in go2.UNITREE_LEGS])
-
-
-def _mirror(pos, mirror_x: bool, mirror_y: bool) -> list[float]:
-    return [-pos[0] if mirror_x else pos[0], -pos[1] if mirror_y else pos[1], pos[2]]
-
-
-# link CoMs in their joint frames, mirrored per leg as the Pinocchio model mirrors the inertials
-COM_HIP = np.array([_mirror(go2.HIP_INERTIAL_FRONT_LEFT["pos"], not leg.startswith("F"), not leg.endswith("L"))
-                    for leg in go2.UNITREE_LEGS])
-COM_THIGH = np.array([_mirror(go2.THIGH_INERTIAL_LEFT["pos"], False, not leg.endswith("L"))
-                      for leg in go2.UNITREE_LEGS])
-COM_CALF = np.array([_mirror(go2.CALF_INERTIAL_LEFT["pos"], False, not leg.endswith("L"))
-                     for leg in go2.UNITREE_LEGS])
+HIP_ORIGINS, SIDES = go2.LEG_HIP_ORIGINS, go2.LEG_SIDES
+COM_HIP, COM_THIGH, COM_CALF = go2.LEG_COM_HIP, go2.LEG_COM_THIGH, go2.LEG_COM_CALF
 LINK_MASSES = np.array([go2.HIP_MASS, go2.THIGH_MASS, go2.CALF_MASS])
 LEG_LENGTHS = np.array([go2.THIGH_OFFSET, go2.THIGH_LENGTH, go2.CALF_LENGTH, go2.FOOT_OFFSET_X])
 

@@ -66,6 +66,20 @@ THIGH_INERTIAL_LEFT = dict(pos=(-0.00374, -0.0223, -0.0327), quat=(0.829533, 0.0
 CALF_INERTIAL_LEFT = dict(pos=(0.00629595, -0.000622121, -0.141417), quat=(0.710672, 0.00154099, -0.00450087, 0.703508),
                           diag=(0.0014901, 0.00146356, 5.31397e-05))
 
+
+def _mirrored(pos, mirror_x: bool, mirror_y: bool) -> list[float]:
+    return [-pos[0] if mirror_x else pos[0], -pos[1] if mirror_y else pos[1], pos[2]]
+
+
+# per leg, Unitree order: hip joint origin, side (+1 left), and the link CoMs in their joint frames,
+# mirrored as the right / rear legs mirror the left / front ones (the closed-form and the JAX kinematics)
+LEG_HIP_ORIGINS = np.array([HIP_OFFSETS[leg] for leg in UNITREE_LEGS], float)  # (4, 3)
+LEG_SIDES = np.array([1.0 if leg.endswith("L") else -1.0 for leg in UNITREE_LEGS])
+LEG_COM_HIP = np.array([_mirrored(HIP_INERTIAL_FRONT_LEFT["pos"], not leg.startswith("F"), not leg.endswith("L"))
+                        for leg in UNITREE_LEGS])
+LEG_COM_THIGH = np.array([_mirrored(THIGH_INERTIAL_LEFT["pos"], False, not leg.endswith("L")) for leg in UNITREE_LEGS])
+LEG_COM_CALF = np.array([_mirrored(CALF_INERTIAL_LEFT["pos"], False, not leg.endswith("L")) for leg in UNITREE_LEGS])
+
 # ---- limits (Unitree order) ----------------------------------------------------------------------
 ABDUCTION_RANGE = (-1.0472, 1.0472)
 FRONT_THIGH_RANGE = (-1.5708, 3.4907)
