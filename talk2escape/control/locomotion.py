@@ -73,7 +73,9 @@ def _load_kernels(cfg: LocomotionConfig, dt: float) -> None:
     if _KERNELS_LOADED:
         return
     _KERNELS_LOADED = True
-    ctrl = LocomotionController(cfg, dt)
+    # the Kalman estimator whatever the caller configured: a ground-truth one needs feeding, and the
+    # compiled estimator step is what is to be loaded
+    ctrl = LocomotionController(cfg.model_copy(update={"estimator": "kalman"}), dt)
     for tick in range(40):
         state = LowState(q=go2.STAND_Q.copy(), dq=np.zeros(12), tau_est=np.zeros(12),
                          imu_quat=np.array([1.0, 0.0, 0.0, 0.0]), imu_gyro=np.zeros(3),
