@@ -213,3 +213,47 @@ def test_a_thin_goal_object_walked_up_to_without_progress_ends_in_a_stop():
     answers = walk_until_stop(mllm, instruction, views, 0.3, "Stopped short: obstacle ahead.")
     assert answers[-1].get("stop") is True
     assert len(answers) == mllm.approach_patience + 1
+
+
+OFFICE = ("Walk down the hallway. Turn right through the second door on your right into the office with the white "
+          "desk. Stop by the plant in the white pot.")
+
+
+@pytest.mark.parametrize("desk_in_sight", [False, True])
+def test_a_room_of_another_kind_is_left_through_its_door(desk_in_sight):
+    """Past the instruction's door, among a toilet and a bathtub and with no desk in sight, the stand-in knows
+    this is a bathroom, not the office the instruction goes into, and heads back out through the door; a desk
+    in sight (a mark of the named room) keeps it there."""
+    mllm, history = OfflineMllm(), []
+    hall = [open_view(h) for h in (0, 90, 180, 270)]
+    first = ask("navgpt", mllm, OFFICE, history, DialogueHistory(), hall, 0)
+    history.append(describe_action(NavAnswer(**first), 2.0, "Reached it."))
+    desk = (label("desk", 0.5, 0.5, 0.45, 0.55, 2),) if desk_in_sight else ()
+    bathroom = [wall_view(0, label("bathtub", 0.4, 0.6, 0.1, 0.7, 25)), wall_view(90, *desk),
+                open_view(180, label("door", 0.5, 0.4, 0.35, 0.65, 12)), wall_view(270, label("toilet", 0.5, 0.55, 0.3, 0.7, 15))]
+    answer = ask("navgpt", mllm, OFFICE, history, DialogueHistory(), bathroom, 1)
+    if desk_in_sight:
+        assert "bathroom" not in answer["reasoning"], answer
+    else:
+        assert answer["view"] == 180 and 0.35 <= answer["u"] <= 0.65, answer
+        assert "bathroom" in answer["reasoning"], answer
+
+
+def test_a_hint_to_a_room_beside_the_hallway_walks_on_down_the_hallway():
+    """In a hallway, the goal 6 m away 30 degrees to the left lies in a room beside the hallway, 5 m farther
+    along: the stand-in walks on down the hallway instead of straight at the wall, and does not take the door
+    right beside it (5 m short of the goal)."""
+    instruction = ("Walk down the hallway. Turn left through the door on your left into the bedroom with the orange "
+                   "bed. Stop next to the wardrobe.")
+    mllm, history, dialogue = OfflineMllm(), [], DialogueHistory()
+    hall = [open_view(h) for h in (0, 90, 180, 270)]
+    first = ask("navgpt", mllm, instruction, history, dialogue, hall, 0)
+    assert first["view"] == 0, first
+    history.append(describe_action(NavAnswer(**first), 2.0, "Reached it."))
+    dialogue.record(step=1, trigger="deviation", reason="moving away", question="Where now?",
+                    hint="The goal is on your left, turn left about 30°. Distance to goal: 6.0 m.")
+    side_door = label("door", 0.5, 0.4, 0.2, 0.8, 20)  # right beside me on the left, about 0.8 m away
+    views = [open_view(0), open_view(90, side_door), open_view(180), open_view(270)]
+    answer = ask("navgpt", mllm, instruction, history, dialogue, views, 1)
+    assert not answer.get("stop")
+    assert abs(_wrap_deg(direction_deg(answer))) < 15.0, answer  # down the hallway, not at 30 degrees or the door

@@ -50,6 +50,10 @@ SYNONYMS = {"television": "tv", "couch": "sofa", "doorway": "door", "picture": "
             "tub": "bathtub", "refrigerator": "fridge"}
 VIEW_FOR_SIDE = {"left": 90, "right": 270, "around": 180, "back": 180, "straight": 0, "ahead": 0}
 ROOM_WORDS = ("living room", "hallway", "bedroom", "kitchen", "bathroom", "office", "corridor", "room")
+# What anyone takes to mark a room's kind (common sense, not the scene's tables): a toilet means a bathroom.
+# Objects found in several kinds of room (sink, table, wardrobe, shelf, plant) mark none.
+ROOM_SIGNS = {"bathroom": ("toilet", "bathtub"), "bedroom": ("bed", "nightstand"), "kitchen": ("fridge", "stove", "oven", "counter"),
+              "office": ("desk",), "living room": ("sofa", "tv")}
 
 _LABEL_RE = re.compile(r"([a-z][a-z ]*?) \(around u=([0-9.]+), v=([0-9.]+); u ([0-9.]+)-([0-9.]+); (\d+)% of the view\)")
 _VIEW_RE = re.compile(r"^View (\d+) \(\w+\): Recognised objects: (.*)$", re.S)
@@ -84,6 +88,7 @@ class Sentence:
     is_goal: bool
     kind: str  # leave | hall | side_door | into | toward | goal
     passing_side: str | None = None  # "passing the X on your left": the side X stays on as I pass it
+    room: str | None = None  # the kind of room the sentence goes into ("into the office with the desk")
 
 
 @dataclass
@@ -119,6 +124,10 @@ class _Memory:
     rejected: list[tuple[float, float]] = field(default_factory=list)
     wrong_room: bool = False  # inside a room the hint says is not the goal's: leave it
     hall_dir: float | None = None  # heading (own frame) to keep along the hallway after a wrong room
+    hall_axis: float | None = None  # the direction (own frame) I last walked down a hallway in
+    wrong_doors: list[tuple[float, float]] = field(default_factory=list)  # doors of rooms found to be wrong
+    door_xy: tuple[float, float] | None = None  # where the door walked toward at the last step is (own frame)
+    wrong_kind: str | None = None  # the kind of room I am leaving because it is not the instruction's
     # the last stretch: what it passes, and how long I have been walking up to the goal object
     passed: set[str] = field(default_factory=set)  # landmarks of the last stretch I have gone past
     passing_steps: int = 0  # steps spent walking past a landmark the route passes before its end
@@ -171,7 +180,11 @@ def parse_plan(instruction: str) -> list[Sentence]:
             kind = "into"
         else:
             kind = "toward"
-        plan.append(Sentence(s, landmarks, passing, side, is_goal, kind, passing_side))
+        room = None
+        if kind in ("side_door", "into"):
+            m_room = re.search(r"\binto the (?:\w+ )?(living room|bedroom|kitchen|bathroom|office)\b", low)
+            room = m_room.group(1) if m_room else None
+        plan.append(Sentence(s, landmarks, passing, side, is_goal, kind, passing_side, room))
     return plan
 
 
@@ -263,7 +276,7 @@ class OfflineMllm:
     """Deterministic stand-in for an MLLM (backend ``offline``). One instance per episode."""
 
     name = "offline"
-    model = "offline-rules-v4"
+    model = "offline-rules-v5"
 
     def __init__(self, stop_percent: float = 12.0, approach_percent: float = 6.0, phase_patience: int = 3,
                  far_goal_m: float = 2.6, pursue_patience: int = 3, beside_percent: float = 20.0,
@@ -301,6 +314,8 @@ class OfflineMllm:
         if mem.door_heading is not None:
             mem.door_from = (mem.x, mem.y)
             mem.door_bearing = _wrap(mem.yaw + math.radians(answer["view"]) + u_angle(answer["u"]))
+            r = answer.get("_door_r", 1.5)
+            mem.door_xy = (mem.x + r * math.cos(mem.door_bearing), mem.y + r * math.sin(mem.door_bearing))
         else:
             mem.door_from = mem.door_bearing = None
         answer = {k: v for k, v in answer.items() if not k.startswith("_")}
@@ -425,6 +440,13 @@ class OfflineMllm:
                 mem.goal_approaches = approaches + 1
                 return self._go_to(mem, seen_goal, goal_label, f"I can see the {goal_label} where the instruction ends.")
 
+        # a room of another kind than the one the instruction goes into (a toilet when it names the office)
+        if not mem.wrong_room and goal_label and not self._best(views, goal_label):
+            other = self._other_kind_of_room(mem, views)
+            if other is not None:
+                mem.wrong_room, mem.wrong_kind = True, other
+                mem.rejected.append((mem.x, mem.y))
+                mem.entered_doors.append((mem.x, mem.y))
         if mem.wrong_room:
             return self._leave_wrong_room(mem, views, far)
 
@@ -507,7 +529,7 @@ class OfflineMllm:
         gd, gb = self._to_local(mem, mem.goal_est)
         visible = []
         for h, s in self._doors(views, (0, 90, 270, 180)):
-            if self._stuck_on(h):
+            if self._stuck_on(h) or self._wrong_door(mem, h, s):
                 continue
             b = math.radians(h) + u_angle(0.5 * (s.u_lo + s.u_hi))
             r = _door_range(s) or 2.0
@@ -518,6 +540,9 @@ class OfflineMllm:
         if on_the_way:
             h, s, _, _ = min(on_the_way, key=lambda c: abs(_wrap(c[2] - gb)))
             return self._door_target(h, s, f"{why}; there is a door that way, going through it.", beyond=2.5)
+        detour = self._along_the_hallway(mem, views, visible, gd, gb, why)
+        if detour is not None:
+            return detour
         view, u = self._heading_to_view(math.degrees(gb))
         if not (self._view_blocked(views, view, u) or self._stuck_on(view) or self._blocked_on(mem, gb, min(gd, 2.5))):
             return {"reasoning": f"{why}; the way there looks open.", "view": view, "u": round(u, 3),
@@ -543,6 +568,35 @@ class OfflineMllm:
             return {"reasoning": f"{why}; a wall is in the way; back to the door I saw earlier.", "view": view,
                     "u": round(u, 3), "v": round(v_for_distance(min(d, 3.0)), 3)}
         return self._explore(mem, None, views)
+
+    def _along_the_hallway(self, mem: _Memory, views, visible, gd: float, gb: float, why: str) -> dict | None:
+        """In a hallway, a goal off to its side lies in a room beside it: walk down the hallway the way the goal
+        lies and take a door on the goal's side that is not past it (a hint is a direction, not a path)."""
+        if mem.hall_axis is None or self._inside_some_room(mem, views):
+            return None
+        g_abs = _wrap(mem.yaw + gb)
+        walk = mem.hall_axis if math.cos(g_abs - mem.hall_axis) >= 0 else _wrap(mem.hall_axis + math.pi)
+        along_goal, across_goal = gd * math.cos(g_abs - walk), gd * math.sin(g_abs - walk)
+        if abs(across_goal) < 1.5:
+            return None  # the goal is down the hallway itself: straight on
+        side = 1.0 if across_goal > 0 else -1.0
+        doors = []
+        for h, s, b, r in visible:
+            rel = _wrap(mem.yaw + b - walk) * side  # > 0: toward the goal's side
+            along_door = r * math.cos(mem.yaw + b - walk)
+            if math.radians(35) <= rel <= math.radians(145) and along_goal - 2.5 <= along_door <= along_goal + 1.5:
+                doors.append((abs(along_goal - along_door), h, s))
+        side_word = "left" if side > 0 else "right"
+        if doors:
+            _, h, s = min(doors, key=lambda c: c[0])
+            return self._door_target(h, s, f"{why}; it lies beyond the wall on my {side_word}, so through the door "
+                                            "on that side.", beyond=2.5)
+        view, u = self._heading_to_view(math.degrees(_wrap(walk - mem.yaw)))
+        if self._view_blocked(views, view, u) or self._stuck_on(view):
+            return None
+        return {"reasoning": f"{why}; it lies beyond the wall on my {side_word}, farther down the hallway: walking on "
+                             f"to a door on that side.", "view": view, "u": round(u, 3),
+                "v": round(v_for_distance(min(2.5, max(1.0, along_goal))), 3)}
 
     @staticmethod
     def _view_blocked(views, view: int, u: float) -> bool:
@@ -595,7 +649,7 @@ class OfflineMllm:
     def _door_target(self, heading: int, s: Seen, why: str, beyond: float = 3.0) -> dict:
         u = 0.5 * (s.u_lo + s.u_hi) if s.u_hi - s.u_lo < 0.5 else s.u
         return {"reasoning": why, "view": heading, "u": round(min(0.97, max(0.03, u)), 3),
-                "v": round(v_for_distance(beyond), 3), "_door": heading}
+                "v": round(v_for_distance(beyond), 3), "_door": heading, "_door_r": _door_range(s) or 1.5}
 
     def _passed_door(self, mem: _Memory, views, min_travel: float = 1.0) -> bool:
         """Walked toward the door of the last step and it is no longer ahead that way: through it."""
@@ -631,7 +685,7 @@ class OfflineMllm:
             order = (0, 90, 270, 180)
         cands = []
         for h, s in self._doors(views, order):
-            if self._stuck_on(h) or self._near_entered(mem, h, s):
+            if self._stuck_on(h) or self._near_entered(mem, h, s) or self._wrong_door(mem, h, s):
                 continue
             score = s.percent + (6 if h == order[0] else 0) + (3 if h == mem.door_heading else 0) - (4 if h == 180 else 0)
             if mem.goal_est is not None:
@@ -643,6 +697,13 @@ class OfflineMllm:
             _, h, s = max(cands, key=lambda c: c[0])
             return self._door_target(h, s, f"Heading through the door: '{sentence.text}'")
         return self._explore(mem, sentence, views)
+
+    def _wrong_door(self, mem: _Memory, heading: int, s: Seen) -> bool:
+        """This door is one I came out of, having found its room the wrong one."""
+        if not mem.wrong_doors:
+            return False
+        p = self._ahead(mem, math.radians(heading) + u_angle(0.5 * (s.u_lo + s.u_hi)), _door_range(s) or 1.5)
+        return any(math.dist(p, q) < 1.3 for q in mem.wrong_doors)
 
     def _near_entered(self, mem: _Memory, heading: int, s: Seen) -> bool:
         """A door in this direction is one I already went through into a wrong room."""
@@ -663,6 +724,8 @@ class OfflineMllm:
             side = "left" if self._to_local(mem, mem.goal_est)[1] > 0 else "right"
         mem.steps_in_phase += 1
         walk = mem.travel_dir if mem.travel_dir is not None else mem.yaw
+        if not self._inside_some_room(mem, views):
+            mem.hall_axis = walk
         sign = -1.0 if side == "right" else 1.0
         cands: list[tuple[int, Seen]] = []
         if side is not None:
@@ -675,7 +738,7 @@ class OfflineMllm:
         for h, s in sorted(cands, key=lambda c: -c[1].percent):
             bearing = math.radians(h) + u_angle(s.u)
             door_xy = self._ahead(mem, bearing, 1.5)
-            if mem.rejected and any(math.dist(door_xy, q) < 1.6 for q in mem.entered_doors):
+            if (mem.rejected and any(math.dist(door_xy, q) < 1.6 for q in mem.entered_doors)) or self._wrong_door(mem, h, s):
                 continue  # the door to the look-alike room I came out of
             if mem.goal_est is not None and far is not None and far > self.far_goal_m:
                 # the guide's goal lies farther along the hallway than this door: not this one
@@ -699,6 +762,8 @@ class OfflineMllm:
                 view, u = self._heading_to_view(math.degrees(rel))
                 return {"reasoning": why, "view": view, "u": u, "v": v_for_distance(2.0)}
         if mem.travel_dir is not None:
+            if not self._inside_some_room(mem, views):
+                mem.hall_axis = mem.travel_dir
             rel = math.degrees(_wrap(mem.travel_dir - mem.yaw))
             view, u = self._heading_to_view(rel)
             floor = next((s for s in views.get(view, []) if s.name == "floor"), None)
@@ -729,9 +794,19 @@ class OfflineMllm:
         """In a look-alike room: back out through its door toward the guide's goal, then on along the hallway."""
         if self._passed_door(mem, views, 1.2):
             if True:
-                mem.wrong_room = False
-                # out in the hallway: go on the way the guide's goal lies, take the next door on that side
-                if mem.goal_est is not None:
+                mem.wrong_room, mem.wrong_kind = False, None
+                if mem.door_xy is not None:
+                    mem.wrong_doors.append(mem.door_xy)
+                # out in the hallway: go on the way the guide's goal lies (else on the way I was walking down
+                # the hallway before), and take the next door on that side
+                if mem.hall_axis is not None:
+                    axis = mem.hall_axis
+                    if mem.goal_est is not None:
+                        g = math.atan2(mem.goal_est[1] - mem.y, mem.goal_est[0] - mem.x)
+                        if math.cos(g - axis) < 0:
+                            axis = _wrap(axis + math.pi)
+                    mem.hall_dir = axis
+                elif mem.goal_est is not None:
                     gd, gb = self._to_local(mem, mem.goal_est)
                     along = round(gb / (math.pi / 2)) * (math.pi / 2)
                     mem.hall_dir = _wrap(mem.yaw + (along if abs(_wrap(gb - along)) < math.radians(60) else 0.0))
@@ -751,9 +826,60 @@ class OfflineMllm:
             cands.append((score, h, s))
         if cands:
             _, h, s = max(cands, key=lambda c: c[0])
-            return self._door_target(h, s, f"The guide says the goal is about {far or 0:.1f} m away, not here: "
-                                           "this is a look-alike room. Leaving it through the door.")
+            if mem.wrong_kind is not None:
+                target = self._target_room(mem)
+                why = (f"This looks like a {mem.wrong_kind}, not the {target[1] if target else 'room'} the instruction "
+                       "goes into. Leaving it through the door.")
+            else:
+                why = (f"The guide says the goal is about {far or 0:.1f} m away, not here: this is a look-alike room. "
+                       "Leaving it through the door.")
+            return self._door_target(h, s, why)
         return self._explore(mem, None, views, avoid_goal_object=True)
+
+    # ---- rooms ---------------------------------------------------------------------------------
+    def _room_signs(self, mem: _Memory, views) -> dict[str, float]:
+        """Kinds of room whose marks (a toilet, a bed) are around me: kind -> summed share of the views, counted
+        when the marks are in two views or one fills a fifth of a view (a room seen through its door from the
+        hallway shows its marks in one view, framed small). Marks lying where I already found a wrong room
+        (seen back through its door) do not count."""
+        out: dict[str, float] = {}
+        where: dict[str, set[int]] = {}
+        biggest: dict[str, float] = {}
+        for h, lst in views.items():
+            for s in lst:
+                name = _norm(s.name)
+                kind = next((k for k, signs in ROOM_SIGNS.items() if name in signs), None)
+                if kind is None or s.percent < 2:
+                    continue
+                if mem.rejected and any(math.dist(self._ahead(mem, math.radians(h) + u_angle(s.u), d), q) < 1.5
+                                        for d in (1.5, 3.0) for q in mem.rejected):
+                    continue
+                out[kind] = out.get(kind, 0.0) + s.percent
+                where.setdefault(kind, set()).add(h)
+                biggest[kind] = max(biggest.get(kind, 0.0), s.percent)
+        return {k: v for k, v in out.items() if len(where[k]) >= 2 or biggest[k] >= 20.0}
+
+    def _target_room(self, mem: _Memory) -> tuple[int, str] | None:
+        """(plan index, kind) of the room the instruction goes into."""
+        for i in range(len(mem.plan) - 1, -1, -1):
+            if mem.plan[i].room:
+                return i, mem.plan[i].room
+        return None
+
+    def _inside_some_room(self, mem: _Memory, views) -> bool:
+        return any(v >= 8.0 for v in self._room_signs(mem, views).values())
+
+    def _other_kind_of_room(self, mem: _Memory, views) -> str | None:
+        """Past the instruction's door, standing among the marks of another kind of room and seeing none of the
+        named room's: not the room the instruction goes into."""
+        target = self._target_room(mem)
+        if target is None or mem.phase < target[0]:
+            return None
+        if any(_norm(o.name) in ROOM_SIGNS[target[1]] for lst in views.values() for o in lst):
+            return None  # a mark of the named room in sight
+        signs = self._room_signs(mem, views)
+        kind, share = max(((k, v) for k, v in signs.items()), key=lambda kv: kv[1], default=(None, 0.0))
+        return kind if share >= 12.0 else None
 
     # ---- helpers -------------------------------------------------------------------------------
     def _near_goal_object(self, views, label: str | None) -> bool:
