@@ -215,6 +215,29 @@ def test_target_guarded_objective_is_the_target_plus_the_losses_elsewhere():
     assert objective_values(results, False, base, "target_guarded", "a") == pytest.approx(0.9 + GUARD_PENALTY * 0.1)
     better = [{"scenario": "a", "score": 0.85}, {"scenario": "b", "score": 0.3}]
     assert objective_values(better, False, base, "target_guarded", "a") == pytest.approx(0.85)
+    # with a 4 % slack b is charged for 10 - 4 = 6 % only
+    assert objective_values(results, False, base, "target_guarded", "a", 0.04) == pytest.approx(0.9 + GUARD_PENALTY * 0.06)
+
+
+def test_a_scenario_the_seed_does_not_change_runs_once_per_trial(monkeypatch):
+    """corridor_door has no random part: its one run stands for every seed; goto (random targets) runs per seed."""
+    import talk2escape.bench.scenarios as scenarios
+    from talk2escape.runner.tune import evaluate_config
+
+    shipped = load_scenarios()
+    assert not shipped.get("corridor_door").seeded and not shipped.get("bench").seeded
+    assert shipped.get("goto").seeded and shipped.get("field_payload_1kg").seeded and shipped.get("push").seeded
+    runs = []
+    real = scenarios.run_scenario
+
+    def counted(cfg, name, seed, scenario_set=None):
+        runs.append((name, seed))
+        return real(cfg, name, seed, scenario_set)
+
+    monkeypatch.setattr(scenarios, "run_scenario", counted)
+    results = evaluate_config(load_config(None), ["tiny"], [0, 1, 2], shipped)
+    assert runs == [("tiny", 0)] and [r["seed"] for r in results] == [0, 1, 2]
+    assert len({r["score"] for r in results}) == 1
 
 
 def test_two_workers_share_one_study(tmp_path):

@@ -76,6 +76,13 @@ class Scenario(_Strict):
     timeout_s: float = Field(20.0, gt=0.0)  # tracker: per target (goto) or for the route (corridor)
     weights: dict[str, float] = {}
 
+    @property
+    def seeded(self) -> bool:
+        """Whether the seed changes the run: a command-scale range, pushes, a fault preset, the patches, random
+        go-to targets. A scenario without any runs the same under every seed."""
+        return (self.command_scale[0] != self.command_scale[1] or self.pushes.count > 0 or self.faults != "none"
+                or self.slip_patches or self.kind == "goto")
+
     @field_validator("weights")
     @classmethod
     def _known_weights(cls, v):

@@ -50,6 +50,9 @@ def tune(
                                   "configuration's (better everywhere, not on average) | target-guarded: the first "
                                   f"scenario's score relative to the base, plus {GUARD_PENALTY:g}x every other scenario's "
                                   "excess over the base (gain on the target, nothing else worse)."),
+    guard_slack: float = typer.Option(0.0, "--guard-slack", min=0.0, max=0.5, help="--objective target-guarded: "
+                                      "a guarded scenario is charged only beyond this share worse than the base "
+                                      "(0.02: up to 2 % worse is free)."),
     start_from: Optional[list[Path]] = typer.Option(None, "--start-from", help="A run configuration (e.g. an earlier "
                                                     "study's best.yaml) whose values of the space's parameters are "
                                                     "tried right after the baseline; repeatable."),
@@ -93,6 +96,8 @@ def tune(
             raise TuneError(f"--objective {objective!r}: mean | worst-relative | target-guarded")
         if objective != "mean" and multi_objective:
             raise TuneError(f"--objective {objective} has one objective: drop --multi-objective")
+        if guard_slack and objective != "target-guarded":
+            raise TuneError(f"--guard-slack {guard_slack:g}: only with --objective target-guarded")
         if objective != "mean" and backend == "mjx":
             raise TuneError(f"--objective {objective}: --backend cpu only (the MJX rollout scores one profile)")
         points = []
@@ -101,7 +106,7 @@ def tune(
                 raise TuneError(f"--start-from {path}: no such file")
             points.append(start_point(build_config(path, []), space_params, str(path)))
         spec = StudySpec(space_yaml=space_text, scenarios=names, train_seeds=train, heldout_seeds=held, start_points=points,
-                         objective=objective.replace("-", "_"),
+                         objective=objective.replace("-", "_"), guard_slack=guard_slack,
                          sampler=sampler, multi_objective=multi_objective, seed=seed, backend=backend,
                          population=population if backend == "mjx" else 16,
                          scenarios_file=str(scenarios_file.resolve()) if scenarios_file else None)

@@ -544,7 +544,8 @@ class OfflineMllm:
         if detour is not None:
             return detour
         view, u = self._heading_to_view(math.degrees(gb))
-        if not (self._view_blocked(views, view, u) or self._stuck_on(view) or self._blocked_on(mem, gb, min(gd, 2.5))):
+        if not (self._view_blocked(views, view, u) or self._stuck_on(view) or self._blocked_on(mem, gb, min(gd, 2.5))
+                or self._through_wrong_door(mem, gb, min(gd, 2.5))):
             return {"reasoning": f"{why}; the way there looks open.", "view": view, "u": round(u, 3),
                     "v": round(v_for_distance(min(gd, 2.5)), 3)}
         goal = mem.goal_est
@@ -618,6 +619,18 @@ class OfflineMllm:
             dx, dy = bx - mem.x, by - mem.y
             along = dx * ux + dy * uy
             if 0.0 < along < dist + 0.5 and abs(-dx * uy + dy * ux) < 0.7:
+                return True
+        return False
+
+    @staticmethod
+    def _through_wrong_door(mem: _Memory, bearing: float, dist: float) -> bool:
+        """The straight line that way goes through the door of a room I found to be the wrong one."""
+        a = mem.yaw + bearing
+        ux, uy = math.cos(a), math.sin(a)
+        for wx, wy in mem.wrong_doors:
+            dx, dy = wx - mem.x, wy - mem.y
+            along = dx * ux + dy * uy
+            if 0.0 < along < dist + 0.5 and abs(-dx * uy + dy * ux) < 0.9:
                 return True
         return False
 
@@ -787,12 +800,22 @@ class OfflineMllm:
 
     def _turn_to_open(self, mem: _Memory, views, heading: int, why: str) -> dict:
         floor = next((s for s in views.get(heading, []) if s.name == "floor"), None)
+        mem.hall_axis = _wrap(mem.yaw + math.radians(heading))  # the hallway I turn into runs this way
         u = floor.u if floor else 0.5
         return {"reasoning": why, "view": heading, "u": round(min(0.9, max(0.1, u)), 3), "v": round(v_for_distance(2.5), 3)}
 
+    @staticmethod
+    def _beyond_door(mem: _Memory) -> bool:
+        """My position is past the door I last walked toward (along the line I walked it on)."""
+        if mem.door_from is None or mem.door_bearing is None or mem.door_xy is None:
+            return False
+        dx, dy = mem.x - mem.door_from[0], mem.y - mem.door_from[1]
+        along = dx * math.cos(mem.door_bearing) + dy * math.sin(mem.door_bearing)
+        return along >= math.dist(mem.door_from, mem.door_xy) + 0.3
+
     def _leave_wrong_room(self, mem: _Memory, views, far: float | None) -> dict:
         """In a look-alike room: back out through its door toward the guide's goal, then on along the hallway."""
-        if self._passed_door(mem, views, 1.2):
+        if self._passed_door(mem, views, 1.2) or self._beyond_door(mem):
             if True:
                 mem.wrong_room, mem.wrong_kind = False, None
                 if mem.door_xy is not None:
@@ -833,7 +856,8 @@ class OfflineMllm:
             else:
                 why = (f"The guide says the goal is about {far or 0:.1f} m away, not here: this is a look-alike room. "
                        "Leaving it through the door.")
-            return self._door_target(h, s, why)
+            # just out through the door: the hallway is narrow, and across it is another room's door
+            return self._door_target(h, s, why, beyond=(_door_range(s) or 1.5) + 0.8)
         return self._explore(mem, None, views, avoid_goal_object=True)
 
     # ---- rooms ---------------------------------------------------------------------------------

@@ -203,6 +203,9 @@ class StudySpec(BaseModel):
     # other training scenario's excess over the base (ratio - 1 where > 1): the issue's rule as an
     # objective (gain on the target, nothing else worse), where worst_relative also rewards gains elsewhere
     objective: Literal["mean", "worst_relative", "target_guarded"] = "mean"
+    # target_guarded: a guarded scenario is charged only for the part of its excess beyond this share (the
+    # issue's rule allows 5 % worse elsewhere; a smaller slack keeps a margin for the held-out seeds)
+    guard_slack: float = Field(0.0, ge=0.0, le=0.5)
 
     def space(self) -> dict[str, ParamSpec]:
         return parse_space(yaml.safe_load(self.space_yaml), "tune.yaml space")
@@ -273,11 +276,20 @@ def evaluate_config(cfg: RunConfig, scenarios: Sequence[str], seeds: Sequence[in
     """Run every scenario under every seed (scenario-major); stop after the first fall if asked."""
     from talk2escape.bench.scenarios import run_scenario
 
+    from talk2escape.bench.scenarios import shipped_scenarios
+
+    scenario_set = scenario_set or shipped_scenarios()
     results: list[dict] = []
     for name in scenarios:
+        once = None  # a scenario the seed does not change runs once; its result stands for every seed
         for seed in seeds:
-            r = run_scenario(cfg, name, seed, scenario_set)
-            r.pop("trajectory")
+            if once is not None:
+                r = {**once, "seed": int(seed)}
+            else:
+                r = run_scenario(cfg, name, seed, scenario_set)
+                r.pop("trajectory")
+                if not scenario_set.get(name).seeded:
+                    once = r
             results.append(r)
             if on_result:
                 on_result(r, results)
@@ -304,19 +316,20 @@ def worst_relative(results: list[dict], baseline: dict[str, float]) -> float:
 GUARD_PENALTY = 10.0  # target_guarded: 1 % worse on a guarded scenario costs as much as 10 % on the target
 
 
-def target_guarded(results: list[dict], baseline: dict[str, float], target: str) -> float:
+def target_guarded(results: list[dict], baseline: dict[str, float], target: str, slack: float = 0.0) -> float:
     """``target``'s mean score / the baseline's, plus GUARD_PENALTY x the excess ratio of every other scenario
-    in ``results`` that is worse than the baseline (a trial that stopped early is judged on what ran; the
-    scenarios run target first)."""
+    in ``results`` that is worse than the baseline by more than ``slack`` (a trial that stopped early is judged
+    on what ran; the scenarios run target first)."""
     ratio = relative_scores(results, baseline)
-    return ratio[target] + GUARD_PENALTY * sum(max(0.0, r - 1.0) for n, r in ratio.items() if n != target)
+    return ratio[target] + GUARD_PENALTY * sum(max(0.0, r - 1.0 - slack) for n, r in ratio.items() if n != target)
 
 
 def objective_values(results: list[dict], multi: bool, baseline: dict[str, float] | None = None,
-                     objective: str = "worst_relative", target: str | None = None) -> float | tuple[float, float]:
+                     objective: str = "worst_relative", target: str | None = None,
+                     guard_slack: float = 0.0) -> float | tuple[float, float]:
     if baseline is not None:
         if objective == "target_guarded":
-            return target_guarded(results, baseline, target or results[0]["scenario"])
+            return target_guarded(results, baseline, target or results[0]["scenario"], guard_slack)
         return worst_relative(results, baseline)
     score = float(np.mean([r["score"] for r in results]))
     if not multi:
@@ -369,7 +382,7 @@ class Objective:
 
     def _value(self, results: list[dict], baseline: dict[str, float] | None):
         return objective_values(results, self.spec.multi_objective, baseline, self.spec.objective,
-                                self.spec.scenarios[0])
+                                self.spec.scenarios[0], self.spec.guard_slack)
 
 
 FINISHED = ("COMPLETE", "PRUNED")

@@ -192,6 +192,11 @@ def _trot_plot(out_dir: Path, scenario: str, seed: int) -> str | None:
     return "trot.png"
 
 
+def _slack_text(spec) -> str:
+    slack = getattr(spec, "guard_slack", 0.0)
+    return f" beyond {100 * slack:g} %" if spec.objective == "target_guarded" and slack else ""
+
+
 _OBJECTIVE_TEXT = {
     "worst_relative": "; objective: the worst training scenario relative to the base configuration",
     "target_guarded": f"; objective: the first training scenario relative to the base configuration, plus "
@@ -238,7 +243,7 @@ def _fmt_change(c: float | None) -> str:
 def _markdown(spec: StudySpec, summary: dict, table: list[dict], goal: dict, files: dict, best: list) -> str:
     lines = ["# t2e tune report", "",
              f"Training scenarios: {', '.join(spec.scenarios)}; training seeds {spec.train_seeds}; held-out seeds "
-             f"{spec.heldout_seeds}; sampler {spec.sampler}{', two objectives (tracking, energy per metre)' if spec.multi_objective else ''}{_OBJECTIVE_TEXT.get(spec.objective, '')}.",
+             f"{spec.heldout_seeds}; sampler {spec.sampler}{', two objectives (tracking, energy per metre)' if spec.multi_objective else ''}{_OBJECTIVE_TEXT.get(spec.objective, '')}{_slack_text(spec)}.",
              f"Trials: {summary['trials']} ({summary['finished']} finished)"
              + (f", study wall time {summary['study_wall_s']:.0f} s." if "study_wall_s" in summary else "."), ""]
     if best:
