@@ -573,7 +573,9 @@ class OfflineMllm:
     def _along_the_hallway(self, mem: _Memory, views, visible, gd: float, gb: float, why: str) -> dict | None:
         """In a hallway, a goal off to its side lies in a room beside it: walk down the hallway the way the goal
         lies and take a door on the goal's side that is not past it (a hint is a direction, not a path)."""
-        if mem.hall_axis is None or self._inside_some_room(mem, views):
+        sentence = mem.plan[min(mem.phase, len(mem.plan) - 1)] if mem.plan else None
+        in_hall = sentence is not None and sentence.kind in ("hall", "side_door")
+        if mem.hall_axis is None or (not in_hall and self._inside_some_room(mem, views)):
             return None
         g_abs = _wrap(mem.yaw + gb)
         walk = mem.hall_axis if math.cos(g_abs - mem.hall_axis) >= 0 else _wrap(mem.hall_axis + math.pi)
@@ -681,6 +683,8 @@ class OfflineMllm:
         # went through the door I was heading for
         if self._passed_door(mem, views):
             mem.entered_doors.append((mem.x, mem.y))
+            if sentence.kind == "leave" and mem.door_xy is not None:
+                mem.wrong_doors.append(mem.door_xy)  # the room the instruction leaves is not the goal's
             self._advance(mem)
             mem.door_from = mem.door_bearing = None
             return self._decide(mem, views, None)
