@@ -186,7 +186,9 @@ def test_start_from_a_configuration_is_tried_right_after_the_baseline(tmp_path):
     assert point == {"locomotion.raibert_k": 0.123, "locomotion.q_weights[9]": 4.5}
     spec = StudySpec(space_yaml=space, scenarios=["tiny"], train_seeds=[0], heldout_seeds=[100], sampler="random",
                      start_points=[point])
-    run_study(tmp_path / "s", spec, RunConfig(), n_trials=3, progress=False)
+    base = RunConfig()
+    base.locomotion.raibert_k = 0.15  # inside the space, so the base configuration is trial 0
+    run_study(tmp_path / "s", spec, base, n_trials=3, progress=False)
     trials = sorted(load_study(tmp_path / "s").trials, key=lambda t: t.number)
     assert trials[0].user_attrs.get("baseline") and trials[0].params["locomotion.raibert_k"] == 0.15
     assert trials[1].user_attrs.get("start_point") == 0 and trials[1].params == point
