@@ -19,8 +19,9 @@ from talk2escape.runner.episode import EpisodeRunner
 
 pytestmark = pytest.mark.slow
 
-ALIASED_EPISODE = 1  # house 0: the goal is in the second of two look-alike bedrooms off the hallway
-# what `t2e run --episode 1 --agent mapgpt --faults field --set dialogue.oracle=geodesic` sets (the MapGPT-style agent gets the map of
+ALIASED_EPISODE = 7  # house 1: the goal (a white lamp) is in the second of two look-alike bedrooms off the hallway
+# (episode 1 was the pair until the stand-in v5 of 2026-12-20: it now reaches that goal without dialogue)
+# what `t2e run --episode 7 --agent mapgpt --faults field --set dialogue.oracle=geodesic` sets (the MapGPT-style agent gets the map of
 # visited places with its coordinates, which is what lets it place the guide's hint)
 # The oracle is the geodesic variant (issue 7 item 3): the straight-line hint points through the wall
 # between the two look-alike bedrooms and keeps the robot in the wrong one.
