@@ -613,28 +613,25 @@ class OfflineMllm:
         return wall is not None and wall.percent >= 45 and floor.v >= 0.84
 
     @staticmethod
-    def _blocked_on(mem: _Memory, bearing: float, dist: float) -> bool:
-        """A place where a walk of mine was stopped short lies on the straight line that way."""
+    def _on_line(mem: _Memory, points, bearing: float, dist: float, half_width: float) -> bool:
+        """One of ``points`` (own frame) lies on the straight line that way, within ``dist`` + 0.5 m ahead and
+        ``half_width`` to either side."""
         a = mem.yaw + bearing
         ux, uy = math.cos(a), math.sin(a)
-        for bx, by in mem.blocked:
-            dx, dy = bx - mem.x, by - mem.y
+        for px, py in points:
+            dx, dy = px - mem.x, py - mem.y
             along = dx * ux + dy * uy
-            if 0.0 < along < dist + 0.5 and abs(-dx * uy + dy * ux) < 0.7:
+            if 0.0 < along < dist + 0.5 and abs(-dx * uy + dy * ux) < half_width:
                 return True
         return False
 
-    @staticmethod
-    def _through_wrong_door(mem: _Memory, bearing: float, dist: float) -> bool:
+    def _blocked_on(self, mem: _Memory, bearing: float, dist: float) -> bool:
+        """A place where a walk of mine was stopped short lies on the straight line that way."""
+        return self._on_line(mem, mem.blocked, bearing, dist, 0.7)
+
+    def _through_wrong_door(self, mem: _Memory, bearing: float, dist: float) -> bool:
         """The straight line that way goes through the door of a room I found to be the wrong one."""
-        a = mem.yaw + bearing
-        ux, uy = math.cos(a), math.sin(a)
-        for wx, wy in mem.wrong_doors:
-            dx, dy = wx - mem.x, wy - mem.y
-            along = dx * ux + dy * uy
-            if 0.0 < along < dist + 0.5 and abs(-dx * uy + dy * ux) < 0.9:
-                return True
-        return False
+        return self._on_line(mem, mem.wrong_doors, bearing, dist, 0.9)
 
     def _map_doors(self, mem: _Memory, views) -> None:
         """Door frames I see now, placed in my own frame (range from their apparent width), merged with the

@@ -274,9 +274,7 @@ def make_sampler(spec: StudySpec, n_trials: int, offset: int):
 def evaluate_config(cfg: RunConfig, scenarios: Sequence[str], seeds: Sequence[int], scenario_set=None,
                     stop_on_fall: bool = True, on_result: Callable[[dict, list[dict]], None] | None = None) -> list[dict]:
     """Run every scenario under every seed (scenario-major); stop after the first fall if asked."""
-    from talk2escape.bench.scenarios import run_scenario
-
-    from talk2escape.bench.scenarios import shipped_scenarios
+    from talk2escape.bench.scenarios import run_scenario, shipped_scenarios
 
     scenario_set = scenario_set or shipped_scenarios()
     results: list[dict] = []

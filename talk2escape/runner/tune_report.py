@@ -43,11 +43,17 @@ def heldout_results(root: Path, spec: StudySpec, configs: dict[str, RunConfig], 
     out_dir.mkdir(parents=True, exist_ok=True)
     cache_path = out_dir / "heldout.json"
     cache: dict[str, dict] = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    from talk2escape.bench.scenarios import load_scenarios
+
+    scenario_set = load_scenarios(spec.scenarios_file)
     digests = {label: json.dumps(cfg.model_dump(mode="json"), sort_keys=True) for label, cfg in configs.items()}
+    first_seed = spec.heldout_seeds[0]
+    # a scenario the seed does not change runs under the first held-out seed only; that run stands for the others
+    seedless = [name for name in scenarios if not scenario_set.get(name).seeded]
     tasks = []
     for label, cfg in configs.items():
         for name in scenarios:
-            for seed in spec.heldout_seeds:
+            for seed in (spec.heldout_seeds if name not in seedless else [first_seed]):
                 key = f"{label}/{name}/{seed}"
                 save = str(out_dir / f"trot_{label}.npz") if name == trot and seed == spec.heldout_seeds[0] else None
                 hit = cache.get(key)
@@ -71,6 +77,12 @@ def heldout_results(root: Path, spec: StudySpec, configs: dict[str, RunConfig], 
         with mp.get_context("spawn").Pool(min(workers, len(tasks))) as pool:
             for r in pool.imap_unordered(_evaluate, tasks):
                 keep(r)
+    for label in configs:
+        for name in seedless:
+            run = cache.get(f"{label}/{name}/{first_seed}")
+            if run is not None and run.get("config") == digests[label]:
+                for seed in spec.heldout_seeds[1:]:
+                    cache[f"{label}/{name}/{seed}"] = {**run, "key": f"{label}/{name}/{seed}", "seed": int(seed)}
     return {k: v for k, v in cache.items() if v.get("config") == digests[k.split("/")[0]]}
 
 
@@ -192,9 +204,8 @@ def _trot_plot(out_dir: Path, scenario: str, seed: int) -> str | None:
     return "trot.png"
 
 
-def _slack_text(spec) -> str:
-    slack = getattr(spec, "guard_slack", 0.0)
-    return f" beyond {100 * slack:g} %" if spec.objective == "target_guarded" and slack else ""
+def _slack_text(spec: StudySpec) -> str:
+    return f" beyond {100 * spec.guard_slack:g} %" if spec.objective == "target_guarded" and spec.guard_slack else ""
 
 
 _OBJECTIVE_TEXT = {
