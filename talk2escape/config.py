@@ -104,18 +104,21 @@ class LocomotionConfig(_Section):
     mpc_every_ticks: int = Field(14, ge=1, description="500 Hz ticks between MPC solves (14: 35.7 Hz)")
     mu: float = Field(0.4, gt=0.0, le=2.0, description="friction coefficient of the MPC's pyramid")
     fz_max: float = Field(150.0, gt=0.0, description="N, largest normal force per foot")
+    # yaw, z, vx and vy weights, terminal weight, disturbance tau, step height, Raibert gain, swing damping and trunk
+    # height: issue 15's tuned set (docs/locomotion.md, "Shipped result"; the earlier values: before_issue15.yaml)
     q_weights: tuple[float, float, float, float, float, float, float, float, float, float, float, float] = (
-        25.0, 25.0, 10.0, 20.0, 20.0, 50.0, 1.0, 1.0, 1.0, 10.0, 10.0, 5.0)  # roll pitch yaw, xyz, wxyz, vxyz
+        25.0, 25.0, 16.803304413070233, 20.0, 20.0, 25.84038030511988, 1.0, 1.0, 1.0, 9.171547857687472,
+        11.380220264139888, 5.0)  # roll pitch yaw, xyz, wxyz, vxyz
     r_weight: float = Field(1e-5, gt=0.0, description="force weight")
-    terminal_weight: float = Field(5.0, ge=0.0, description="factor on the state weights of the last MPC step")
+    terminal_weight: float = Field(1.445645365751208, ge=0.0, description="factor on the state weights of the last MPC step")
     osqp_eps: float = Field(1e-4, gt=0.0)
     osqp_max_iter: int = Field(100, ge=10)
     inertia_scale: float = Field(1.0, gt=0.0, description="scales the locked-joint composite inertia")
     payload_mass: float = Field(0.166, ge=0.0, description="kg on the back (servo + camera)")
-    disturbance_tau: float = Field(0.5, ge=0.0, description="s, disturbance-observer time constant (0: off)")
+    disturbance_tau: float = Field(0.11188034364354048, ge=0.0, description="s, disturbance-observer time constant (0: off)")
     disturbance_max: float = Field(3.0, ge=0.0, description="m/s^2, clamp of the estimated trunk acceleration bias")
     # reference
-    body_height: float = Field(0.28, gt=0.1, lt=0.4, description="m, base origin above the ground")
+    body_height: float = Field(0.31, gt=0.1, lt=0.4, description="m, base origin above the ground")
     max_pos_error: float = Field(0.1, ge=0.0, description="m, clamp of the integrated desired position")
     max_yaw_error: float = Field(0.2, ge=0.0, description="rad, clamp of the integrated desired yaw")
     lin_accel_limit: float = Field(2.0, gt=0.0, description="m/s^2, command ramp")
@@ -125,11 +128,11 @@ class LocomotionConfig(_Section):
     max_wz: float = Field(1.5, gt=0.0)
     # gait and swing
     gait_period: float = Field(0.4, gt=0.1, description="s per trot cycle")
-    step_height: float = Field(0.08, gt=0.0, description="m, swing apex above the ground")
-    raibert_k: float = Field(0.15, ge=0.0, description="s, foothold velocity feedback gain")
+    step_height: float = Field(0.052158290188755396, gt=0.0, description="m, swing apex above the ground")
+    raibert_k: float = Field(0.05772347377428189, ge=0.0, description="s, foothold velocity feedback gain")
     max_foothold_offset: float = Field(0.15, gt=0.0, description="m, largest Raibert offset from the hip")
     swing_kp: tuple[float, float, float] = (3000.0, 3000.0, 3000.0)  # N/m, Cartesian swing PD (base frame)
-    swing_kd: tuple[float, float, float] = (60.0, 60.0, 60.0)  # N s/m
+    swing_kd: tuple[float, float, float] = (120.0, 60.0, 120.0)  # N s/m (x, y, z)
     stance_kd: float = Field(0.0, ge=0.0, description="N m s/rad joint damping added on stance legs")
     swing_joint_damping: bool = Field(False, description="run the swing legs' damping on the motor boards (LowCmd kd "
                                       "toward the desired joint velocity) instead of in the torque: robust to the "

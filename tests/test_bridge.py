@@ -95,3 +95,14 @@ def test_unitree_go2_trots_over_dds(tmp_path):
     assert min(s["pos"][2] for s in walk) > 0.2
     assert out["controller_mode"] == "balance" and not out["tripped"]
     assert summary["lowcmd_applied"] > 1000 and summary["crc_dropped"] == 0
+
+
+def test_the_first_read_starts_at_the_newest_state(bridge):
+    """A controller that starts seconds after connecting (the sport service's release takes that long) must not
+    take the queued states of a robot that has moved since for its first one (it lay down meanwhile)."""
+    r = run_py("first_read.py", bridge.domain, timeout=60)
+    assert r.returncode == 0, r.stderr[-2000:]
+    out = last_json(r.stdout)
+    assert len(out["first_ticks"]) == 1
+    assert out["first_ticks"][0] - out["queued_tick"] > 1500  # ms: not the state of 2 s ago
+    assert out["newest_tick"] - out["first_ticks"][0] < 50

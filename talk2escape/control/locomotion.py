@@ -11,8 +11,8 @@ Usage (simulation or hardware alike)::
         robot.step()
 
 Modes: ``passive`` (joint damping only, waiting for :meth:`stand_up`), ``stand_up`` (joint-space
-minimum-jerk interpolation from the current pose to ``go2.STAND_Q``), ``balance`` (convex MPC with
-the stand or trot gait), ``fallen`` (joint damping after roll/pitch exceeded ``fall_angle`` or the
+minimum-jerk interpolation from the current pose to the standing posture of ``body_height``),
+``balance`` (convex MPC with the stand or trot gait), ``fallen`` (joint damping after roll/pitch exceeded ``fall_angle`` or the
 trunk sank below ``fall_height``) and, with :attr:`fall_recovery` on, ``recovering`` (the recovery
 stand of control/recovery.py: damping, roll onto the belly, fold the legs; then ``stand_up``). A
 recovery that runs out of moves leaves the controller ``fallen`` with :attr:`recovery_failed` set.
@@ -86,6 +86,26 @@ def _load_kernels(cfg: LocomotionConfig, dt: float) -> None:
             ctrl.set_command(0.3, 0.0, 0.2)  # trot: swing legs, footholds, the MPC with swing feet
 
 
+def stand_posture(kin: LegKinematics, height: float) -> np.ndarray:
+    """Joint angles (Unitree order) that hold the base ``height`` above flat ground, each foot under its
+    hip (thigh theta, knee -2 theta): where the stand-up ends, so that the MPC takes over at its reference
+    height instead of lifting the trunk the rest of the way (seconds, with a light height weight)."""
+    lo, hi = 0.42, 1.36  # thigh angles whose knee (-2 theta) is inside the Go2's knee range
+
+    def base_height(theta: float) -> float:
+        feet = kin.compute(np.array([0.0, theta, -2.0 * theta] * 4)).foot_pos
+        return -float(np.mean(feet[:, 2])) + go2.FOOT_RADIUS
+
+    if not base_height(hi) <= height <= base_height(lo):
+        raise ValueError(f"locomotion.body_height: {height:g} m is outside the Go2's legs "
+                         f"({base_height(hi):.3f}..{base_height(lo):.3f} m)")
+    for _ in range(40):  # bisection: the height falls as the legs fold (theta grows)
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if base_height(mid) > height else (lo, mid)
+    theta = 0.5 * (lo + hi)
+    return np.array([0.0, theta, -2.0 * theta] * 4)
+
+
 class LocomotionController:
     """Stand up, stand, trot and follow (vx, vy, wz) body-frame velocity commands."""
 
@@ -93,6 +113,7 @@ class LocomotionController:
         self.cfg = cfg = cfg or LocomotionConfig()
         self.dt = dt
         self.kin = LegKinematics(cfg.payload_mass)
+        self.stand_q = stand_posture(self.kin, cfg.body_height)
         mass, com, inertia = self.kin.composite_inertia(go2.STAND_Q)
         self.mass, self.com_b = mass, com
         self.mpc = ConvexMpc(mass, inertia * cfg.inertia_scale, horizon=cfg.mpc_horizon, dt=cfg.mpc_dt, mu=cfg.mu,
@@ -334,7 +355,7 @@ class LocomotionController:
         t = state.time - self._mode_t0
         t_up = c.recovery_stand_up_time if self._recovering_stand else c.stand_up_time
         s, _ = min_jerk(t / t_up)
-        q_des = self._q0 + (go2.STAND_Q - self._q0) * s
+        q_des = self._q0 + (self.stand_q - self._q0) * s
         if t > t_up + 0.3 and np.all(state.foot_contact):
             if self._recovering_stand:
                 self._recovering_stand = False

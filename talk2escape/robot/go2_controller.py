@@ -45,6 +45,9 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
     try:
         robot = UnitreeGo2(cfg, network, domain_id, lowlevel=True)
         robot.wait_for_state(timeout=2.0)
+        # built before the release (half a second and more of set-up): the motors go limp when the sport
+        # service lets go, and our controller must be ready to command them
+        service = SportService(cfg, robot.dt)
         robot.release_sport_service()
         from unitree_sdk2py.idl.unitree_go.msg.dds_ import SportModeState_
 
@@ -52,7 +55,6 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
     except (RobotConnectionError, DdsError) as exc:
         conn.send(("error", str(exc)))
         return
-    service = SportService(cfg, robot.dt)
     service.ctrl.fall_recovery = cfg.deploy.auto_recover  # a fall: damp, roll over, stand up (--auto-recover)
     robot.recovering = lambda: service.ctrl.recovering
     requests: queue.SimpleQueue = queue.SimpleQueue()

@@ -286,6 +286,12 @@ class UnitreeGo2:
         once per state catches up on the ones that came while it was busy."""
         if self.tripped is not None:
             raise SafetyStop(self.tripped)
+        if self._read_tick is None:
+            # the first read starts at the newest state: whatever queued before (while the sport service
+            # was being released, seconds ago) describes a robot that has moved since (lain down)
+            self._state.drain()
+            self._state.take_pending()
+            return [self.read_state()]
         pending = self._state.take_pending()
         last_tick = self._read_tick
         states = [d for d in pending if last_tick is None or d.tick > last_tick]
