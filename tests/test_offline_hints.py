@@ -257,3 +257,66 @@ def test_a_hint_to_a_room_beside_the_hallway_walks_on_down_the_hallway():
     answer = ask("navgpt", mllm, instruction, history, dialogue, views, 1)
     assert not answer.get("stop")
     assert abs(_wrap_deg(direction_deg(answer))) < 15.0, answer  # down the hallway, not at 30 degrees or the door
+
+
+def _hint_to(x, y, yaw, point, dist=None):
+    """The guide's line for a goal at ``point`` seen from (x, y, yaw); ``dist`` as said (a path's length)."""
+    deg = _wrap_deg(math.degrees(math.atan2(point[1] - y, point[0] - x) - yaw))
+    side = "left" if deg > 0 else "right"
+    d = math.hypot(point[0] - x, point[1] - y) if dist is None else dist
+    return f"The goal is on your {side}, turn {side} about {abs(deg):.0f}°. Distance to goal: {d:.1f} m."
+
+
+@pytest.mark.parametrize("hints_agree", [True, False], ids=["straight_line_guide", "along_the_way_guide"])
+def test_a_goal_object_right_in_front_after_hints_that_disagree_is_the_goal(hints_agree):
+    """Two hints in a row. A straight-line guide's agree on one place: the goal object right in front, 3 m and
+    more short of it, is a look-alike, and the stand-in walks on. Hints that put the goal metres apart come
+    from a guide that measures along the way (around walls): its last distance only bounds how far the goal
+    is, so the object in front, within that bound, is the goal, and the stand-in stops."""
+    instruction = "Walk toward the TV and stop in front of it."
+    views = [open_view(h) for h in (0, 90, 180, 270)]
+    mllm, dialogue, history = OfflineMllm(), DialogueHistory(), []
+    x, y, yaw = 0.0, 0.0, 0.0  # the test's own record of the robot; the stand-in never sees it
+
+    def walk(answer, travelled):
+        nonlocal x, y, yaw
+        yaw = yaw + math.radians(direction_deg(answer))
+        x, y = x + travelled * math.cos(yaw), y + travelled * math.sin(yaw)
+        history.append(describe_action(NavAnswer(**answer), travelled, "Reached it."))
+
+    first_goal = (0.0, 6.0)
+    dialogue.record(step=0, trigger="deviation", reason="moving away", question="Where now?",
+                    hint=_hint_to(x, y, yaw, first_goal))
+    walk(ask("navgpt", mllm, instruction, history, dialogue, views, 0), 1.5)
+    # straight-line: the same place again; along the way: the first stretch of a path that bends, 5.5 m long
+    second = _hint_to(x, y, yaw, first_goal) if hints_agree else _hint_to(x, y, yaw, (x + 3.0, y), dist=5.5)
+    dialogue.record(step=1, trigger="deviation", reason="moving away", question="Where now?", hint=second)
+    walk(ask("navgpt", mllm, instruction, history, dialogue, views, 1), 1.5)
+    tv_in_front = label("tv", 0.5, 0.45, 0.35, 0.65, 25)
+    at_tv = [open_view(0, tv_in_front)] + [open_view(h) for h in (90, 180, 270)]
+    answer = ask("navgpt", mllm, instruction, history, dialogue, at_tv, 2)
+    if hints_agree:
+        assert not answer.get("stop"), answer
+    else:
+        assert answer.get("stop") is True, answer
+
+
+def test_after_very_close_the_room_is_not_left_for_its_look():
+    """'Very close' says the goal is in this room. The stand-in turns to the bed it saw beside it; then, with a
+    sofa and a TV in sight and the bed out of view, the room's look no longer sends it out through the door
+    (the instruction ends in the bedroom)."""
+    instruction = ("Walk out of the kitchen. Turn left through the first door on your left into the bedroom. "
+                   "Stop by the teal bed.")
+    door = label("door", 0.5, 0.45, 0.4, 0.6, 6)
+    first = [open_view(0), open_view(90, label("bed", 0.5, 0.55, 0.3, 0.7, 12)), open_view(180, door), open_view(270)]
+    dialogue = DialogueHistory()
+    dialogue.record(step=0, trigger="deviation", reason="moving away", question="Am I there?",
+                    hint="You are very close to the goal.")
+    mllm = OfflineMllm()
+    answer = ask("navgpt", mllm, instruction, [], dialogue, first, 0)
+    assert not answer.get("stop") and answer["view"] == 90, answer  # one step to face the bed
+    history = [describe_action(NavAnswer(**answer), 0.4, "Reached it.")]
+    sitting_room = [open_view(0, label("sofa", 0.5, 0.6, 0.2, 0.8, 30)), open_view(90, label("tv", 0.5, 0.5, 0.4, 0.6, 8)),
+                    open_view(180, door), open_view(270)]
+    answer = ask("navgpt", mllm, instruction, history, dialogue, sitting_room, 1)
+    assert "Leaving it through the door" not in answer.get("reasoning", ""), answer

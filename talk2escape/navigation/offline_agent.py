@@ -113,6 +113,11 @@ class _Memory:
     # the guide
     last_hint_step: int | None = None
     goal_est: tuple[float, float] | None = None  # where the guide's last hint puts the goal
+    hint_from: tuple[float, float] | None = None  # where I stood when I heard it
+    hint_dist: float | None = None  # the distance it said
+    # do the guide's hints point at one place? Two in a row that put the goal metres apart mean its distances
+    # run along the way (around walls), not straight: a distance is then how far the goal is at most
+    hints_straight: bool | None = None
     very_close: bool = False
     very_close_heard: int = 0  # "very close" hints so far: a repeated one means stop, never another approach
     pursue_steps: int = 0  # steps left to keep heading for the hinted goal estimate
@@ -276,7 +281,7 @@ class OfflineMllm:
     """Deterministic stand-in for an MLLM (backend ``offline``). One instance per episode."""
 
     name = "offline"
-    model = "offline-rules-v5"
+    model = "offline-rules-v6"
 
     def __init__(self, stop_percent: float = 12.0, approach_percent: float = 6.0, phase_patience: int = 3,
                  far_goal_m: float = 2.6, pursue_patience: int = 3, beside_percent: float = 20.0,
@@ -356,6 +361,17 @@ class OfflineMllm:
         a = mem.yaw + bearing
         return mem.x + dist * math.cos(a), mem.y + dist * math.sin(a)
 
+    def _guide_agrees(self, mem: _Memory, far: float | None) -> bool:
+        """Could the goal be right here, by the guide's last hint? Yes without a hint or when its goal is near.
+        When its hints run along the way (they do not agree on one place), its distance bounds how far the goal
+        was from where I heard it, and past the first step the straight line it drew says little more."""
+        if far is None or far <= self.far_goal_m:
+            return True
+        if mem.hints_straight is False and mem.hint_from is not None and mem.hint_dist is not None:
+            walked = math.dist((mem.x, mem.y), mem.hint_from)
+            return walked > 1.0 and walked <= mem.hint_dist + 1.0
+        return False
+
     def _goal_far(self, mem: _Memory) -> float | None:
         """How far the guide's goal is from here (None without a directional hint)."""
         if mem.goal_est is None or mem.very_close:
@@ -374,6 +390,7 @@ class OfflineMllm:
             h = parse_hint(hint[1])
             if h is not None and h.very_close:
                 mem.very_close, mem.goal_est, mem.pursue_steps = True, (mem.x, mem.y), 0
+                mem.hint_dist = None  # the next directional hint is not compared with this place
                 mem.very_close_heard += 1
                 mem.phase = len(mem.plan) - 1
                 seen = self._best(views, goal_label)
@@ -386,7 +403,11 @@ class OfflineMllm:
                 mem.very_close = False
                 turn = math.radians(h.turn_deg)
                 dist = h.distance_m if h.distance_m is not None else 3.0
-                mem.goal_est = self._ahead(mem, turn, dist)
+                est = self._ahead(mem, turn, dist)
+                if mem.goal_est is not None and mem.hint_dist is not None:
+                    # a straight-line guide's hints agree on the goal's place up to my own drift and its rounding
+                    mem.hints_straight = math.dist(est, mem.goal_est) <= max(1.5, 0.25 * dist)
+                mem.goal_est, mem.hint_from, mem.hint_dist = est, (mem.x, mem.y), dist
                 mem.pursue_steps = self.pursue_patience
                 mem.approached = None
                 if dist > self.far_goal_m:
@@ -415,7 +436,7 @@ class OfflineMllm:
         seen_goal = self._best(views, goal_label, exclude=self._rejected_views(mem, views, goal_label))
         if goal_label and seen_goal and route_done and not mem.wrong_room:
             heading, s = seen_goal
-            guide_agrees = far is None or far <= self.far_goal_m
+            guide_agrees = self._guide_agrees(mem, far)
             # a landmark the last stretch passes is still ahead, farther than the object: this is not
             # the object the instruction ends at (the route has not passed it yet); walk on past it
             ahead = self._unpassed(mem, views) if mem.goal_est is None else None  # no hint yet
@@ -441,7 +462,8 @@ class OfflineMllm:
                 return self._go_to(mem, seen_goal, goal_label, f"I can see the {goal_label} where the instruction ends.")
 
         # a room of another kind than the one the instruction goes into (a toilet when it names the office)
-        if not mem.wrong_room and goal_label and not self._best(views, goal_label):
+        # (not once the guide has said I am very close: then the goal is in this room, whatever it looks like)
+        if not mem.wrong_room and not mem.very_close and goal_label and not self._best(views, goal_label):
             other = self._other_kind_of_room(mem, views)
             if other is not None:
                 mem.wrong_room, mem.wrong_kind = True, other
