@@ -860,7 +860,9 @@ class OfflineMllm:
                 idx = next((i for i, s in enumerate(mem.plan) if s.kind == "side_door"),
                            next((i for i, s in enumerate(mem.plan) if s.kind == "into"), mem.phase))
                 mem.phase, mem.steps_in_phase = idx, 1
-                return self._walk_hall(mem, views, "Back in the hallway; going on toward where the guide said the goal is.")
+                why = ("Back in the hallway; going on toward where the guide said the goal is." if mem.goal_est is not None
+                       else "Back in the hallway; going on down it to the instruction's door.")
+                return self._walk_hall(mem, views, why)
         cands = []
         for h, s in self._doors(views, (0, 90, 270, 180)):
             if self._stuck_on(h):
