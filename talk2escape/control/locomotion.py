@@ -12,8 +12,8 @@ Usage (simulation or hardware alike)::
 
 Modes: ``passive`` (joint damping only, waiting for :meth:`stand_up`), ``stand_up`` (joint-space
 minimum-jerk interpolation from the current pose to the standing posture of ``body_height``),
-``balance`` (convex MPC with the stand or trot gait), ``fallen`` (joint damping after roll/pitch exceeded ``fall_angle`` or the
-trunk sank below ``fall_height``) and, with :attr:`fall_recovery` on, ``recovering`` (the recovery
+``balance`` (convex MPC with the stand or trot gait), ``fallen`` (joint damping after roll/pitch
+exceeded ``fall_angle`` or the trunk sank below ``fall_height``) and, with :attr:`fall_recovery` on, ``recovering`` (the recovery
 stand of control/recovery.py: damping, roll onto the belly, fold the legs; then ``stand_up``). A
 recovery that runs out of moves leaves the controller ``fallen`` with :attr:`recovery_failed` set.
 
