@@ -320,3 +320,23 @@ def test_after_very_close_the_room_is_not_left_for_its_look():
                     open_view(180, door), open_view(270)]
     answer = ask("navgpt", mllm, instruction, history, dialogue, sitting_room, 1)
     assert "Leaving it through the door" not in answer.get("reasoning", ""), answer
+
+
+def test_a_door_whose_walk_got_nowhere_is_not_picked_again_after_a_try_elsewhere():
+    """Three doors in sight; walks toward the first two both get stopped within a few tens of centimetres (the
+    robot stands in a doorway, the frame beside it). The stand-in must not go back to the first door at the
+    third step -- only the last step's view was ruled out before, and the two doors alternated for the rest of
+    the episode (val_unseen episode 4, issue 15's gait) -- but try the third."""
+    views = [open_view(0, label("door", 0.5, 0.45, 0.42, 0.58, 5)),
+             open_view(90, label("door", 0.5, 0.45, 0.42, 0.58, 4)),
+             open_view(180),
+             open_view(270, label("door", 0.5, 0.45, 0.42, 0.58, 3))]
+    mllm, history, picked = OfflineMllm(), [], []
+    for step, travelled in enumerate((0.1, 0.2, None)):
+        answer = ask("navgpt", mllm, INSTRUCTION, history, DialogueHistory(), views, step)
+        assert not answer.get("stop")
+        picked.append(answer["view"])
+        if travelled is not None:
+            history.append(describe_action(NavAnswer(**answer), travelled, "Stopped short: obstacle ahead.", 0.0))
+    assert picked[:2] == [0, 90], picked  # the biggest door ahead first, then the next one
+    assert picked[2] == 270, picked  # not back to the door ahead that got nowhere

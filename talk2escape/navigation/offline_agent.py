@@ -281,7 +281,7 @@ class OfflineMllm:
     """Deterministic stand-in for an MLLM (backend ``offline``). One instance per episode."""
 
     name = "offline"
-    model = "offline-rules-v6"
+    model = "offline-rules-v7"
 
     def __init__(self, stop_percent: float = 12.0, approach_percent: float = 6.0, phase_patience: int = 3,
                  far_goal_m: float = 2.6, pursue_patience: int = 3, beside_percent: float = 20.0,
@@ -721,7 +721,8 @@ class OfflineMllm:
             order = (0, 90, 270, 180)
         cands = []
         for h, s in self._doors(views, order):
-            if self._stuck_on(h) or self._near_entered(mem, h, s) or self._wrong_door(mem, h, s):
+            if (self._stuck_on(h) or self._blocked_way(mem, h, s) or self._near_entered(mem, h, s)
+                    or self._wrong_door(mem, h, s)):
                 continue
             score = s.percent + (6 if h == order[0] else 0) + (3 if h == mem.door_heading else 0) - (4 if h == 180 else 0)
             if mem.goal_est is not None:
@@ -782,7 +783,7 @@ class OfflineMllm:
                 along = gd * math.cos(gb)
                 if along > 2.0:
                     continue
-            if self._stuck_on(h):
+            if self._stuck_on(h) or self._blocked_way(mem, h, s):
                 continue
             mem.approached = "side door"
             t = self._door_target(h, s, f"Taking the door on my {side}: '{sentence.text}'", beyond=2.5)
@@ -953,6 +954,14 @@ class OfflineMllm:
         mem.phase = min(mem.phase + 1, max(0, len(mem.plan) - 1))
         mem.steps_in_phase = 0
         mem.approached = None
+
+    def _blocked_way(self, mem: _Memory, heading: int, s: Seen) -> bool:
+        """A walk from about here toward this door was stopped short before (my history says so): heading
+        for it again gets nowhere. (Only the last step's view counts in ``_stuck_on``; a door picked again two
+        steps later, after a try the other way, would otherwise loop.)"""
+        bearing = math.radians(heading) + u_angle(0.5 * (s.u_lo + s.u_hi) if s.u_hi - s.u_lo < 0.5 else s.u)
+        p = self._ahead(mem, bearing, 0.5)
+        return any(math.dist(p, b) < 0.35 for b in mem.blocked[-8:])
 
     def _stuck_on(self, heading: int) -> bool:
         """The last step walked toward this view and got almost nowhere."""
