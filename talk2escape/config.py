@@ -316,6 +316,13 @@ class TrackerConfig(_Section):
     goal_tolerance: float = Field(0.08, gt=0.0, description="m; arrival radius in the odometry frame")
     arrive_speed: float = Field(0.06, gt=0.0, description="m/s; arrival also needs the command this slow")
     corner_radius: float = Field(0.3, gt=0.0, description="m; when following a path, the next corner is taken this close")
+    blocked_corner_radius: float = Field(0.6, gt=0.0, description="m; held by the safety stop this close to a corner "
+                                         "of the path, take the next corner (the jamb beside a doorway's corner is "
+                                         "not in the way of the next leg)")
+    blocked_facing_deg: float = Field(15.0, gt=0.0, le=180.0, description="deg; held by the safety stop while the "
+                                      "target is farther off the nose than this, the robot is still turning to it")
+    blocked_turn_gain: float = Field(1.5, ge=0.0, description="1/s; held by the safety stop, the robot turns to face "
+                                     "its target at this rate per radian off the nose")
     yaw_tolerance: float = Field(0.15, gt=0.0, description="rad, when a goal yaw is given")
     face_target_beyond: float = Field(0.5, gt=0.0, description="m; farther than this the robot faces the target")
     w_pos: float = 4.0

@@ -144,3 +144,48 @@ def test_the_compiled_plan_gives_optis_iterates_across_resets():
         np.testing.assert_allclose(cmd, Us[:, 0], atol=1e-9, err_msg=f"plan {k}")
         u = cmd
         pose = _integrate(pose, cmd, 0.1)
+
+
+def _wall_points(pose, wall_x, cfg):
+    """Body-frame points of a wall across the way at world x = wall_x (what the forward depth view sees)."""
+    ys = np.linspace(-1.0, 1.0, 60)
+    world = np.stack([np.full_like(ys, wall_x), pose[1] + ys], axis=1)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    rel = world - pose[:2]
+    body = np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1], np.full(len(ys), 0.2)], axis=1)
+    return body[body[:, 0] > 0]
+
+
+def test_the_robot_brakes_before_a_wall_instead_of_walking_into_it():
+    """A target beyond a wall 2.5 m ahead: the robot comes up to speed, then slows in time and stands at about
+    the stop distance from the wall (before, it arrived at full speed and stood pressed against it)."""
+    cfg = TrackerConfig()
+    tr = PointToPointTracker(cfg)
+    tr.set_target(5.0, 0.0)
+    wall_x = 2.5 + cfg.body_front
+    gaps = []
+
+    def see(t, pose):
+        tr.update_obstacles(_wall_points(pose, wall_x, cfg))
+        gaps.append(wall_x - cfg.body_front - pose[0])
+
+    pose, _, cmds = _run(tr, np.zeros(3), 8.0, until_arrived=False, on_tick=see)
+    assert cmds[:, 0].max() > 0.5  # it did walk at speed
+    assert tr.status == TrackerStatus.BLOCKED and abs(cmds[-1, 0]) < 1e-3
+    assert min(gaps) > 0.25, min(gaps)  # the nose stays clear of the wall: braked before the stop distance
+    assert min(gaps) < cfg.stop_distance + 0.1  # and went as near as the stop lets it
+
+
+def test_held_by_the_safety_stop_the_robot_turns_to_face_its_target():
+    """Held by a wall right ahead with the target 60 degrees to the left: the robot turns until it faces the
+    target (the plan's own turn stalled some 25 degrees off), and only then counts as facing a shut way."""
+    cfg = TrackerConfig()
+    tr = PointToPointTracker(cfg)
+    tr.set_target(3.0 * math.cos(math.radians(60)), 3.0 * math.sin(math.radians(60)))
+    wall = np.array([[cfg.body_front + 0.1, y, 0.2] for y in np.linspace(-0.3, 0.3, 20)])  # moves with the body
+    tr.update_obstacles(wall)
+    pose, _, _ = _run(tr, np.zeros(3), 4.0, until_arrived=False)
+    assert tr.status == TrackerStatus.BLOCKED
+    assert abs(math.degrees(pose[2]) - 60.0) < cfg.blocked_facing_deg
+    assert abs(pose[0]) < 0.05 and abs(pose[1]) < 0.05  # turned on the spot, no step into the wall
+    assert not tr.turning_to_target

@@ -146,6 +146,7 @@ class PointToPointTracker:
         self._next_plan_t = -math.inf
         self._plan_cmd = np.zeros(3)
         self._obstacle_dist = math.inf
+        self.target_bearing = 0.0  # rad, the target's direction off the nose at the last step (left positive)
         self.replans = 0
         self.safety_stops = 0
         self.slippery = False  # the locomotion controller reports slipping feet: slow down on this stretch
@@ -182,6 +183,12 @@ class PointToPointTracker:
         self.slippery = bool(slipping)
 
     @property
+    def turning_to_target(self) -> bool:
+        """Blocked while the target is still well off the nose: the safety stop holds the robot's forward motion
+        while it turns to face the way it goes, which is no sign that the way is shut."""
+        return self.target is not None and abs(self.target_bearing) > math.radians(self.cfg.blocked_facing_deg)
+
+    @property
     def obstacle_distance(self) -> float:
         """Free distance ahead of the body's front, m."""
         return self._obstacle_dist
@@ -189,12 +196,27 @@ class PointToPointTracker:
     def step(self, pose: np.ndarray, t: float) -> np.ndarray:
         """Pose (x, y, yaw) in the odometry frame at time t -> (vx, vy, wz) body command."""
         pose = np.asarray(pose, float)
-        desired = self._desired(pose, t)
-        if desired[0] > 0 and self._obstacle_dist < self.cfg.stop_distance:
+        if self.target is not None:
+            self.target_bearing = wrap(math.atan2(self.target.y - pose[1], self.target.x - pose[0]) - pose[2])
+        desired = np.array(self._desired(pose, t), float)
+        forward = desired[0] > 0
+        if forward and math.isfinite(self._obstacle_dist):
+            # brake in time: no faster forward than stops within the free distance left before the stop
+            # distance, at half the deceleration limit (ruckig's jerk limit and the camera's frame rate take
+            # the rest); without it the robot walked into the wall at full speed and stood pressed against it
+            room = max(0.0, self._obstacle_dist - self.cfg.stop_distance)
+            desired[0] = min(desired[0], math.sqrt(self.cfg.max_accel * room))
+        if forward and self._obstacle_dist < self.cfg.stop_distance:
             if self.status != TrackerStatus.BLOCKED:
                 self.safety_stops += 1
             self.status = TrackerStatus.BLOCKED
-            desired = np.array([0.0, 0.0, desired[2]])  # may still turn away
+            wz = desired[2]
+            if self.target is not None and math.hypot(self.target.x - pose[0], self.target.y - pose[1]) > self.cfg.face_target_beyond:
+                # held: turn to face the target (the plan's own turn leans on sideways motion, which the stop
+                # also holds, and stalls some 25 degrees off); once facing it and still held, the way is shut
+                turn = float(np.clip(self.cfg.blocked_turn_gain * self.target_bearing, -self.cfg.max_wz, self.cfg.max_wz))
+                wz = turn if abs(turn) > abs(wz) or wz * turn < 0 else wz
+            desired = np.array([0.0, 0.0, wz])
         elif self.status == TrackerStatus.BLOCKED:
             self.status = TrackerStatus.ACTIVE
         if self.slippery:

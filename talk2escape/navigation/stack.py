@@ -79,8 +79,12 @@ class RobotStack:
             self.loco.set_command(0.0, 0.0, 0.0)
         elif (self._ticks - 1) % self.tracker_every == 0:  # the tracker runs at its own, lower rate
             pose = self.pose2d
-            if self._path and np.linalg.norm(pose[:2] - self._current) < self.cfg.tracker.corner_radius:
-                self._current = self._path.pop(0)  # corner reached: on to the next (preempts)
+            to_corner = np.linalg.norm(pose[:2] - self._current) if self._path else math.inf
+            # the corner reached, or the safety stop holding the robot next to it (a doorway's jamb beside the
+            # corner): on to the next (preempts)
+            if to_corner < self.cfg.tracker.corner_radius or (
+                    to_corner < self.cfg.tracker.blocked_corner_radius and self.tracker.status == TrackerStatus.BLOCKED):
+                self._current = self._path.pop(0)
                 self.tracker.set_target(*self._current)
             self.tracker.set_slippery(self.loco.slipping)
             v = self.tracker.step(pose, state.time)

@@ -50,7 +50,8 @@ from talk2escape.robot.capture import capture_views
 
 SAMPLE_PERIOD = 0.1  # s between recorded trajectory samples
 FALL_CHECK_TICKS = 10  # control ticks between fall checks (50 Hz: a fall takes far longer than 20 ms)
-BLOCKED_GIVE_UP_S = 2.0  # s held by the safety stop before the step ends and the agent re-plans
+BLOCKED_GIVE_UP_S = 2.0  # s held by the safety stop, facing the target, before the step ends and the agent re-plans
+BLOCKED_TURNING_GIVE_UP_S = 6.0  # likewise while still turning toward the target (turns take a second or two)
 GOAL_TRIGGERS = ("deviation", "hybrid")  # the triggers that compare goal distances
 
 GoalDistance = Callable[[np.ndarray], float]  # (x, y, yaw) in the map frame -> d_t, metres
@@ -251,6 +252,7 @@ class Talk2EscapeLoop:
         self.truth_track: list[list[float]] = []
         self._next_sample = 0.0
         self._blocked_ticks = 0
+        self._blocked_turning_ticks = 0  # all blocked ticks of the step, turning or not
         self.fell = False
         self.fall_info: dict | None = None
         self.fallbacks = 0
@@ -457,6 +459,7 @@ class Talk2EscapeLoop:
             self.stack.follow(wp.path)  # around the corner of a doorway, not through its jamb
         else:
             self.stack.go_to(*wp.xy)
+        self._blocked_ticks = self._blocked_turning_ticks = 0
         self._run_until(self._step_done, self.cfg.navigation.step_timeout_s)
         travelled = float(np.linalg.norm(self._where()[:2] - start_xy))
         status = self.stack.tracker.status.value
@@ -482,8 +485,14 @@ class Talk2EscapeLoop:
         if self.stack.arrived or self._halted():
             return True
         if self.stack.tracker.status.value == "blocked":
+            # while the robot still turns to face its target, the stop only holds its forward motion; once it
+            # faces the target and is still held, the way is shut: give up sooner
             self._blocked_ticks += 1
-            return self._blocked_ticks * self.robot.dt > BLOCKED_GIVE_UP_S
+            self._blocked_turning_ticks += 1
+            if self.stack.tracker.turning_to_target:
+                self._blocked_ticks = 0
+            return (self._blocked_ticks * self.robot.dt > BLOCKED_GIVE_UP_S
+                    or self._blocked_turning_ticks * self.robot.dt > BLOCKED_TURNING_GIVE_UP_S)
         self._blocked_ticks = 0
         return False
 
