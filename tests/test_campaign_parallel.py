@@ -131,3 +131,15 @@ def test_grid_conditions_are_the_cross_product(tmp_path):
         load_grid(tmp_path / "missing.yaml")
     with pytest.raises(CampaignError, match="expected KEY=V1,V2"):
         parse_matrix(["dialogue.trigger"])
+
+
+def test_a_grid_over_oracles_runs_the_no_dialogue_condition_once():
+    """Without dialogue the oracle is never asked (and a run is deterministic): the paper grid's no-dialogue
+    condition is one campaign per agent, not one per oracle; the report pairs it with every oracle."""
+    from talk2escape.runner.campaign import grid_conditions, load_grid
+
+    conds = dict(grid_conditions(load_grid(Path(__file__).parents[1] / "configs" / "paper_grid.yaml")))
+    assert len(conds) == 2 * (1 + 2 * 4)
+    assert conds["agent=mapgpt__trigger=none"] == {"navigation.agent": "mapgpt", "dialogue.trigger": "none"}
+    assert conds["agent=mapgpt__oracle=geodesic__trigger=repeat"]["dialogue.oracle"] == "geodesic"
+    assert not any("oracle" in name and name.endswith("trigger=none") for name in conds)

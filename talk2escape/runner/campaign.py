@@ -418,11 +418,19 @@ def grid_conditions(axes: dict[str, list]) -> list[tuple[str, dict]]:
     import itertools
 
     keys = list(axes)
-    out = []
+    out, seen = [], set()
     for combo in itertools.product(*(axes[k] for k in keys)):
-        name = "__".join(f"{k.split('.')[-1] if k not in _ALIASES else k}={v}" for k, v in zip(keys, combo))
+        pairs = [(k, v) for k, v in zip(keys, combo)]
+        if any(_ALIASES.get(k, k) == "dialogue.trigger" and v == "none" for k, v in pairs):
+            # without dialogue the oracle is never asked: one no-dialogue condition serves every oracle (the
+            # report pairs it with each), so it is not run once per oracle
+            pairs = [(k, v) for k, v in pairs if _ALIASES.get(k, k) != "dialogue.oracle"]
+        name = "__".join(f"{k.split('.')[-1] if k not in _ALIASES else k}={v}" for k, v in pairs)
         name = "".join(c if c.isalnum() or c in "=._-" else "-" for c in name)
-        out.append((name, {_ALIASES.get(k, k): v for k, v in zip(keys, combo)}))
+        if name in seen:
+            continue
+        seen.add(name)
+        out.append((name, {_ALIASES.get(k, k): v for k, v in pairs}))
     return out
 
 
