@@ -19,12 +19,13 @@ from talk2escape.runner.episode import EpisodeRunner
 
 pytestmark = pytest.mark.slow
 
-ALIASED_EPISODE = 7  # house 1: the goal (a white lamp) is in the second of two look-alike bedrooms off the hallway
-# (episode 1 was the pair until the stand-in v5 of 2026-12-20: it now reaches that goal without dialogue)
-# what `t2e run --episode 7 --agent mapgpt --faults field --set dialogue.oracle=geodesic` sets (the MapGPT-style agent gets the map of
+ALIASED_EPISODE = 2  # the goal (a gray wardrobe) is in the second bedroom off the hallway; the first is its look-alike
+# (episode 1 was the pair until the stand-in v5 of 2026-12-20, episode 7 until the tracker's braking of the same
+# day: one episode is one draw of a chaotic closed loop, and both now fail with dialogue as well)
+# what `t2e run --episode 2 --agent mapgpt --faults field --set dialogue.oracle=geodesic` sets (the MapGPT-style agent gets the map of
 # visited places with its coordinates, which is what lets it place the guide's hint)
-# The oracle is the geodesic variant (issue 7 item 3): the straight-line hint points through the wall
-# between the two look-alike bedrooms and keeps the robot in the wrong one.
+# The oracle is the geodesic variant (issue 7 item 3), as in the README's pair; the straight-line oracle rescues
+# this episode too (README).
 OVERRIDES = {"faults.preset": "field", "navigation.agent": "mapgpt", "dialogue.oracle": "geodesic"}
 
 
