@@ -77,6 +77,21 @@ def test_geodesic_goes_around_a_wall():
     assert path_length(p) == pytest.approx(d)
 
 
+def test_a_point_in_a_pocket_the_grid_cuts_off_is_measured_by_the_way_out():
+    """A walking robot can end where the inflated grid does not reach (between furniture and a wall): its
+    distance to the goal is the way out of the pocket plus the geodesic from there, never inf (one inf NE made
+    a campaign's mean NE inf, house 1000 episode 3)."""
+    occ = _empty_room().occupied.copy()
+    occ[10:20, 10] = occ[10:20, 20] = occ[10, 10:21] = occ[20, 10:21] = True  # a closed 0.5 m box
+    gm = GeodesicMap(inflate(OccupancyGrid(occ, (0, 0), 0.05), 0.1))
+    inside, goal = np.array([0.775, 0.775]), np.array([3.0, 3.0])
+    assert gm.distance(inside, goal) == math.inf  # the planning grid's answer
+    d = gm.distance_from_anywhere(inside, goal)
+    assert np.linalg.norm(goal - inside) < d < np.linalg.norm(goal - inside) + 1.0
+    free_point = np.array([2.0, 3.0])
+    assert gm.distance_from_anywhere(free_point, goal) == pytest.approx(gm.distance(free_point, goal))
+
+
 # ---- houses -------------------------------------------------------------------------------------
 
 def test_same_seed_same_world_byte_for_byte():

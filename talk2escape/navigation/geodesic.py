@@ -219,7 +219,8 @@ class GeodesicMap:
     """Geodesic queries on one (already inflated) occupancy grid, with Dijkstra trees cached per goal.
 
     Points that fall on blocked cells are snapped to the nearest free cell first (like habitat snaps
-    points to its navmesh); points in a region disconnected from the goal get ``inf``.
+    points to its navmesh); points in a region disconnected from the goal get ``inf``
+    (:meth:`distance_from_anywhere` measures those by the way out of their region instead).
     """
 
     def __init__(self, grid: OccupancyGrid, cache_size: int = 32):
@@ -288,6 +289,23 @@ class GeodesicMap:
             return float(np.linalg.norm(pb - pa))
         p = self.path(pa, pb, smooth=True)
         return path_length(p) if len(p) else math.inf
+
+    def distance_from_anywhere(self, a: Sequence[float], b: Sequence[float]) -> float:
+        """:meth:`distance`, also from a point the inflated grid cuts off from ``b``: the straight way out to the
+        nearest cell that reaches ``b``, plus the geodesic from there. A walking robot gets where the planning
+        grid does not go (squeezed past furniture into a pocket, pushed, slipped); its distance to the goal is
+        still finite, and a metric over episodes (NE) must not turn into inf for one of them."""
+        d = self.distance(a, b)
+        if math.isfinite(d):
+            return d
+        pa, _ = self._snap(a)
+        _, nb = self._snap(b)
+        reach = np.isfinite(self._tree(nb)[0])
+        if not reach.any():
+            return math.inf
+        centres = self.grid.cell_to_world(self._cells[reach])
+        q = centres[int(np.argmin(np.sum((centres - np.asarray(a, float)[:2]) ** 2, axis=1)))]
+        return float(np.linalg.norm(q - np.asarray(a, float)[:2])) + self.distance(q, b)
 
     def distances_to(self, points: Iterable[Sequence[float]], goal: Sequence[float]) -> np.ndarray:
         return np.array([self.distance(p, goal) for p in points])

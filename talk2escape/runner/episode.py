@@ -159,7 +159,7 @@ class EpisodeRunner:
         traj = np.vstack([traj, self.gt_world()[:2]])
         ref = self.episode.reference_path_ours[:, :2]
         gm = self.geodesic
-        m = episode_metrics(traj, ref, self.goal, lambda p: gm.distance(p[:2], self.goal),
+        m = episode_metrics(traj, ref, self.goal, lambda p: gm.distance_from_anywhere(p[:2], self.goal),
                             d0=self.episode.geodesic_distance, stop_called=out.stop_called,
                             interventions=out.interventions, reasoning_steps=len(steps))
         est = est_track[:, 1:3] if len(est_track) else traj[:1]
