@@ -298,14 +298,14 @@ class GeodesicMap:
         d = self.distance(a, b)
         if math.isfinite(d):
             return d
-        pa, _ = self._snap(a)
         _, nb = self._snap(b)
         reach = np.isfinite(self._tree(nb)[0])
         if not reach.any():
             return math.inf
+        p = np.asarray(a, float)[:2]
         centres = self.grid.cell_to_world(self._cells[reach])
-        q = centres[int(np.argmin(np.sum((centres - np.asarray(a, float)[:2]) ** 2, axis=1)))]
-        return float(np.linalg.norm(q - np.asarray(a, float)[:2])) + self.distance(q, b)
+        q = centres[int(np.argmin(np.sum((centres - p) ** 2, axis=1)))]
+        return float(np.linalg.norm(q - p)) + self.distance(q, b)
 
     def distances_to(self, points: Iterable[Sequence[float]], goal: Sequence[float]) -> np.ndarray:
         return np.array([self.distance(p, goal) for p in points])

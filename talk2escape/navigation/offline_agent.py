@@ -265,6 +265,12 @@ def _wrap(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
 
+def _door_column(s: Seen) -> float:
+    """Image column (normalised) to walk through a door frame at: its middle, unless it spans half the view
+    (then the label's own centre)."""
+    return 0.5 * (s.u_lo + s.u_hi) if s.u_hi - s.u_lo < 0.5 else s.u
+
+
 def _door_range(s: Seen) -> float | None:
     """Distance (m) to a door frame seen whole, from its apparent width (about a metre); None when it is cut
     by the image's edge or too thin to judge."""
@@ -681,7 +687,7 @@ class OfflineMllm:
         return out
 
     def _door_target(self, heading: int, s: Seen, why: str, beyond: float = 3.0) -> dict:
-        u = 0.5 * (s.u_lo + s.u_hi) if s.u_hi - s.u_lo < 0.5 else s.u
+        u = _door_column(s)
         return {"reasoning": why, "view": heading, "u": round(min(0.97, max(0.03, u)), 3),
                 "v": round(v_for_distance(beyond), 3), "_door": heading, "_door_r": _door_range(s) or 1.5}
 
@@ -959,7 +965,7 @@ class OfflineMllm:
         """A walk from about here toward this door was stopped short before (my history says so): heading
         for it again gets nowhere. (Only the last step's view counts in ``_stuck_on``; a door picked again two
         steps later, after a try the other way, would otherwise loop.)"""
-        bearing = math.radians(heading) + u_angle(0.5 * (s.u_lo + s.u_hi) if s.u_hi - s.u_lo < 0.5 else s.u)
+        bearing = math.radians(heading) + u_angle(_door_column(s))
         p = self._ahead(mem, bearing, 0.5)
         return any(math.dist(p, b) < 0.35 for b in mem.blocked[-8:])
 

@@ -420,7 +420,7 @@ def grid_conditions(axes: dict[str, list]) -> list[tuple[str, dict]]:
     keys = list(axes)
     out, seen = [], set()
     for combo in itertools.product(*(axes[k] for k in keys)):
-        pairs = [(k, v) for k, v in zip(keys, combo)]
+        pairs = list(zip(keys, combo))
         if any(_ALIASES.get(k, k) == "dialogue.trigger" and v == "none" for k, v in pairs):
             # without dialogue the oracle is never asked: one no-dialogue condition serves every oracle (the
             # report pairs it with each), so it is not run once per oracle

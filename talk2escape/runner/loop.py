@@ -252,7 +252,7 @@ class Talk2EscapeLoop:
         self.truth_track: list[list[float]] = []
         self._next_sample = 0.0
         self._blocked_ticks = 0
-        self._blocked_turning_ticks = 0  # all blocked ticks of the step, turning or not
+        self._blocked_ticks_in_step = 0  # all blocked ticks of the step, turning or not
         self.fell = False
         self.fall_info: dict | None = None
         self.fallbacks = 0
@@ -459,7 +459,7 @@ class Talk2EscapeLoop:
             self.stack.follow(wp.path)  # around the corner of a doorway, not through its jamb
         else:
             self.stack.go_to(*wp.xy)
-        self._blocked_ticks = self._blocked_turning_ticks = 0
+        self._blocked_ticks = self._blocked_ticks_in_step = 0
         self._run_until(self._step_done, self.cfg.navigation.step_timeout_s)
         travelled = float(np.linalg.norm(self._where()[:2] - start_xy))
         status = self.stack.tracker.status.value
@@ -488,11 +488,11 @@ class Talk2EscapeLoop:
             # while the robot still turns to face its target, the stop only holds its forward motion; once it
             # faces the target and is still held, the way is shut: give up sooner
             self._blocked_ticks += 1
-            self._blocked_turning_ticks += 1
+            self._blocked_ticks_in_step += 1
             if self.stack.tracker.turning_to_target:
                 self._blocked_ticks = 0
             return (self._blocked_ticks * self.robot.dt > BLOCKED_GIVE_UP_S
-                    or self._blocked_turning_ticks * self.robot.dt > BLOCKED_TURNING_GIVE_UP_S)
+                    or self._blocked_ticks_in_step * self.robot.dt > BLOCKED_TURNING_GIVE_UP_S)
         self._blocked_ticks = 0
         return False
 
