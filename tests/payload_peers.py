@@ -71,7 +71,7 @@ class SimPayload:
 
 def server(domain: int, record_path: str) -> None:
     from talk2escape.robot.payload_dds import PayloadServer
-    from talk2escape.robot.sim import SimGo2
+    from talk2escape.sim.robot import SimGo2
 
     _init(domain)
     sim = SimGo2()  # default RunConfig: standing start, holding its stand (no controller needed)

@@ -1,6 +1,6 @@
 import pytest
 
-from talk2escape.dialogue.assistance import DialogueHistory, Hint, format_navigation_assistance, parse_hint
+from talk2escape.navigation.assistance import DialogueHistory, Hint, format_navigation_assistance, parse_hint
 from talk2escape.dialogue.oracle import oracle_hint
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from talk2escape.config import RunConfig
 from talk2escape.navigation.episodes import find_episode, load_default_episodes
-from talk2escape.runner.campaign import run_campaign
+from talk2escape.campaign.evaluate import run_campaign
 
 
 def test_campaign_skips_done_and_reruns_a_dead_episode(tmp_path):

@@ -14,7 +14,7 @@ import pytest
 
 from talk2escape.config import RunConfig
 from talk2escape.navigation.episodes import find_episode, load_default_episodes
-from talk2escape.runner.campaign import episode_seed, run_campaign
+from talk2escape.campaign.evaluate import episode_seed, run_campaign
 
 # tiny episodes: one reasoning step, a short walk, no kiss-icp (the scheduling is under test here)
 TINY = {"navigation.max_steps": 1, "navigation.step_timeout_s": 2.0, "navigation.settle_s": 0.2,
@@ -117,7 +117,7 @@ def test_killed_campaign_resumes_and_counts_every_episode_once(tmp_path):
 
 
 def test_grid_conditions_are_the_cross_product(tmp_path):
-    from talk2escape.runner.campaign import CampaignError, grid_conditions, load_grid, parse_matrix
+    from talk2escape.campaign.evaluate import CampaignError, grid_conditions, load_grid, parse_matrix
 
     axes = parse_matrix(["navigation.agent=navgpt,mapgpt", "dialogue.trigger=none,deviation"])
     conds = grid_conditions(axes)
@@ -136,7 +136,7 @@ def test_grid_conditions_are_the_cross_product(tmp_path):
 def test_a_grid_over_oracles_runs_the_no_dialogue_condition_once():
     """Without dialogue the oracle is never asked (and a run is deterministic): the paper grid's no-dialogue
     condition is one campaign per agent, not one per oracle; the report pairs it with every oracle."""
-    from talk2escape.runner.campaign import grid_conditions, load_grid
+    from talk2escape.campaign.evaluate import grid_conditions, load_grid
 
     conds = dict(grid_conditions(load_grid(Path(__file__).parents[1] / "configs" / "paper_grid.yaml")))
     assert len(conds) == 2 * (1 + 2 * 4)

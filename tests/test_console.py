@@ -77,7 +77,7 @@ def test_estop_takes_the_damping_callback_and_foreign_origins_are_refused(tmp_pa
     from starlette.testclient import TestClient
     from starlette.websockets import WebSocketDisconnect
 
-    from talk2escape.runner.console import ConsoleAuth, ConsoleHub, build_app
+    from talk2escape.console.server import ConsoleAuth, ConsoleHub, build_app
 
     (tmp_path / "transcript.jsonl").write_text("")
     hub = ConsoleHub("live", tmp_path, instruction="<b>walk</b>", estop_available=True)

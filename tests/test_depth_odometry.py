@@ -32,7 +32,7 @@ from talk2escape.perception.pointcloud import (
     voxel_downsample,
 )
 from talk2escape.robot.interface import CameraIntrinsics, View
-from talk2escape.robot.sim import SimGo2
+from talk2escape.sim.robot import SimGo2
 from talk2escape.sim.payload import SERVO_JOINT
 
 BASE_Z = 0.27
@@ -238,7 +238,7 @@ def test_under_drift_the_fused_estimate_beats_leg_only():
 
 def test_perception_never_imports_the_simulator():
     code = ("import sys, talk2escape.perception.depth_odometry, talk2escape.perception.pointcloud; "
-            "bad = [m for m in sys.modules if m.startswith('talk2escape.sim') or m == 'talk2escape.robot.sim' "
+            "bad = [m for m in sys.modules if m.startswith('talk2escape.sim') or m == 'talk2escape.sim.robot' "
             "or m.startswith('talk2escape.control')]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
 

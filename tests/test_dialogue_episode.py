@@ -15,7 +15,7 @@ from talk2escape.config import RunConfig
 from talk2escape.dialogue.translator import IGNORED_LABELS, humanize, mentioned_labels
 from talk2escape.navigation.episodes import find_episode, load_default_episodes
 from talk2escape.perception.prompt_views import DEFAULT_IGNORED_LABELS
-from talk2escape.runner.episode import EpisodeRunner
+from talk2escape.mission.episode import EpisodeRunner
 
 pytestmark = pytest.mark.slow
 

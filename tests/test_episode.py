@@ -15,7 +15,7 @@ import pytest
 from openai_server import Reply, ScriptedServer
 from talk2escape.config import RunConfig
 from talk2escape.navigation.episodes import find_episode, load_default_episodes
-from talk2escape.runner.episode import EpisodeRunner
+from talk2escape.mission.episode import EpisodeRunner
 
 EASY_EPISODE = 3  # house 0: "Walk straight toward the gray wardrobe ..." (goal visible from the start)
 

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from talk2escape.runner.episode import FALL_GIVE_UP_S, EpisodeRunner
+from talk2escape.mission.episode import FALL_GIVE_UP_S, EpisodeRunner
 
 
 def _runner(recovery: bool):

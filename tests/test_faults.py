@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from talk2escape.config import RunConfig
-from talk2escape.robot.sim import SimGo2, quat_to_rpy
+from talk2escape.sim.robot import SimGo2, quat_to_rpy
 from talk2escape.sim.faults import PRESETS, corrupt_depth, resolve_faults
 
 

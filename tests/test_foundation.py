@@ -13,7 +13,7 @@ from talk2escape.config import ConfigError, RunConfig
 from talk2escape.robot import go2
 from talk2escape.robot.capture import capture_views
 from talk2escape.robot.interface import LowCmd, Robot, lowcmd_torque
-from talk2escape.robot.sim import SimGo2
+from talk2escape.sim.robot import SimGo2
 from talk2escape.sim.payload import payload_mass
 from talk2escape.sim.scene import build_scene
 from talk2escape.sim.worlds.base import Pose2D, add_box, add_floor, add_lights

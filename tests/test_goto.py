@@ -10,7 +10,7 @@ import pytest
 from talk2escape.sim.worlds.base import OpenRoom
 from talk2escape.config import RunConfig
 from talk2escape.navigation.stack import RobotStack
-from talk2escape.robot.sim import SimGo2
+from talk2escape.sim.robot import SimGo2
 
 
 def _fallen(robot) -> bool:

@@ -25,7 +25,7 @@ def kin() -> LegKinematics:
 
 
 def _sim(cfg: RunConfig | None = None, friction: float | None = None):
-    from talk2escape.bench.locomotion import make_sim
+    from talk2escape.tuning.testbed import make_sim
 
     return make_sim(cfg or RunConfig(), friction)
 
@@ -53,7 +53,7 @@ def test_control_never_imports_the_simulator():
                 names = [node.module]
             for n in names:
                 assert not n.startswith("talk2escape.sim"), f"{path.name} imports {n}"
-                assert n != "talk2escape.robot.sim", f"{path.name} imports {n}"
+                assert n != "talk2escape.sim.robot", f"{path.name} imports {n}"
                 assert n != "mujoco", f"{path.name} imports mujoco"
 
 
@@ -196,7 +196,7 @@ def test_closed_loop_trot_moves_forward_without_falling():
 def test_stands_up_from_lying_then_balances():
     cfg = RunConfig()
     cfg.robot.start = "lying"
-    from talk2escape.robot.sim import SimGo2
+    from talk2escape.sim.robot import SimGo2
     from talk2escape.sim.worlds import EmptyWorld
 
     sim = SimGo2(cfg, world=EmptyWorld())
@@ -213,7 +213,7 @@ def test_stands_up_from_lying_then_balances():
 
 
 def test_bench_short_profile_reports_fields_and_effective_low_friction():
-    from talk2escape.bench.locomotion import run_locomotion_bench
+    from talk2escape.tuning.testbed import run_locomotion_bench
 
     profile = (("stand", 0.5, (0.0, 0.0, 0.0)), ("forward", 2.0, (0.5, 0.0, 0.0)), ("stop", 1.0, (0.0, 0.0, 0.0)))
     r = run_locomotion_bench(RunConfig(), push=True, friction=0.35, profile=profile)
@@ -253,7 +253,7 @@ def test_trot_across_a_slippery_patch_with_a_turn_detects_the_slip_there_and_sta
     """mu 0.25 patch (the field preset's) under a forward stretch and an in-place turn; the MPC assumes 0.4.
     Without the detector this run falls (measured while writing the test); with it: no fall, the slip
     flag is raised only while a foot is over the patch, and it clears again."""
-    from talk2escape.bench.locomotion import feet_over_patches, make_sim
+    from talk2escape.tuning.testbed import feet_over_patches, make_sim
 
     cfg = RunConfig()
     sim = make_sim(cfg, slip_patches=True, patch_centres=((1.3, 0.0),))

@@ -19,8 +19,8 @@ from talk2escape.navigation.mllm.factory import make_client
 from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.robot.interface import Robot
-from talk2escape.runner.loop import AlignedEstimate, GoalRequired, LoopStop, StopFlag, Talk2EscapeLoop
-from talk2escape.runner.recorder import RunRecorder
+from talk2escape.mission.loop import AlignedEstimate, GoalRequired, LoopStop, StopFlag, Talk2EscapeLoop
+from talk2escape.mission.recorder import RunRecorder
 
 EASY_EPISODE = 3  # house 0, the goal landmark visible from the start (as in test_episode.py)
 LOOP_PY = Path(__file__).resolve().parents[1] / "talk2escape" / "runner" / "loop.py"
@@ -72,7 +72,7 @@ class ScriptedHints:
 
 def _sim_robot(cfg: RunConfig):
     """A MuJoCo Go2 at the easy episode's start; the test keeps the SimGo2, the loop gets RobotOnly."""
-    from talk2escape.robot.sim import SimGo2
+    from talk2escape.sim.robot import SimGo2
     from talk2escape.sim.worlds import Pose2D, world_for_scene
 
     ep = find_episode(load_default_episodes(), EASY_EPISODE)
@@ -95,8 +95,8 @@ def test_loop_module_imports_nothing_from_the_simulator():
     names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
     assert names and not [m for m in names if m.startswith("talk2escape.sim") or m.startswith("mujoco")]
     # nor does anything it imports, transitively
-    code = ("import sys, talk2escape.runner.loop; "
-            "print([m for m in sys.modules if m.startswith(('talk2escape.sim', 'talk2escape.robot.sim', 'mujoco'))])")
+    code = ("import sys, talk2escape.mission.loop; "
+            "print([m for m in sys.modules if m.startswith(('talk2escape.sim', 'talk2escape.sim.robot', 'mujoco'))])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
 

@@ -148,7 +148,7 @@ def test_jax_controller_on_mjx_matches_the_cpu_controller():
 @pytest.mark.slow  # ~90 s of XLA compilation on the CPU; the equivalence test above covers the rollout in CI
 def test_population_evaluator_scores_a_batch_of_parameter_sets():
     """One rollout scores several parameter sets over seeds; a set that gives up (fall_angle tiny) falls."""
-    from talk2escape.runner.mjx_population import FALL_PENALTY, PopulationEvaluator, _from_unit, _to_unit
+    from talk2escape.tuning.mjx_population import FALL_PENALTY, PopulationEvaluator, _from_unit, _to_unit
 
     space = {"raibert_k": (0.05, 0.35, False), "fall_angle": (0.005, 1.2, True)}
     profile = (("stand", 0.3, (0.0, 0.0, 0.0)), ("forward", 0.9, (0.5, 0.0, 0.0)))

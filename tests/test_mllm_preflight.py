@@ -9,7 +9,7 @@ from talk2escape.cli.main import app
 from talk2escape.config import RunConfig
 from talk2escape.navigation.episodes import find_episode, load_default_episodes
 from talk2escape.navigation.mllm.health import MllmUnreachableError, check_mllm
-from talk2escape.runner.campaign import run_campaign
+from talk2escape.campaign.evaluate import run_campaign
 
 DEAD_URL = "http://127.0.0.1:9/v1"  # the discard port: nothing listens, connections are refused
 

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from talk2escape.dialogue.assistance import DialogueHistory
+from talk2escape.navigation.assistance import DialogueHistory
 from talk2escape.navigation.offline_agent import OfflineMllm, u_angle
 from talk2escape.navigation.prompts import PromptView, build_nav_prompt, describe_action, format_topological_map
 from talk2escape.navigation.mllm.schema import NavAnswer

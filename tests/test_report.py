@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from talk2escape.cli.main import app
 from talk2escape.config import RunConfig
-from talk2escape.runner.report import ReportError, bootstrap_ci, build_report, write_report
+from talk2escape.campaign.report import ReportError, bootstrap_ci, build_report, write_report
 
 BASE = {"ne": 0.0, "osr": 0.0, "sr": 0.0, "spl": 0.0, "tl": 5.0, "ndtw": 0.5, "sdtw": 0.0, "count": 0, "rate": 0.0}
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from talk2escape.config import RunConfig
-from talk2escape.dialogue.translator import (TRANSLATOR_SYSTEM, offline_question, template_from_situation,
+from talk2escape.dialogue.translator import (TRANSLATOR_SYSTEM, OfflineStandIn, offline_question, template_from_situation,
                                              translator_situation)
 from talk2escape.navigation.mllm.prompt import Prompt, TextBlock
 from talk2escape.navigation.offline_agent import OfflineMllm
@@ -32,7 +32,7 @@ def test_the_stand_in_plays_the_template_translator_from_the_prompt_alone(kind):
     for _ in range(30):
         views = _random_scene(rng)
         situation = translator_situation(views, kind, "some reason")
-        answer = OfflineMllm().complete(Prompt(system=TRANSLATOR_SYSTEM, blocks=(TextBlock(situation),)))
+        answer = OfflineStandIn(OfflineMllm()).complete(Prompt(system=TRANSLATOR_SYSTEM, blocks=(TextBlock(situation),)))
         assert answer == template_from_situation(situation) == offline_question(views, kind)
 
 
@@ -42,7 +42,7 @@ class BadFirstTranslator:
     name, model = "offline", "offline-bad-first-translator"
 
     def __init__(self):
-        self.inner = OfflineMllm()
+        self.inner = OfflineStandIn(OfflineMllm())
         self.translator_prompts: list[Prompt] = []
         self.last_latency_s = 0.0
 

@@ -154,7 +154,7 @@ def test_dialogue_package_does_not_import_the_simulator():
 
     code = (
         "import sys\n"
-        "import talk2escape.dialogue.triggers, talk2escape.dialogue.oracle, talk2escape.dialogue.assistance\n"
+        "import talk2escape.dialogue.triggers, talk2escape.dialogue.oracle, talk2escape.navigation.assistance\n"
         "import talk2escape.dialogue.translator, talk2escape.dialogue.human\n"
         "print(sorted(m for m in sys.modules if m.startswith('talk2escape.sim') or m == 'mujoco'))\n"
     )

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import yaml
 
-from talk2escape.bench.scenarios import (ScenarioError, Trajectory, load_scenarios, score_metrics, weighted_score)
+from talk2escape.tuning.scenarios import (ScenarioError, Trajectory, load_scenarios, score_metrics, weighted_score)
 from talk2escape.config import RunConfig, load_config
-from talk2escape.runner.tune import (StudySpec, TuneError, apply_params, load_study, parse_space, run_study,
-                                     start_point)
+from talk2escape.tuning.search import run_study
+from talk2escape.tuning.study import StudySpec, TuneError, apply_params, load_study, parse_space, start_point
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -199,7 +199,7 @@ def test_start_from_a_configuration_is_tried_right_after_the_baseline(tmp_path):
 
 
 def test_worst_relative_objective_is_the_worst_scenario_against_the_base():
-    from talk2escape.runner.tune import objective_values
+    from talk2escape.tuning.search import objective_values
 
     results = [{"scenario": "a", "score": 0.8}, {"scenario": "a", "score": 1.0}, {"scenario": "b", "score": 0.33}]
     # a: 0.9 / 1.0 = 0.9, b: 0.33 / 0.3 = 1.1 -> the loss in b counts, not the mean
@@ -208,7 +208,7 @@ def test_worst_relative_objective_is_the_worst_scenario_against_the_base():
 
 
 def test_target_guarded_objective_is_the_target_plus_the_losses_elsewhere():
-    from talk2escape.runner.tune import GUARD_PENALTY, objective_values
+    from talk2escape.tuning.search import GUARD_PENALTY, objective_values
 
     results = [{"scenario": "a", "score": 0.8}, {"scenario": "a", "score": 1.0}, {"scenario": "b", "score": 0.33},
                {"scenario": "c", "score": 0.1}]
@@ -223,8 +223,8 @@ def test_target_guarded_objective_is_the_target_plus_the_losses_elsewhere():
 
 def test_a_scenario_the_seed_does_not_change_runs_once_per_trial(monkeypatch):
     """corridor_door has no random part: its one run stands for every seed; goto (random targets) runs per seed."""
-    import talk2escape.bench.scenarios as scenarios
-    from talk2escape.runner.tune import evaluate_config
+    import talk2escape.tuning.scenarios as scenarios
+    from talk2escape.tuning.search import evaluate_config
 
     shipped = load_scenarios()
     assert not shipped.get("corridor_door").seeded and not shipped.get("bench").seeded

@@ -8,7 +8,7 @@ import pytest
 from talk2escape.config import RunConfig
 from talk2escape.navigation.waypoints import TopologicalGraph, backproject_uv, waypoint_from_answer, FreeSpace
 from talk2escape.robot.capture import capture_views
-from talk2escape.robot.sim import SimGo2
+from talk2escape.sim.robot import SimGo2
 
 
 @pytest.fixture(scope="module")

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from talk2escape.bench.locomotion import FALL_ANGLE
+from talk2escape.tuning.testbed import FALL_ANGLE
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -9,7 +9,7 @@ import numpy as np
 from talk2escape.config import RunConfig
 from talk2escape.robot.capture import capture_views
 from talk2escape.robot.interface import CameraFrame
-from talk2escape.robot.sim import SimGo2
+from talk2escape.sim.robot import SimGo2
 from talk2escape.sim.camera import render_backend
 
 

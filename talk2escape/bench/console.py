@@ -51,8 +51,8 @@ def _stats(values: list[float]) -> dict:
 
 def run_console_bench(cfg: RunConfig, episode_id: str = "3", steps: int = 5) -> dict:
     from talk2escape.navigation.episodes import find_episode, load_default_episodes
-    from talk2escape.runner.console import start_live_console
-    from talk2escape.runner.episode import EpisodeRunner
+    from talk2escape.console.server import start_live_console
+    from talk2escape.mission.episode import EpisodeRunner
 
     cfg = cfg.with_overrides({"dialogue.trigger": "human", "dialogue.human": "web", "console.host": "127.0.0.1",
                               "console.port": 0, "navigation.max_steps": steps})

@@ -33,7 +33,7 @@ DEFAULT_EPISODE = "1"
 
 def instrument(runner, timer: SectionTimer) -> None:
     """Wrap the runner's components with timed sections (bound methods on the live objects)."""
-    import talk2escape.runner.loop as loop_mod
+    import talk2escape.mission.loop as loop_mod
 
     stack, robot, loop = runner.stack, runner.robot, runner.loop
     timer.wrap(robot, "step", "physics")
@@ -65,7 +65,7 @@ def instrument(runner, timer: SectionTimer) -> None:
 def run_episode_bench(cfg: RunConfig, episode_id: str = DEFAULT_EPISODE, data: Path | None = None,
                       out: Path | None = None, progress=None, cpu_breakdown: bool = False) -> dict:
     from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
-    from talk2escape.runner.episode import EpisodeRunner
+    from talk2escape.mission.episode import EpisodeRunner
 
     episodes = load_episodes(data) if data else load_default_episodes()
     ep = find_episode(episodes, episode_id)

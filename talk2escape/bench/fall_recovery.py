@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from talk2escape.bench.locomotion import FALL_ANGLE, FALL_HEIGHT, make_sim
+from talk2escape.tuning.testbed import FALL_ANGLE, FALL_HEIGHT, make_sim
 from talk2escape.config import RunConfig
 from talk2escape.control.locomotion import LocomotionController
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -10,28 +9,11 @@ import numpy as np
 from talk2escape.config import RunConfig
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.perception.depth_odometry import planar, pose2d_to_matrix
-from talk2escape.robot.sim import SimGo2
-from talk2escape.sim.worlds.base import OpenRoom
+from talk2escape.sim.robot import SimGo2
+from talk2escape.sim.worlds.base import OpenRoom, random_targets
 
 SUCCESS_RADIUS = 0.25
 FALL_HEIGHT = 0.15
-
-
-
-
-def random_targets(n: int, seed: int, half: float = 4.0, margin: float = 0.9, min_d: float = 1.0,
-                   max_d: float = 4.0) -> list[np.ndarray]:
-    """A chain of targets, each 1-4 m from the previous one, inside the room's free area."""
-    rng = np.random.default_rng(seed)
-    pts, cur = [], np.zeros(2)
-    lim = half - margin
-    while len(pts) < n:
-        d, a = rng.uniform(min_d, max_d), rng.uniform(-math.pi, math.pi)
-        p = cur + d * np.array([math.cos(a), math.sin(a)])
-        if np.all(np.abs(p) <= lim):
-            pts.append(p)
-            cur = p
-    return pts
 
 
 def run_goto_bench(cfg: RunConfig, targets: int = 20, timeout_s: float = 25.0, progress=None) -> dict:

@@ -3,7 +3,7 @@
 Both run the issue-3 command profile of ``t2e bench locomotion`` (stand, forward 0.5 m/s, turn
 1 rad/s, lateral 0.3 m/s, backward, stop), cut at ``seconds``:
 
-* MJX: ``batch`` robots in one jitted rollout (:mod:`talk2escape.runner.mjx_rollout`). Robot 0 gets
+* MJX: ``batch`` robots in one jitted rollout (:mod:`talk2escape.tuning.mjx_rollout`). Robot 0 gets
   the profile as it is; robot i > 0 gets it scaled by a factor drawn from [0.5, 1] (seeded), so that
   the batch is not one trajectory copied. ``robot_s_per_wall_s``: simulated robot-seconds per wall
   second of the compiled rollout (compile time apart, in ``compile_s``); controller, MJX physics and
@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from talk2escape.bench.locomotion import FALL_ANGLE, FALL_HEIGHT, PROFILE, SETTLE_S, make_sim
+from talk2escape.tuning.testbed import FALL_ANGLE, FALL_HEIGHT, PROFILE, SETTLE_S, make_sim
 from talk2escape.config import RunConfig
 
 TICK = 0.002
@@ -45,7 +45,7 @@ def cut_profile(profile, seconds: float):
 def run_cpu_reference(cfg: RunConfig, profile) -> dict:
     """The CPU controller (ground-truth estimator) on the profile: trace (T, 6), wall time, falls."""
     from talk2escape.control.locomotion import LocomotionController
-    from talk2escape.runner.mjx_rollout import command_schedule
+    from talk2escape.tuning.mjx_rollout import command_schedule
 
     cfg = cfg.model_copy(deep=True)
     cfg.locomotion.estimator = "ground_truth"
@@ -79,7 +79,7 @@ def run_mjx_bench(cfg: RunConfig, batch: int, seconds: float, seed: int = 0, cpu
     import jax.numpy as jnp
 
     from talk2escape.control.jax_locomotion import params_from_config
-    from talk2escape.runner.mjx_rollout import command_schedule, compile_rollout, make_rollout
+    from talk2escape.tuning.mjx_rollout import command_schedule, compile_rollout, make_rollout
 
     if batch < 1:
         raise ValueError("--batch: at least 1 robot")

@@ -112,7 +112,7 @@ def _errors(est0: np.ndarray, est1: np.ndarray, gt0: np.ndarray, gt1: np.ndarray
 
 
 def run_odometry_bench(cfg: RunConfig, details: bool = False) -> dict:
-    from talk2escape.robot.sim import SimGo2
+    from talk2escape.sim.robot import SimGo2
     from talk2escape.sim.faults import resolve_faults
     from talk2escape.sim.worlds.corridor import CorridorWorld
 

@@ -71,7 +71,7 @@ def locomotion(
     set_: Optional[list[str]] = SetOpt,
 ) -> None:
     """Convex-MPC trot on the issue-3 command profile: real-time factor, MPC time, velocity RMSE, falls."""
-    from talk2escape.bench.locomotion import run_locomotion_bench
+    from talk2escape.tuning.testbed import run_locomotion_bench
 
     if estimator not in (None, "kalman", "ground_truth"):
         raise typer.BadParameter("--estimator: kalman | ground_truth")
@@ -219,7 +219,7 @@ def mjx_tune(
     except ImportError as exc:
         typer.echo(f"bench mjx-tune: needs the 'mjx' extra (pip install '.[mjx]'): {exc}", err=True)
         raise typer.Exit(2)
-    from talk2escape.runner.mjx_population import run_population_search
+    from talk2escape.tuning.mjx_population import run_population_search
 
     if population < 2 or seeds < 1 or generations < 1:
         raise typer.BadParameter("--population >= 2, --seeds >= 1, --generations >= 1")

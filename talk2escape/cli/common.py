@@ -50,7 +50,7 @@ def check_human_web(cfg: RunConfig) -> None:
 
 def start_console_or_exit(cfg: RunConfig, run_dir: Path, instruction: str, title: str, token, estop: bool = False):
     """The live console of a run, or exit 2 naming the address that could not be used."""
-    from talk2escape.runner.console import start_live_console
+    from talk2escape.console.server import start_live_console
 
     try:
         return start_live_console(cfg, run_dir, instruction, title=title, token=token, estop_available=estop,

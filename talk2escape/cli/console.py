@@ -17,7 +17,7 @@ def console(
     token: str = ConsoleTokenOpt,
 ) -> None:
     """Serve the console page over a finished run: every step's views, poses, prompts and the dialogue."""
-    from talk2escape.runner.console import ConsoleAuth, ConsoleServer, replay_hub
+    from talk2escape.console.server import ConsoleAuth, ConsoleServer, replay_hub
 
     try:
         hub = replay_hub(run_dir)

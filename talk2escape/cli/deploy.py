@@ -56,7 +56,7 @@ def deploy(
     Exit status: 0 done; 1 the watchdog damped the motors (the message names the cause); 2 refused before
     anything moved (bad option, pre-flight); 130 interrupted (Ctrl-C/SIGTERM: the robot sat down)."""
     from talk2escape.robot.unitree_dds import DdsError
-    from talk2escape.runner.deploy import DeployError, Deployment, PreflightError
+    from talk2escape.mission.deploy import DeployError, Deployment, PreflightError
 
     cfg = build_config(config, set_, **{"deploy.mode": mode, "mllm.backend": mllm, "navigation.agent": agent,
                                         "dialogue.trigger": trigger, "navigation.max_steps": max_steps,

@@ -32,7 +32,7 @@ def evaluate(
 ) -> None:
     """Run many episodes with one configuration (or a grid of them); skips finished ones; writes summary.json."""
     from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
-    from talk2escape.runner.campaign import CampaignError, load_grid, parse_matrix, run_campaign, run_grid
+    from talk2escape.campaign.evaluate import CampaignError, load_grid, parse_matrix, run_campaign, run_grid
 
     cfg = build_config(config, set_, **episode_overrides(agent, mllm, faults, trigger))
     pool = load_episodes(data) if data else load_default_episodes()
@@ -54,7 +54,7 @@ def evaluate(
         if matrix:
             axes.update(parse_matrix(matrix))
         if axes:
-            from talk2escape.runner.campaign import grid_conditions
+            from talk2escape.campaign.evaluate import grid_conditions
 
             for _, overrides in grid_conditions(axes):  # every condition's MLLM, before anything moves
                 preflight_mllm(cfg.with_overrides(overrides))

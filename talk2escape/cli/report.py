@@ -14,7 +14,7 @@ def report(
     """Table 1 (no dialogue vs Talk2Escape per agent), Table 3 (triggers side by side), Figure-3-style
     plots; 95 % bootstrap CIs on every mean and paired difference."""
     from talk2escape.config import ConfigError
-    from talk2escape.runner.report import ReportError, write_report
+    from talk2escape.campaign.report import ReportError, write_report
 
     try:
         result = write_report(campaigns, out)

@@ -36,7 +36,7 @@ def run(
     from talk2escape.navigation.episodes import (EpisodeFormatError, UnknownSceneError, find_episode,
                                                  load_default_episodes, load_episodes)
     from talk2escape.navigation.mllm.prompt import MllmError
-    from talk2escape.runner.episode import EpisodeRunner
+    from talk2escape.mission.episode import EpisodeRunner
 
     extra = {**episode_overrides(agent, mllm, faults, trigger),
              "mllm.replay_from": str(replay_from) if replay_from else None,

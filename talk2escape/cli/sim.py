@@ -38,7 +38,7 @@ def views(
     import numpy as np
 
     from talk2escape.robot.capture import capture_views
-    from talk2escape.robot.sim import SimGo2
+    from talk2escape.sim.robot import SimGo2
     from talk2escape.sim.views import contact_sheet, depth_to_color, segmentation_to_color
 
     cfg = build_config(config, set_)
@@ -73,7 +73,7 @@ def walk(
     height: int = typer.Option(480),
 ) -> None:
     """Render the MPC trot offscreen (stand, walk forward, turn, stop) with a camera that tracks the base."""
-    from talk2escape.bench.locomotion import render_walk
+    from talk2escape.tuning.testbed import render_walk
 
     if out.suffix.lower() not in (".mp4", ".gif"):
         raise typer.BadParameter("--out must end in .mp4 or .gif")

@@ -1,4 +1,4 @@
-"""``t2e tune``: controller tuning against scored scenarios (runner/tune.py), its scenarios and example space."""
+"""``t2e tune``: controller tuning against scored scenarios (tuning/study.py), its scenarios and example space."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import typer
 import yaml
 
 from talk2escape.cli.common import ConfigOpt, SetOpt, build_config, print_json
-from talk2escape.runner.tune import GUARD_PENALTY
+from talk2escape.tuning.search import GUARD_PENALTY
 
 app = typer.Typer(invoke_without_command=True, no_args_is_help=False,
                   help="Tune locomotion.* / tracker.* fields with Optuna against scored scenarios.")
@@ -70,9 +70,9 @@ def tune(
         typer.echo("\nt2e tune: --space, --scenarios and --study are needed (see `t2e tune example-space`, "
                    "`t2e tune scenarios`)", err=True)
         raise typer.Exit(2)
-    from talk2escape.bench.scenarios import ScenarioError, load_scenarios
-    from talk2escape.runner.tune import (StudySpec, TuneError, load_space, parse_seeds, run_study,
-                                         start_point)
+    from talk2escape.tuning.scenarios import ScenarioError, load_scenarios
+    from talk2escape.tuning.search import parse_seeds, run_study
+    from talk2escape.tuning.study import StudySpec, TuneError, load_space, start_point
 
     cfg = build_config(config, set_)
     try:
@@ -115,7 +115,7 @@ def tune(
         summary = run_study(study, spec, cfg, trials, 1 if backend == "mjx" else workers, progress=bar,
                             log=lambda m: print(f"[t2e tune] {m}", file=sys.stderr, flush=True))
         if report:
-            from talk2escape.runner.tune_report import write_report
+            from talk2escape.tuning.report import write_report
 
             rep = report_scenarios_list(report_scenarios, names, scenario_set)
             summary["report"] = write_report(study, rep, workers=workers,
@@ -151,7 +151,7 @@ def scenarios_cmd(
     json_: bool = typer.Option(False, "--json", help="Print JSON (with the weights)."),
 ) -> None:
     """List the scored scenarios (name, kind, simulated seconds, what it does) and the score weights."""
-    from talk2escape.bench.scenarios import ScenarioError, describe, load_scenarios
+    from talk2escape.tuning.scenarios import ScenarioError, describe, load_scenarios
 
     try:
         s = load_scenarios(scenarios_file)
@@ -172,7 +172,7 @@ def scenarios_cmd(
 @app.command("example-space")
 def example_space() -> None:
     """Print the shipped example search space (YAML): `t2e tune --space <(t2e tune example-space) ...`."""
-    from talk2escape.runner.tune import EXAMPLE_SPACE_FILE
+    from talk2escape.tuning.study import EXAMPLE_SPACE_FILE
 
     typer.echo(EXAMPLE_SPACE_FILE.read_text(), nl=False)
 
@@ -185,9 +185,9 @@ def report_cmd(
 ) -> None:
     """(Re)write DIR/report: history, importances, held-out before/after table, trot plot (cached evaluations)."""
 
-    from talk2escape.bench.scenarios import ScenarioError, load_scenarios
-    from talk2escape.runner.tune import StudyPaths, StudySpec, TuneError
-    from talk2escape.runner.tune_report import write_report
+    from talk2escape.tuning.scenarios import ScenarioError, load_scenarios
+    from talk2escape.tuning.study import StudyPaths, StudySpec, TuneError
+    from talk2escape.tuning.report import write_report
 
     try:
         paths = StudyPaths(study)

@@ -15,33 +15,13 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from talk2escape.control.kernels import kalman_step
 from talk2escape.control.kinematics import GRAVITY, LegState, _quat_wxyz_to_mat
 from talk2escape.robot import go2
-from talk2escape.robot.interface import LowState
-
-
-@dataclass
-class BaseEstimate:
-    """The base's state as the controllers see it (world = odometry frame, z up)."""
-
-    pos: np.ndarray  # (3,) base origin, world
-    vel: np.ndarray  # (3,) base linear velocity, world
-    R: np.ndarray  # (3, 3) world <- base
-    omega_body: np.ndarray  # (3,) angular velocity, base frame
-    rpy: np.ndarray  # (3,) roll, pitch, yaw
-
-    @property
-    def omega_world(self) -> np.ndarray:
-        return self.R @ self.omega_body
-
-    @property
-    def vel_body(self) -> np.ndarray:
-        return self.R.T @ self.vel
+from talk2escape.robot.interface import BaseEstimate, LowState
 
 
 def rpy_from_R(R: np.ndarray) -> np.ndarray:

@@ -255,6 +255,24 @@ def template_from_situation(text: str) -> str:
     return template_question(scene_sentence(prominent, BLOCKED_LINE in text), kind)
 
 
+
+class OfflineStandIn:
+    """The offline MLLM stand-in of a whole run: a translator prompt gets the template question from the
+    situation text it carries (what an MLLM playing the translator reads); every other prompt goes to the
+    navigation stand-in, whose attributes this forwards."""
+
+    def __init__(self, navigator: Any):
+        self.navigator = navigator
+
+    def complete(self, prompt: Any) -> str:
+        if prompt.system == TRANSLATOR_SYSTEM:
+            return template_from_situation("\n".join(getattr(b, "text", "") for b in prompt.blocks))
+        return self.navigator.complete(prompt)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.navigator, name)
+
+
 def _mention_re(label: str) -> re.Pattern:
     words = [re.escape(w) for w in re.split(r"[_\-\s]+", label) if w]
     body = r"[\s_\-]+".join(words)
@@ -372,7 +390,7 @@ def make_translator(cfg: Any = None, complete: Complete | None = None):
     """The configured translator (``DialogueConfig.translator``); ``mllm`` needs ``complete``.
 
     A run does not come through here for ``mllm``: the loop asks its own MLLM client
-    (:meth:`talk2escape.runner.loop.Talk2EscapeLoop.translate`), with its cache, replay, re-asks and latency."""
+    (:meth:`talk2escape.mission.loop.Talk2EscapeLoop.translate`), with its cache, replay, re-asks and latency."""
     if cfg is None:
         from talk2escape.config import DialogueConfig
 

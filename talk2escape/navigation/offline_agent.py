@@ -36,8 +36,7 @@ import math
 import re
 from dataclasses import dataclass, field
 
-from talk2escape.dialogue.assistance import parse_hint
-from talk2escape.dialogue.translator import TRANSLATOR_SYSTEM, template_from_situation
+from talk2escape.navigation.assistance import parse_hint
 from talk2escape.navigation.mllm.prompt import Prompt, TextBlock
 
 # What the stand-in can "recognise" and name (an MLLM's vocabulary, not the scene's label table).
@@ -305,10 +304,6 @@ class OfflineMllm:
         self.last_latency_s = 0.0
 
     def complete(self, prompt: Prompt) -> str:
-        if prompt.system == TRANSLATOR_SYSTEM:
-            # asked to be the translator: the template question, from the situation text it was given
-            text = "\n".join(b.text for b in prompt.blocks if isinstance(b, TextBlock))
-            return template_from_situation(text)
         instruction, history, assistance, map_text, views = parse_prompt_full(prompt)
         if not views:
             return json.dumps({"reasoning": "No views in the prompt; holding.", "view": 0, "u": 0.5, "v": 0.9})

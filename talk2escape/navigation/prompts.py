@@ -89,7 +89,7 @@ def format_assistance(assistance: Assistance) -> str:
     """The Navigation Assistance block ('' when there is nothing to say).
 
     ``assistance`` is either an already formatted block (e.g. from
-    ``talk2escape.dialogue.assistance.format_navigation_assistance``) or (question, hint) pairs.
+    ``talk2escape.navigation.assistance.format_navigation_assistance``) or (question, hint) pairs.
     """
     if not assistance:
         return ""

@@ -15,6 +15,25 @@ from talk2escape.robot import go2
 
 
 @dataclass
+class BaseEstimate:
+    """The base's state as the controllers see it (world = odometry frame, z up): an estimator's output or the sport mode's report."""
+
+    pos: np.ndarray  # (3,) base origin, world
+    vel: np.ndarray  # (3,) base linear velocity, world
+    R: np.ndarray  # (3, 3) world <- base
+    omega_body: np.ndarray  # (3,) angular velocity, base frame
+    rpy: np.ndarray  # (3,) roll, pitch, yaw
+
+    @property
+    def omega_world(self) -> np.ndarray:
+        return self.R @ self.omega_body
+
+    @property
+    def vel_body(self) -> np.ndarray:
+        return self.R.T @ self.vel
+
+
+@dataclass
 class LowState:
     """What the robot's low-level loop reads every tick (Unitree ``LowState_`` semantics)."""
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from talk2escape.config import DeployConfig, RunConfig
 from talk2escape.robot import go2
-from talk2escape.robot.interface import CameraFrame, CameraIntrinsics, LowCmd, LowState, ServoState
+from talk2escape.robot.interface import BaseEstimate, CameraFrame, CameraIntrinsics, LowCmd, LowState, ServoState
 from talk2escape.robot.unitree_dds import (TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SPORTMODESTATE, LatestSample,
                                            RawWriter, init_dds)
 from talk2escape.robot.unitree_wire import (LOW_STATE_WIRE, SPORT_MODE_STATE_WIRE, DecodedLowState, decode_lowstate,
@@ -517,8 +517,6 @@ class SportModeLocomotion:
         pass
 
     def update(self, state: LowState):
-        from talk2escape.control.estimation import BaseEstimate
-
         self._state_source.drain()
         s = self._state_source.value
         if s is not None:

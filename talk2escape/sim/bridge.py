@@ -71,7 +71,7 @@ def _render_main(conn, cfg_json: str, world_name: str, start) -> None:  # pragma
     except OSError:
         pass
     from talk2escape.config import RunConfig
-    from talk2escape.robot.sim import SimGo2
+    from talk2escape.sim.robot import SimGo2
     from talk2escape.sim.bridge import make_bridge_world
 
     cfg = RunConfig.from_dict(json.loads(cfg_json))
@@ -204,7 +204,7 @@ class BridgeStats:
 class SimBridge:
     def __init__(self, cfg: RunConfig, world_name: str | None = None, start=None,
                  log: Callable[[str], None] | None = None, payload: bool = True):
-        from talk2escape.robot.sim import SimGo2
+        from talk2escape.sim.robot import SimGo2
 
         self.cfg = cfg
         self.bc: BridgeConfig = cfg.bridge

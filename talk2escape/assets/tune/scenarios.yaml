@@ -1,4 +1,4 @@
-# Scored scenarios of `t2e tune` (talk2escape/bench/scenarios.py reads this file; `t2e tune scenarios`
+# Scored scenarios of `t2e tune` (talk2escape/tuning/scenarios.py reads this file; `t2e tune scenarios`
 # lists it). Every scenario is a seeded simulation: the seed draws the command scale, the pushes'
 # times, directions and forces, and (for `faults`) the fault injector's seed and patch layout.
 #

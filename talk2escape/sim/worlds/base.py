@@ -7,6 +7,7 @@ segmentation can name it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol, Sequence
 
@@ -161,3 +162,18 @@ class OpenRoom:
                                 2: (o, h - 0.1, 0.12, 0.06), 3: (o, -h + 0.1, 0.12, 0.06)}[wall]
                 add_box(spec.worldbody, "pilaster", k, pos=(x, y, 1.0), half=(hx, hy, 1.0), rgba=(0.6, 0.58, 0.55, 1))
                 k += 1
+
+
+def random_targets(n: int, seed: int, half: float = 4.0, margin: float = 0.9, min_d: float = 1.0,
+                   max_d: float = 4.0) -> list[np.ndarray]:
+    """A chain of targets, each 1-4 m from the previous one, inside the room's free area."""
+    rng = np.random.default_rng(seed)
+    pts, cur = [], np.zeros(2)
+    lim = half - margin
+    while len(pts) < n:
+        d, a = rng.uniform(min_d, max_d), rng.uniform(-math.pi, math.pi)
+        p = cur + d * np.array([math.cos(a), math.sin(a)])
+        if np.all(np.abs(p) <= lim):
+            pts.append(p)
+            cur = p
+    return pts

@@ -5,7 +5,7 @@ It builds a house world and the Go2 (SimGo2), the robot stack (locomotion, odome
 MLLM client, and everything only the simulator knows: the ground-truth pose (for the logs, the
 trigger markers and the fall check), the goal distance for the monitor, the oracle's hint from
 ground truth and the geodesic map, and the metrics. Then it hands all of it to
-:class:`~talk2escape.runner.loop.Talk2EscapeLoop`, which holds the loop itself (there is no second
+:class:`~talk2escape.mission.loop.Talk2EscapeLoop`, which holds the loop itself (there is no second
 copy of it here). Ground truth reaches only the monitor's goal distance, the oracle, the logs and
 the metrics, from here.
 """
@@ -26,12 +26,13 @@ from talk2escape.navigation.episodes import Episode
 from talk2escape.navigation.metrics import episode_metrics
 from talk2escape.navigation.mllm.factory import make_client
 from talk2escape.navigation.mllm.prompt import MllmClient
+from talk2escape.dialogue.translator import OfflineStandIn
 from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.stack import RobotStack
-from talk2escape.robot.sim import SimGo2
-from talk2escape.runner.loop import (AlignedEstimate, LoopObserver, LoopOutcome, StepLog, Talk2EscapeLoop,
+from talk2escape.sim.robot import SimGo2
+from talk2escape.mission.loop import (AlignedEstimate, LoopObserver, LoopOutcome, StepLog, Talk2EscapeLoop,
                                      euclidean_goal_distance)
-from talk2escape.runner.recorder import RunRecorder
+from talk2escape.mission.recorder import RunRecorder
 from talk2escape.sim.worlds import Pose2D, world_for_scene
 
 __all__ = ["EpisodeOutcome", "EpisodeRunner", "StepLog", "FALL_HEIGHT", "FALL_ANGLE"]
@@ -76,7 +77,7 @@ class EpisodeRunner:
         self._down_since: float | None = None
         self.goal = np.asarray(episode.goal_ours[:2], float)
         self.geodesic = self.world.geodesic()
-        self.offline = OfflineMllm()
+        self.offline = OfflineStandIn(OfflineMllm())
         self.client = client or make_client(cfg.mllm, self.run_dir, offline=self.offline)
         self.human = human
         # the map frame is the world: the estimate is aligned with ground truth once, at the start

@@ -111,7 +111,7 @@ class PopulationEvaluator:
     def _inputs(self):
         import jax.numpy as jnp
 
-        from talk2escape.runner.mjx_rollout import command_schedule
+        from talk2escape.tuning.mjx_rollout import command_schedule
 
         ticks = int(round(sum(d for _, d, _ in self.profile) / TICK))
         cmds, use = command_schedule(self.profile, ticks)
@@ -144,7 +144,7 @@ class PopulationEvaluator:
         """Scores (population,) and per-candidate details for one generation."""
         import jax
 
-        from talk2escape.runner.mjx_rollout import compile_rollout, make_rollout
+        from talk2escape.tuning.mjx_rollout import compile_rollout, make_rollout
 
         ticks, cmds, scale, use, pushes = self._inputs()
         params = self.params_batch(candidates)
@@ -216,7 +216,7 @@ def cmaes_search(evaluator: PopulationEvaluator, generations: int, seed: int = 0
 
 def cpu_rescore(cfg: RunConfig, params: dict) -> dict:
     """The CPU controller (ground-truth estimator) on ``t2e bench locomotion --push`` with ``params``."""
-    from talk2escape.bench.locomotion import run_locomotion_bench
+    from talk2escape.tuning.testbed import run_locomotion_bench
 
     c = cfg.model_copy(deep=True)
     for k, v in params.items():

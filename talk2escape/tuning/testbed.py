@@ -41,7 +41,7 @@ from talk2escape.config import RunConfig
 from talk2escape.control.locomotion import LocomotionController
 from talk2escape.robot import go2
 from talk2escape.config import FaultConfig
-from talk2escape.robot.sim import SimGo2
+from talk2escape.sim.robot import SimGo2
 from talk2escape.sim.faults import FaultInjector, FaultParams, add_slip_patches, resolve_faults
 from talk2escape.sim.worlds import EmptyWorld
 

@@ -1,10 +1,10 @@
 """``t2e tune --backend mjx``: the same Optuna study, each generation of trials one batched MJX rollout.
 
 The study folder, its SQLite storage, the samplers (CMA-ES or TPE), the resume rules and the
-``best.yaml`` are those of :mod:`talk2escape.runner.tune`; what changes is how trials are scored. A
+``best.yaml`` are those of :mod:`talk2escape.tuning.study`; what changes is how trials are scored. A
 generation asks the sampler for ``population`` trials (``study.ask``), turns each into a parameter set
 of the JAX controller, scores all of them in one rollout of ``population x len(train_seeds)`` robots
-(:class:`~talk2escape.runner.mjx_population.PopulationEvaluator`: the MJX training profile, seeded
+(:class:`~talk2escape.tuning.mjx_population.PopulationEvaluator`: the MJX training profile, seeded
 command scales and two 30-60 N pushes per robot), and tells the sampler every score
 (``study.tell``). A robot that falls scores ``FALL_PENALTY + 1``; the trial records how many of its
 seeds fell. The rollout runs every robot to the end (a batch cannot stop one robot early), so the
@@ -24,8 +24,8 @@ from typing import Any, Callable
 import yaml
 
 from talk2escape.config import RunConfig
-from talk2escape.runner.tune import (_KEY, STUDY_NAME, ParamSpec, StudyPaths, StudySpec, TuneError, apply_params,
-                                     finished_count, make_sampler, storage, suggest)
+from talk2escape.tuning.study import (_KEY, STUDY_NAME, ParamSpec, StudyPaths, StudySpec, TuneError, apply_params,
+                                      finished_count, make_sampler, storage, suggest)
 
 
 def check_mjx_space(space: dict[str, ParamSpec]) -> None:
@@ -51,7 +51,7 @@ def optimize_mjx(root: Path, n_trials: int, on_generation: Callable[[Any], None]
     import jax
     import optuna
 
-    from talk2escape.runner.mjx_population import PopulationEvaluator
+    from talk2escape.tuning.mjx_population import PopulationEvaluator
 
     paths = StudyPaths(Path(root))
     spec = StudySpec.model_validate(yaml.safe_load(paths.spec.read_text()))

@@ -11,7 +11,7 @@ part of the run, direction, force) and the run seed, from which the fault inject
 preset's patch layout take theirs. Training and held-out seeds of a study are disjoint sets of these.
 
 The simulation pieces (floor friction, slip patches, trunk payload, fall thresholds) are the ones of
-``t2e bench locomotion`` (:mod:`talk2escape.bench.locomotion`); the tracker tasks are the go-to and
+``t2e bench locomotion`` (:mod:`talk2escape.tuning.testbed`); the tracker tasks are the go-to and
 corridor routes of the goto and odometry benchmarks.
 """
 
@@ -27,10 +27,10 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from talk2escape.bench.locomotion import FALL_ANGLE, FALL_HEIGHT, SETTLE_S, add_trunk_payload, make_sim
+from talk2escape.tuning.testbed import FALL_ANGLE, FALL_HEIGHT, SETTLE_S, add_trunk_payload, make_sim
 from talk2escape.config import RunConfig, read_yaml
 from talk2escape.robot import go2
-from talk2escape.robot.sim import CONTACT_THRESHOLD, SimGo2
+from talk2escape.sim.robot import CONTACT_THRESHOLD, SimGo2
 
 SCENARIOS_FILE = Path(__file__).resolve().parents[1] / "assets" / "tune" / "scenarios.yaml"
 METRICS = ("vx_rmse", "vy_rmse", "wz_rmse", "fall", "peak_roll", "peak_pitch", "energy_per_m", "torque_rms",
@@ -325,8 +325,7 @@ def run_tracker(cfg: RunConfig, sc: Scenario, seed: int) -> Trajectory:
     rng = scenario_rng(sc.name, seed)
     cfg = _scenario_config(cfg, sc, seed)
     if sc.kind == "goto":
-        from talk2escape.bench.goto import random_targets
-        from talk2escape.sim.worlds.base import OpenRoom
+        from talk2escape.sim.worlds.base import OpenRoom, random_targets
 
         world = OpenRoom()
         legs = [[p] for p in random_targets(sc.targets, int(rng.integers(1 << 30)), min_d=1.0, max_d=2.5)]

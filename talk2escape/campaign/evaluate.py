@@ -2,7 +2,7 @@
 
     DIR/config.yaml            the campaign's configuration (every episode runs with it, its seed
                                replaced by the episode's own: see :func:`episode_seed`)
-    DIR/ep<ID>/...             one run folder per episode (see runner/recorder.py)
+    DIR/ep<ID>/...             one run folder per episode (see mission/recorder.py)
     DIR/ep<ID>/failed.json     an episode whose worker died or raised twice: its error (no metrics.json)
     DIR/summary.json           per-episode metrics, the means over the episodes that ran (SR, OSR, SPL,
                                NE, TL, nDTW, SDTW, Count, Rate), and the failed episodes with their errors
@@ -88,7 +88,7 @@ def read_done(run_dir: Path) -> dict | None:
 # ---- the task function (the same in-process, in a local worker and on Ray) ------------------------
 def run_episode_task(cfg_data: dict, episode_data: dict, run_dir: str) -> dict:
     """Run one episode from plain data into ``run_dir`` (started from scratch) and return its metrics."""
-    from talk2escape.runner.episode import EpisodeRunner
+    from talk2escape.mission.episode import EpisodeRunner
 
     cfg = RunConfig.from_dict(cfg_data)
     episode = Episode.model_validate(episode_data)

@@ -9,7 +9,7 @@ Each reasoning step is the paper's method::
 :class:`Talk2EscapeLoop` knows a :class:`~talk2escape.navigation.stack.RobotStack` (around any
 :class:`~talk2escape.robot.interface.Robot`), a pose source (the estimate in the map frame), a hint
 source, an optional goal distance for the monitor, hooks and a recorder. It imports nothing from
-``sim/`` and never sees a world: the wirings (``runner/episode.py`` for the simulator, the deploy
+``sim/`` and never sees a world: the wirings (``mission/episode.py`` for the simulator, the deploy
 wiring for the robot) decide what the hooks know. Ground truth, where there is any, comes in only
 as the optional ``truth`` pose callable (for logs, markers and metrics-facing records).
 
@@ -30,7 +30,7 @@ from typing import Any, Callable, Protocol, Sequence
 import numpy as np
 
 from talk2escape.config import RunConfig
-from talk2escape.dialogue.assistance import DialogueHistory
+from talk2escape.navigation.assistance import DialogueHistory
 from talk2escape.dialogue.hints import HintSource
 from talk2escape.dialogue.translator import (REASK_QUESTION, TRANSLATOR_SYSTEM, TranslatorResult, make_translator,
                                              offline_question, parse_question, slot_of, translator_situation)

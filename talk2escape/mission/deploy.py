@@ -1,6 +1,6 @@
 """The field wiring of the Talk2Escape loop: the real Go2 (or `t2e sim serve`) over DDS, no ground truth.
 
-Same loop (:class:`~talk2escape.runner.loop.Talk2EscapeLoop`), robot stack, agent, monitor and
+Same loop (:class:`~talk2escape.mission.loop.Talk2EscapeLoop`), robot stack, agent, monitor and
 dialogue code as ``t2e run``; what changes is what is wired in:
 
 * the robot is :class:`~talk2escape.robot.unitree.UnitreeGo2` with the payload topics;
@@ -34,13 +34,14 @@ from talk2escape.dialogue.hints import HumanHintSource, OracleHintSource
 from talk2escape.dialogue.human import HumanChannel
 from talk2escape.dialogue.oracle import make_oracle
 from talk2escape.navigation.mllm.factory import make_client
+from talk2escape.dialogue.translator import OfflineStandIn
 from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.robot import go2
 from talk2escape.robot.interface import grab_depth
-from talk2escape.runner.loop import AlignedEstimate, GoalRequired, LoopStop, StopFlag, Talk2EscapeLoop, \
+from talk2escape.mission.loop import AlignedEstimate, GoalRequired, LoopStop, StopFlag, Talk2EscapeLoop, \
     euclidean_goal_distance
-from talk2escape.runner.recorder import RunRecorder
+from talk2escape.mission.recorder import RunRecorder
 
 
 class PreflightError(RuntimeError):
@@ -261,7 +262,7 @@ class Deployment:
 
     # -- phases ----------------------------------------------------------------------------------
     def run(self) -> DeployOutcome:
-        from talk2escape.robot.go2_controller import TOPIC_LOCAL_SPORTMODESTATE, ControllerProcess
+        from talk2escape.mission.deploy_controller import TOPIC_LOCAL_SPORTMODESTATE, ControllerProcess
         from talk2escape.robot.capture import ServoSweepTimeout
         from talk2escape.robot.payload_dds import PayloadClient, PayloadTimeout
         from talk2escape.robot.sport_rpc import LOCAL_SPORT_SERVICE, sport_client
@@ -277,7 +278,7 @@ class Deployment:
         if note:
             self.progress(note)
         # this process reads the robot (time, IMU, watchdog) and never writes rt/lowcmd itself: in low
-        # level the MPC runs in a controller process of its own (robot/go2_controller.py)
+        # level the MPC runs in a controller process of its own (mission/deploy_controller.py)
         robot = UnitreeGo2(cfg, self.network, self.domain_id, lowlevel=False,
                            stale_limit_s=cfg.deploy.link_timeout_s, rate_hz=cfg.deploy.navigation_rate_hz)
         self.robot = robot
@@ -299,7 +300,7 @@ class Deployment:
         loco = SportModeLocomotion(robot, sc, state)
         robot.recovering = lambda: loco.sport_mode in (SPORT_MODE["recovery_stand"], SPORT_MODE["damping"])
         self.recorder = RunRecorder(self.run_dir, cfg)
-        client = make_client(cfg.mllm, self.run_dir, offline=OfflineMllm())
+        client = make_client(cfg.mllm, self.run_dir, offline=OfflineStandIn(OfflineMllm()))
         stack = RobotStack(_FieldRobot(robot), cfg, loco=loco)
         pose = AlignedEstimate(stack)  # map frame = where the robot stands when the loop starts
         goal_distance = euclidean_goal_distance(self.goal) if self.goal is not None else None

@@ -11,7 +11,7 @@ simulation loop never waits for a page) with one static page (``assets/console/c
                            ``answer`` (first one wins), ``halt``, ``estop`` (deploy only), ``latency``
 
 :class:`ConsoleHub` holds the state and the connections; :class:`LiveConsole` is the loop's
-:class:`~talk2escape.runner.loop.LoopObserver` that feeds it; :class:`ConsoleServer` runs it all.
+:class:`~talk2escape.mission.loop.LoopObserver` that feeds it; :class:`ConsoleServer` runs it all.
 ``t2e console RUN_DIR`` serves the same page read-only over a finished run folder.
 
 Security (issue 14): loopback by default without a token; any other address needs the token, checked
@@ -42,7 +42,7 @@ import numpy as np
 from fastapi import WebSocket  # at module level: FastAPI resolves the (postponed) annotations from here
 
 from talk2escape.dialogue.supervisor import AnswerRejected, SupervisorDesk
-from talk2escape.runner.loop import LoopObserver
+from talk2escape.mission.loop import LoopObserver
 
 COOKIE = "t2e_console"
 MAX_MESSAGE_CHARS = 20_000  # a page's WebSocket message (an answer and the steps it looked at)

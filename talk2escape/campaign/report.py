@@ -76,7 +76,7 @@ def _id_key(i: str):
 
 
 def load_campaign(folder: Path) -> Campaign:
-    from talk2escape.runner.campaign import FAILED_FILE, read_done
+    from talk2escape.campaign.evaluate import FAILED_FILE, read_done
 
     folder = Path(folder)
     if not (folder / "config.yaml").exists():

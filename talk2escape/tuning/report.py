@@ -19,7 +19,8 @@ import numpy as np
 import yaml
 
 from talk2escape.config import RunConfig
-from talk2escape.runner.tune import GUARD_PENALTY, StudyPaths, StudySpec, TuneError, best_trials, load_study
+from talk2escape.tuning.search import GUARD_PENALTY, best_trials
+from talk2escape.tuning.study import StudyPaths, StudySpec, TuneError, load_study
 
 TABLE_METRICS = ("vx_rmse", "vy_rmse", "wz_rmse", "peak_roll", "peak_pitch", "energy_per_m", "slip_m", "mpc_ms")
 GOAL_IMPROVEMENT, GOAL_WORSE = 0.20, 0.05
@@ -27,7 +28,7 @@ GOAL_IMPROVEMENT, GOAL_WORSE = 0.20, 0.05
 
 def _evaluate(task: dict) -> dict:
     """One held-out evaluation (runs in a worker process); saves the trajectory when asked (trot plot)."""
-    from talk2escape.bench.scenarios import load_scenarios, run_scenario
+    from talk2escape.tuning.scenarios import load_scenarios, run_scenario
 
     cfg = RunConfig.from_dict(task["cfg"])
     r = run_scenario(cfg, task["scenario"], task["seed"], load_scenarios(task["scenarios_file"]))
@@ -43,7 +44,7 @@ def heldout_results(root: Path, spec: StudySpec, configs: dict[str, RunConfig], 
     out_dir.mkdir(parents=True, exist_ok=True)
     cache_path = out_dir / "heldout.json"
     cache: dict[str, dict] = json.loads(cache_path.read_text()) if cache_path.exists() else {}
-    from talk2escape.bench.scenarios import load_scenarios
+    from talk2escape.tuning.scenarios import load_scenarios
 
     scenario_set = load_scenarios(spec.scenarios_file)
     digests = {label: json.dumps(cfg.model_dump(mode="json"), sort_keys=True) for label, cfg in configs.items()}
@@ -226,7 +227,7 @@ def write_report(root: str | Path, scenarios: Sequence[str], workers: int = 1,
     out_dir = root / "report"
     out_dir.mkdir(exist_ok=True)
     base, best = RunConfig.load(root), RunConfig.load(paths.best)
-    from talk2escape.bench.scenarios import load_scenarios
+    from talk2escape.tuning.scenarios import load_scenarios
 
     sset = load_scenarios(spec.scenarios_file)
     profile_like = [n for n in [spec.scenarios[0], *scenarios] if sset.get(n).kind == "profile"]
@@ -236,7 +237,7 @@ def write_report(root: str | Path, scenarios: Sequence[str], workers: int = 1,
     goal = goal_check(table, spec.scenarios[0])
     files = _plots(study, out_dir, spec.multi_objective)
     files["trot"] = _trot_plot(out_dir, trot, spec.heldout_seeds[0]) if trot else None
-    from talk2escape.runner.tune import study_summary
+    from talk2escape.tuning.search import study_summary
 
     summary = study_summary(study)
     md = _markdown(spec, summary, table, goal, files, best_trials(study))
