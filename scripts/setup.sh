@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Create .venv (if missing) and install talk2escape with its test, hardware, MJX (CPU JAX), campaign (Ray), console
-# (web console) and tune (Optuna) extras. Idempotent.
+# (web console), tune (Optuna), gemini (Google's client) and validate (mujoco.sysid, evo) extras. Idempotent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
-.venv/bin/python -m pip install -q -e '.[test,hardware,mjx,campaign,console,tune]'
+.venv/bin/python -m pip install -q -e '.[test,hardware,mjx,campaign,console,tune,gemini,validate]'
 # compile the 500 Hz controller kernels (numba, control/kernels.py) into their cache now, not in the first
 # run that needs them (about 20 s once; a real-time controller must not start with it)
 .venv/bin/python -c "from talk2escape.control.locomotion import LocomotionController; LocomotionController()"

@@ -10,10 +10,10 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 
 class _Section(BaseModel):
@@ -21,16 +21,65 @@ class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
 
+def _range_check(lo: float, hi: float, n: int | None = None, what: str = "value", magnitude: bool = False):
+    """A pydantic after-validator: one number, or a list of ``n`` (``n`` None: the list only), each in
+    [lo, hi] (``magnitude``: |value| <= hi)."""
+
+    def check(v):
+        if isinstance(v, list):
+            if n is not None and len(v) != n:
+                raise ValueError(f"expected one {what} or {n} of them, got a list of {len(v)}")
+            values = v
+        else:
+            values = [v]
+        for x in values:
+            if magnitude and not abs(x) <= hi:
+                raise ValueError(f"{x:g} outside [-{hi:g}, {hi:g}]")
+            if not magnitude and not lo <= x <= hi:
+                raise ValueError(f"{x:g} outside [{lo:g}, {hi:g}]")
+        return v
+
+    return AfterValidator(check)
+
+
+# Per-motor values (one for all, or 12 in Unitree motor order: FR hip thigh calf, FL, RR, RL) and 3-vectors:
+# the hard validity ranges (what the simulator can honour); the plausible ranges are in talk2escape.sim.reality.
+MotorStrength = Annotated[float | list[float], _range_check(0.1, 2.0, 12, "factor")]
+JointDamping = Annotated[float | list[float], _range_check(0.0, 10.0, 12, "damping")]
+PayloadOffset = Annotated[list[float], Field(min_length=3, max_length=3), _range_check(0.0, 0.3, magnitude=True)]
+GyroBias = Annotated[list[float], Field(min_length=3, max_length=3), _range_check(0.0, 0.5, magnitude=True)]
+
+
+def per_motor(value: float | list[float]) -> list[float]:
+    """A per-motor field (one value or 12) as 12 floats in Unitree motor order."""
+    return [float(value)] * 12 if not isinstance(value, list) else [float(v) for v in value]
+
+
 class RobotConfig(_Section):
-    """Which Go2 model to load and its joint properties for torque control."""
+    """Which Go2 model to load, its joint properties for torque control, and how the simulated robot differs
+    from the nominal one (motors, latency, payload, IMU): the defaults are the nominal robot, and
+    ``t2e sim serve --reality`` fills them in for a robot the controller does not know."""
 
     model: Literal["builtin", "menagerie"] = "builtin"
     # Identified Go2 joint values (torque control): menagerie's damping of 2 over-damps the legs.
-    joint_damping: float = Field(0.2, ge=0.0, description="N m s/rad on every leg joint")
+    joint_damping: JointDamping = Field(0.2, description="N m s/rad viscous friction on every leg joint (one value, "
+                                        "or 12 in Unitree motor order)")
     joint_armature: float = Field(0.02, ge=0.0, description="kg m^2 reflected rotor inertia")
     joint_frictionloss: float = Field(0.2, ge=0.0, description="N m dry friction")
     foot_friction: float = Field(0.8, gt=0.0)
     start: Literal["standing", "lying"] = "standing"
+    # ---- the simulated robot against the nominal one (all nominal by default) ------------------------------
+    motor_strength: MotorStrength = Field(1.0, description="torque produced / torque commanded (one value, or 12 in "
+                                          "Unitree motor order); the reported tau_est stays the commanded torque")
+    command_latency_s: float = Field(0.0, ge=0.0, le=0.1, description="s after its arrival a LowCmd takes effect "
+                                     "(DDS + motor board; rounded to 500 Hz ticks)")
+    actuator_lag_s: float = Field(0.0, ge=0.0, le=0.05, description="s, first-order lag time constant of the motor "
+                                  "torque behind the motor board's torque law (0: none)")
+    payload_mass_kg: float = Field(0.0, ge=0.0, le=10.0, description="kg of extra mass on the trunk (the trunk's "
+                                   "mass, CoM and inertia change accordingly)")
+    payload_com_offset_m: PayloadOffset = Field([0.0, 0.0, 0.0], description="m, where the extra mass sits relative "
+                                                "to the trunk's CoM (trunk frame)")
+    imu_gyro_bias_rad_s: GyroBias = Field([0.0, 0.0, 0.0], description="rad/s added to the reported gyroscope")
 
 
 class ServoConfig(_Section):
@@ -76,6 +125,9 @@ class SimConfig(_Section):
     timestep: float = Field(0.002, gt=0.0, le=0.002, description="s; leg control runs every step")
     gl: Literal["egl", "osmesa", "glfw"] = "egl"
     gravity: float = 9.81
+    hang: bool = Field(False, description="hold the trunk as a test stand does (welded to a fixed anchor hang_clearance_m "
+                       "above the standing height, so the feet are in the air): `t2e sim serve --hang`")
+    hang_clearance_m: float = Field(0.15, ge=0.0, le=1.0, description="m the hung trunk is above its standing height")
 
 
 class MjxConfig(_Section):
@@ -105,7 +157,8 @@ class LocomotionConfig(_Section):
     mu: float = Field(0.4, gt=0.0, le=2.0, description="friction coefficient of the MPC's pyramid")
     fz_max: float = Field(150.0, gt=0.0, description="N, largest normal force per foot")
     # yaw, z, vx and vy weights, terminal weight, disturbance tau, step height, Raibert gain, swing damping and trunk
-    # height: issue 15's tuned set (docs/locomotion.md, "Shipped result"; the earlier values: before_issue15.yaml)
+    # height: the set `t2e tune` found (docs/locomotion.md, "Tuned defaults"; the hand-set values it started from:
+    # assets/configs/locomotion_untuned.yaml)
     q_weights: tuple[float, float, float, float, float, float, float, float, float, float, float, float] = (
         25.0, 25.0, 16.803304413070233, 20.0, 20.0, 25.84038030511988, 1.0, 1.0, 1.0, 9.171547857687472,
         11.380220264139888, 5.0)  # roll pitch yaw, xyz, wxyz, vxyz
@@ -344,8 +397,8 @@ class OdometryConfig(_Section):
     """Depth odometry: kiss-icp on the forward depth view, fused with leg/IMU odometry (docs/odometry.md)."""
 
     # The defaults are the set chosen on the odometry bench by drift against cost (docs/odometry.md,
-    # "Cost vs drift"; issue 12), the settings every campaign since has run with. The earlier set
-    # (10 Hz, 6 points per voxel, 100 iterations, 1e-4) is talk2escape/assets/configs/before_issue12.yaml.
+    # "Cost vs drift"). The slower set they were chosen against (10 Hz, 6 points per voxel, 100 iterations,
+    # 1e-4) is talk2escape/assets/configs/odometry_10hz.yaml.
     rate_hz: float = Field(5.0, gt=0.0, description="Hz of simulated time at which forward frames are registered")
     frame_latency_s: float = Field(0.0, ge=0.0, le=0.5, description="s from a frame's capture to its time stamp (0 when "
                                    "the driver stamps capture time; the simulator stamps grab time: its camera latency)")

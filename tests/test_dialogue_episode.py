@@ -20,11 +20,11 @@ from talk2escape.mission.episode import EpisodeRunner
 pytestmark = pytest.mark.slow
 
 ALIASED_EPISODE = 2  # the goal (a gray wardrobe) is in the second bedroom off the hallway; the first is its look-alike
-# (episode 1 was the pair until the stand-in v5 of 2026-12-20, episode 7 until the tracker's braking of the same
-# day: one episode is one draw of a chaotic closed loop, and both now fail with dialogue as well)
+# (one episode is one draw of a chaotic closed loop: episodes 1 and 7, rescued by earlier versions of the stand-in
+# and the tracker, now fail with dialogue as well; CHANGELOG.md)
 # what `t2e run --episode 2 --agent mapgpt --faults field --set dialogue.oracle=geodesic` sets (the MapGPT-style agent gets the map of
 # visited places with its coordinates, which is what lets it place the guide's hint)
-# The oracle is the geodesic variant (issue 7 item 3), as in the README's pair; the straight-line oracle rescues
+# The oracle is the geodesic variant, as in the README's pair; the straight-line oracle rescues
 # this episode too (README).
 OVERRIDES = {"faults.preset": "field", "navigation.agent": "mapgpt", "dialogue.oracle": "geodesic"}
 

@@ -1,4 +1,4 @@
-"""The episode runner's fall bookkeeping (issue 11): falls, recoveries, time lost, and when a fall ends it."""
+"""The episode runner's fall bookkeeping: falls, recoveries, time lost, and when a fall ends it."""
 
 from __future__ import annotations
 

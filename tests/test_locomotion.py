@@ -227,7 +227,7 @@ def test_bench_short_profile_reports_fields_and_effective_low_friction():
     assert r["vx_rmse"] < 0.15 and r["mpc_solves"] > 0
 
 
-# ---- slip-aware locomotion (issue 11) ----------------------------------------------------------------
+# ---- slip-aware locomotion -----------------------------------------------------------------------
 def test_mpc_per_foot_friction_updates_in_place(kin):
     mass, com, inertia = kin.composite_inertia(go2.STAND_Q)
     mpc = ConvexMpc(mass, inertia, mu=0.4, eps=1e-5, max_iter=4000)
@@ -287,7 +287,7 @@ def test_no_slip_detected_on_a_grippy_floor():
     assert not any(raised) and ctrl.slip.events == 0
 
 
-# ---- fall recovery (issue 11) ----------------------------------------------------------------------
+# ---- fall recovery -----------------------------------------------------------------------------
 def test_a_forced_fall_is_standing_again_within_5_s():
     """A 333 N push for 0.2 s (seeded trial 6 of the fall-recovery bench) throws the trotting robot onto its
     back; the recovery stand rolls it over, folds the legs and stands it up, and it balances again."""

@@ -130,7 +130,7 @@ EQUIVALENCE_PROFILE = (
 
 
 def test_jax_controller_on_mjx_matches_the_cpu_controller():
-    """Item 3 of issue 16: the same scenario on both; velocity traces within 0.05 m/s RMS, no fall."""
+    """The same scenario on both; velocity traces within 0.05 m/s RMS, no fall."""
     from talk2escape.bench.mjx import run_mjx_bench
 
     r = run_mjx_bench(RunConfig(), batch=2, seconds=3.0, profile=EQUIVALENCE_PROFILE)

@@ -1,4 +1,4 @@
-"""How the offline stand-in uses the guide's hints (issue 13), from scripted prompts: the stand-in sees only
+"""How the offline stand-in uses the guide's hints, from scripted prompts: the stand-in sees only
 its prompt (instruction, history, Navigation Assistance, the views' recognised objects, the map for MapGPT)."""
 
 from __future__ import annotations
@@ -326,7 +326,7 @@ def test_a_door_whose_walk_got_nowhere_is_not_picked_again_after_a_try_elsewhere
     """Three doors in sight; walks toward the first two both get stopped within a few tens of centimetres (the
     robot stands in a doorway, the frame beside it). The stand-in must not go back to the first door at the
     third step -- only the last step's view was ruled out before, and the two doors alternated for the rest of
-    the episode (val_unseen episode 4, issue 15's gait) -- but try the third."""
+    the episode (val_unseen episode 4, with the tuned gait) -- but try the third."""
     views = [open_view(0, label("door", 0.5, 0.45, 0.42, 0.58, 5)),
              open_view(90, label("door", 0.5, 0.45, 0.42, 0.58, 4)),
              open_view(180),

@@ -1,4 +1,4 @@
-"""t2e tune (issue 15): scores on a hand-made trajectory, the search space, a study killed and resumed, pruning."""
+"""t2e tune: scores on a hand-made trajectory, the search space, a study killed and resumed, pruning."""
 
 from __future__ import annotations
 

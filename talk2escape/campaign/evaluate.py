@@ -22,7 +22,6 @@ its id, so the results do not depend on the scheduling.
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import json
 import multiprocessing as mp
@@ -30,13 +29,12 @@ from multiprocessing.connection import wait as wait_for_processes
 import os
 import shutil
 import sys
-import threading
-import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
+from talk2escape.campaign.folder import CampaignError, FolderLock, watch_parent
 from talk2escape.config import RunConfig
 from talk2escape.navigation.episodes import Episode
 from talk2escape.navigation.metrics import aggregate
@@ -44,10 +42,6 @@ from talk2escape.navigation.metrics import aggregate
 METRICS_FILE = "metrics.json"
 FAILED_FILE = "failed.json"
 RETRIES = 1  # a dead or raising worker is retried this many times, then the episode is recorded as failed
-
-
-class CampaignError(ValueError):
-    """A campaign cannot start (folder in use, another configuration); the message says what to do."""
 
 
 def episode_seed(campaign_seed: int, episode_id) -> int:
@@ -98,19 +92,8 @@ def run_episode_task(cfg_data: dict, episode_data: dict, run_dir: str) -> dict:
     return EpisodeRunner(cfg, episode, path).run().metrics
 
 
-def _watch_parent(parent_pid: int) -> None:
-    """A worker whose campaign process was killed stops too (else a re-run would race with it)."""
-    def watch():
-        while True:
-            if os.getppid() != parent_pid:
-                os._exit(70)
-            time.sleep(0.5)
-
-    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
-
-
 def _local_worker(cfg_data: dict, episode_data: dict, run_dir: str, parent_pid: int) -> None:
-    _watch_parent(parent_pid)
+    watch_parent(parent_pid)
     try:
         run_episode_task(cfg_data, episode_data, run_dir)
     except BaseException as exc:  # reported to the campaign through the folder, then exit non-zero
@@ -296,30 +279,6 @@ def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 1, backend: str = "lo
 
 
 # ---- campaign folders ----------------------------------------------------------------------------
-class FolderLock:
-    """An exclusive lock on a campaign folder: two processes never run the same campaign at once."""
-
-    def __init__(self, folder: Path, command: str = "t2e eval"):
-        self.path = folder / ".lock"
-        self.command = command
-        self._f = None
-
-    def __enter__(self):
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._f = open(self.path, "w")
-        try:
-            fcntl.flock(self._f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            self._f.close()
-            raise CampaignError(f"{self.path.parent}: another {self.command} is running in this folder") from None
-        return self
-
-    def __exit__(self, *exc):
-        fcntl.flock(self._f, fcntl.LOCK_UN)
-        self._f.close()
-        return False
-
-
 def prepare_campaign(cfg: RunConfig, episodes: Sequence[Episode], out: Path, label: str = "") -> list[EpisodeTask]:
     """Check or write ``out/config.yaml``; return the tasks of the episodes not done yet."""
     out.mkdir(parents=True, exist_ok=True)

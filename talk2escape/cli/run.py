@@ -15,8 +15,15 @@ from talk2escape.cli.common import (AgentOpt, ConfigOpt, ConsoleHostOpt, Console
                                     start_console_or_exit)
 
 
+# The quick start: built-in episode 2 under field faults, where the MapGPT-style agent takes the wrong one of two
+# look-alike bedrooms, the deviation monitor fires, it asks, and the guide's answer brings it to the goal
+# (with --trigger none the same episode fails). Used where neither the command line nor a -c file says otherwise.
+QUICK_START = {"navigation.agent": "mapgpt", "faults.preset": "field", "dialogue.trigger": "deviation"}
+QUICK_START_EPISODE = "2"
+
+
 def run(
-    episode: str = typer.Option("1", "--episode", "-e", help="Episode id in the dataset."),
+    episode: str = typer.Option(QUICK_START_EPISODE, "--episode", "-e", help="Episode id in the dataset."),
     agent: Optional[str] = AgentOpt,
     mllm: Optional[str] = MllmOpt,
     faults: Optional[str] = FaultsOpt,
@@ -32,13 +39,19 @@ def run(
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
 ) -> None:
-    """Run one episode: the Go2 walks under MPC, the MLLM picks waypoints, the dialogue rescues it."""
+    """Run one episode: the Go2 walks under MPC, the MLLM picks waypoints, the dialogue rescues it.
+
+    Without options: the quick start (built-in episode 2, MapGPT-style agent, field faults, deviation trigger),
+    where the robot gets lost, asks, and is brought to the goal; add --trigger none to watch it fail alone."""
     from talk2escape.navigation.episodes import (EpisodeFormatError, UnknownSceneError, find_episode,
                                                  load_default_episodes, load_episodes)
     from talk2escape.navigation.mllm.prompt import MllmError
     from talk2escape.mission.episode import EpisodeRunner
 
-    extra = {**episode_overrides(agent, mllm, faults, trigger),
+    named = {s.split("=", 1)[0].strip() for s in set_ or []}
+    quick = {} if config is not None or data is not None or replay_from is not None else {
+        k: v for k, v in QUICK_START.items() if k not in named}
+    extra = {**quick, **{k: v for k, v in episode_overrides(agent, mllm, faults, trigger).items() if v is not None},
              "mllm.replay_from": str(replay_from) if replay_from else None,
              **console_overrides(human_, console_host, console_port)}
     if mllm == "replay" and replay_from is None:
@@ -94,5 +107,6 @@ def run(
     if json_:
         print_json(m)
     else:
-        typer.echo(f"episode {m['episode_id']}: SR={m['sr']:.0f} NE={m['ne']:.2f} m SPL={m['spl']:.3f} "
-                   f"nDTW={m['ndtw']:.3f} steps={m['steps']} triggers={m['count']} -> {m['run_dir']}")
+        from talk2escape.mission.summary import episode_summary
+
+        typer.echo(episode_summary(m, run_dir))

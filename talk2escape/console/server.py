@@ -14,7 +14,7 @@ simulation loop never waits for a page) with one static page (``assets/console/c
 :class:`~talk2escape.mission.loop.LoopObserver` that feeds it; :class:`ConsoleServer` runs it all.
 ``t2e console RUN_DIR`` serves the same page read-only over a finished run folder.
 
-Security (issue 14): loopback by default without a token; any other address needs the token, checked
+Security: loopback by default without a token; any other address needs the token, checked
 on every HTTP and WebSocket request: ``?token=`` (first page load: it becomes an HttpOnly cookie holding
 a value derived from the token, and the browser is sent on without the token in its address),
 the cookie, or ``Authorization: Bearer``. The token and API keys never reach a page or the run folder.

@@ -1,4 +1,4 @@
-"""Slip detection and reaction from what the Go2 hardware has (issue 11).
+"""Slip detection and reaction from what the Go2 hardware has.
 
 Signals, per planned stance foot that is loaded and past the touchdown transient
 (``slip_min_stance_phase``):

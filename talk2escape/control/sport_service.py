@@ -64,7 +64,7 @@ class SportService:
         self.state = "balance"
 
     def recovery_stand(self, t: float) -> None:
-        if self.ctrl.mode in ("fallen", "passive"):  # from whatever pose: roll over, fold, stand (issue 11)
+        if self.ctrl.mode in ("fallen", "passive"):  # from whatever pose: roll over, fold, stand
             self.ctrl.set_command(0.0, 0.0, 0.0)
             self.ctrl.orientation_offset[:] = 0.0
             self.ctrl.recover()

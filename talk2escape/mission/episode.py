@@ -66,7 +66,7 @@ class EpisodeRunner:
         self.start = Pose2D(float(start[0]), float(start[1]), float(episode.start_yaw))
         self.robot = SimGo2(cfg, world=self.world, start=self.start)
         self.stack = RobotStack(self.robot, cfg)
-        # falls (issue 11): every ground-truth fall is counted; one the controller gets up from lets the
+        # falls: every ground-truth fall is counted; one the controller gets up from lets the
         # episode go on, one it cannot recover from ends it (the loop's fall check then fires)
         if cfg.locomotion.fall_recovery is None:  # unset: in simulation the robot gets up again
             self.stack.loco.fall_recovery = True
@@ -109,7 +109,7 @@ class EpisodeRunner:
         return self.fall_info if self.fell else None
 
     def _watch_falls(self, t: float, gt) -> None:
-        """Falls (ground truth), recoveries and the time they cost (issue 11). A fall the controller gets up
+        """Falls (ground truth), recoveries and the time they cost. A fall the controller gets up
         from lets the episode go on; one it cannot recover from (or with recovery off) ends it as before."""
         loco = self.stack.loco
         down = gt.pos[2] < FALL_HEIGHT or abs(gt.rpy[0]) > FALL_ANGLE or abs(gt.rpy[1]) > FALL_ANGLE

@@ -33,260 +33,22 @@ from __future__ import annotations
 
 import json
 import math
-import re
-from dataclasses import dataclass, field
 
 from talk2escape.navigation.assistance import parse_hint
-from talk2escape.navigation.mllm.prompt import Prompt, TextBlock
+from talk2escape.navigation.mllm.prompt import Prompt
 
-# What the stand-in can "recognise" and name (an MLLM's vocabulary, not the scene's label table).
-KNOWN_OBJECTS = (
-    "sofa", "bed", "table", "chair", "fridge", "sink", "toilet", "plant", "bookshelf", "tv", "lamp",
-    "door", "wardrobe", "desk", "counter", "stove", "bathtub", "basin", "painting", "rug", "cabinet",
-    "nightstand", "shelf", "oven", "washing machine", "mirror",
+from talk2escape.navigation.offline_doors import DoorRules
+from talk2escape.navigation.offline_reading import (
+    HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, door_column, door_range,
+    floor_before, last_move, latest_hint, normalise_word, parse_plan, parse_prompt_full, u_angle, v_for_distance, wrap_angle,
 )
-SYNONYMS = {"television": "tv", "couch": "sofa", "doorway": "door", "picture": "painting", "bookcase": "bookshelf",
-            "tub": "bathtub", "refrigerator": "fridge"}
-VIEW_FOR_SIDE = {"left": 90, "right": 270, "around": 180, "back": 180, "straight": 0, "ahead": 0}
-ROOM_WORDS = ("living room", "hallway", "bedroom", "kitchen", "bathroom", "office", "corridor", "room")
-# What anyone takes to mark a room's kind (common sense, not the scene's tables): a toilet means a bathroom.
-# Objects found in several kinds of room (sink, table, wardrobe, shelf, plant) mark none.
-ROOM_SIGNS = {"bathroom": ("toilet", "bathtub"), "bedroom": ("bed", "nightstand"), "kitchen": ("fridge", "stove", "oven", "counter"),
-              "office": ("desk",), "living room": ("sofa", "tv")}
-
-_LABEL_RE = re.compile(r"([a-z][a-z ]*?) \(around u=([0-9.]+), v=([0-9.]+); u ([0-9.]+)-([0-9.]+); (\d+)% of the view\)")
-_VIEW_RE = re.compile(r"^View (\d+) \(\w+\): Recognised objects: (.*)$", re.S)
-_MOVE_RE = re.compile(r"u=([0-9.]+), v=([0-9.]+) in the \w+ view \((\d+)\)(?:, travelled ([0-9.]+) m)?"
-                      r"(?:, turned ([0-9.]+) degrees (left|right))?")
-_HERE_RE = re.compile(r"- P\d+: \((-?[0-9.]+), (-?[0-9.]+)\) \([^)]*you are here")
-_HEADING_RE = re.compile(r"Your current heading: (-?[0-9.]+) degrees")
-
-CAMERA_HEIGHT = 0.41  # m above the floor (what the robot's description says about its camera)
-VFOV_DEG = 58.0
-HFOV_DEG = 87.0
-_TAN_H = math.tan(math.radians(HFOV_DEG / 2))
-DOOR_WIDTH_M = 1.0  # a doorway is about a metre wide: what anyone looking at a door frame assumes
 
 
-@dataclass
-class Seen:
-    name: str
-    u: float
-    v: float
-    u_lo: float
-    u_hi: float
-    percent: float
-
-
-@dataclass
-class Sentence:
-    text: str
-    landmarks: list[str]  # objects to walk to / enter by (not the ones merely passed)
-    passing: list[str]  # objects the route passes by
-    side: str | None  # left / right / around / straight
-    is_goal: bool
-    kind: str  # leave | hall | side_door | into | toward | goal
-    passing_side: str | None = None  # "passing the X on your left": the side X stays on as I pass it
-    room: str | None = None  # the kind of room the sentence goes into ("into the office with the desk")
-
-
-@dataclass
-class _Memory:
-    instruction: str = ""
-    plan: list[Sentence] = field(default_factory=list)
-    phase: int = 0
-    steps_in_phase: int = 0
-    steps: int = 0
-    history_len: int = 0
-    # own pose, dead-reckoned from its own answers (or read off the map), in its own frame
-    x: float = 0.0
-    y: float = 0.0
-    yaw: float = 0.0
-    visited: list[tuple[float, float]] = field(default_factory=list)
-    travel_dir: float | None = None  # direction (own frame) of my last real move
-    last_answer: dict | None = None
-    approached: str | None = None  # what the last step walked toward
-    door_heading: int | None = None  # view of the door walked toward at the last step
-    door_from: tuple[float, float] | None = None  # where I stood when I headed for that door
-    door_bearing: float | None = None  # its direction then (own frame)
-    # the guide
-    last_hint_step: int | None = None
-    goal_est: tuple[float, float] | None = None  # where the guide's last hint puts the goal
-    hint_from: tuple[float, float] | None = None  # where I stood when I heard it
-    hint_dist: float | None = None  # the distance it said
-    # do the guide's hints point at one place? Two in a row that put the goal metres apart mean its distances
-    # run along the way (around walls), not straight: a distance is then how far the goal is at most
-    hints_straight: bool | None = None
-    very_close: bool = False
-    very_close_heard: int = 0  # "very close" hints so far: a repeated one means stop, never another approach
-    pursue_steps: int = 0  # steps left to keep heading for the hinted goal estimate
-    # my own map, in my own frame, from what I saw and where I walked (never the house's)
-    doors: list[list[float]] = field(default_factory=list)  # [x, y, times seen] of door frames I saw
-    blocked: list[tuple[float, float]] = field(default_factory=list)  # where a walk was stopped short
-    # doors and objects found to be wrong
-    entered_doors: list[tuple[float, float]] = field(default_factory=list)
-    rejected: list[tuple[float, float]] = field(default_factory=list)
-    wrong_room: bool = False  # inside a room the hint says is not the goal's: leave it
-    hall_dir: float | None = None  # heading (own frame) to keep along the hallway after a wrong room
-    hall_axis: float | None = None  # the direction (own frame) I last walked down a hallway in
-    wrong_doors: list[tuple[float, float]] = field(default_factory=list)  # doors of rooms found to be wrong
-    door_xy: tuple[float, float] | None = None  # where the door walked toward at the last step is (own frame)
-    wrong_kind: str | None = None  # the kind of room I am leaving because it is not the instruction's
-    # the last stretch: what it passes, and how long I have been walking up to the goal object
-    passed: set[str] = field(default_factory=set)  # landmarks of the last stretch I have gone past
-    passing_steps: int = 0  # steps spent walking past a landmark the route passes before its end
-    goal_approaches: int = 0  # consecutive steps walking toward the goal object
-
-
-def _norm(word: str) -> str:
-    w = word.lower().strip()
-    return SYNONYMS.get(w, w)
-
-
-def _objects(text: str) -> list[str]:
-    found = []
-    for w in re.findall(r"[a-z]+(?: machine)?", text.lower()):
-        n = _norm(w)
-        if n in KNOWN_OBJECTS and n not in found:
-            found.append(n)
-    return found
-
-
-def parse_plan(instruction: str) -> list[Sentence]:
-    sentences = [s.strip() for s in re.split(r"(?<=[.!?])\s+", instruction.strip()) if s.strip()]
-    plan = []
-    for i, s in enumerate(sentences):
-        low = s.lower()
-        # "..., passing the X on your right and the Y ahead" -> X, Y are passed, not targets
-        parts = re.split(r",?\s*passing\b", low, maxsplit=1)
-        main, passed = parts[0], (parts[1] if len(parts) > 1 else "")
-        passed = re.split(r"\band (?:stop|walk|go|turn)\b", passed)[0]
-        landmarks = [o for o in _objects(main) if o != "door"]
-        passing = [o for o in _objects(passed) if o not in landmarks]
-        m_side = re.search(r"on your (left|right)", passed)
-        passing_side = m_side.group(1) if m_side else None
-        side = None
-        m = re.search(r"door on your (left|right)", low) or re.search(r"turn (left|right|around)", low)
-        if m:
-            side = m.group(1)
-        elif "straight" in low:
-            side = "straight"
-        is_goal = low.startswith("stop") or i == len(sentences) - 1
-        if low.startswith("stop") or " stop " in low:
-            kind = "goal"
-        elif re.search(r"door on your (left|right)", low):
-            kind = "side_door"
-        elif re.search(r"\b(walk out of|leave|exit)\b", low):
-            kind = "leave"
-        elif "hallway" in low or "corridor" in low:
-            kind = "hall"
-        elif re.search(r"\binto the\b", low) or "doorway" in low:
-            kind = "into"
-        else:
-            kind = "toward"
-        room = None
-        if kind in ("side_door", "into"):
-            m_room = re.search(r"\binto the (?:\w+ )?(living room|bedroom|kitchen|bathroom|office)\b", low)
-            room = m_room.group(1) if m_room else None
-        plan.append(Sentence(s, landmarks, passing, side, is_goal, kind, passing_side, room))
-    return plan
-
-
-def parse_prompt(prompt: Prompt) -> tuple[str, list[str], str, dict[int, list[Seen]]]:
-    instruction, history, assistance, _, views = parse_prompt_full(prompt)
-    return instruction, history, assistance, views
-
-
-def parse_prompt_full(prompt: Prompt):
-    instruction, history, assistance, map_text = "", [], "", ""
-    views: dict[int, list[Seen]] = {}
-    for b in prompt.blocks:
-        if not isinstance(b, TextBlock):
-            continue
-        t = b.text
-        if t.startswith("## Instruction"):
-            instruction = t.split("\n", 1)[1].strip()
-        elif t.startswith("## History"):
-            history = [ln for ln in t.splitlines()[1:] if re.match(r"^\d+\.", ln)]
-        elif t.startswith("## Navigation Assistance"):
-            assistance = t
-        elif t.startswith("## Map of visited places"):
-            map_text = t
-        else:
-            m = _VIEW_RE.match(t.strip())
-            if m:
-                heading = int(m.group(1))
-                views[heading] = [Seen(g[0].strip(), float(g[1]), float(g[2]), float(g[3]), float(g[4]), float(g[5]))
-                                  for g in _LABEL_RE.findall(m.group(2))]
-    return instruction, history, assistance, map_text, views
-
-
-def latest_hint(assistance: str) -> tuple[int, str] | None:
-    """(step, hint text) of the most recent guide answer in the assistance block."""
-    if not assistance:
-        return None
-    steps = [int(s) for s in re.findall(r"- Step (\d+)", assistance)]
-    guides = re.findall(r'Guide: "([^"]*)"', assistance)
-    if not steps or not guides:
-        return None
-    return steps[-1], guides[-1]
-
-
-def last_move(history: list[str]) -> tuple[int, float] | None:
-    """(view, metres travelled) of the most recent walking step in the history, if any."""
-    for line in reversed(history):
-        m = _MOVE_RE.search(line)
-        if m:
-            return int(m.group(3)), float(m.group(4) or 0.0)
-        if "stop" in line.lower() or "stayed in place" in line.lower():
-            return None
-    return None
-
-
-def _floor_before(s: Seen) -> float:
-    """Image row (normalised) of the floor just in front of an object's bottom edge: where to walk to it."""
-    return min(0.97, s.v + 0.25 * (1.0 - s.v) + 0.05)
-
-
-def v_for_distance(d: float) -> float:
-    """Image row (normalised) where the floor at distance d appears in a level camera."""
-    below = math.atan2(CAMERA_HEIGHT, max(d, 0.5))
-    half = math.radians(VFOV_DEG / 2)
-    return float(min(0.97, 0.5 + 0.5 * math.tan(below) / math.tan(half)))
-
-
-def u_angle(u: float) -> float:
-    """Angle (rad, left positive) of image column u off the view's centre."""
-    return math.atan((0.5 - u) * 2.0 * _TAN_H)
-
-
-def _wrap(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
-
-
-def _door_column(s: Seen) -> float:
-    """Image column (normalised) to walk through a door frame at: its middle, unless it spans half the view
-    (then the label's own centre)."""
-    return 0.5 * (s.u_lo + s.u_hi) if s.u_hi - s.u_lo < 0.5 else s.u
-
-
-def _door_range(s: Seen) -> float | None:
-    """Distance (m) to a door frame seen whole, from its apparent width (about a metre); None when it is cut
-    by the image's edge or too thin to judge."""
-    if s.u_lo <= 0.01 or s.u_hi >= 0.99:
-        return None
-    width = (s.u_hi - s.u_lo) * 2.0 * _TAN_H  # in tangent units at unit depth
-    if width < 0.03:
-        return None
-    depth = min(7.0, max(0.7, DOOR_WIDTH_M / width))
-    return depth / math.cos(u_angle(0.5 * (s.u_lo + s.u_hi)))
-
-
-class OfflineMllm:
+class OfflineMllm(DoorRules):
     """Deterministic stand-in for an MLLM (backend ``offline``). One instance per episode."""
 
     name = "offline"
-    model = "offline-rules-v7"
+    model = "offline-rules"
 
     def __init__(self, stop_percent: float = 12.0, approach_percent: float = 6.0, phase_patience: int = 3,
                  far_goal_m: float = 2.6, pursue_patience: int = 3, beside_percent: float = 20.0,
@@ -300,7 +62,7 @@ class OfflineMllm:
         self.approach_percent = approach_percent
         self.phase_patience = phase_patience
         self.far_goal_m = far_goal_m  # the hint's goal farther than this from here: not the goal
-        self.mem = _Memory()
+        self.mem = Memory()
         self.last_latency_s = 0.0
 
     def complete(self, prompt: Prompt) -> str:
@@ -309,7 +71,7 @@ class OfflineMllm:
             return json.dumps({"reasoning": "No views in the prompt; holding.", "view": 0, "u": 0.5, "v": 0.9})
         mem = self.mem
         if instruction != mem.instruction:
-            self.mem = mem = _Memory(instruction=instruction, plan=parse_plan(instruction))
+            self.mem = mem = Memory(instruction=instruction, plan=parse_plan(instruction))
         mem.steps += 1
         self._last_move = last_move(history) if len(history) > mem.history_len else None
         self._update_pose(mem, history, map_text)
@@ -319,7 +81,7 @@ class OfflineMllm:
         mem.door_heading = answer.get("_door")
         if mem.door_heading is not None:
             mem.door_from = (mem.x, mem.y)
-            mem.door_bearing = _wrap(mem.yaw + math.radians(answer["view"]) + u_angle(answer["u"]))
+            mem.door_bearing = wrap_angle(mem.yaw + math.radians(answer["view"]) + u_angle(answer["u"]))
             r = answer.get("_door_r", 1.5)
             mem.door_xy = (mem.x + r * math.cos(mem.door_bearing), mem.y + r * math.sin(mem.door_bearing))
         else:
@@ -328,9 +90,9 @@ class OfflineMllm:
         return json.dumps(answer)
 
     # ---- where am I (own frame) -------------------------------------------------------------------
-    def _update_pose(self, mem: _Memory, history: list[str], map_text: str) -> None:
+    def _update_pose(self, mem: Memory, history: list[str], map_text: str) -> None:
         if len(history) > mem.history_len and mem.last_answer is not None and not mem.last_answer.get("stop"):
-            m = _MOVE_RE.search(history[-1])
+            m = MOVE_RE.search(history[-1])
             if m:
                 u, view, d = float(m.group(1)), int(m.group(3)), float(m.group(4) or 0.0)
                 bearing = mem.yaw + math.radians(view) + u_angle(u)
@@ -340,11 +102,11 @@ class OfflineMllm:
                     mem.blocked.append((mem.x + 0.5 * math.cos(bearing), mem.y + 0.5 * math.sin(bearing)))
                 if m.group(5) is not None:  # the history says how far I turned: my heading follows that
                     turned = math.radians(float(m.group(5))) * (1.0 if m.group(6) == "left" else -1.0)
-                    mem.yaw = _wrap(mem.yaw + turned)
+                    mem.yaw = wrap_angle(mem.yaw + turned)
                 elif d > 0.3 or view != 0:
-                    mem.yaw = _wrap(bearing)  # the robot turns to face its target
+                    mem.yaw = wrap_angle(bearing)  # the robot turns to face its target
         mem.history_len = len(history)
-        here, head = _HERE_RE.search(map_text or ""), _HEADING_RE.search(map_text or "")
+        here, head = HERE_RE.search(map_text or ""), HEADING_RE.search(map_text or "")
         if here and head:  # a map in the prompt: its (odometry) coordinates are better than my guess
             mem.x, mem.y, mem.yaw = float(here.group(1)), float(here.group(2)), math.radians(float(head.group(1)))
         if mem.visited:
@@ -353,16 +115,16 @@ class OfflineMllm:
                 mem.travel_dir = math.atan2(mem.y - py, mem.x - px)
         mem.visited.append((mem.x, mem.y))
 
-    def _to_local(self, mem: _Memory, p: tuple[float, float]) -> tuple[float, float]:
+    def _to_local(self, mem: Memory, p: tuple[float, float]) -> tuple[float, float]:
         """(distance, bearing left-positive) of an own-frame point from where I stand."""
         dx, dy = p[0] - mem.x, p[1] - mem.y
-        return math.hypot(dx, dy), _wrap(math.atan2(dy, dx) - mem.yaw)
+        return math.hypot(dx, dy), wrap_angle(math.atan2(dy, dx) - mem.yaw)
 
-    def _ahead(self, mem: _Memory, bearing: float, dist: float) -> tuple[float, float]:
+    def _ahead(self, mem: Memory, bearing: float, dist: float) -> tuple[float, float]:
         a = mem.yaw + bearing
         return mem.x + dist * math.cos(a), mem.y + dist * math.sin(a)
 
-    def _guide_agrees(self, mem: _Memory, far: float | None) -> bool:
+    def _guide_agrees(self, mem: Memory, far: float | None) -> bool:
         """Could the goal be right here, by the guide's last hint? Yes without a hint or when its goal is near.
         When its hints run along the way (they do not agree on one place), its distance bounds how far the goal
         was from where I heard it, and past the first step the straight line it drew says little more."""
@@ -373,14 +135,14 @@ class OfflineMllm:
             return walked > 1.0 and walked <= mem.hint_dist + 1.0
         return False
 
-    def _goal_far(self, mem: _Memory) -> float | None:
+    def _goal_far(self, mem: Memory) -> float | None:
         """How far the guide's goal is from here (None without a directional hint)."""
         if mem.goal_est is None or mem.very_close:
             return None
         return self._to_local(mem, mem.goal_est)[0]
 
     # ---- policy --------------------------------------------------------------------------------
-    def _decide(self, mem: _Memory, views: dict[int, list[Seen]], hint) -> dict:
+    def _decide(self, mem: Memory, views: dict[int, list[Seen]], hint) -> dict:
         approaches, mem.goal_approaches = mem.goal_approaches, 0  # consecutive: any other step resets it
         goal = next((s for s in mem.plan if s.is_goal), mem.plan[-1] if mem.plan else None)
         goal_label = goal.landmarks[-1] if goal and goal.landmarks else (goal.passing[-1] if goal and goal.passing else None)
@@ -417,7 +179,7 @@ class OfflineMllm:
                     seen = self._best(views, goal_label)
                     if seen and seen[1].percent >= 4:
                         bearing = math.radians(seen[0]) + u_angle(seen[1].u)
-                        mem.wrong_room = abs(_wrap(bearing - turn)) > math.radians(60)
+                        mem.wrong_room = abs(wrap_angle(bearing - turn)) > math.radians(60)
                     else:
                         mem.wrong_room = False
                 if mem.wrong_room:  # a look-alike room: leaving it comes first (later steps: _leave_wrong_room)
@@ -515,7 +277,7 @@ class OfflineMllm:
             self._advance(mem)
         return self._explore(mem, sentence, views)
 
-    def _unpassed(self, mem: _Memory, views) -> dict | None:
+    def _unpassed(self, mem: Memory, views) -> dict | None:
         """Walk past a landmark the last stretch passes ("..., passing the red sofa on your left") while it
         is still ahead and small (far); once it is close, out of the front view, or after
         ``passing_patience`` steps, it counts as passed."""
@@ -527,7 +289,7 @@ class OfflineMllm:
             for label in s_.passing:
                 if label in mem.passed:
                     continue
-                front = next((s for s in views.get(0, []) if _norm(s.name) == label), None)
+                front = next((s for s in views.get(0, []) if normalise_word(s.name) == label), None)
                 if front is None or front.percent >= self.passed_percent:
                     mem.passed.add(label)  # beside me or behind me by now
                     continue
@@ -541,11 +303,11 @@ class OfflineMllm:
                 else:
                     u = front.u
                 return {"reasoning": f"The {label} I am to pass is still ahead; walking on past it "
-                                     f"('{s_.text}').", "view": 0, "u": round(u, 3), "v": round(_floor_before(front), 3)}
+                                     f"('{s_.text}').", "view": 0, "u": round(u, 3), "v": round(floor_before(front), 3)}
         return None
 
     # ---- the guide's goal: a direction to a place, not a path -------------------------------------
-    def _toward_goal(self, mem: _Memory, views, why: str) -> dict:
+    def _toward_goal(self, mem: Memory, views, why: str) -> dict:
         """Head for the hinted goal through the free space and the doors I know: a door that way if I see
         one; straight on if that way is open; else the door (seen now or remembered) that makes the
         shortest detour; else the open floor nearest that direction."""
@@ -555,13 +317,13 @@ class OfflineMllm:
             if self._stuck_on(h) or self._wrong_door(mem, h, s):
                 continue
             b = math.radians(h) + u_angle(0.5 * (s.u_lo + s.u_hi))
-            r = _door_range(s) or 2.0
+            r = door_range(s) or 2.0
             # not the door I am standing in, nor one a walk of mine failed to reach
             if r > 0.9 and not self._blocked_on(mem, b, min(r, 2.5)):
                 visible.append((h, s, b, r))
-        on_the_way = [c for c in visible if abs(_wrap(c[2] - gb)) < math.radians(35) and c[3] < gd + 1.0]
+        on_the_way = [c for c in visible if abs(wrap_angle(c[2] - gb)) < math.radians(35) and c[3] < gd + 1.0]
         if on_the_way:
-            h, s, _, _ = min(on_the_way, key=lambda c: abs(_wrap(c[2] - gb)))
+            h, s, _, _ = min(on_the_way, key=lambda c: abs(wrap_angle(c[2] - gb)))
             return self._door_target(h, s, f"{why}; there is a door that way, going through it.", beyond=2.5)
         detour = self._along_the_hallway(mem, views, visible, gd, gb, why)
         if detour is not None:
@@ -593,22 +355,22 @@ class OfflineMllm:
                     "u": round(u, 3), "v": round(v_for_distance(min(d, 3.0)), 3)}
         return self._explore(mem, None, views)
 
-    def _along_the_hallway(self, mem: _Memory, views, visible, gd: float, gb: float, why: str) -> dict | None:
+    def _along_the_hallway(self, mem: Memory, views, visible, gd: float, gb: float, why: str) -> dict | None:
         """In a hallway, a goal off to its side lies in a room beside it: walk down the hallway the way the goal
         lies and take a door on the goal's side that is not past it (a hint is a direction, not a path)."""
         sentence = mem.plan[min(mem.phase, len(mem.plan) - 1)] if mem.plan else None
         in_hall = sentence is not None and sentence.kind in ("hall", "side_door")
         if mem.hall_axis is None or (not in_hall and self._inside_some_room(mem, views)):
             return None
-        g_abs = _wrap(mem.yaw + gb)
-        walk = mem.hall_axis if math.cos(g_abs - mem.hall_axis) >= 0 else _wrap(mem.hall_axis + math.pi)
+        g_abs = wrap_angle(mem.yaw + gb)
+        walk = mem.hall_axis if math.cos(g_abs - mem.hall_axis) >= 0 else wrap_angle(mem.hall_axis + math.pi)
         along_goal, across_goal = gd * math.cos(g_abs - walk), gd * math.sin(g_abs - walk)
         if abs(across_goal) < 1.5:
             return None  # the goal is down the hallway itself: straight on
         side = 1.0 if across_goal > 0 else -1.0
         doors = []
         for h, s, b, r in visible:
-            rel = _wrap(mem.yaw + b - walk) * side  # > 0: toward the goal's side
+            rel = wrap_angle(mem.yaw + b - walk) * side  # > 0: toward the goal's side
             along_door = r * math.cos(mem.yaw + b - walk)
             if math.radians(35) <= rel <= math.radians(145) and along_goal - 2.5 <= along_door <= along_goal + 1.5:
                 doors.append((abs(along_goal - along_door), h, s))
@@ -617,278 +379,15 @@ class OfflineMllm:
             _, h, s = min(doors, key=lambda c: c[0])
             return self._door_target(h, s, f"{why}; it lies beyond the wall on my {side_word}, so through the door "
                                             "on that side.", beyond=2.5)
-        view, u = self._heading_to_view(math.degrees(_wrap(walk - mem.yaw)))
+        view, u = self._heading_to_view(math.degrees(wrap_angle(walk - mem.yaw)))
         if self._view_blocked(views, view, u) or self._stuck_on(view):
             return None
         return {"reasoning": f"{why}; it lies beyond the wall on my {side_word}, farther down the hallway: walking on "
                              f"to a door on that side.", "view": view, "u": round(u, 3),
                 "v": round(v_for_distance(min(2.5, max(1.0, along_goal))), 3)}
 
-    @staticmethod
-    def _view_blocked(views, view: int, u: float) -> bool:
-        """A wall close in front of that direction: little floor, none under that column, or a wall filling the
-        view above floor that ends just in front of me."""
-        labels = views.get(view, [])
-        floor = next((s for s in labels if s.name == "floor"), None)
-        wall = next((s for s in labels if s.name == "wall"), None)
-        if floor is None or floor.percent < 8 or not floor.u_lo - 0.05 <= u <= floor.u_hi + 0.05:
-            return True
-        return wall is not None and wall.percent >= 45 and floor.v >= 0.84
-
-    @staticmethod
-    def _on_line(mem: _Memory, points, bearing: float, dist: float, half_width: float) -> bool:
-        """One of ``points`` (own frame) lies on the straight line that way, within ``dist`` + 0.5 m ahead and
-        ``half_width`` to either side."""
-        a = mem.yaw + bearing
-        ux, uy = math.cos(a), math.sin(a)
-        for px, py in points:
-            dx, dy = px - mem.x, py - mem.y
-            along = dx * ux + dy * uy
-            if 0.0 < along < dist + 0.5 and abs(-dx * uy + dy * ux) < half_width:
-                return True
-        return False
-
-    def _blocked_on(self, mem: _Memory, bearing: float, dist: float) -> bool:
-        """A place where a walk of mine was stopped short lies on the straight line that way."""
-        return self._on_line(mem, mem.blocked, bearing, dist, 0.7)
-
-    def _through_wrong_door(self, mem: _Memory, bearing: float, dist: float) -> bool:
-        """The straight line that way goes through the door of a room I found to be the wrong one."""
-        return self._on_line(mem, mem.wrong_doors, bearing, dist, 0.9)
-
-    def _map_doors(self, mem: _Memory, views) -> None:
-        """Door frames I see now, placed in my own frame (range from their apparent width), merged with the
-        ones seen before."""
-        for h, s in self._doors(views, (0, 90, 270, 180)):
-            r = _door_range(s)
-            if r is None:
-                continue
-            x, y = self._ahead(mem, math.radians(h) + u_angle(0.5 * (s.u_lo + s.u_hi)), r)
-            for d in mem.doors:
-                if math.dist((x, y), (d[0], d[1])) < 1.2:
-                    n = d[2]
-                    d[0], d[1], d[2] = (d[0] * n + x) / (n + 1), (d[1] * n + y) / (n + 1), n + 1
-                    break
-            else:
-                mem.doors.append([x, y, 1.0])
-
-    # ---- doors ---------------------------------------------------------------------------------
-    def _doors(self, views, headings, min_percent: float = 1.0) -> list[tuple[int, Seen]]:
-        out = []
-        for h in headings:
-            for s in views.get(h, []):
-                if s.name == "door" and s.percent >= min_percent:
-                    out.append((h, s))
-        return out
-
-    def _door_target(self, heading: int, s: Seen, why: str, beyond: float = 3.0) -> dict:
-        u = _door_column(s)
-        return {"reasoning": why, "view": heading, "u": round(min(0.97, max(0.03, u)), 3),
-                "v": round(v_for_distance(beyond), 3), "_door": heading, "_door_r": _door_range(s) or 1.5}
-
-    def _passed_door(self, mem: _Memory, views, min_travel: float = 1.0) -> bool:
-        """Walked toward the door of the last step and it is no longer ahead that way: through it."""
-        if mem.door_from is None or mem.door_bearing is None:
-            return False
-        dx, dy = mem.x - mem.door_from[0], mem.y - mem.door_from[1]
-        if math.hypot(dx, dy) < min_travel or math.cos(math.atan2(dy, dx) - mem.door_bearing) < 0.5:
-            return False
-        for h, s in self._doors(views, (0, 90, 270, 180), 2.0):
-            if abs(_wrap(mem.yaw + math.radians(h) + u_angle(s.u) - mem.door_bearing)) < math.radians(35):
-                return False  # still ahead
-        return True
-
-    def _through_door(self, mem: _Memory, sentence: Sentence, views) -> dict:
-        """Leave (or enter) a room through a door, then go on with the next sentence."""
-        # went through the door I was heading for
-        if self._passed_door(mem, views):
-            mem.entered_doors.append((mem.x, mem.y))
-            if sentence.kind == "leave" and mem.door_xy is not None:
-                mem.wrong_doors.append(mem.door_xy)  # the room the instruction leaves is not the goal's
-            self._advance(mem)
-            mem.door_from = mem.door_bearing = None
-            return self._decide(mem, views, None)
-        mem.steps_in_phase += 1
-        if mem.steps_in_phase > 8:
-            self._advance(mem)
-            return self._decide(mem, views, None)
-        first = mem.steps_in_phase <= 2
-        side_view = VIEW_FOR_SIDE.get(sentence.side or "", 0)
-        if sentence.kind == "into":
-            order = (0, 90, 270)
-        elif first and sentence.side in ("left", "right", "around"):
-            order = (side_view, 0, 90, 270, 180)
-        else:
-            order = (0, 90, 270, 180)
-        cands = []
-        for h, s in self._doors(views, order):
-            if (self._stuck_on(h) or self._blocked_way(mem, h, s) or self._near_entered(mem, h, s)
-                    or self._wrong_door(mem, h, s)):
-                continue
-            score = s.percent + (6 if h == order[0] else 0) + (3 if h == mem.door_heading else 0) - (4 if h == 180 else 0)
-            if mem.goal_est is not None:
-                _, gb = self._to_local(mem, mem.goal_est)
-                db = math.radians(h) + u_angle(s.u)
-                score += 6 * math.cos(_wrap(db - gb))
-            cands.append((score, h, s))
-        if cands:
-            _, h, s = max(cands, key=lambda c: c[0])
-            return self._door_target(h, s, f"Heading through the door: '{sentence.text}'")
-        return self._explore(mem, sentence, views)
-
-    def _wrong_door(self, mem: _Memory, heading: int, s: Seen) -> bool:
-        """This door is one I came out of, having found its room the wrong one."""
-        if not mem.wrong_doors:
-            return False
-        p = self._ahead(mem, math.radians(heading) + u_angle(0.5 * (s.u_lo + s.u_hi)), _door_range(s) or 1.5)
-        return any(math.dist(p, q) < 1.3 for q in mem.wrong_doors)
-
-    def _near_entered(self, mem: _Memory, heading: int, s: Seen) -> bool:
-        """A door in this direction is one I already went through into a wrong room."""
-        if not mem.rejected or not mem.entered_doors:
-            return False
-        p = self._ahead(mem, math.radians(heading) + u_angle(s.u), 1.5)
-        return any(math.dist(p, q) < 1.3 for q in mem.entered_doors[-1:]) and not mem.wrong_room
-
-    def _side_door(self, mem: _Memory, sentence: Sentence, views, far: float | None) -> dict:
-        """Walk down the hallway and turn through the first door on the named side."""
-        if mem.approached == "side door" and self._passed_door(mem, views, 1.2):
-            mem.entered_doors.append((mem.x, mem.y))
-            self._advance(mem)
-            mem.hall_dir = None
-            return self._decide(mem, views, None)
-        side = sentence.side if sentence.side in ("left", "right") else None
-        if side is None and mem.goal_est is not None:
-            side = "left" if self._to_local(mem, mem.goal_est)[1] > 0 else "right"
-        mem.steps_in_phase += 1
-        walk = mem.travel_dir if mem.travel_dir is not None else mem.yaw
-        if not self._inside_some_room(mem, views):
-            mem.hall_axis = walk
-        sign = -1.0 if side == "right" else 1.0
-        cands: list[tuple[int, Seen]] = []
-        if side is not None:
-            for h, d in self._doors(views, (0, 90, 270, 180), 1.0):
-                if not 0.08 < d.u < 0.92:
-                    continue
-                rel = _wrap(mem.yaw + math.radians(h) + u_angle(d.u) - walk) * sign  # > 0: toward the side
-                if math.radians(50) <= rel <= math.radians(130) or (math.radians(20) <= rel < math.radians(50) and d.percent >= 2.5):
-                    cands.append((h, d))
-        for h, s in sorted(cands, key=lambda c: -c[1].percent):
-            bearing = math.radians(h) + u_angle(s.u)
-            door_xy = self._ahead(mem, bearing, 1.5)
-            if (mem.rejected and any(math.dist(door_xy, q) < 1.6 for q in mem.entered_doors)) or self._wrong_door(mem, h, s):
-                continue  # the door to the look-alike room I came out of
-            if mem.goal_est is not None and far is not None and far > self.far_goal_m:
-                # the guide's goal lies farther along the hallway than this door: not this one
-                gd, gb = self._to_local(mem, mem.goal_est)
-                along = gd * math.cos(gb)
-                if along > 2.0:
-                    continue
-            if self._stuck_on(h) or self._blocked_way(mem, h, s):
-                continue
-            mem.approached = "side door"
-            t = self._door_target(h, s, f"Taking the door on my {side}: '{sentence.text}'", beyond=2.5)
-            return t
-        mem.approached = None
-        return self._walk_hall(mem, views, f"Walking down the hallway, looking for the door on my {side or 'side'}.")
-
-    def _walk_hall(self, mem: _Memory, views, why: str) -> dict:
-        """Keep going along the open floor ahead (the hallway), or the way I decided to go."""
-        if mem.hall_dir is not None:
-            rel = _wrap(mem.hall_dir - mem.yaw)
-            if abs(rel) > math.radians(50):
-                view, u = self._heading_to_view(math.degrees(rel))
-                return {"reasoning": why, "view": view, "u": u, "v": v_for_distance(2.0)}
-        if mem.travel_dir is not None:
-            if not self._inside_some_room(mem, views):
-                mem.hall_axis = mem.travel_dir
-            rel = math.degrees(_wrap(mem.travel_dir - mem.yaw))
-            view, u = self._heading_to_view(rel)
-            floor = next((s for s in views.get(view, []) if s.name == "floor"), None)
-            if floor is not None and floor.percent >= 8 and not self._stuck_on(view):
-                return {"reasoning": why, "view": view, "u": round(u, 3), "v": round(v_for_distance(3.0), 3)}
-        heads = (0, 90, 270) if not self._stuck_on(0) else (90, 270, 180)
-        best, best_score = None, -1e9
-        for h in heads:
-            floor = next((s for s in views.get(h, []) if s.name == "floor"), None)
-            if floor is None or self._stuck_on(h):
-                continue
-            far_floor = 0.5 - floor.v  # floor reaching high in the image: a long open stretch
-            score = floor.percent + 60 * far_floor + (25 if h == 0 else 0)
-            if score > best_score:
-                best, best_score = (h, floor), score
-        if best is None:
-            return self._explore(mem, None, views)
-        h, floor = best
-        return {"reasoning": why, "view": h, "u": round(min(0.9, max(0.1, floor.u)), 3),
-                "v": round(v_for_distance(3.0), 3)}
-
-    def _turn_to_open(self, mem: _Memory, views, heading: int, why: str) -> dict:
-        floor = next((s for s in views.get(heading, []) if s.name == "floor"), None)
-        mem.hall_axis = _wrap(mem.yaw + math.radians(heading))  # the hallway I turn into runs this way
-        u = floor.u if floor else 0.5
-        return {"reasoning": why, "view": heading, "u": round(min(0.9, max(0.1, u)), 3), "v": round(v_for_distance(2.5), 3)}
-
-    @staticmethod
-    def _beyond_door(mem: _Memory) -> bool:
-        """My position is past the door I last walked toward (along the line I walked it on)."""
-        if mem.door_from is None or mem.door_bearing is None or mem.door_xy is None:
-            return False
-        dx, dy = mem.x - mem.door_from[0], mem.y - mem.door_from[1]
-        along = dx * math.cos(mem.door_bearing) + dy * math.sin(mem.door_bearing)
-        return along >= math.dist(mem.door_from, mem.door_xy) + 0.3
-
-    def _leave_wrong_room(self, mem: _Memory, views, far: float | None) -> dict:
-        """In a look-alike room: back out through its door toward the guide's goal, then on along the hallway."""
-        if self._passed_door(mem, views, 1.2) or self._beyond_door(mem):
-            if True:
-                mem.wrong_room, mem.wrong_kind = False, None
-                if mem.door_xy is not None:
-                    mem.wrong_doors.append(mem.door_xy)
-                # out in the hallway: go on the way the guide's goal lies (else on the way I was walking down
-                # the hallway before), and take the next door on that side
-                if mem.hall_axis is not None:
-                    axis = mem.hall_axis
-                    if mem.goal_est is not None:
-                        g = math.atan2(mem.goal_est[1] - mem.y, mem.goal_est[0] - mem.x)
-                        if math.cos(g - axis) < 0:
-                            axis = _wrap(axis + math.pi)
-                    mem.hall_dir = axis
-                elif mem.goal_est is not None:
-                    gd, gb = self._to_local(mem, mem.goal_est)
-                    along = round(gb / (math.pi / 2)) * (math.pi / 2)
-                    mem.hall_dir = _wrap(mem.yaw + (along if abs(_wrap(gb - along)) < math.radians(60) else 0.0))
-                # back to the door sentence of the instruction
-                idx = next((i for i, s in enumerate(mem.plan) if s.kind == "side_door"),
-                           next((i for i, s in enumerate(mem.plan) if s.kind == "into"), mem.phase))
-                mem.phase, mem.steps_in_phase = idx, 1
-                why = ("Back in the hallway; going on toward where the guide said the goal is." if mem.goal_est is not None
-                       else "Back in the hallway; going on down it to the instruction's door.")
-                return self._walk_hall(mem, views, why)
-        cands = []
-        for h, s in self._doors(views, (0, 90, 270, 180)):
-            if self._stuck_on(h):
-                continue
-            score = s.percent + (3 if h == mem.door_heading else 0)
-            if mem.goal_est is not None:
-                _, gb = self._to_local(mem, mem.goal_est)
-                score += 2 * math.cos(_wrap(math.radians(h) + u_angle(s.u) - gb))
-            cands.append((score, h, s))
-        if cands:
-            _, h, s = max(cands, key=lambda c: c[0])
-            if mem.wrong_kind is not None:
-                target = self._target_room(mem)
-                why = (f"This looks like a {mem.wrong_kind}, not the {target[1] if target else 'room'} the instruction "
-                       "goes into. Leaving it through the door.")
-            else:
-                why = (f"The guide says the goal is about {far or 0:.1f} m away, not here: this is a look-alike room. "
-                       "Leaving it through the door.")
-            # just out through the door: the hallway is narrow, and across it is another room's door
-            return self._door_target(h, s, why, beyond=(_door_range(s) or 1.5) + 0.8)
-        return self._explore(mem, None, views, avoid_goal_object=True)
-
     # ---- rooms ---------------------------------------------------------------------------------
-    def _room_signs(self, mem: _Memory, views) -> dict[str, float]:
+    def _room_signs(self, mem: Memory, views) -> dict[str, float]:
         """Kinds of room whose marks (a toilet, a bed) are around me: kind -> summed share of the views, counted
         when the marks are in two views or one fills a fifth of a view (a room seen through its door from the
         hallway shows its marks in one view, framed small). Marks lying where I already found a wrong room
@@ -898,7 +397,7 @@ class OfflineMllm:
         biggest: dict[str, float] = {}
         for h, lst in views.items():
             for s in lst:
-                name = _norm(s.name)
+                name = normalise_word(s.name)
                 kind = next((k for k, signs in ROOM_SIGNS.items() if name in signs), None)
                 if kind is None or s.percent < 2:
                     continue
@@ -910,23 +409,23 @@ class OfflineMllm:
                 biggest[kind] = max(biggest.get(kind, 0.0), s.percent)
         return {k: v for k, v in out.items() if len(where[k]) >= 2 or biggest[k] >= 20.0}
 
-    def _target_room(self, mem: _Memory) -> tuple[int, str] | None:
+    def _target_room(self, mem: Memory) -> tuple[int, str] | None:
         """(plan index, kind) of the room the instruction goes into."""
         for i in range(len(mem.plan) - 1, -1, -1):
             if mem.plan[i].room:
                 return i, mem.plan[i].room
         return None
 
-    def _inside_some_room(self, mem: _Memory, views) -> bool:
+    def _inside_some_room(self, mem: Memory, views) -> bool:
         return any(v >= 8.0 for v in self._room_signs(mem, views).values())
 
-    def _other_kind_of_room(self, mem: _Memory, views) -> str | None:
+    def _other_kind_of_room(self, mem: Memory, views) -> str | None:
         """Past the instruction's door, standing among the marks of another kind of room and seeing none of the
         named room's: not the room the instruction goes into."""
         target = self._target_room(mem)
         if target is None or mem.phase < target[0]:
             return None
-        if any(_norm(o.name) in ROOM_SIGNS[target[1]] for lst in views.values() for o in lst):
+        if any(normalise_word(o.name) in ROOM_SIGNS[target[1]] for lst in views.values() for o in lst):
             return None  # a mark of the named room in sight
         signs = self._room_signs(mem, views)
         kind, share = max(((k, v) for k, v in signs.items()), key=lambda kv: kv[1], default=(None, 0.0))
@@ -937,30 +436,30 @@ class OfflineMllm:
         seen = self._best(views, label)
         return bool(seen and seen[1].percent >= 4)
 
-    def _rejected_views(self, mem: _Memory, views, label: str | None) -> set[int]:
+    def _rejected_views(self, mem: Memory, views, label: str | None) -> set[int]:
         """Views whose goal-label object lies where I already found a look-alike."""
         out = set()
         if not mem.rejected or not label:
             return out
         for h, lst in views.items():
             for s in lst:
-                if _norm(s.name) == label:
+                if normalise_word(s.name) == label:
                     for dist in (1.0, 2.0, 3.0):
                         p = self._ahead(mem, math.radians(h) + u_angle(s.u), dist)
                         if any(math.dist(p, q) < 1.2 for q in mem.rejected):
                             out.add(h)
         return out
 
-    def _advance(self, mem: _Memory) -> None:
+    def _advance(self, mem: Memory) -> None:
         mem.phase = min(mem.phase + 1, max(0, len(mem.plan) - 1))
         mem.steps_in_phase = 0
         mem.approached = None
 
-    def _blocked_way(self, mem: _Memory, heading: int, s: Seen) -> bool:
+    def _blocked_way(self, mem: Memory, heading: int, s: Seen) -> bool:
         """A walk from about here toward this door was stopped short before (my history says so): heading
         for it again gets nowhere. (Only the last step's view counts in ``_stuck_on``; a door picked again two
         steps later, after a try the other way, would otherwise loop.)"""
-        bearing = math.radians(heading) + u_angle(_door_column(s))
+        bearing = math.radians(heading) + u_angle(door_column(s))
         p = self._ahead(mem, bearing, 0.5)
         return any(math.dist(p, b) < 0.35 for b in mem.blocked[-8:])
 
@@ -969,7 +468,7 @@ class OfflineMllm:
         lm = getattr(self, "_last_move", None)
         return lm is not None and lm[0] == heading and lm[1] < 0.3
 
-    def _explore(self, mem: _Memory, sentence: Sentence | None, views: dict[int, list[Seen]] | None = None,
+    def _explore(self, mem: Memory, sentence: Sentence | None, views: dict[int, list[Seen]] | None = None,
                  avoid_goal_object: bool = False) -> dict:
         mem.approached = None
         wanted = VIEW_FOR_SIDE.get(sentence.side, 0) if sentence and sentence.side and mem.steps_in_phase <= 1 else 0
@@ -984,7 +483,7 @@ class OfflineMllm:
                      - (10 if heading == 180 else 0) + 6 * min(novelty, 2.0))
             if mem.goal_est is not None:
                 _, gb = self._to_local(mem, mem.goal_est)
-                score += 10 * math.cos(_wrap(math.radians(heading) + u_angle(floor.u) - gb))
+                score += 10 * math.cos(wrap_angle(math.radians(heading) + u_angle(floor.u) - gb))
             if score > best_score:
                 best, best_score = (heading, floor), score
         if best is None:
@@ -997,10 +496,10 @@ class OfflineMllm:
         return {"reasoning": why, "view": heading, "u": round(min(0.9, max(0.1, floor.u)), 3),
                 "v": round(max(v_for_distance(3.0), floor.v - 0.12), 3)}
 
-    def _go_to(self, mem: _Memory, seen: tuple[int, Seen], label: str, why: str) -> dict:
+    def _go_to(self, mem: Memory, seen: tuple[int, Seen], label: str, why: str) -> dict:
         heading, s = seen
         mem.approached = label
-        return {"reasoning": why, "view": heading, "u": round(s.u, 3), "v": round(_floor_before(s), 3)}
+        return {"reasoning": why, "view": heading, "u": round(s.u, 3), "v": round(floor_before(s), 3)}
 
     @staticmethod
     def _best(views: dict[int, list[Seen]], label: str | None, exclude: set[int] = frozenset()) -> tuple[int, Seen] | None:
@@ -1011,7 +510,7 @@ class OfflineMllm:
             if heading in exclude:
                 continue
             for s in views.get(heading, []):
-                if _norm(s.name) == label and (best is None or s.percent > best[1].percent + (2 if heading else 0)):
+                if normalise_word(s.name) == label and (best is None or s.percent > best[1].percent + (2 if heading else 0)):
                     best = (heading, s)
         return best
 
@@ -1023,6 +522,6 @@ class OfflineMllm:
             rel = (t - heading + 180.0) % 360.0 - 180.0
             if abs(rel) <= 45.0:
                 # u grows to the right: a direction to the left of the view centre has u < 0.5
-                u = 0.5 - 0.5 * math.tan(math.radians(rel)) / _TAN_H
+                u = 0.5 - 0.5 * math.tan(math.radians(rel)) / TAN_HALF_HFOV
                 return heading, float(min(0.95, max(0.05, u)))
         return 0, 0.5

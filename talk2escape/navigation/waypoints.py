@@ -41,7 +41,7 @@ class WaypointParams:
     blind_radius: float = 0.8  # m around the robot that the camera cannot see but is free
     path_weight: float = 0.2  # m of target gap one metre of extra path is worth
     # the Go2's footprint (0.70 x 0.31 m standing) plus how far a swinging foot reaches beyond it: an
-    # in-place turn sweeps the circle of the footprint's half-diagonal plus the margin (issue 11)
+    # in-place turn sweeps the circle of the footprint's half-diagonal plus the margin
     footprint_length: float = 0.70  # m
     footprint_width: float = 0.31  # m
     swing_margin: float = 0.05  # m
@@ -185,7 +185,7 @@ class FreeSpace:
         self.clearance = ndimage.distance_transform_edt(~occ) * p.resolution if occ.any() \
             else np.full(occ.shape, np.inf)
 
-    # ---- footprint checks (issue 11) ------------------------------------------------------------
+    # ---- footprint checks: does a turn or a pose fit -------------------------------------------
     def clearance_at(self, xy) -> float:
         """m from ``xy`` to the nearest obstacle seen (inf when none)."""
         n = self.obstacles.shape[0]

@@ -9,7 +9,7 @@ returns outside [depth_min, depth_max] read 0, as the D435 reports "no data".
 Every pass draws into an offscreen buffer of exactly its own size. On llvmpipe a 320x240 viewport in
 the scene's 640x480 4x-multisampled buffer cost 2.4x (colour) to 2.7x (depth) the time of the same
 viewport filling a buffer of its own size, for bit-identical pixels, depth and labels (measured in a
-house scene, issue 12). The depth buffer has no multisampling: the depth read back is the same without it.
+house scene). The depth buffer has no multisampling: the depth read back is the same without it.
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from talk2escape.config import RobotConfig
+from talk2escape.config import RobotConfig, per_motor
 from talk2escape.robot import go2
 
 ROBOT_GEOM_GROUP = 1  # every geom of the robot and payload lives in this group (label "robot")
@@ -35,6 +35,45 @@ def _mirror(inertial: dict, mx: bool, my: bool) -> dict:
     return dict(pos=tuple(M @ np.array(inertial["pos"])), quat=tuple(q), diag=inertial["diag"])
 
 
+def with_point_mass(mass: float, inertial: dict, extra_kg: float, offset) -> tuple[float, dict]:
+    """A body's mass and inertial frame after a point mass ``extra_kg`` is fixed at ``offset`` (body frame) from its
+    centre of mass: the CoM moves to the weighted mean, the inertia about the new CoM is both parts' by the
+    parallel-axis theorem, diagonalised again (principal moments and the rotation to them)."""
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.array(inertial["quat"], float))
+    R = R.reshape(3, 3)
+    inertia = R @ np.diag(np.array(inertial["diag"], float)) @ R.T
+    c = np.array(inertial["pos"], float)
+    p = c + np.array(offset, float)
+    total = mass + extra_kg
+    com = (mass * c + extra_kg * p) / total
+
+    def steiner(d, m):
+        return m * (float(d @ d) * np.eye(3) - np.outer(d, d))
+
+    inertia = inertia + steiner(c - com, mass) + steiner(p - com, extra_kg)
+    moments, axes = np.linalg.eigh(0.5 * (inertia + inertia.T))
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1.0  # a proper rotation
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, axes.flatten())
+    return total, dict(pos=tuple(com), quat=tuple(q), diag=tuple(moments))
+
+
+def _base_inertial(cfg: RobotConfig, mass: float, inertial: dict) -> tuple[float, dict]:
+    """The trunk's inertial with the configured extra payload (``robot.payload_mass_kg``); nominal unchanged."""
+    if cfg.payload_mass_kg <= 0.0:
+        return mass, inertial
+    return with_point_mass(mass, inertial, cfg.payload_mass_kg, cfg.payload_com_offset_m)
+
+
+def _joint_damping(cfg: RobotConfig, joint_name: str) -> float:
+    """``robot.joint_damping`` of one joint (one value for all, or 12 in Unitree motor order)."""
+    if not isinstance(cfg.joint_damping, list):
+        return cfg.joint_damping
+    return float(cfg.joint_damping[go2.JOINT_NAMES.index(joint_name)])
+
+
 def _set_inertial(body: mujoco.MjsBody, mass: float, inertial: dict) -> None:
     body.mass = mass
     body.ipos = list(inertial["pos"])
@@ -47,12 +86,12 @@ def _leg(base: mujoco.MjsBody, leg: str, cfg: RobotConfig) -> None:
     front = leg.startswith("F")
     left = leg.endswith("L")
     side = 1.0 if left else -1.0
-    jkw = dict(damping=cfg.joint_damping, armature=cfg.joint_armature, frictionloss=cfg.joint_frictionloss)
+    jkw = dict(armature=cfg.joint_armature, frictionloss=cfg.joint_frictionloss)
 
     hip = base.add_body(name=f"{leg}_hip", pos=list(go2.HIP_OFFSETS[leg]))
     _set_inertial(hip, go2.HIP_MASS, _mirror(go2.HIP_INERTIAL_FRONT_LEFT, mx=not front, my=not left))
     hip.add_joint(name=f"{leg}_hip_joint", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[1, 0, 0],
-                  range=list(go2.ABDUCTION_RANGE), **jkw)
+                  range=list(go2.ABDUCTION_RANGE), damping=_joint_damping(cfg, f"{leg}_hip_joint"), **jkw)
     hip.add_geom(name=f"{leg}_hip_col", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.046, 0.02, 0],
                  pos=[0, side * 0.08, 0], quat=[0.707107, 0.707107, 0, 0], rgba=_METAL,
                  group=ROBOT_GEOM_GROUP, condim=1)
@@ -60,7 +99,8 @@ def _leg(base: mujoco.MjsBody, leg: str, cfg: RobotConfig) -> None:
     thigh = hip.add_body(name=f"{leg}_thigh", pos=[0, side * go2.THIGH_OFFSET, 0])
     _set_inertial(thigh, go2.THIGH_MASS, _mirror(go2.THIGH_INERTIAL_LEFT, mx=False, my=not left))
     thigh.add_joint(name=f"{leg}_thigh_joint", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0],
-                    range=list(go2.FRONT_THIGH_RANGE if front else go2.REAR_THIGH_RANGE), **jkw)
+                    range=list(go2.FRONT_THIGH_RANGE if front else go2.REAR_THIGH_RANGE),
+                    damping=_joint_damping(cfg, f"{leg}_thigh_joint"), **jkw)
     thigh.add_geom(name=f"{leg}_thigh_col", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1065, 0.01225, 0.017],
                    pos=[0, 0, -0.1065], quat=[0.707107, 0, 0.707107, 0], rgba=_GREY,
                    group=ROBOT_GEOM_GROUP, condim=1)
@@ -68,7 +108,7 @@ def _leg(base: mujoco.MjsBody, leg: str, cfg: RobotConfig) -> None:
     calf = thigh.add_body(name=f"{leg}_calf", pos=[0, 0, -go2.THIGH_LENGTH])
     _set_inertial(calf, go2.CALF_MASS, _mirror(go2.CALF_INERTIAL_LEFT, mx=False, my=not left))
     calf.add_joint(name=f"{leg}_calf_joint", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0],
-                   range=list(go2.KNEE_RANGE), **jkw)
+                   range=list(go2.KNEE_RANGE), damping=_joint_damping(cfg, f"{leg}_calf_joint"), **jkw)
     calf.add_geom(name=f"{leg}_calf_col", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.012, 0.06, 0],
                   pos=[0.008, 0, -0.06], quat=[0.994493, 0, -0.104807, 0], rgba=_BLACK,
                   group=ROBOT_GEOM_GROUP, condim=1)
@@ -100,7 +140,7 @@ def build_builtin(cfg: RobotConfig, spec: mujoco.MjSpec | None = None, parent=No
     spec.compiler.degree = False  # every angle in this package is in radians
     parent = parent if parent is not None else spec.worldbody
     base = parent.add_body(name="base", pos=[0, 0, go2.STAND_BASE_HEIGHT])
-    _set_inertial(base, go2.BASE_MASS, go2.BASE_INERTIAL)
+    _set_inertial(base, *_base_inertial(cfg, go2.BASE_MASS, go2.BASE_INERTIAL))
     base.add_freejoint(name="root")
     base.add_geom(name="base_col", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1881, 0.04675, 0.057], rgba=_BLACK,
                   group=ROBOT_GEOM_GROUP, condim=1)
@@ -111,16 +151,21 @@ def build_builtin(cfg: RobotConfig, spec: mujoco.MjSpec | None = None, parent=No
     base.add_site(name="imu", pos=[-0.02557, 0, 0.04232])
     for leg in go2.MUJOCO_LEGS:
         _leg(base, leg, cfg)
-    _add_motors_and_sensors(spec)
+    _add_motors_and_sensors(spec, cfg)
     return spec
 
 
-def _add_motors_and_sensors(spec: mujoco.MjSpec) -> None:
-    for name, lim in zip(go2.MOTOR_NAMES, go2.TORQUE_LIMITS):
+def _add_motors_and_sensors(spec: mujoco.MjSpec, cfg: RobotConfig) -> None:
+    # motor strength is the actuator's gear: ctrl (and actuator_force, the reported tau_est) stays the torque the
+    # motor board commands and clips to its limit, the joint gets strength times that (qfrc_actuator)
+    strength = per_motor(cfg.motor_strength)
+    for name, lim, k in zip(go2.MOTOR_NAMES, go2.TORQUE_LIMITS, strength):
         a = spec.add_actuator(name=name, target=f"{name}_joint", trntype=mujoco.mjtTrn.mjTRN_JOINT)
         a.set_to_motor()
         a.ctrlrange = [-lim, lim]
         a.ctrllimited = True
+        if k != 1.0:
+            a.gear = [k, 0.0, 0.0, 0.0, 0.0, 0.0]
     obj_site = mujoco.mjtObj.mjOBJ_SITE
     spec.add_sensor(name="imu_quat", type=mujoco.mjtSensor.mjSENS_FRAMEQUAT, objtype=obj_site, objname="imu")
     spec.add_sensor(name="imu_gyro", type=mujoco.mjtSensor.mjSENS_GYRO, objtype=obj_site, objname="imu")
@@ -136,11 +181,19 @@ def build_menagerie(cfg: RobotConfig) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(path))
     for j in spec.joints:
         if j.type == mujoco.mjtJoint.mjJNT_HINGE:
-            j.damping = [cfg.joint_damping, 0.0, 0.0]  # MuJoCo 4: linear term of the damping polynomial
+            # MuJoCo 4: linear term of the damping polynomial
+            damping = _joint_damping(cfg, j.name) if j.name in go2.JOINT_NAMES else per_motor(cfg.joint_damping)[0]
+            j.damping = [damping, 0.0, 0.0]
             j.armature = cfg.joint_armature
             j.frictionloss = cfg.joint_frictionloss
     base = spec.body("base")
     base.pos = [0, 0, go2.STAND_BASE_HEIGHT]
+    if cfg.payload_mass_kg > 0.0:
+        if not np.isnan(base.fullinertia[0]):
+            raise ValueError("robot.payload_mass_kg: Menagerie's base has a full inertia matrix; not supported")
+        mass, inertial = _base_inertial(cfg, base.mass, dict(pos=tuple(base.ipos), quat=tuple(base.iquat),
+                                                             diag=tuple(base.inertia)))
+        _set_inertial(base, mass, inertial)
     for g in spec.geoms:
         g.group = ROBOT_GEOM_GROUP if g.contype or g.conaffinity else g.group
     if base.first_joint() is not None and not base.first_joint().name:
@@ -152,7 +205,7 @@ def build_menagerie(cfg: RobotConfig) -> mujoco.MjSpec:
         spec.delete(a)
     for k in list(spec.keys):
         spec.delete(k)
-    _add_motors_and_sensors(spec)
+    _add_motors_and_sensors(spec, cfg)
     return spec
 
 
@@ -184,3 +237,15 @@ def add_go2(cfg: RobotConfig, spec: mujoco.MjSpec, frame: mujoco.MjsFrame) -> No
         # No name prefix on purpose: joint/motor names stay Unitree's.
         warnings.filterwarnings("ignore", message="Attaching a spec with an empty prefix")
         frame.attach_body(robot.body("base"), "", "")
+
+
+TEST_STAND = "test_stand"  # the mocap body a hung trunk is welded to (sim.hang)
+
+
+def add_test_stand(spec: mujoco.MjSpec, pos, quat) -> None:
+    """Hold the trunk as a test stand does: a fixed (mocap) anchor at ``pos``/``quat`` and a weld that keeps the
+    ``base`` body at the anchor's pose, so the legs swing freely with the feet in the air."""
+    spec.worldbody.add_body(name=TEST_STAND, pos=list(pos), quat=list(quat), mocap=True)
+    # anchor (data[0:3]) 0, relpose (data[3:10]): base relative to the anchor, the identity; torquescale 1
+    spec.add_equality(name="test_stand_weld", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                      name1=TEST_STAND, name2="base", data=[0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0])

@@ -8,6 +8,7 @@ torque limit enforced by the position actuator's force range.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
@@ -36,6 +37,17 @@ def _motor_torques(q, dq, kp, kd, tau, qpos, qvel, qadr, vadr, act, limits, ctrl
     for j in range(12):
         t = tau[j] + kp[j] * (q[j] - qpos[qadr[j]]) + kd[j] * (dq[j] - qvel[vadr[j]])
         ctrl[act[j]] = min(max(t, -limits[j]), limits[j])
+
+
+@njit(cache=True)
+def _motor_torques_lagged(q, dq, kp, kd, tau, qpos, qvel, qadr, vadr, act, limits, alpha, board, applied, ctrl):
+    """:func:`_motor_torques` with a first-order lag of the motor torque (``robot.actuator_lag_s``): ``board`` gets
+    the motor board's torque law (clipped), ``applied`` (and ``ctrl``) follows it by ``alpha`` per physics step."""
+    for j in range(12):
+        t = tau[j] + kp[j] * (q[j] - qpos[qadr[j]]) + kd[j] * (dq[j] - qvel[vadr[j]])
+        board[j] = min(max(t, -limits[j]), limits[j])
+        applied[j] += alpha * (board[j] - applied[j])
+        ctrl[act[j]] = applied[j]
 
 
 @dataclass
@@ -111,6 +123,18 @@ class SimGo2:
         # qpos history for camera latency: a frame shows the world as it was `latency` ago
         self._latency_ticks = round(self.fault_params.camera_latency_s / CONTROL_PERIOD)
         self._qpos_history: deque[np.ndarray] = deque(maxlen=self._latency_ticks + 1)
+        # the robot against the nominal one (robot.*; motor strength and payload are in the model itself)
+        rc = self.cfg.robot
+        # command latency: a LowCmd takes effect this many ticks after it arrives (a delay line of commands)
+        self.command_delay_ticks = round(rc.command_latency_s / CONTROL_PERIOD)
+        self._cmd_line: deque[LowCmd] = deque(maxlen=self.command_delay_ticks + 1)
+        # actuator lag: the applied torque follows the motor board's by a first-order lag per physics step
+        self._lag_alpha = -math.expm1(-m.opt.timestep / rc.actuator_lag_s) if rc.actuator_lag_s > 0 else 0.0
+        self._tau_board = np.zeros(12)  # the motor boards' torque (what tau_est reports) when lagged
+        self._tau_applied = np.zeros(12)
+        self._lag_primed = False
+        bias = np.asarray(rc.imu_gyro_bias_rad_s, float)
+        self._gyro_bias = bias if np.any(bias) else None
         self.reset()
 
     # ---- lifecycle ----------------------------------------------------------------------------
@@ -124,6 +148,10 @@ class SimGo2:
         self.data.ctrl[self._servo_act] = self._servo_setpoint
         self._tick = 0
         self._qpos_history.clear()
+        self._cmd_line.clear()  # until the first command's delay is over, the robot holds the one it started with
+        self._cmd_line.extend([self._cmd] * self.command_delay_ticks)
+        self._lag_primed = False
+        self._tau_board[:] = 0.0
 
     @property
     def time(self) -> float:
@@ -137,13 +165,16 @@ class SimGo2:
         sq, sg, sa = self._imu_slices
         quat, gyro = sd[sq].copy(), sd[sg].copy()
         dq = d.qvel[self._vadr]
+        if self._gyro_bias is not None:
+            gyro += self._gyro_bias  # robot.imu_gyro_bias_rad_s: the IMU's own offset
         if self.faults is not None:
             quat, gyro = self.faults.corrupt_imu(quat, gyro)
             dq = self.faults.corrupt_joint_velocity(dq)
         return LowState(
             q=d.qpos[self._qadr],  # (index arrays: these are copies already)
             dq=dq,
-            tau_est=d.actuator_force[self._act],
+            # the torque the motor boards command (unscaled by motor strength, ahead of the actuator lag)
+            tau_est=self._tau_board.copy() if self._lag_alpha else d.actuator_force[self._act],
             imu_quat=quat,
             imu_gyro=gyro,
             imu_accel=sd[sa].copy(),
@@ -169,14 +200,27 @@ class SimGo2:
         m, d = self.model, self.data
         servo_step = self.cfg.servo.max_speed * m.opt.timestep
         cmd = self._cmd
+        if self.command_delay_ticks:
+            # robot.command_latency_s: this tick applies the command that was the newest `delay` ticks ago
+            self._cmd_line.append(cmd)
+            cmd = self._cmd_line[0]
         for _ in range(self._substeps):
             if self.faults is not None:
                 self.faults.pre_step(m, d)
             for hook in self.pre_step_hooks:
                 hook(self)
             # the motor drivers see the true encoder velocity; only the reported one is corrupted
-            _motor_torques(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr, self._act,
-                           go2.TORQUE_LIMITS, d.ctrl)
+            if self._lag_alpha:
+                if not self._lag_primed:  # the lag starts settled on the first torque (no start-up transient)
+                    _motor_torques(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr,
+                                   np.arange(12), go2.TORQUE_LIMITS, self._tau_applied)
+                    self._lag_primed = True
+                _motor_torques_lagged(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr,
+                                      self._act, go2.TORQUE_LIMITS, self._lag_alpha, self._tau_board,
+                                      self._tau_applied, d.ctrl)
+            else:
+                _motor_torques(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr,
+                               self._act, go2.TORQUE_LIMITS, d.ctrl)
             # profile velocity: the setpoint travels toward the goal no faster than max_speed
             err = self._servo_goal - self._servo_setpoint
             self._servo_setpoint += min(max(err, -servo_step), servo_step)

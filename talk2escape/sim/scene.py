@@ -10,7 +10,7 @@ import mujoco
 from talk2escape.config import RunConfig
 from talk2escape.robot import go2
 from talk2escape.sim.faults import add_slip_patches, resolve_faults
-from talk2escape.sim.go2_model import add_go2
+from talk2escape.sim.go2_model import add_go2, add_test_stand
 from talk2escape.sim.payload import add_servo_camera
 from talk2escape.sim.worlds import Pose2D, World, make_world
 
@@ -43,6 +43,9 @@ def build_spec(cfg: RunConfig, world: World | None = None, start: Pose2D | None 
     frame = spec.worldbody.add_frame(pos=[start.x, start.y, 0.0],
                                      quat=[math.cos(start.yaw / 2), 0, 0, math.sin(start.yaw / 2)])
     add_go2(cfg.robot, spec, frame)
+    if cfg.sim.hang:  # a test stand holds the trunk with the feet in the air
+        add_test_stand(spec, [start.x, start.y, go2.STAND_BASE_HEIGHT + cfg.sim.hang_clearance_m],
+                       [math.cos(start.yaw / 2), 0, 0, math.sin(start.yaw / 2)])
     add_servo_camera(spec, cfg.servo, cfg.camera)
     _add_keyframes(spec, start, cfg)
     return spec, world, start
@@ -50,7 +53,9 @@ def build_spec(cfg: RunConfig, world: World | None = None, start: Pose2D | None 
 
 def _add_keyframes(spec: mujoco.MjSpec, start: Pose2D, cfg: RunConfig) -> None:
     quat = [math.cos(start.yaw / 2), 0, 0, math.sin(start.yaw / 2)]
+    lift = cfg.sim.hang_clearance_m if cfg.sim.hang else 0.0  # a hung robot starts where the stand holds it
     for name, z, q in (("stand", go2.STAND_BASE_HEIGHT, go2.STAND_Q), ("lie", go2.LIE_BASE_HEIGHT, go2.LIE_Q)):
+        z = go2.STAND_BASE_HEIGHT + lift if lift else z
         qpos = [start.x, start.y, z, *quat, *go2.to_mujoco(q), 0.0]  # + servo angle
         spec.add_key(name=name, qpos=qpos)
 

@@ -1,7 +1,6 @@
 """Population evaluation on MJX: many controller parameter sets x many disturbance seeds, one rollout.
 
-The GPU half of controller tuning (issue 16, item 4), written so that the tuning command of issue 15
-(``t2e tune``, not in the package yet) can plug it in as its ``--backend mjx``: a sampler proposes a
+The GPU half of controller tuning, behind ``t2e tune --backend mjx``: a sampler proposes a
 generation of parameter sets (dicts of ``locomotion.*`` fields), :meth:`PopulationEvaluator.evaluate`
 scores all of them at once, the sampler is told the scores. :func:`cmaes_search` is that loop with the
 ``cmaes`` package's CMA-ES (the one Optuna's ``CmaEsSampler`` wraps).

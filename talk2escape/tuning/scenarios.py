@@ -1,4 +1,4 @@
-"""Scored locomotion and tracker scenarios: the yardstick of ``t2e tune`` (issue 15).
+"""Scored locomotion and tracker scenarios: the yardstick of ``t2e tune``.
 
 A scenario is data (``assets/tune/scenarios.yaml``): a command profile or a tracker task, plus
 disturbances (pushes, floor friction, the bench's slip patches, a fault preset, an unannounced trunk

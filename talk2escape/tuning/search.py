@@ -153,9 +153,9 @@ def _optimize(root: str, n_trials: int, worker: int, callbacks: list | None = No
 
 
 def _worker_main(root: str, n_trials: int, worker: int, parent_pid: int) -> None:
-    from talk2escape.campaign.evaluate import _watch_parent
+    from talk2escape.campaign.folder import watch_parent
 
-    _watch_parent(parent_pid)  # a killed `t2e tune` takes its workers with it (its trials are requeued on resume)
+    watch_parent(parent_pid)  # a killed `t2e tune` takes its workers with it (its trials are requeued on resume)
     _optimize(root, n_trials, worker)
 
 
@@ -244,7 +244,7 @@ class _Bar:
 def run_study(root: Path, spec: StudySpec, base: RunConfig, n_trials: int, workers: int = 1,
               progress: bool = True, log: Callable[[str], None] = lambda m: None) -> dict:
     """Run (or resume) the study to ``n_trials`` finished trials; write ``best.yaml``."""
-    from talk2escape.campaign.evaluate import CampaignError, FolderLock
+    from talk2escape.campaign.folder import CampaignError, FolderLock
 
     if spec.multi_objective and spec.sampler == "cmaes":
         raise TuneError("--sampler cmaes has one objective only: use tpe (or random) with --multi-objective")

@@ -1,6 +1,6 @@
 """``t2e bench locomotion``: the convex-MPC trot controller on a fixed command profile.
 
-Profile (issue 3): stand 2 s; vx 0.5 m/s for 5 s; wz 1.0 rad/s for 3 s; vy 0.3 m/s for 3 s;
+Profile: stand 2 s; vx 0.5 m/s for 5 s; wz 1.0 rad/s for 3 s; vy 0.3 m/s for 3 s;
 vx -0.3 m/s for 3 s; stop 2 s. Everything goes through the robot interface (read_state /
 write_command / step); the controller sees only LowState. MuJoCo ground truth is used for the metrics
 (and, with ``--estimator ground_truth``, fed to the debugging estimator).

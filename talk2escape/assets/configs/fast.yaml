@@ -1,7 +1,6 @@
-# The episode speed settings of issue 12, measured on `t2e bench odometry` (docs/odometry.md). Since
-# 2026-12-18 they are the package defaults; this file stays so that the commands written with
-# `--config talk2escape/assets/configs/fast.yaml` run as they did. The earlier defaults are
-# before_issue12.yaml.
+# The episode speed settings chosen on `t2e bench odometry` by drift against cost (docs/odometry.md). They are
+# the package defaults; this file repeats them so that a command that names it runs the same whatever the
+# defaults become. The slower settings they replaced are odometry_10hz.yaml.
 camera:
   depth_width: 320
 tracker:

@@ -24,7 +24,7 @@ weights:
   final_err_m: 1.0
   missed: 1.0
 profiles:
-  # issue 3's bench profile: [segment, seconds, [vx, vy, wz]]
+  # the profile of `t2e bench locomotion`: [segment, seconds, [vx, vy, wz]]
   bench:
     - [stand, 2.0, [0.0, 0.0, 0.0]]
     - [forward, 5.0, [0.5, 0.0, 0.0]]
