@@ -1,4 +1,4 @@
-"""``t2e sim``: export the scene, render the four views, videos."""
+"""``t2e sim``: export the scene, render the four views, videos, serve the robot over DDS, reality files."""
 
 from __future__ import annotations
 
@@ -83,6 +83,62 @@ def walk(
                f"final pose {info['final_pose']}, mode {info['final_mode']}")
 
 
+def _load_reality_into(cfg, spec: str, out: Optional[Path]):
+    """``cfg`` with the reality ``spec`` in its robot section; one log line without the values (the deploy side
+    must not learn them), the values only into ``out``. A bad reality: one line and exit 2."""
+    from talk2escape.config import ConfigError
+    from talk2escape.sim.reality import apply_reality, load_reality
+
+    try:
+        r = load_reality(spec)
+        cfg = apply_reality(cfg, r)
+    except (ValueError, ConfigError) as exc:
+        typer.echo(f"t2e sim serve: --reality: {' '.join(str(exc).split())}", err=True)
+        raise typer.Exit(2) from None
+    if out is not None:
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_text(f"# the reality t2e sim serve simulated (--reality {spec})\n" + r.to_yaml())
+        except OSError as exc:
+            typer.echo(f"t2e sim serve: --reality-out {out}: {exc.strerror or exc}", err=True)
+            raise typer.Exit(2) from None
+    where = f"; its values are in {out}" if out is not None else "; its values are not shown"
+    typer.echo(f"t2e sim serve: reality loaded from {spec}{where}", err=True)
+    missing = r.unsimulated()
+    if missing:
+        typer.echo(f"t2e sim serve: reality keys accepted but not simulated yet: {', '.join(missing)}", err=True)
+    return cfg
+
+
+@app.command("reality")
+def reality_cmd(
+    example: bool = typer.Option(False, "--example", help="Print a commented example reality file."),
+    random_seed: Optional[int] = typer.Option(None, "--random", help="Print a reality drawn from the plausible ranges "
+                                              "with this seed (what --reality random:SEED simulates)."),
+    check: Optional[Path] = typer.Option(None, "--check", help="Validate a reality file (prints ok or the error)."),
+) -> None:
+    """Reality files for `t2e sim serve --reality`: how the simulated Go2 differs from the nominal model."""
+    from talk2escape.sim.reality import EXAMPLE_YAML, load_reality, random_reality
+
+    if sum((example, random_seed is not None, check is not None)) != 1:
+        typer.echo("t2e sim reality: give one of --example, --random SEED, --check FILE", err=True)
+        raise typer.Exit(2)
+    if example:
+        typer.echo(EXAMPLE_YAML, nl=False)
+    elif random_seed is not None:
+        if random_seed < 0:
+            typer.echo("t2e sim reality: --random: the seed must be >= 0", err=True)
+            raise typer.Exit(2)
+        typer.echo(f"# t2e sim reality --random {random_seed}\n" + random_reality(random_seed).to_yaml(), nl=False)
+    else:
+        try:
+            r = load_reality(check)
+        except ValueError as exc:
+            typer.echo(f"t2e sim reality: {' '.join(str(exc).split())}", err=True)
+            raise typer.Exit(2) from None
+        typer.echo(f"{check}: ok ({'nominal' if r.is_nominal() else 'keys: ' + ', '.join(r.model_dump(exclude_none=True))})")
+
+
 @app.command("serve")
 def serve(
     network: str = typer.Option("lo", "--network", help="Network interface DDS binds to (lo for this machine)."),
@@ -92,6 +148,13 @@ def serve(
     faults: Optional[str] = typer.Option(None, "--faults", help="none | mild | field"),
     payload: bool = typer.Option(True, "--payload/--no-payload", help="Serve the servo camera topics."),
     seconds: Optional[float] = typer.Option(None, "--seconds", help="Stop after this much simulated time."),
+    reality: Optional[str] = typer.Option(None, "--reality", help="A reality for the simulated robot: FILE.yaml or "
+                                          "random:SEED (how it differs from the nominal model; `t2e sim reality "
+                                          "--example`). Its values stay in this process."),
+    reality_out: Optional[Path] = typer.Option(None, "--reality-out", help="Write the reality's values here (YAML), "
+                                               "for a benchmark that needs the truth afterwards."),
+    hang: bool = typer.Option(False, "--hang", help="Hold the trunk as a test stand does (sim.hang_clearance_m above "
+                              "the standing height, feet in the air), for a hanging excitation plan."),
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
 ) -> None:
@@ -103,7 +166,12 @@ def serve(
 
     from talk2escape.robot.unitree_dds import DdsError
 
-    cfg = build_config(config, set_, **{"faults.preset": faults})
+    cfg = build_config(config, set_, **{"faults.preset": faults, "sim.hang": True if hang else None})
+    if reality is not None:
+        cfg = _load_reality_into(cfg, reality, reality_out)
+    elif reality_out is not None:
+        typer.echo("t2e sim serve: --reality-out needs --reality", err=True)
+        raise typer.Exit(2)
     sys.setswitchinterval(0.0005)  # DDS and payload threads must not hold the GIL for the default 5 ms
     from talk2escape.robot.unitree_dds import raise_priority
 
@@ -136,7 +204,7 @@ def serve(
 
     def ready() -> None:
         print(f"t2e sim serve: ready on {network} domain {domain_id} (world {bridge.world_name}, faults "
-              f"{cfg.faults.preset}): rt/lowstate {cfg.bridge.rate_hz:g} Hz, sport and motion_switcher services"
+              f"{cfg.faults.preset}{', reality' if reality else ''}{', hung' if cfg.sim.hang else ''}): rt/lowstate {cfg.bridge.rate_hz:g} Hz, sport and motion_switcher services"
               f"{', payload topics' if payload else ''}", flush=True)
 
     from talk2escape.robot.unitree_dds import make_realtime

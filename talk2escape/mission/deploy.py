@@ -333,7 +333,7 @@ class Deployment:
         self._install_signals()
         try:
             if self.lowlevel:
-                self.controller = ControllerProcess(cfg, self.network, self.domain_id)
+                self.controller = ControllerProcess(cfg, self.network, self.domain_id, on_log=self.recorder.mcap.lowlevel)
                 self.controller.start(timeout=cfg.deploy.release_timeout_s + 30.0)
                 robot.external_trip = self.controller.poll
                 self.progress("sport service released; our MPC controller holds the motors")
@@ -496,7 +496,9 @@ class Deployment:
         """Lie down and damp (after a watchdog stop: damping only, no movement)."""
         sit = sit and self.cfg.deploy.sit_down
         if self.controller is not None:
-            return self.controller.stop(sit=sit)
+            final = self.controller.stop(sit=sit)
+            self.controller.finish_log()  # the last 500 Hz batches into log.mcap before it closes
+            return final
         if sit:
             try:
                 sc.Move(0.0, 0.0, 0.0)

@@ -17,17 +17,23 @@ import json
 import multiprocessing as mp
 import queue
 import sys
+import threading
 import time
+from typing import Callable
 
 from talk2escape.config import RunConfig
 
 TOPIC_LOCAL_SPORTMODESTATE = "rt/t2e/sportmodestate"  # the estimate of the deployment's own controller
 
 
-def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:  # pragma: no cover - child
+LOG_EVERY_TICKS = 50  # a batch of the 500 Hz log every 0.1 s
+
+
+def _controller_main(conn, cfg_json: str, network: str, domain_id: int, log_queue=None) -> None:  # pragma: no cover
 
     from talk2escape.control.kinematics import LegKinematics
     from talk2escape.control.sport_service import SportService
+    from talk2escape.mission.lowlevel_log import LowLevelBuffer
     from talk2escape.robot.sport_rpc import LOCAL_SPORT_SERVICE, start_sport_server
     from talk2escape.robot.unitree import RobotConnectionError, SafetyStop, UnitreeGo2
     from talk2escape.robot.unitree_dds import DdsError, RawWriter, raise_priority
@@ -72,6 +78,14 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
     conn.send(("ready", {"rate_hz": cfg.deploy.rate_hz}))
     k = 0
     sit = False
+    log = LowLevelBuffer() if log_queue is not None else None
+
+    def flush_log() -> None:
+        if log is not None:
+            batch = log.take()
+            if batch:
+                log_queue.put(batch)  # the queue's feeder thread pickles and sends: this call does not block
+
     try:
         while True:
             if conn.poll():
@@ -88,10 +102,18 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
                 fn(p)
             for state in states:
                 cmd = service.update(state)
+                if log is not None:
+                    log.state(state)
+                    if service.ctrl.estimate is not None:
+                        log.estimate(state.time, service.ctrl.estimate)
             if service.ctrl.recovery_failed:
                 robot.trip("a fall the recovery stand could not get up from: damping")
             robot.write_command(cmd)
+            if log is not None:
+                log.command(robot.now(), cmd)
             k += 1
+            if k % LOG_EVERY_TICKS == 0:
+                flush_log()
             est = service.ctrl.estimate
             if est is not None and k % every == 0:
                 legs = kin.compute(state.q, state.dq)
@@ -112,9 +134,11 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
             for _ in range(int(0.2 / robot.dt)):
                 robot.write_command(service.update(robot.read_state()))
                 robot.step()
+        flush_log()
         conn.send(("stopped", {"ticks": robot.stats.ticks, "overruns": robot.stats.overruns, "calls": calls,
                                "commands_sent": robot.stats.commands_sent}))
     except SafetyStop as exc:
+        flush_log()
         conn.send(("tripped", exc.cause, {"state_age_at_trip_ms": robot.trip_state_age_ms,
                                           "ticks": robot.stats.ticks, "overruns": robot.stats.overruns}))
         # the watchdog thread keeps the motors damped until the deployment lets go
@@ -131,15 +155,42 @@ def _controller_main(conn, cfg_json: str, network: str, domain_id: int) -> None:
 
 
 class ControllerProcess:
-    """The parent's handle on the controller process."""
+    """The parent's handle on the controller process. ``on_log(topic, batch)`` receives its 500 Hz log (in a
+    thread of this process, a batch a tenth of a second)."""
 
-    def __init__(self, cfg: RunConfig, network: str, domain_id: int):
+    def __init__(self, cfg: RunConfig, network: str, domain_id: int,
+                 on_log: Callable[[str, dict], None] | None = None):
         ctx = mp.get_context("spawn")
         self._conn, child = ctx.Pipe()
+        self._log_queue = ctx.Queue() if on_log is not None else None
         self.proc = ctx.Process(target=_controller_main, name="t2e-go2-controller", daemon=True,
-                                args=(child, json.dumps(cfg.model_dump(mode="json")), network, domain_id))
+                                args=(child, json.dumps(cfg.model_dump(mode="json")), network, domain_id,
+                                      self._log_queue))
         self.tripped: str | None = None
         self.final: dict | None = None
+        self._drain = None
+        if on_log is not None:
+            self._drain = threading.Thread(target=self._drain_log, args=(on_log,), name="t2e-lowlevel-log",
+                                           daemon=True)
+            self._drain.start()
+
+    def _drain_log(self, on_log) -> None:
+        while True:
+            try:
+                batches = self._log_queue.get()
+            except (EOFError, OSError, ValueError):
+                return
+            if batches is None:
+                return
+            for topic, batch in batches.items():
+                on_log(topic, batch)
+
+    def finish_log(self, timeout: float = 5.0) -> None:
+        """Wait for the last batches (after :meth:`stop`), then end the drain."""
+        if self._drain is None:
+            return
+        self._log_queue.put(None)
+        self._drain.join(timeout)
 
     def start(self, timeout: float) -> None:
         from talk2escape.robot.unitree import RobotConnectionError

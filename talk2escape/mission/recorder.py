@@ -10,7 +10,10 @@
                         waypoints, where triggers fired (a field run: the estimate, waypoints
                         and triggers on a metric grid of the start frame)
     trajectory.npz      t, x, y, yaw of ground truth (simulation only) and estimate
-    log.mcap            Foxglove-readable log (poses, views, dialogue)
+    log.mcap            Foxglove-readable log on one clock: /pose/estimate (and /pose/ground_truth in
+                        simulation), /camera/view_HHH, /dialogue (triggers, questions, answers), /monitor
+                        (the trigger's state each step), /waypoint; a deployment adds the 500 Hz
+                        /lowlevel/lowstate, /lowlevel/lowcmd and /lowlevel/estimate (mission/lowlevel_log.py)
     mllm_cache.sqlite   every answer used (``--mllm replay`` re-runs the folder with zero calls)
 """
 
@@ -20,6 +23,7 @@ import base64
 import hashlib
 import json
 import math
+import threading
 from pathlib import Path
 
 import cv2
@@ -27,10 +31,13 @@ import numpy as np
 from mcap.writer import Writer
 
 from talk2escape.config import RunConfig
+from talk2escape.mission.lowlevel_log import BATCH_SCHEMA, encode_batch
 from talk2escape.perception.prompt_views import grid_view_png
 from talk2escape.sim.views import contact_sheet
 
 _SCHEMAS = {
+    "talk2escape.LowLevelBatch": BATCH_SCHEMA,
+    "talk2escape.Record": {"type": "object", "title": "a JSON record (monitor state, waypoint)"},
     "foxglove.PoseInFrame": {
         "type": "object",
         "properties": {
@@ -71,6 +78,8 @@ class McapLog:
     """A small JSON-encoded MCAP writer with Foxglove schemas."""
 
     def __init__(self, path: Path):
+        # one writer, two threads in a deployment: the loop's and the one that drains the controller's batches
+        self._lock = threading.Lock()
         self._f = open(path, "wb")
         self._w = Writer(self._f)
         self._w.start(profile="", library="talk2escape")
@@ -87,9 +96,17 @@ class McapLog:
 
     def write(self, topic: str, schema: str, t: float, msg: dict) -> None:
         ns = int(round(t * 1e9))
-        self._seq += 1
-        self._w.add_message(channel_id=self._channel(topic, schema), log_time=ns, publish_time=ns,
-                            data=json.dumps(msg).encode(), sequence=self._seq)
+        data = json.dumps(msg, default=_json_default).encode()
+        with self._lock:
+            if self._f is None:
+                return  # closed (a signal ended the run while a writer thread was still draining)
+            self._seq += 1
+            self._w.add_message(channel_id=self._channel(topic, schema), log_time=max(ns, 0), publish_time=max(ns, 0),
+                                data=data, sequence=self._seq)
+
+    def lowlevel(self, topic: str, batch: dict) -> None:
+        """One batch of 500 Hz samples (mission/lowlevel_log.py), stamped with its first sample's time."""
+        self.write(topic, "talk2escape.LowLevelBatch", float(batch["t"][0]), encode_batch(batch))
 
     def pose(self, topic: str, t: float, x: float, y: float, yaw: float) -> None:
         self.write(topic, "foxglove.PoseInFrame", t, {
@@ -106,10 +123,11 @@ class McapLog:
                                                      "name": "talk2escape"})
 
     def close(self) -> None:
-        if self._f is not None:
-            self._w.finish()
-            self._f.close()
-            self._f = None
+        with self._lock:
+            if self._f is not None:
+                self._w.finish()
+                self._f.close()
+                self._f = None
 
 
 class RunRecorder:
@@ -158,6 +176,11 @@ class RunRecorder:
         trig = record.get("trigger") or {}
         if trig.get("fire"):
             self.mcap.log(t, f"trigger {trig.get('kind')}: {trig.get('reason')}")
+        if trig:
+            self.mcap.write("/monitor", "talk2escape.Record", t, trig)
+        if record.get("waypoint") is not None:
+            self.mcap.write("/waypoint", "talk2escape.Record", t, {"step": record.get("step"),
+                                                                   "waypoint": record["waypoint"]})
         if ex:
             self.mcap.log(t, f"Q: {ex['question']}  A: {ex['hint']}")
         if record.get("answer"):

@@ -271,6 +271,14 @@ class UnitreeGo2:
         d = self.latest
         return d.tick * 1e-3 if d is not None else 0.0
 
+    def now(self) -> float:
+        """The robot's clock at this moment: the newest state's tick plus the time since it arrived (what a
+        log stamps a command with, on the same clock as the states)."""
+        d = self.latest
+        if d is None:
+            return 0.0
+        return d.tick * 1e-3 + (time.monotonic() - self._state.t_arrival)
+
     def read_state(self) -> LowState:
         if self.tripped is not None:
             raise SafetyStop(self.tripped)

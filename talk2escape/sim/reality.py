@@ -120,7 +120,8 @@ class Reality(BaseModel):
         return not self.model_dump(exclude_none=True)
 
     def to_yaml(self) -> str:
-        return yaml.safe_dump(self.model_dump(mode="json", exclude_none=True), sort_keys=False)
+        return yaml.safe_dump(self.model_dump(mode="json", exclude_none=True), sort_keys=False, default_flow_style=None,
+                              width=120)
 
 
 def _explain(exc: ValidationError, source: str) -> str:

@@ -61,3 +61,64 @@ class RobotLog:
     def load_npz(cls, path) -> "RobotLog":
         with np.load(path) as z:
             return cls(**{k: z[k] for k in z.files})
+
+
+class LogError(ValueError):
+    """A run folder or log file holds no usable low-level log; the message names the file."""
+
+
+def robot_log_from_topics(topics: dict[str, dict[str, np.ndarray]], meta: dict | None = None,
+                          source: str = "log") -> RobotLog:
+    """A :class:`RobotLog` from the low-level topics (``mission/lowlevel_log.py``'s batches, merged)."""
+    from talk2escape.mission.lowlevel_log import TOPIC_CMD, TOPIC_ESTIMATE, TOPIC_STATE
+
+    for topic in (TOPIC_STATE, TOPIC_CMD):
+        if topic not in topics or not len(topics[topic]["t"]):
+            raise LogError(f"{source}: no {topic} messages (a run recorded before low-level logging, or one that "
+                           "never reached the robot)")
+    s, c = topics[TOPIC_STATE], topics[TOPIC_CMD]
+    # one row per tick: a state logged twice (a repeat while the robot had no news) is kept once
+    keep = np.r_[True, np.diff(s["t"]) > 0]
+    s = {k: v[keep] for k, v in s.items()}
+    n = len(s["t"])
+    if TOPIC_ESTIMATE in topics and len(topics[TOPIC_ESTIMATE]["t"]):
+        e = topics[TOPIC_ESTIMATE]
+        idx = np.clip(np.searchsorted(e["t"], s["t"], side="right") - 1, 0, len(e["t"]) - 1)
+        pos, vel = e["pos"][idx], e["vel"][idx]
+    else:
+        pos, vel = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
+    return RobotLog(t=s["t"], q=s["q"], dq=s["dq"], tau_est=s["tau_est"], imu_quat=s["imu_quat"],
+                    imu_gyro=s["imu_gyro"], imu_accel=s["imu_accel"], foot_force=s["foot_force"],
+                    tick=s["tick"].astype(np.int64), cmd_t=c["t"], cmd_q=c["q"], cmd_dq=c["dq"], cmd_kp=c["kp"],
+                    cmd_kd=c["kd"], cmd_tau=c["tau"], base_pos=pos, base_vel=vel, meta=dict(meta or {}))
+
+
+def read_robot_log(path) -> RobotLog:
+    """The low-level log of a run folder (its ``log.mcap``), a ``log.mcap`` itself or a ``.npz`` of a RobotLog.
+    The run's ``lowlevel_meta.json`` (plan, segments) becomes ``meta``."""
+    import json
+    from pathlib import Path
+
+    from talk2escape.mission.lowlevel_log import read_lowlevel
+
+    path = Path(path)
+    folder = path if path.is_dir() else path.parent
+    mcap = path / "log.mcap" if path.is_dir() else path
+    if not mcap.exists():
+        raise LogError(f"{mcap}: no such log (give a run folder of t2e deploy or t2e sysid collect)")
+    meta = {}
+    meta_path = folder / "lowlevel_meta.json"
+    if meta_path.exists():
+        try:
+            meta = json.loads(meta_path.read_text())
+        except ValueError:
+            raise LogError(f"{meta_path}: not valid JSON") from None
+    if mcap.suffix == ".npz":
+        log = RobotLog.load_npz(mcap)
+        log.meta = meta
+        return log
+    try:
+        topics = read_lowlevel(mcap)
+    except Exception as exc:  # the mcap reader raises its own types for a truncated or foreign file
+        raise LogError(f"{mcap}: cannot read the MCAP log ({type(exc).__name__}: {exc})") from None
+    return robot_log_from_topics(topics, meta, str(mcap))
