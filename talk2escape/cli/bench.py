@@ -265,3 +265,20 @@ def deploy_bench(
                    "--max-steps", str(max_steps), "--set", "navigation.depth_odometry=false"]
     result = run_deploy_bench(domain_id, out, deploy_args, bridge_args)
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("sysid")
+def sysid(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    reality: str = typer.Option("random:1", "--reality", help="random:SEED or FILE.yaml: the robot the bridge plays."),
+    seconds: float = typer.Option(60.0, "--seconds", help="Excitation seconds of the fit log."),
+    heldout_seconds: float = typer.Option(40.0, "--heldout-seconds", help="Excitation seconds of the held-out log."),
+    workers: int = typer.Option(2, "--workers", help="Processes replaying the logs in the fit."),
+    domain_id: int = typer.Option(213, "--domain-id", help="DDS domain on lo."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Keep the logs, the fit and truth.yaml here."),
+) -> None:
+    """The identification chain on loopback: serve a reality, collect, fit, replay a held-out log; truth last."""
+    from talk2escape.bench.sysid import run_sysid_bench
+
+    result = run_sysid_bench(reality, seconds, heldout_seconds, domain_id, workers, out)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))

@@ -16,9 +16,11 @@ from talk2escape.cli.common import (AgentOpt, ConfigOpt, ConsoleHostOpt, Console
 
 
 # The quick start: built-in episode 2 under field faults, where the MapGPT-style agent takes the wrong one of two
-# look-alike bedrooms, the deviation monitor fires, it asks, and the guide's answer brings it to the goal
+# look-alike bedrooms, the deviation monitor fires, it asks, and the guide's answer (along the walkable path: the
+# geodesic oracle) brings it to the goal
 # (with --trigger none the same episode fails). Used where neither the command line nor a -c file says otherwise.
-QUICK_START = {"navigation.agent": "mapgpt", "faults.preset": "field", "dialogue.trigger": "deviation"}
+QUICK_START = {"navigation.agent": "mapgpt", "faults.preset": "field", "dialogue.trigger": "deviation",
+               "dialogue.oracle": "geodesic"}
 QUICK_START_EPISODE = "2"
 
 
@@ -41,7 +43,8 @@ def run(
 ) -> None:
     """Run one episode: the Go2 walks under MPC, the MLLM picks waypoints, the dialogue rescues it.
 
-    Without options: the quick start (built-in episode 2, MapGPT-style agent, field faults, deviation trigger),
+    Without options: the quick start (built-in episode 2, MapGPT-style agent, field faults, deviation trigger,
+    geodesic oracle),
     where the robot gets lost, asks, and is brought to the goal; add --trigger none to watch it fail alone."""
     from talk2escape.navigation.episodes import (EpisodeFormatError, UnknownSceneError, find_episode,
                                                  load_default_episodes, load_episodes)

@@ -127,7 +127,8 @@ def check_mllm(cfg: RunConfig, client) -> Check:
 
 
 def preflight(cfg: RunConfig, robot, payload, client) -> list[Check]:
-    """Everything that must hold before anything moves; raises PreflightError naming the first failure."""
+    """Everything that must hold before anything moves; raises PreflightError naming the first failure.
+    Without a ``payload`` or an MLLM ``client`` (a run that only moves the legs) those checks are left out."""
     from talk2escape.robot.unitree import RobotConnectionError
     from talk2escape.robot.unitree_wire import quat_to_rpy
 
@@ -168,12 +169,14 @@ def preflight(cfg: RunConfig, robot, payload, client) -> list[Check]:
     lost = np.nonzero(d.motor_lost)[0]
     need(Check("motors", len(lost) == 0, "all 12 answering" if len(lost) == 0 else
                f"lost packets on {', '.join(go2.MOTOR_NAMES[i] for i in lost)}"))
-    try:
-        payload.wait_ready(timeout=dc.payload_timeout_s)
-        need(Check("payload", True, "servo state and camera frames arriving"))
-    except Exception as exc:  # noqa: BLE001 - PayloadTimeout and DDS errors alike
-        need(Check("payload", False, str(exc)))
-    need(check_mllm(cfg, client))
+    if payload is not None:
+        try:
+            payload.wait_ready(timeout=dc.payload_timeout_s)
+            need(Check("payload", True, "servo state and camera frames arriving"))
+        except Exception as exc:  # noqa: BLE001 - PayloadTimeout and DDS errors alike
+            need(Check("payload", False, str(exc)))
+    if client is not None:
+        need(check_mllm(cfg, client))
     return checks
 
 

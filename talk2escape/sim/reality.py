@@ -21,11 +21,13 @@ command_latency_s        0 - 0.020 s            rt/lowcmd over DDS (Ethernet or 
                                                 board's relay to the motor boards (RS-485 at 1 kHz, 1-2 ms) and
                                                 a loaded onboard computer's scheduling: measured round trips
                                                 are a few ms, 20 ms the bad end. Rounded to the 2 ms tick
-actuator_lag_s           0 - 0.004 s            not on any datasheet (an assumption, to be identified): the
-                                                PMSM's electrical time constant L/R (~0.1-1 ms) behind the
-                                                driver's current loop and its torque filtering
+actuator_lag_s           0 - 0.001 s            not on any datasheet (an assumption): the PMSM's electrical
+                                                time constant L/R (~0.1-1 ms) behind the driver's current
+                                                loop; the motor boards' 40 kHz current loop leaves no more
 joint_damping            0.1 - 0.6 N m s/rad    the identified 0.2 of RobotConfig, x0.5-3: gearbox viscous
-                                                friction varies with grease temperature and wear. Per joint
+                                                friction varies with grease temperature and wear. One value
+                                                for all joints (the same grease at the same temperature; a
+                                                file may still give 12)
 joint_armature           0.01 - 0.04 kg m^2     reflected rotor inertia (J_rotor x gear ratio^2, gear 6.33 on
                                                 the Go2's hip and thigh): Menagerie's Go2 uses 0.01, the
                                                 identified nominal is 0.02
@@ -64,7 +66,7 @@ RANDOM_PREFIX = "random:"
 PLAUSIBLE: dict[str, tuple[float, float]] = {
     "motor_strength": (0.85, 1.10),
     "command_latency_s": (0.0, 0.020),
-    "actuator_lag_s": (0.0, 0.004),
+    "actuator_lag_s": (0.0, 0.001),
     "joint_damping": (0.1, 0.6),
     "joint_armature": (0.01, 0.04),
     "joint_frictionloss": (0.05, 0.5),
@@ -194,9 +196,10 @@ def random_reality(seed: int) -> Reality:
     bias = direction * rng.uniform(*PLAUSIBLE["imu_gyro_bias_rad_s"])
     return Reality(
         motor_strength=u("motor_strength", 12),
-        command_latency_s=u("command_latency_s"),
+        # whole 2 ms ticks: the simulated Go2 delays commands by whole ticks of its 500 Hz loop
+        command_latency_s=round(round(u("command_latency_s") / 0.002) * 0.002, 3),
         actuator_lag_s=u("actuator_lag_s", digits=5),
-        joint_damping=u("joint_damping", 12),
+        joint_damping=u("joint_damping"),
         joint_armature=u("joint_armature"),
         joint_frictionloss=u("joint_frictionloss"),
         payload_mass_kg=u("payload_mass_kg", digits=3),
@@ -228,7 +231,7 @@ EXAMPLE_YAML = """\
 motor_strength: [0.95, 0.92, 0.97, 1.02, 0.98, 0.9, 0.96, 1.05, 0.93, 1.0, 0.94, 0.99]
 # s between a LowCmd's arrival and its effect (DDS + motor boards); rounded to 2 ms ticks; plausible 0-0.020
 command_latency_s: 0.006
-# s, first-order time constant of the motor torque behind the board's torque law; plausible 0-0.004
+# s, first-order time constant of the motor torque behind the board's torque law; plausible 0-0.001
 actuator_lag_s: 0.001
 # N m s/rad viscous joint friction: one value or 12 (Unitree order); plausible 0.1-0.6 (nominal 0.2)
 joint_damping: 0.3

@@ -31,7 +31,7 @@ CONTACT_THRESHOLD = 8.0  # N of normal force before a foot counts as in contact
 
 
 @njit(cache=True)
-def _motor_torques(q, dq, kp, kd, tau, qpos, qvel, qadr, vadr, act, limits, ctrl):
+def motor_torques(q, dq, kp, kd, tau, qpos, qvel, qadr, vadr, act, limits, ctrl):
     """The motor drivers' torque law (``interface.lowcmd_torque``) into the actuators' ``ctrl``, every
     physics step."""
     for j in range(12):
@@ -41,7 +41,7 @@ def _motor_torques(q, dq, kp, kd, tau, qpos, qvel, qadr, vadr, act, limits, ctrl
 
 @njit(cache=True)
 def _motor_torques_lagged(q, dq, kp, kd, tau, qpos, qvel, qadr, vadr, act, limits, alpha, board, applied, ctrl):
-    """:func:`_motor_torques` with a first-order lag of the motor torque (``robot.actuator_lag_s``): ``board`` gets
+    """:func:`motor_torques` with a first-order lag of the motor torque (``robot.actuator_lag_s``): ``board`` gets
     the motor board's torque law (clipped), ``applied`` (and ``ctrl``) follows it by ``alpha`` per physics step."""
     for j in range(12):
         t = tau[j] + kp[j] * (q[j] - qpos[qadr[j]]) + kd[j] * (dq[j] - qvel[vadr[j]])
@@ -212,14 +212,14 @@ class SimGo2:
             # the motor drivers see the true encoder velocity; only the reported one is corrupted
             if self._lag_alpha:
                 if not self._lag_primed:  # the lag starts settled on the first torque (no start-up transient)
-                    _motor_torques(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr,
+                    motor_torques(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr,
                                    np.arange(12), go2.TORQUE_LIMITS, self._tau_applied)
                     self._lag_primed = True
                 _motor_torques_lagged(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr,
                                       self._act, go2.TORQUE_LIMITS, self._lag_alpha, self._tau_board,
                                       self._tau_applied, d.ctrl)
             else:
-                _motor_torques(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr,
+                motor_torques(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr,
                                self._act, go2.TORQUE_LIMITS, d.ctrl)
             # profile velocity: the setpoint travels toward the goal no faster than max_speed
             err = self._servo_goal - self._servo_setpoint

@@ -20,6 +20,9 @@ from talk2escape.validation.excitation import ExcitationPlan
 from talk2escape.validation.log import RobotLog, robot_log_from_topics
 
 
+SETTLE_S = 2.0  # s of stand hold between standing up and the plan (the trunk's sway dies out)
+
+
 class PlanAborted(RuntimeError):
     """The plan stopped early (a trip, a fall, the operator); the log holds what ran."""
 
@@ -59,7 +62,7 @@ def run_plan(robot, plan: ExcitationPlan, *, buffer: LowLevelBuffer, on_tick: Ca
     return k
 
 
-def collect_in_process(cfg, plan: ExcitationPlan, settle_s: float = 1.0) -> RobotLog:
+def collect_in_process(cfg, plan: ExcitationPlan, settle_s: float = SETTLE_S) -> RobotLog:
     """Run ``plan`` on the simulated Go2 of ``cfg`` (``robot.*`` may carry a reality) in this process.
 
     The robot first settles for ``settle_s`` under the stand hold, as ``t2e sysid collect`` waits for a still
@@ -79,4 +82,120 @@ def collect_in_process(cfg, plan: ExcitationPlan, settle_s: float = 1.0) -> Robo
     return robot_log_from_topics(topics, meta=plan.meta())
 
 
-__all__ = ["run_plan", "collect_in_process", "PlanAborted", "TOPIC_STATE", "TOPIC_CMD", "TOPIC_ESTIMATE"]
+def _ramp_to(robot, q_goal: np.ndarray, seconds: float, kp: float, kd: float) -> None:
+    """Move the joint targets from where the joints are to ``q_goal`` over ``seconds`` (Unitree's stand-up
+    recipe: a PD hold whose target slides), then hold for a moment."""
+    from talk2escape.robot.interface import LowCmd
+
+    q0 = np.asarray(robot.read_state().q, float).copy()
+    ticks = max(1, int(seconds / robot.dt))
+    for k in range(ticks + int(0.5 / robot.dt)):
+        u = min(1.0, (k + 1) / ticks)
+        u = u * u * (3.0 - 2.0 * u)  # smoothstep: no target jump at either end
+        robot.read_state()
+        robot.write_command(LowCmd(q=q0 + u * (q_goal - q0), kp=np.full(12, kp), kd=np.full(12, kd)))
+        robot.step()
+
+
+def _hold(robot, seconds: float) -> None:
+    from talk2escape.robot import go2
+    from talk2escape.robot.interface import LowCmd
+
+    hold = LowCmd.hold(go2.STAND_Q.copy())
+    for _ in range(int(seconds / robot.dt)):
+        robot.read_state()
+        robot.write_command(hold)
+        robot.step()
+
+
+def preflight_motion(cfg, robot) -> list:
+    """The deployment's pre-flight checks that concern the legs (link rate, IMU, battery, motor temperatures,
+    motors answering); raises ``PreflightError`` naming the first failure."""
+    from talk2escape.mission.deploy import preflight
+
+    return preflight(cfg, robot, payload=None, client=None)
+
+
+def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, run_dir, progress=None,
+                     on_tick: Callable[[int], None] | None = None) -> dict:
+    """``t2e sysid collect``: pre-flight, release the sport service, stand up, run ``plan``, lie down, damp.
+
+    The run folder gets ``log.mcap`` (the low-level topics of ``mission/lowlevel_log.py``),
+    ``lowlevel_meta.json`` (the plan), ``config.yaml`` and ``collect.json`` (how it went). Any watchdog trip
+    (stale link, tilt, joint limits; see ``robot/unitree.py``), a plan bound or Ctrl-C damps the motors; the
+    log keeps what ran."""
+    import json
+    import signal
+    import time
+    from pathlib import Path
+
+    from talk2escape.mission.recorder import McapLog
+    from talk2escape.robot import go2
+    from talk2escape.robot.unitree import SafetyStop, UnitreeGo2
+
+    say = progress or (lambda msg: None)
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    cfg.save(run_dir)
+    (run_dir / "lowlevel_meta.json").write_text(json.dumps(plan.meta(), indent=1))
+    robot = UnitreeGo2(cfg, network, domain_id, lowlevel=True)
+    mcap = McapLog(run_dir / "log.mcap")
+    buffer = LowLevelBuffer()
+    outcome = {"plan": plan.name, "planned_s": plan.duration_s, "ticks": 0, "stopped": None}
+    interrupted = []
+
+    def on_signal(signum, frame):
+        interrupted.append(signum)
+        robot.trip(f"interrupted ({signal.Signals(signum).name}): damping")
+
+    old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def flush() -> None:
+        for topic, batch in buffer.take().items():
+            mcap.lowlevel(topic, batch)
+
+    def tick(k: int) -> None:
+        if k % 50 == 0:
+            flush()
+        if on_tick is not None:
+            on_tick(k)
+
+    def check(state) -> str | None:
+        return robot.tripped
+
+    try:
+        robot.wait_for_state(timeout=2.0)
+        checks = preflight_motion(cfg, robot)
+        for c in checks:
+            say(f"pre-flight {c.name}: ok ({c.detail})")
+        outcome["preflight"] = [c.__dict__ for c in checks]
+        robot.release_sport_service()
+        robot.arm()
+        say("sport service released: standing up")
+        _ramp_to(robot, np.asarray(go2.STAND_Q, float), 2.0, 40.0, 1.0)
+        _hold(robot, SETTLE_S)  # a still robot before the plan: its stand segment reads the gyro's bias
+        say(f"running plan {plan.name} ({plan.duration_s:.0f} s)")
+        try:
+            outcome["ticks"] = run_plan(robot, plan, buffer=buffer, on_tick=tick, check=check)
+        except PlanAborted as exc:
+            outcome["stopped"] = str(exc)
+        if robot.tripped is None:
+            say("plan done: lying down")
+            _ramp_to(robot, np.asarray(go2.LIE_Q, float), 2.0, 40.0, 1.0)
+            robot.trip("collection finished: damping")
+    except SafetyStop as exc:
+        outcome["stopped"] = exc.cause if hasattr(exc, "cause") else str(exc)
+    finally:
+        flush()
+        mcap.close()
+        for sig, h in old.items():
+            signal.signal(sig, h)
+        robot.close()
+    outcome["interrupted"] = bool(interrupted)
+    if outcome["stopped"] is None and robot.tripped not in (None, "collection finished: damping"):
+        outcome["stopped"] = robot.tripped
+    (run_dir / "collect.json").write_text(json.dumps(outcome, indent=1, default=str))
+    return outcome
+
+
+__all__ = ["collect_over_dds", "preflight_motion", "run_plan", "collect_in_process", "PlanAborted", "TOPIC_STATE", "TOPIC_CMD", "TOPIC_ESTIMATE"]

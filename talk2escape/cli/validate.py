@@ -1,0 +1,64 @@
+"""``t2e validate``: compare a logged robot run with the simulator under a configuration."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from talk2escape.cli.common import ConfigOpt, DataOpt, SetOpt, build_config, print_json
+
+
+def validate(
+    run_dir: Path = typer.Argument(..., help="A run folder: t2e deploy, t2e sysid collect or t2e run."),
+    out: Path = typer.Option(..., "--out", help="Folder for validation.json and report.html."),
+    episode: Optional[str] = typer.Option(None, "--episode", "-e", help="The episode a deployment drove (a t2e run "
+                                          "folder names its own)."),
+    closed_loop: bool = typer.Option(True, "--closed-loop/--open-loop-only", help="Also re-run the episode in "
+                                     "simulation and compare the two runs."),
+    data: Optional[Path] = DataOpt,
+    json_: bool = typer.Option(False, "--json", help="Print validation.json."),
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+) -> None:
+    """Open loop (the logged commands replayed in windows: joint, rate, attitude and contact errors) and closed loop
+    (the episode re-run in simulation: APE/RPE, nDTW, drift, triggers, SR/NE/SPL/Count predicted vs measured)."""
+    from talk2escape.validation.validate import validate as run_validation
+
+    if not run_dir.is_dir():
+        typer.echo(f"t2e validate: {run_dir}: not a run folder", err=True)
+        raise typer.Exit(2)
+    cfg = build_config(config, set_)
+    if config is None and (run_dir / "config.yaml").exists() and not set_:
+        # the run's own configuration, robot section nominal unless -c says otherwise
+        from talk2escape.config import RunConfig
+
+        run_cfg = RunConfig.load(run_dir / "config.yaml")
+        cfg = run_cfg.model_copy(update={"robot": cfg.robot})
+
+    def progress(msg: str) -> None:
+        print(f"[t2e validate] {msg}", file=sys.stderr, flush=True)
+
+    result = run_validation(run_dir, cfg, out, closed=closed_loop, episode_id=episode, data=data, progress=progress)
+    if json_:
+        print_json(result)
+        return
+    ol, cl = result.get("open_loop", {}), result.get("closed_loop", {})
+    typer.echo(f"validate {run_dir}:")
+    if "skipped" in ol:
+        typer.echo(f"  open loop   skipped: {ol['skipped']}")
+    else:
+        typer.echo(f"  open loop   {ol['seconds']:.0f} s in {ol['windows']} windows: joint position RMSE "
+                   f"{ol['joint_pos_rmse_rad_all'] * 1e3:.2f} mrad, velocity {ol['joint_vel_rmse_rad_s_all']:.3f} "
+                   f"rad/s, attitude {ol['attitude_rmse_rad'] * 1e3:.2f} mrad, contact agreement "
+                   f"{ol['contact_agreement']:.3f}")
+    if "skipped" in cl:
+        typer.echo(f"  closed loop skipped: {cl['skipped']}")
+    elif cl:
+        m = cl["metrics"]
+        typer.echo(f"  closed loop APE {cl['trajectory']['ape_m']['rmse']:.2f} m, nDTW between paths "
+                   f"{cl['ndtw_between_paths']:.2f}; SR {m['sr']['measured']} vs {m['sr']['predicted']}, NE "
+                   f"{m['ne']['measured']} vs {m['ne']['predicted']} m (measured vs simulated)")
+    typer.echo(f"  outputs     {out}/validation.json, {out}/report.html")

@@ -1,0 +1,361 @@
+"""Identify a Go2's physical parameters from its own logs, on ``mujoco.sysid``.
+
+The parts, as in ``mujoco.sysid``: a :class:`mujoco.sysid.ParameterDict` (the search space, from
+:func:`parameter_space`), a residual builder (:func:`build_residual`: the logged commands replayed in
+windows by :class:`~talk2escape.validation.replay.Replay`, scaled errors of joint positions, velocities and
+foot forces), one optimiser (``mujoco.sysid.optimize`` with MuJoCo's Levenberg-Marquardt least squares and
+its finite-difference Jacobian), and the 95 % intervals of ``mujoco.sysid.calculate_intervals``.
+
+Why not ``mujoco.sysid``'s own rollout (``ModelSequences`` + ``sysid_rollout``): it drives a model's actuators
+with logged controls, while a Unitree motor board closes its PD loop on the measured joint state every tick
+(``tau = tau_ff + kp (q* - q) + kd (dq* - dq)``, clipped) with gains that change from stance to swing. That law
+is the simulated Go2's (``sim/robot.py``), so the replay steps it the same way; ``optimize`` and
+``calculate_intervals`` take any residual function, and this one evaluates a batch of parameter points
+(the Jacobian's columns) on worker processes.
+
+What the data makes observable (the excitation plan's docstring says which part excites what):
+``motor_strength`` (12), ``joint_damping``, ``joint_armature``, ``joint_frictionloss``, ``payload_mass_kg`` and
+``command_latency_s`` by the fit, and ``payload_com_offset_m`` with it (weakly: it shifts a few newtons between the
+stance feet, and it means nothing without a payload, where its interval spans its whole range);
+``imu_gyro_bias_rad_s`` in closed form from the still stand. Not identified: ``foot_friction`` (the plan never
+makes a foot slip, so friction only bounds forces it never reaches), ``actuator_lag_s`` (a sub-millisecond
+first-order lag looks like a fraction of a tick's latency at the plan's 0.3-8 Hz: it is lumped into
+``command_latency_s``).
+
+Intervals: ``calculate_intervals`` assumes independent, equal-variance residuals, but a replay's errors are
+smooth in time and shared within a window (each window's start state is inferred, not measured exactly), so
+its intervals come out far too narrow (``interval_inflation`` in ``estimates.json`` says by how much). The
+intervals reported are cluster-robust, with the windows as the independent samples (:func:`cluster_intervals`).
+"""
+
+from __future__ import annotations
+
+import io
+import multiprocessing as mp
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import yaml
+
+from talk2escape.config import RunConfig, per_motor
+from talk2escape.validation.log import RobotLog
+from talk2escape.validation.replay import Replay, ReplayConfig, gyro_bias_from_still, open_loop_errors
+
+# name: (lower, upper, per motor) of the default search space (wider than the reality stand-in's ranges)
+DEFAULT_SPACE: dict[str, dict] = {
+    "motor_strength": dict(min=0.5, max=1.5, per_motor=True),
+    "joint_damping": dict(min=0.0, max=2.0),
+    "joint_armature": dict(min=0.002, max=0.1),
+    "joint_frictionloss": dict(min=0.0, max=1.5),
+    "payload_mass_kg": dict(min=0.0, max=5.0),
+    "command_latency_s": dict(min=0.0, max=0.04),
+    "payload_com_offset_m": dict(min=-0.1, max=0.1),
+}
+VECTOR_SIZE = {"payload_com_offset_m": 3}  # parameters that are vectors whatever per_motor says
+NOT_IDENTIFIED = {
+    "foot_friction": "the excitation never makes a foot slip: friction bounds forces the feet never reach",
+    "actuator_lag_s": "a sub-millisecond torque lag acts like a fraction of a tick of latency at 0.3-8 Hz: "
+                      "lumped into command_latency_s",
+}
+
+
+class SpaceError(ValueError):
+    """A parameter space file that names an unknown parameter or gives bad bounds (the message names it)."""
+
+
+def load_space(path: str | Path | None) -> dict[str, dict]:
+    """The search space: ``DEFAULT_SPACE``, or a YAML of a subset of its names, each with ``min``/``max``
+    (and ``per_motor: true|false`` for motor strength and damping)."""
+    if path is None:
+        return {k: dict(v) for k, v in DEFAULT_SPACE.items()}
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise SpaceError(f"{path}: cannot read the parameter space ({exc})") from None
+    if not isinstance(raw, dict):
+        raise SpaceError(f"{path}: expected a mapping of parameter names")
+    space = {}
+    for name, spec in raw.items():
+        if name not in DEFAULT_SPACE:
+            raise SpaceError(f"{path}: {name}: not an identifiable parameter (one of {', '.join(DEFAULT_SPACE)})")
+        spec = dict(DEFAULT_SPACE[name], **(spec or {}))
+        unknown = set(spec) - {"min", "max", "per_motor"}
+        if unknown:
+            raise SpaceError(f"{path}: {name}: unknown keys {sorted(unknown)} (min, max, per_motor)")
+        try:
+            lo, hi = float(spec["min"]), float(spec["max"])
+        except (TypeError, ValueError):
+            raise SpaceError(f"{path}: {name}: min and max must be numbers") from None
+        if not lo < hi:
+            raise SpaceError(f"{path}: {name}: min {lo} must be below max {hi}")
+        space[name] = dict(min=lo, max=hi, per_motor=bool(spec.get("per_motor", False)))
+    return space
+
+
+def parameter_space(cfg: RunConfig, space: dict[str, dict]):
+    """The :class:`mujoco.sysid.ParameterDict` to fit, its nominal values from ``cfg.robot``."""
+    from mujoco import sysid
+
+    pd = sysid.ParameterDict()
+    for name, spec in space.items():
+        nominal = getattr(cfg.robot, name)
+        if name in VECTOR_SIZE:
+            nominal = np.asarray(nominal, float)
+        elif spec.get("per_motor"):
+            nominal = np.asarray(per_motor(nominal), float)
+        else:
+            nominal = float(np.mean(nominal))
+        n = np.size(nominal)
+        lo, hi = np.full(n, spec["min"]), np.full(n, spec["max"])
+        pd.add(sysid.Parameter(name, np.clip(nominal, lo, hi), lo, hi))
+    return pd
+
+
+def overrides_of(pd, x: np.ndarray | None = None) -> dict:
+    """A Replay parameter dict from the ParameterDict (at ``x``, its vector, when given)."""
+    if x is not None:
+        pd = pd.copy()
+        pd.update_from_vector(np.asarray(x, float))
+    out = {}
+    for name, p in pd.parameters.items():
+        v = np.asarray(p.value, float)
+        out[name] = v.tolist() if v.size > 1 else float(v[0])
+    return out
+
+
+# ---- the residual, on worker processes --------------------------------------------------------------------
+_WORKER: dict = {}
+
+
+def _worker_init(logs, cfg, replay_config, biases) -> None:
+    _WORKER["replays"] = [Replay(log, cfg, config=replay_config, gyro_bias=b) for log, b in zip(logs, biases)]
+
+
+def _worker_residual(args) -> np.ndarray:
+    params, fixed = args
+    return np.concatenate([r.residual(r.run({**fixed, **params})) for r in _WORKER["replays"]])
+
+
+class ResidualFn:
+    """``(x, params) -> ([r], None, None)`` for ``mujoco.sysid.optimize``; ``x`` one point (n,) or a batch
+    (n, k), whose columns run on ``workers`` processes."""
+
+    def __init__(self, logs: list[RobotLog], cfg: RunConfig, replay_config: ReplayConfig, biases, fixed: dict,
+                 workers: int = 2):
+        self.fixed = fixed
+        self.replays = [Replay(log, cfg, config=replay_config, gyro_bias=b) for log, b in zip(logs, biases)]
+        self.evaluations = 0
+        self._pool = None
+        if workers > 1:
+            ctx = mp.get_context("fork")
+            self._pool = ctx.Pool(workers, initializer=_worker_init, initargs=(logs, cfg, replay_config, biases))
+
+    def evaluate(self, params: dict) -> np.ndarray:
+        self.evaluations += 1
+        return np.concatenate([r.residual(r.run({**self.fixed, **params})) for r in self.replays])
+
+    def __call__(self, x, params):
+        x = np.asarray(x, float)
+        if x.ndim == 1:
+            return [self.evaluate(overrides_of(params, x))], None, None
+        points = [overrides_of(params, x[:, i]) for i in range(x.shape[1])]
+        self.evaluations += len(points)
+        if self._pool is not None and len(points) > 1:
+            cols = self._pool.map(_worker_residual, [(p, self.fixed) for p in points])
+        else:
+            cols = [np.concatenate([r.residual(r.run({**self.fixed, **p})) for r in self.replays]) for p in points]
+        return [np.stack(cols, axis=1)], None, None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool = None
+
+
+def window_clusters(replays: list[Replay]) -> np.ndarray:
+    """For each element of the stacked residual, the window it belongs to (numbered over all logs)."""
+    labels, first = [], 0
+    for rep in replays:
+        n_cov = len(rep.windows.covered)
+        win = np.repeat(np.arange(len(rep.windows.n)), rep.windows.n) + first
+        for width in _residual_widths(rep):
+            labels.append(np.repeat(win, width))
+        first += len(rep.windows.n)
+        assert len(win) == n_cov
+    return np.concatenate(labels)
+
+
+def cluster_intervals(r: np.ndarray, J: np.ndarray, clusters: np.ndarray, alpha: float = 0.05) -> np.ndarray:
+    """95 % half-widths from the cluster-robust ("sandwich") covariance with windows as clusters:
+    ``H^-1 (sum_w J_w' r_w r_w' J_w) H^-1``, ``H = J'J``, Student's t with (windows - 1) degrees of freedom.
+
+    Each window restarts from a logged state that is not exact (the base's height and velocity are inferred
+    from the stance feet), so a window's errors are correlated with each other and independent of the other
+    windows': the window, not the tick, is the independent sample."""
+    import scipy.special
+
+    # a parameter the residual does not depend on (a payload's offset without a payload) is not identified:
+    # its interval is unbounded
+    col = np.linalg.norm(J, axis=0)
+    seen = col > 1e-9 * max(float(col.max()), 1e-300)
+    half = np.full(J.shape[1], np.inf)
+    Js = J[:, seen]
+    H_inv = np.linalg.pinv(Js.T @ Js)
+    n_w = int(clusters.max()) + 1
+    G = np.zeros((n_w, Js.shape[1]))
+    np.add.at(G, clusters, Js * r[:, None])
+    meat = G.T @ G * n_w / max(n_w - 1, 1)
+    cov = H_inv @ meat @ H_inv
+    half[seen] = np.sqrt(np.clip(np.diag(cov), 0.0, None)) * scipy.special.stdtrit(max(n_w - 1, 1), 1 - alpha / 2)
+    return half
+
+
+@dataclass
+class FitResult:
+    params: dict  # name -> {value, ci_low, ci_high, nominal}
+    residual_before: float  # mean squared scaled residual at the nominal point
+    residual_after: float
+    fit_wall_s: float
+    iterations: int
+    evaluations: int
+    open_loop_before: dict
+    open_loop_after: dict
+    interval_inflation: float  # cluster-robust half-width over calculate_intervals' (median over parameters)
+
+    def as_json(self) -> dict:
+        return {"params": self.params, "residual_before": self.residual_before, "residual_after": self.residual_after,
+                "fit_wall_s": self.fit_wall_s, "iterations": self.iterations, "evaluations": self.evaluations,
+                "interval_inflation": self.interval_inflation,
+                "open_loop_before": self.open_loop_before, "open_loop_after": self.open_loop_after,
+                "not_identified": NOT_IDENTIFIED}
+
+    def overlay(self) -> dict:
+        """The calibrated configuration: ``robot.*`` values every command takes with ``-c``."""
+        robot = {}
+        for name, p in self.params.items():
+            v = p["value"]
+            robot[name] = [round(float(x), 6) for x in v] if isinstance(v, list) else round(float(v), 6)
+        return {"robot": robot}
+
+
+def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dict] | None = None,
+        replay_config: ReplayConfig = ReplayConfig(), workers: int = 2, max_iters: int = 30,
+        progress: Callable[[int, float], None] | None = None) -> FitResult:
+    """Identify the parameters of ``space`` (default: :data:`DEFAULT_SPACE`) from ``logs`` on the model of
+    ``cfg`` (default: the nominal robot). ``progress(iteration, cost)`` after each optimiser iteration."""
+    from mujoco import sysid
+
+    cfg = cfg or RunConfig()
+    space = space if space is not None else load_space(None)
+    t0 = time.monotonic()
+    # the gyro bias first, in closed form (the replays start their windows from bias-corrected rates)
+    stills = [gyro_bias_from_still(log) for log in logs]
+    w = np.array([1.0 / np.maximum(se, 1e-9) ** 2 for _, se in stills])
+    bias = (w * np.array([b for b, _ in stills])).sum(axis=0) / w.sum(axis=0)
+    bias_se = 1.0 / np.sqrt(w.sum(axis=0))
+    fixed: dict = {}  # what the space leaves out stays the configuration's (the replay's defaults)
+    pd0 = parameter_space(cfg, space)
+    start = pd0.copy().move_off_bounds()
+    fn = ResidualFn(logs, cfg, replay_config, [bias] * len(logs), fixed, workers)
+    try:
+        r0 = fn(pd0.as_vector(), pd0)[0][0]
+        ol_before = _open_loop(fn, overrides_of(pd0))
+
+        def on_iter(trace):
+            if progress is not None:
+                progress(len(trace), float(trace[-1].objective) / max(1, r0.size))
+
+        # the optimiser's own per-iteration lines go to a buffer (stdout may carry --json); progress() reports
+        opt, result = sysid.optimize(start, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
+                                     x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
+                                     output=io.StringIO())
+        r1 = fn(opt.as_vector(), opt)[0][0]
+        ol_after = _open_loop(fn, overrides_of(opt))
+        J = np.asarray(result.jac)
+        # the optimiser's last Jacobian may be from the step before the optimum's; close enough for intervals
+        _, half_iid = sysid.calculate_intervals([r1], J)
+        half = cluster_intervals(r1, J, window_clusters(fn.replays))
+        finite = np.isfinite(half) & np.isfinite(half_iid)
+        inflation = float(np.median(half[finite] / np.maximum(np.asarray(half_iid)[finite], 1e-12)))
+    finally:
+        fn.close()
+    params = {}
+    off = 0
+    for name, p in opt.parameters.items():
+        n = p.size
+        v, h = np.asarray(p.value, float).ravel(), half[off:off + n]
+        lo_b, hi_b = p.min_value.ravel(), p.max_value.ravel()
+        nominal = np.asarray(pd0.parameters[name].nominal, float).ravel()
+        entry = dict(value=v, ci_low=np.maximum(v - h, lo_b), ci_high=np.minimum(v + h, hi_b), nominal=nominal)
+        params[name] = {k: (a.round(6).tolist() if n > 1 else round(float(a[0]), 6)) for k, a in entry.items()}
+        off += n
+    nominal_bias = np.asarray(cfg.robot.imu_gyro_bias_rad_s, float)
+    params["imu_gyro_bias_rad_s"] = dict(value=bias.round(6).tolist(), ci_low=(bias - 1.96 * bias_se).round(6).tolist(),
+                                         ci_high=(bias + 1.96 * bias_se).round(6).tolist(),
+                                         nominal=nominal_bias.tolist())
+    return FitResult(params=params, residual_before=float(r0 @ r0 / r0.size), residual_after=float(r1 @ r1 / r1.size),
+                     fit_wall_s=round(time.monotonic() - t0, 2), iterations=len(result.extras.get("objective", [])),
+                     evaluations=fn.evaluations, open_loop_before=ol_before, open_loop_after=ol_after,
+                     interval_inflation=round(inflation, 3))
+
+
+def _scales(pd) -> list[float]:
+    """Per-parameter scale for the optimiser: a tenth of each box."""
+    lo, hi = pd.get_bounds()
+    return list(0.1 * (hi - lo))
+
+
+def _residual_widths(rep: Replay) -> tuple[int, ...]:
+    """Channels per tick of each part of a replay's residual (joint positions, velocities, foot forces)."""
+    return (12, 12, 4) if rep.config.use_force and not rep.hanging else (12, 12)
+
+
+def _open_loop(fn: ResidualFn, params: dict) -> dict:
+    """The open-loop errors of the first log under ``params`` (joint RMSE etc.; see replay.open_loop_errors)."""
+    rep = fn.replays[0]
+    return open_loop_errors(rep, rep.run({**fn.fixed, **params}))
+
+
+def calibrated_config(cfg: RunConfig, result: FitResult) -> RunConfig:
+    """``cfg`` with the identified robot."""
+    return cfg.model_copy(update={"robot": cfg.robot.model_copy(update=result.overlay()["robot"])})
+
+
+def write_fit_outputs(result: FitResult, logs: list[RobotLog], cfg: RunConfig, out: Path,
+                      sources: list[str] | None = None) -> dict[str, Path]:
+    """``estimates.json``, ``calibrated.yaml`` (a ``-c`` overlay) and ``report.html`` into ``out``."""
+    import json
+
+    from talk2escape.validation import report
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    est = result.as_json() | {"logs": sources or []}
+    (out / "estimates.json").write_text(json.dumps(est, indent=1))
+    (out / "calibrated.yaml").write_text(
+        "# the robot identified by t2e sysid fit: pass with -c to any command (t2e run, tune, deploy, sim serve)\n"
+        + yaml.safe_dump(result.overlay(), sort_keys=False))
+    bias = np.asarray(result.params["imu_gyro_bias_rad_s"]["value"], float)
+    rep = Replay(logs[0], cfg, gyro_bias=bias)
+    fixed: dict = {}
+    nominal = {k: p["nominal"] for k, p in result.params.items() if k != "imu_gyro_bias_rad_s"}
+    fitted = {k: p["value"] for k, p in result.params.items() if k != "imu_gyro_bias_rad_s"}
+    sims = {"nominal model": rep.run({**fixed, **nominal}), "calibrated model": rep.run({**fixed, **fitted})}
+    errors = {k: open_loop_errors(rep, v) for k, v in sims.items()}
+    summary = (f"<p>{len(logs)} log(s), {sum(l.duration_s for l in logs):.0f} s; fit {result.fit_wall_s:.0f} s, "
+               f"{result.iterations} iterations, {result.evaluations} replays. Scaled residual (mean square) "
+               f"{result.residual_before:.4g} before, {result.residual_after:.4g} after. Joint position RMSE "
+               f"{errors['nominal model']['joint_pos_rmse_rad_all'] * 1e3:.2f} mrad nominal, "
+               f"{errors['calibrated model']['joint_pos_rmse_rad_all'] * 1e3:.2f} mrad calibrated.</p>"
+               "<p>Not identified: " + "; ".join(f"<b>{k}</b>: {v}" for k, v in NOT_IDENTIFIED.items()) + "</p>")
+    report.write_page(out / "report.html", "System identification", [
+        ("Summary", summary),
+        ("Parameters", report.parameter_table(result.params)),
+        ("Measured and simulated joints, before and after", report.trace_figure(rep, sims)),
+        ("Open-loop joint error per joint", report.joint_error_figure(errors)),
+    ])
+    return {"estimates": out / "estimates.json", "calibrated": out / "calibrated.yaml", "report": out / "report.html"}

@@ -1,0 +1,354 @@
+"""Open-loop replay of a robot log in the simulator: the model's prediction of what the robot did.
+
+The log is cut into short windows (``window_s``, 0.5 s by default); each window starts from the logged state
+(joints, IMU attitude, the estimator's base velocity, the stance feet on the floor) and steps the MuJoCo
+model of the robot under the logged commands, one physics step per 500 Hz tick, through the same motor
+torque law as the simulated Go2 (``sim/robot.py``: Unitree PD with the torque clip, zero-order hold, the
+command delay line). Restarting every window keeps a replay from diverging, so the error is the model's
+error over half a second, not an accumulated drift.
+
+:class:`Replay` is set up once per log (model, windows, command indices) and then, like an OSQP problem,
+updated and solved in the loop: :meth:`Replay.run` takes a parameter dict (``robot.*`` names) and returns
+the simulated joint positions, velocities and foot forces at every logged tick the windows cover.
+The command latency is continuous here (the commands of neighbouring ticks blended linearly), so that a
+least-squares fit can move it smoothly; at whole ticks it equals the simulated Go2's delay line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from talk2escape.config import FaultConfig, RobotConfig, RunConfig, per_motor
+from talk2escape.robot import go2
+from talk2escape.sim.go2_model import with_point_mass
+from talk2escape.sim.payload import SERVO_ACTUATOR, SERVO_JOINT
+from talk2escape.sim.robot import CONTACT_THRESHOLD, CONTROL_PERIOD, motor_torques
+from talk2escape.sim.scene import build_scene
+from talk2escape.validation.log import LogError, RobotLog
+
+# the replay's parameters: robot.* keys the model takes without a rebuild
+REPLAY_PARAMS = ("motor_strength", "joint_damping", "joint_armature", "joint_frictionloss", "payload_mass_kg",
+                 "payload_com_offset_m", "command_latency_s")
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    window_s: float = 0.5  # s per window; each restarts from the logged state
+    max_gap_s: float = 0.003  # s between two logged states beyond which a window ends (a lost state)
+    # residual scales: about a well-fitted model's error per tick (so the three kinds weigh alike)
+    sigma_q: float = 0.005  # rad
+    sigma_dq: float = 0.1  # rad/s
+    sigma_force: float = 5.0  # N of foot force
+    use_force: bool = True  # foot forces carry the trunk's load (payload); off for a hung robot
+
+
+@dataclass
+class Windows:
+    """Index ranges into the log's states: window w replays states start[w] .. start[w] + n[w]."""
+
+    start: np.ndarray
+    n: np.ndarray
+    covered: np.ndarray = field(default=None)  # indices of the states a replay predicts (not the starts)
+
+    def __post_init__(self):
+        if self.covered is None:
+            self.covered = np.concatenate([np.arange(s + 1, s + n + 1) for s, n in zip(self.start, self.n)]) \
+                if len(self.start) else np.zeros(0, int)
+
+
+def make_windows(log: RobotLog, window_s: float = 0.5, max_gap_s: float = 0.003, t_from: float | None = None,
+                 t_to: float | None = None) -> Windows:
+    """Windows of ``window_s`` over the log (optionally only inside ``[t_from, t_to)`` s of log time), none
+    across a gap between two logged states."""
+    n_win = max(2, int(round(window_s / CONTROL_PERIOD)))
+    t = log.t
+    gaps = np.flatnonzero(np.diff(t) > max_gap_s)
+    edges = np.r_[0, gaps + 1, len(t)]  # runs of consecutive states
+    starts, lengths = [], []
+    lo = -np.inf if t_from is None else t_from
+    hi = np.inf if t_to is None else t_to
+    for a, b in zip(edges[:-1], edges[1:]):
+        s = a
+        while s + n_win < b:
+            if lo <= t[s] and t[s + n_win] < hi:
+                starts.append(s)
+                lengths.append(n_win)
+            s += n_win
+    return Windows(np.array(starts, int), np.array(lengths, int))
+
+
+def command_index(log: RobotLog) -> np.ndarray:
+    """For each logged state k, the index of the command in effect from it to the next state: the newest
+    command sent before the next tick (the controller answers state k within its tick)."""
+    idx = np.searchsorted(log.cmd_t, log.t + 0.999 * CONTROL_PERIOD, side="right") - 1
+    return np.clip(idx, 0, len(log.cmd_t) - 1)
+
+
+def gyro_bias_from_still(log: RobotLog, seconds: float = 1.5, skip_s: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """The gyroscope's bias from the log's still stand (its first ``seconds``, or the ``stand`` segment, less its
+    first ``skip_s``): (mean, standard error). A still robot turns at zero rate: what the gyro reads is its offset."""
+    end = log.t[0] + seconds
+    for seg in log.meta.get("segments", []):
+        if seg.get("name") == "stand":
+            end = log.t[0] + float(seg["t1"])
+            break
+    still = (log.t >= log.t[0] + skip_s) & (log.t < end)
+    g = log.imu_gyro[still]
+    if len(g) < 10:
+        raise LogError("the log has no still stand to read the gyroscope's bias from (under 10 states)")
+    # neighbouring samples are correlated (the trunk's small sway): the standard error uses blocks of 50
+    blocks = g[: len(g) // 50 * 50].reshape(-1, 50, 3).mean(axis=1) if len(g) >= 100 else g
+    se = blocks.std(axis=0, ddof=1) / np.sqrt(len(blocks))
+    return g.mean(axis=0), se
+
+
+class Replay:
+    """A log's windows replayed on the model of ``cfg`` with parameter overrides (set up once, run often)."""
+
+    def __init__(self, log: RobotLog, cfg: RunConfig | None = None, windows: Windows | None = None,
+                 config: ReplayConfig = ReplayConfig(), gyro_bias: np.ndarray | None = None):
+        base = cfg or RunConfig()
+        self.hanging = bool(log.meta.get("hanging", base.sim.hang))
+        # what run() uses for a parameter it is not given: the configuration's robot
+        self.defaults = {k: getattr(base.robot, k) for k in REPLAY_PARAMS}
+        # the replay's own model: an empty floor (or the test stand), no faults, the nominal robot (the
+        # parameters are written into the model by set_params, absolutely)
+        nominal = RobotConfig()
+        self.cfg = base.model_copy(update={
+            "robot": base.robot.model_copy(update={k: getattr(nominal, k) for k in REPLAY_PARAMS}),
+            "world": base.world.model_copy(update={"name": "empty"}),
+            "sim": base.sim.model_copy(update={"hang": self.hanging}),
+            "faults": FaultConfig(),
+        })
+        self.config = config
+        self.log = log
+        self.windows = windows or make_windows(log, config.window_s, config.max_gap_s)
+        if not len(self.windows.start):
+            raise LogError(f"the log ({log.duration_s:.1f} s) holds no complete {config.window_s} s window")
+        scene = build_scene(self.cfg, world=None)
+        self.model = scene.model
+        m = self.model
+        if abs(m.opt.timestep - CONTROL_PERIOD) > 1e-12:
+            raise ValueError(f"sim.timestep: the replay steps once per 500 Hz tick ({CONTROL_PERIOD} s), got "
+                             f"{m.opt.timestep}")
+        self.data = mujoco.MjData(m)
+        jids = [m.joint(n).id for n in go2.JOINT_NAMES]
+        self._qadr = np.array([m.jnt_qposadr[j] for j in jids])
+        self._vadr = np.array([m.jnt_dofadr[j] for j in jids])
+        self._act = np.array([m.actuator(n).id for n in go2.MOTOR_NAMES])
+        self._touch = np.array([m.sensor_adr[m.sensor(f"{leg}_touch").id] for leg in go2.UNITREE_LEGS])
+        self._imu_quat = slice(int(m.sensor_adr[m.sensor("imu_quat").id]), int(m.sensor_adr[m.sensor("imu_quat").id]) + 4)
+        self._imu_gyro = slice(int(m.sensor_adr[m.sensor("imu_gyro").id]), int(m.sensor_adr[m.sensor("imu_gyro").id]) + 3)
+        self._feet = np.array([m.geom(leg).id for leg in go2.UNITREE_LEGS])
+        self._base = m.body("base").id
+        self._servo_act = m.actuator(SERVO_ACTUATOR).id
+        self._servo_qadr = m.jnt_qposadr[m.joint(SERVO_JOINT).id]
+        self._limits = np.asarray(go2.TORQUE_LIMITS, float)
+        # the nominal values the overrides replace
+        self._nominal = dict(gear=m.actuator_gear[self._act, 0].copy(), damping=m.dof_damping[self._vadr].copy(),
+                             armature=m.dof_armature[self._vadr].copy(),
+                             frictionloss=m.dof_frictionloss[self._vadr].copy(),
+                             mass=float(m.body_mass[self._base]), ipos=m.body_ipos[self._base].copy(),
+                             iquat=m.body_iquat[self._base].copy(), inertia=m.body_inertia[self._base].copy())
+        self._cmd_of_state = command_index(log)
+        self.gyro_bias = np.zeros(3) if gyro_bias is None else np.asarray(gyro_bias, float)
+        self._foot_height = self._standing_foot_height()
+        self._starts = [self._initial_state(int(s)) for s in self.windows.start]
+
+    # ---- set up once ---------------------------------------------------------------------------------
+    def _standing_foot_height(self) -> tuple[float, float, float]:
+        """How the stance feet rest on the floor: their centre height and normal force when the nominal robot
+        stands still on four feet, and how much lower a foot sits per newton more (MuJoCo's soft contact
+        yields in proportion to load), measured by standing once more with 5 kg on the trunk."""
+        m, d = self.model, self.data
+        hold = np.asarray(go2.STAND_Q, float)
+        z = np.zeros(12)
+        kp, kd = np.full(12, 40.0), np.full(12, 1.0)
+        rests = []
+        mass = float(m.body_mass[self._base])
+        for extra in (0.0, 5.0):
+            m.body_mass[self._base] = mass + extra
+            mujoco.mj_resetDataKeyframe(m, d, m.key("stand").id)
+            for _ in range(750):
+                motor_torques(hold, z, kp, kd, z, d.qpos, d.qvel, self._qadr, self._vadr, self._act, self._limits,
+                              d.ctrl)
+                mujoco.mj_step(m, d)
+            rests.append((float(d.geom_xpos[self._feet, 2].mean()), float(d.sensordata[self._touch].mean())))
+        m.body_mass[self._base] = mass
+        (z0, f0), (z1, f1) = rests
+        return z0, f0, (z0 - z1) / max(f1 - f0, 1e-6)
+
+    def _initial_state(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """qpos and qvel of logged state ``k``: joints as logged, attitude and rate from the IMU, the base's height
+        and velocity from the stance feet (resting on the floor, sunk by their load, not moving); with no foot
+        down, the deploy side's estimated velocity."""
+        m, d, log = self.model, self.data, self.log
+        mujoco.mj_resetDataKeyframe(m, d, m.key("stand").id)
+        qpos = d.qpos.copy()
+        qvel = np.zeros(m.nv)
+        qpos[self._qadr] = log.q[k]
+        qvel[self._vadr] = log.dq[k]
+        # the simulated Go2's sensors are evaluated before the physics step integrates (MuJoCo's order), so a
+        # state's IMU and foot forces describe the tick before its joints: state k's are in state k + 1
+        s = min(k + 1, len(log.t) - 1)
+        quat = np.asarray(log.imu_quat[s], float)
+        qpos[3:7] = quat / np.linalg.norm(quat)
+        qvel[3:6] = log.imu_gyro[s] - self.gyro_bias
+        if self.hanging:
+            return qpos, qvel
+        qpos[0:3] = 0.0
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        mujoco.mj_forward(m, d)
+        rest_z, rest_force, sink_per_n = self._foot_height
+        feet_z = d.geom_xpos[self._feet, 2]
+        force = log.foot_force[s]
+        stance = force > CONTACT_THRESHOLD
+        if not stance.any():
+            v = log.base_vel[k]
+            qvel[0:3] = v if np.all(np.isfinite(v)) else 0.0
+            qpos[2] = rest_z - feet_z.min()
+            return qpos, qvel
+        # a foot's centre sits lower the more it carries (the soft contact's penetration, linear about rest)
+        target = rest_z - sink_per_n * (force[stance] - rest_force)
+        qpos[2] = float(np.mean(target - feet_z[stance]))
+        # stance feet roll without slipping: a foot's contact point is still, so its centre moves at
+        # omega x (0, 0, r); the base's velocity is what makes that so with the base's linear velocity at zero
+        vel = np.zeros(6)
+        v_feet = []
+        up = np.array([0.0, 0.0, go2.FOOT_RADIUS])
+        for g in self._feet[stance]:
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, int(g), vel, 0)
+            v_feet.append(vel[3:] - np.cross(vel[:3], up))
+        qvel[0:3] = -np.mean(v_feet, axis=0)
+        return qpos, qvel
+
+    # ---- update ----------------------------------------------------------------------------------------
+    def set_params(self, params: dict) -> None:
+        """Write ``robot.*`` values (absent keys: the configuration's own) into the model."""
+        m, nom = self.model, self._nominal
+        unknown = set(params) - set(REPLAY_PARAMS)
+        if unknown:
+            raise KeyError(f"replay parameters: unknown {sorted(unknown)} (known: {', '.join(REPLAY_PARAMS)})")
+        params = {**self.defaults, **params}
+        m.actuator_gear[self._act, 0] = nom["gear"] * np.asarray(per_motor(_scalar_or_list(params["motor_strength"])))
+        m.dof_damping[self._vadr] = _per_joint(params.get("joint_damping"), nom["damping"])
+        m.dof_armature[self._vadr] = _per_joint(params.get("joint_armature"), nom["armature"])
+        m.dof_frictionloss[self._vadr] = _per_joint(params.get("joint_frictionloss"), nom["frictionloss"])
+        payload = float(np.squeeze(params.get("payload_mass_kg", 0.0)))
+        b = self._base
+        if payload > 1e-9:
+            offset = np.asarray(params.get("payload_com_offset_m", np.zeros(3)), float)
+            mass, inertial = with_point_mass(nom["mass"], dict(pos=nom["ipos"], quat=nom["iquat"], diag=nom["inertia"]),
+                                             payload, offset)
+            m.body_mass[b] = mass
+            m.body_ipos[b], m.body_iquat[b], m.body_inertia[b] = inertial["pos"], inertial["quat"], inertial["diag"]
+        else:
+            m.body_mass[b], m.body_ipos[b] = nom["mass"], nom["ipos"]
+            m.body_iquat[b], m.body_inertia[b] = nom["iquat"], nom["inertia"]
+        mujoco.mj_setConst(m, self.data)
+        self._latency = float(np.squeeze(params["command_latency_s"]))
+
+    def _commands(self, latency_s: float) -> tuple[np.ndarray, ...]:
+        """The command applied from each logged state to the next, ``latency_s`` late (blended between ticks)."""
+        log = self.log
+        d = max(0.0, latency_s / CONTROL_PERIOD)
+        whole, frac = int(np.floor(d)), d - np.floor(d)
+        k = np.arange(len(log.t))
+        a = self._cmd_of_state[np.clip(k - whole, 0, None)]
+        b = self._cmd_of_state[np.clip(k - whole - 1, 0, None)]
+        out = []
+        for arr in (log.cmd_q, log.cmd_dq, log.cmd_kp, log.cmd_kd, log.cmd_tau):
+            out.append(arr[a] if frac == 0.0 else (1.0 - frac) * arr[a] + frac * arr[b])
+        return tuple(out)
+
+    # ---- solve -----------------------------------------------------------------------------------------
+    def run(self, params: dict | None = None) -> dict[str, np.ndarray]:
+        """Replay every window under ``params``; arrays at the covered states (``windows.covered``):
+        ``q``, ``dq`` (N, 12), ``foot_force`` (N, 4), ``base_gyro`` (N, 3), ``base_quat`` (N, 4)."""
+        if params is not None:
+            self.set_params(params)
+        elif not hasattr(self, "_latency"):
+            self.set_params({})
+        m, d = self.model, self.data
+        cq, cdq, ckp, ckd, ctau = self._commands(self._latency)
+        total = int(self.windows.n.sum())
+        q = np.empty((total, 12))
+        dq = np.empty((total, 12))
+        ff = np.empty((total, 4))
+        gyro = np.empty((total, 3))
+        quat = np.empty((total, 4))
+        qadr, vadr, act, lim, touch = self._qadr, self._vadr, self._act, self._limits, self._touch
+        qu, gy = self._imu_quat, self._imu_gyro
+        row = 0
+        for (qpos0, qvel0), s, n in zip(self._starts, self.windows.start, self.windows.n):
+            mujoco.mj_resetData(m, d)
+            d.qpos[:] = qpos0
+            d.qvel[:] = qvel0
+            d.ctrl[:] = 0.0
+            d.ctrl[self._servo_act] = qpos0[self._servo_qadr]  # the camera servo holds where it is
+            for k in range(s, s + n):
+                motor_torques(cq[k], cdq[k], ckp[k], ckd[k], ctau[k], d.qpos, d.qvel, qadr, vadr, act, lim, d.ctrl)
+                mujoco.mj_step(m, d)
+                q[row] = d.qpos[qadr]
+                dq[row] = d.qvel[vadr]
+                ff[row] = d.sensordata[touch]
+                gyro[row] = d.sensordata[gy]
+                quat[row] = d.sensordata[qu]
+                row += 1
+        return dict(q=q, dq=dq, foot_force=ff, base_gyro=gyro, base_quat=quat)
+
+    def measured(self) -> dict[str, np.ndarray]:
+        """The log's own values at the covered states (what :meth:`run` predicts)."""
+        c, log = self.windows.covered, self.log
+        return dict(q=log.q[c], dq=log.dq[c], foot_force=log.foot_force[c], base_gyro=log.imu_gyro[c] - self.gyro_bias,
+                    base_quat=log.imu_quat[c])
+
+    def residual(self, sim: dict[str, np.ndarray]) -> np.ndarray:
+        """The scaled difference, flat: joint positions, velocities and (on the floor) foot forces."""
+        meas, c = self.measured(), self.config
+        parts = [((sim["q"] - meas["q"]) / c.sigma_q).ravel(), ((sim["dq"] - meas["dq"]) / c.sigma_dq).ravel()]
+        if c.use_force and not self.hanging:
+            parts.append(((sim["foot_force"] - meas["foot_force"]) / c.sigma_force).ravel())
+        return np.concatenate(parts)
+
+
+def _scalar_or_list(value):
+    v = np.asarray(value, float).ravel()
+    return float(v[0]) if v.size == 1 else v.tolist()
+
+
+def _per_joint(value, nominal: np.ndarray) -> np.ndarray:
+    if value is None:
+        return nominal
+    v = np.asarray(value, float).ravel()
+    return np.full(12, float(v[0])) if v.size == 1 else v
+
+
+def open_loop_errors(replay: Replay, sim: dict[str, np.ndarray]) -> dict:
+    """Open-loop agreement of a replay with its log: RMSE per joint of position and velocity, of the base's
+    angular rate and attitude, and how often the feet's contact state (foot force over the threshold) agrees."""
+    meas = replay.measured()
+    err_q = sim["q"] - meas["q"]
+    err_dq = sim["dq"] - meas["dq"]
+    # attitude error: the angle of the relative rotation between simulated and logged trunk orientation
+    dots = np.abs(np.sum(sim["base_quat"] * meas["base_quat"] / np.linalg.norm(meas["base_quat"], axis=1,
+                                                                                keepdims=True), axis=1))
+    att = 2.0 * np.arccos(np.clip(dots, -1.0, 1.0))
+    contact_sim = sim["foot_force"] > CONTACT_THRESHOLD
+    contact_log = meas["foot_force"] > CONTACT_THRESHOLD
+    return {
+        "windows": int(len(replay.windows.start)),
+        "seconds": float(replay.windows.n.sum() * CONTROL_PERIOD),
+        "joint_pos_rmse_rad": dict(zip(go2.JOINT_NAMES, np.sqrt((err_q ** 2).mean(axis=0)).round(5).tolist())),
+        "joint_vel_rmse_rad_s": dict(zip(go2.JOINT_NAMES, np.sqrt((err_dq ** 2).mean(axis=0)).round(4).tolist())),
+        "joint_pos_rmse_rad_all": float(np.sqrt((err_q ** 2).mean())),
+        "joint_vel_rmse_rad_s_all": float(np.sqrt((err_dq ** 2).mean())),
+        "base_rate_rmse_rad_s": float(np.sqrt(((sim["base_gyro"] - meas["base_gyro"]) ** 2).mean())),
+        "attitude_rmse_rad": float(np.sqrt((att ** 2).mean())),
+        "foot_force_rmse_n": float(np.sqrt(((sim["foot_force"] - meas["foot_force"]) ** 2).mean())),
+        "contact_agreement": float((contact_sim == contact_log).mean()),
+    }

@@ -1,0 +1,99 @@
+"""Identification and validation on logs of a simulated robot whose reality the fit never sees."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from talk2escape.config import RunConfig
+from talk2escape.validation.excitation import check_plan, plan_floor, plan_hanging
+
+TRUTH = {"motor_strength": 0.9, "payload_mass_kg": 1.0, "command_latency_s": 0.006, "joint_damping": 0.35}
+
+
+def _cfg(robot=None):
+    cfg = RunConfig()
+    return cfg.model_copy(update={"world": cfg.world.model_copy(update={"name": "empty"}),
+                                  "robot": cfg.robot.model_copy(update=robot or {})})
+
+
+@pytest.fixture(scope="module")
+def reality_log():
+    """30 s of the floor plan on a simulated Go2 that is weaker, heavier, later and more damped than nominal."""
+    from talk2escape.validation.collect import collect_in_process
+
+    return collect_in_process(_cfg(TRUTH), plan_floor(30.0))
+
+
+def test_plans_stay_inside_their_safety_bounds():
+    for plan in (plan_floor(60.0), plan_hanging(30.0)):
+        report = check_plan(plan)
+        assert report["max_target_speed_rad_s"] < 4.0
+        assert plan.command(0.0).kp.shape == (12,)
+    with pytest.raises(ValueError, match="too short"):
+        plan_floor(10.0)
+
+
+def test_the_log_holds_only_what_the_robot_reports(reality_log):
+    log = reality_log
+    assert abs(log.duration_s - 30.0) < 0.1
+    assert len(log.cmd_t) >= len(log.t) - 1
+    names = set(log.__dict__)
+    assert not any(k in names for k in TRUTH)  # nothing of the reality is in the log
+
+
+def test_replay_under_the_truth_predicts_the_log_and_the_nominal_model_does_not(reality_log):
+    from talk2escape.validation.replay import Replay, open_loop_errors
+
+    rep = Replay(reality_log, RunConfig())
+    nominal = open_loop_errors(rep, rep.run({}))
+    truth = open_loop_errors(rep, rep.run(TRUTH))
+    assert truth["joint_pos_rmse_rad_all"] < 0.2 * nominal["joint_pos_rmse_rad_all"]
+    assert truth["contact_agreement"] > 0.98
+
+
+def test_fit_recovers_strength_payload_latency_and_damping(reality_log, tmp_path):
+    from talk2escape.validation.identify import fit, write_fit_outputs
+
+    space = {"motor_strength": dict(min=0.5, max=1.5, per_motor=False), "joint_damping": dict(min=0.0, max=2.0),
+             "payload_mass_kg": dict(min=0.0, max=5.0), "command_latency_s": dict(min=0.0, max=0.04)}
+    result = fit([reality_log], RunConfig(), space, workers=2, max_iters=15)
+    p = result.params
+    assert abs(p["motor_strength"]["value"] / 0.9 - 1) < 0.05
+    assert abs(p["payload_mass_kg"]["value"] - 1.0) < 0.3
+    assert abs(p["command_latency_s"]["value"] - 0.006) < 0.002
+    assert abs(p["joint_damping"]["value"] / 0.35 - 1) < 0.3
+    assert result.residual_after < 0.1 * result.residual_before
+    for name, entry in p.items():
+        assert np.all(np.asarray(entry["ci_low"]) <= np.asarray(entry["value"]))
+        assert np.all(np.asarray(entry["value"]) <= np.asarray(entry["ci_high"])), name
+    paths = write_fit_outputs(result, [reality_log], RunConfig(), tmp_path)
+    est = json.loads(paths["estimates"].read_text())
+    assert set(est) >= {"params", "residual_before", "residual_after", "fit_wall_s"}
+    assert set(est["params"]["payload_mass_kg"]) == {"value", "ci_low", "ci_high", "nominal"}
+    from talk2escape.config import load_config
+
+    calibrated = load_config(paths["calibrated"])  # every command takes it with -c
+    assert abs(calibrated.robot.payload_mass_kg - p["payload_mass_kg"]["value"]) < 1e-6
+    assert "<img" in paths["report"].read_text()
+
+
+def test_sysid_fit_refuses_a_folder_without_a_log(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "talk2escape.cli.main", "sysid", "fit", str(tmp_path), "--out",
+                          str(tmp_path / "fit")], capture_output=True, text=True)
+    assert out.returncode == 2
+    assert "log.mcap" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_a_bad_parameter_space_names_the_parameter(tmp_path):
+    from talk2escape.validation.identify import SpaceError, load_space
+
+    bad = tmp_path / "space.yaml"
+    bad.write_text("payload_mass: {min: 0, max: 3}\n")
+    with pytest.raises(SpaceError, match="payload_mass"):
+        load_space(bad)
+    bad.write_text("payload_mass_kg: {min: 3, max: 1}\n")
+    with pytest.raises(SpaceError, match="payload_mass_kg"):
+        load_space(bad)
