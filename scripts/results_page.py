@@ -230,12 +230,39 @@ def mjx_section(folder: Path, src: dict) -> list[str]:
     return lines
 
 
+def sysid_section(folder: Path, src: dict) -> list[str]:
+    """One table per ``t2e bench sysid --json`` output: per parameter truth, estimate, interval."""
+    lines = []
+    for p in sorted(folder.glob("*.json")):
+        r = json.loads(p.read_text())
+        if "replay_rmse_nominal" not in r:
+            continue
+        lines += [f"### `t2e bench sysid --json --reality {r['reality']}` (`{p.name}`)", "",
+                  f"Fit: {r['fit_log_s']:g} s of log in {r['fit_wall_s']:.0f} s on {r['cpu_count']} cores. "
+                  f"Held-out open-loop joint-position RMSE: nominal {r['replay_rmse_nominal'] * 1e3:.2f} mrad, "
+                  f"calibrated {r['replay_rmse_calibrated'] * 1e3:.2f} mrad (ratio {r['replay_rmse_ratio']:.3f}). "
+                  f"Intervals holding the truth: {r['coverage']:.0%}; estimates within the goals: "
+                  f"{r['within_goal']}.", ""]
+        rows = [["parameter", "truth", "estimate", "95 % interval", "within goal", "interval holds truth"]]
+        for name, entry in r["params"].items():
+            for i, e in enumerate(entry if isinstance(entry, list) else [entry]):
+                label = f"{name}[{i}]" if isinstance(entry, list) else name
+                ok = {None: "-", True: "yes", False: "**no**"}[e["within_goal"]]
+                rows.append([label, f"{e['truth']:.4g}", f"{e['estimate']:.4g}",
+                             f"[{e['interval'][0]:.4g}, {e['interval'][1]:.4g}]", ok,
+                             "yes" if e["interval_holds_truth"] else "**no**"])
+        lines += md_table(rows) + [""]
+    return lines
+
+
 # ---- the page ------------------------------------------------------------------------------------------
 def section_for(folder: Path, src: dict) -> list[str]:
     if (folder / "tune.yaml").exists():
         body = tuning_section(folder, src)
     elif (folder / "report.json").exists() or (folder / "grid.json").exists() or (folder / "config.yaml").exists():
         body = campaign_section(folder, src)
+    elif any("replay_rmse_nominal" in p.read_text() for p in folder.glob("*.json")):
+        body = sysid_section(folder, src)
     elif any(folder.glob("*.json")):
         body = mjx_section(folder, src)
     else:

@@ -1,6 +1,8 @@
 """``t2e bench sysid``: the identification chain on loopback against a reality it never reads until the end.
 
-1. ``t2e sim serve --reality R --reality-out truth.yaml`` (a process of its own: the reality lives there);
+1. ``t2e sim serve --reality R --reality-out truth.yaml`` (a process of its own: the reality lives there), in
+   lockstep (each physics step waits up to ``LOCKSTEP_WAIT_S`` for the answer to the last state), so that the
+   latency identified is the reality's and not this machine's scheduling;
 2. ``t2e sysid collect`` twice, in processes of their own, over DDS: the fit log (``--seconds``) and a held-out
    log (a plan of another length, so other multisine timings);
 3. the fit on the first log (this process, reading only the logs);
@@ -28,6 +30,9 @@ from talk2escape.config import RunConfig, per_motor
 # the goals the benchmark checks each estimate against (absolute, or relative with "rel")
 TOLERANCE = {"motor_strength": ("rel", 0.05), "command_latency_s": ("abs", 0.002), "payload_mass_kg": ("abs", 0.3),
              "joint_damping": ("rel", 0.30), "joint_frictionloss": ("rel", 0.30)}
+
+
+LOCKSTEP_WAIT_S = 0.05  # s a bridge step may wait for the collector's answer
 
 
 def _collect(domain: int, out: Path, seconds: float, timeout: float) -> dict:
@@ -65,7 +70,10 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
     work.mkdir(parents=True, exist_ok=True)
     truth_path = work / "truth.yaml"
     t0 = time.monotonic()
-    bridge = _start_bridge(domain, ["--world", "empty", "--reality", reality, "--reality-out", str(truth_path)])
+    # lockstep: the simulated robot waits for each answer, so the latency it shows is the reality's own and not
+    # this machine's scheduling (on a real robot the identified latency includes the transport; docs/validation.md)
+    bridge = _start_bridge(domain, ["--world", "empty", "--reality", reality, "--reality-out", str(truth_path),
+                                    "--set", f"bridge.lockstep_wait_s={LOCKSTEP_WAIT_S}"])
     try:
         collect_fit = _collect(domain, work / "fit_log", seconds, timeout=seconds * 4 + 120)
         collect_held = _collect(domain, work / "heldout_log", heldout_seconds, timeout=heldout_seconds * 4 + 120)

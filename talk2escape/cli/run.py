@@ -97,7 +97,7 @@ def run(
         typer.echo(f"configuration: {exc}", err=True)
         raise typer.Exit(2) from None
     try:
-        outcome = runner.run()
+        outcome = runner.run(handle_signals=True)
         if session is not None:
             session.finish(outcome.metrics)
     except UnknownSceneError as exc:
@@ -113,3 +113,6 @@ def run(
         from talk2escape.mission.summary import episode_summary
 
         typer.echo(episode_summary(m, run_dir))
+    if m.get("status") == "interrupted":
+        typer.echo(f"t2e run: {m.get('exit_reason')}: metrics as far as it got in {run_dir}/metrics.json", err=True)
+        raise typer.Exit(130)

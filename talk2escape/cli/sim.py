@@ -155,6 +155,11 @@ def serve(
                                                "for a benchmark that needs the truth afterwards."),
     hang: bool = typer.Option(False, "--hang", help="Hold the trunk as a test stand does (sim.hang_clearance_m above "
                               "the standing height, feet in the air), for a hanging excitation plan."),
+    episode: Optional[str] = typer.Option(None, "--episode", "-e", help="Serve this episode's house with the robot "
+                                          "at its start (a deployment then drives the episode; t2e validate "
+                                          "--episode re-runs it)."),
+    data: Optional[Path] = typer.Option(None, "--data", help="Episodes file or shipped split for --episode "
+                                        "(default: the built-in dataset)."),
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
 ) -> None:
@@ -183,10 +188,21 @@ def serve(
     sys.stdout.flush()
     real_stdout = os.dup(1)
     os.dup2(2, 1)  # Unitree's SDK servers print as they start: keep stdout for the one ready line
+    start = None
+    if episode is not None:
+        from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
+
+        try:
+            ep = find_episode(load_episodes(data) if data else load_default_episodes(), episode)
+        except (KeyError, FileNotFoundError, ValueError) as exc:
+            typer.echo(f"t2e sim serve: --episode {episode}: {exc}", err=True)
+            raise typer.Exit(2) from None
+        world = ep.scene_id
+        start = (float(ep.start_ours[0]), float(ep.start_ours[1]), float(ep.start_yaw))
     try:
         from talk2escape.sim.bridge import SimBridge
 
-        bridge = SimBridge(cfg, world_name=world, payload=payload)
+        bridge = SimBridge(cfg, world_name=world, start=start, payload=payload)
         bridge.open(domain_id, network)
     except (DdsError, ValueError) as exc:
         typer.echo(f"t2e sim serve: {exc}", err=True)

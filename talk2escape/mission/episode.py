@@ -30,7 +30,7 @@ from talk2escape.dialogue.translator import OfflineStandIn
 from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.sim.robot import SimGo2
-from talk2escape.mission.loop import (AlignedEstimate, LoopObserver, LoopOutcome, StepLog, Talk2EscapeLoop,
+from talk2escape.mission.loop import (AlignedEstimate, LoopObserver, LoopOutcome, StepLog, StopFlag, Talk2EscapeLoop,
                                      euclidean_goal_distance)
 from talk2escape.mission.recorder import RunRecorder
 from talk2escape.sim.worlds import Pose2D, world_for_scene
@@ -82,12 +82,13 @@ class EpisodeRunner:
         self.human = human
         # the map frame is the world: the estimate is aligned with ground truth once, at the start
         self.pose = AlignedEstimate(self.stack, start_pose=self.gt_world)
+        self.stop_flag = StopFlag()  # SIGINT/SIGTERM (run(handle_signals=True)) end the episode at the next tick
         self.loop = Talk2EscapeLoop(
             cfg, self.stack, episode.text, self.pose, self._hint_source(), self.client, self.recorder,
             goal_distance=euclidean_goal_distance(self.goal),
             human_poll=self._human_poll if cfg.dialogue.trigger == "human" else None,
             truth=self.gt_world, fall_check=self._fall_check,
-            title=f"episode {episode.episode_id}: {episode.text}", progress=progress,
+            title=f"episode {episode.episode_id}: {episode.text}", progress=progress, tick_hooks=[self.stop_flag],
             step_status=lambda: f"d_goal={self._goal_distance(self.gt_world()):.1f} m",
             observer=observer, halt=getattr(human, "halted", None))
 
@@ -146,9 +147,26 @@ class EpisodeRunner:
         return self.human.poll_intervene(step)
 
     # ---- the episode --------------------------------------------------------------------------
-    def run(self) -> EpisodeOutcome:
-        out = self.loop.run()  # no hook of this wiring raises LoopStop; the metrics stay the paper's
+    def run(self, handle_signals: bool = False) -> EpisodeOutcome:
+        """Run the episode; with ``handle_signals`` (the command line's own run) SIGINT and SIGTERM end it at the
+        next tick with its metrics as far as it got (``status: interrupted``) and a closed log."""
+        import signal
+        import threading
+
+        old = {}
+        if handle_signals and threading.current_thread() is threading.main_thread():
+            def on_signal(signum, frame):
+                self.stop_flag.request(f"interrupted ({signal.Signals(signum).name})")
+
+            old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            out = self.loop.run()  # only the stop flag raises LoopStop here; the metrics stay the paper's
+        finally:
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
         metrics = self._metrics(out)
+        if self.stop_flag.reason is not None:
+            metrics.update(status="interrupted", exit_reason=self.stop_flag.reason)
         self.recorder.finish(metrics, out.estimate, out.waypoints, out.trigger_points,
                              ground_truth=out.truth, world=self.world, episode=self.episode)
         self.robot.close()

@@ -126,7 +126,6 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
     log keeps what ran."""
     import json
     import signal
-    import time
     from pathlib import Path
 
     from talk2escape.mission.recorder import McapLog

@@ -89,20 +89,35 @@ def command_index(log: RobotLog) -> np.ndarray:
 
 def gyro_bias_from_still(log: RobotLog, seconds: float = 1.5, skip_s: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
     """The gyroscope's bias from the log's still stand (its first ``seconds``, or the ``stand`` segment, less its
-    first ``skip_s``): (mean, standard error). A still robot turns at zero rate: what the gyro reads is its offset."""
+    first ``skip_s``): (mean, standard error).
+
+    A robot standing on a PD hold is still to the eye but not quite: its feet creep on the floor by a few mrad/s
+    of trunk rotation. So the bias is the gyro's mean less the rate at which the IMU's own attitude turned over the
+    segment (its quaternion at the end against the start). The attitude must not come from the gyro alone for
+    this to hold (true of the simulated IMU; on a robot whose yaw is the integrated gyro, the yaw bias cancels and
+    reads as zero)."""
     end = log.t[0] + seconds
     for seg in log.meta.get("segments", []):
         if seg.get("name") == "stand":
             end = log.t[0] + float(seg["t1"])
             break
-    still = (log.t >= log.t[0] + skip_s) & (log.t < end)
-    g = log.imu_gyro[still]
-    if len(g) < 10:
+    still = np.flatnonzero((log.t >= log.t[0] + skip_s) & (log.t < end))
+    if len(still) < 10:
         raise LogError("the log has no still stand to read the gyroscope's bias from (under 10 states)")
+    g = log.imu_gyro[still]
+    q0, q1 = log.imu_quat[still[0]], log.imu_quat[still[-1]]
+    dq = np.zeros(4)
+    mujoco.mju_mulQuat(dq, _conjugate(q0 / np.linalg.norm(q0)), q1 / np.linalg.norm(q1))  # body-frame rotation
+    turned = np.zeros(3)
+    mujoco.mju_quat2Vel(turned, dq, float(log.t[still[-1]] - log.t[still[0]]))
     # neighbouring samples are correlated (the trunk's small sway): the standard error uses blocks of 50
     blocks = g[: len(g) // 50 * 50].reshape(-1, 50, 3).mean(axis=1) if len(g) >= 100 else g
     se = blocks.std(axis=0, ddof=1) / np.sqrt(len(blocks))
-    return g.mean(axis=0), se
+    return g.mean(axis=0) - turned, se
+
+
+def _conjugate(q: np.ndarray) -> np.ndarray:
+    return np.array([q[0], -q[1], -q[2], -q[3]])
 
 
 class Replay:

@@ -83,8 +83,10 @@ def _timeline(run_dir: Path) -> list[dict]:
 
 
 def closed_loop(run_dir: Path, cfg: RunConfig, out: Path, episode_id: str | None = None, data: Path | None = None,
-                progress=None) -> dict:
-    """Re-run ``run_dir``'s episode in simulation under ``cfg`` and compare the two runs."""
+                progress=None, measured_metrics: dict | None = None, measured_path: np.ndarray | None = None) -> dict:
+    """Re-run ``run_dir``'s episode in simulation under ``cfg`` and compare the two runs. ``measured_metrics`` and
+    ``measured_path`` (rows t, x, y, yaw in the episode's frame) replace the run's own where a campaign measured them
+    from outside (the bridge's truth for a deployment)."""
     from talk2escape.mission.episode import EpisodeRunner
     from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
     from talk2escape.navigation.metrics import ndtw
@@ -92,7 +94,7 @@ def closed_loop(run_dir: Path, cfg: RunConfig, out: Path, episode_id: str | None
     metrics_path = run_dir / "metrics.json"
     if not metrics_path.exists():
         raise ValidationError(f"{metrics_path}: no metrics.json (a run that did not finish)")
-    measured = json.loads(metrics_path.read_text())
+    measured = {**json.loads(metrics_path.read_text()), **(measured_metrics or {})}
     episode_id = episode_id or measured.get("episode_id")
     if episode_id is None:
         raise ValidationError(f"{metrics_path}: no episode_id (a deployment): give --episode ID, the episode it drove")
@@ -104,7 +106,7 @@ def closed_loop(run_dir: Path, cfg: RunConfig, out: Path, episode_id: str | None
     traj_run = run_dir / "trajectory.npz"
     traj_sim = resim_dir / "trajectory.npz"
     # the robot's path: the simulator's truth where the run has one (a simulated or bridge run), else its estimate
-    meas_path = _trajectory(traj_run, "ground_truth")
+    meas_path = _trajectory(traj_run, "ground_truth") if measured_path is None else measured_path
     meas_kind = "ground_truth"
     if meas_path is None:
         meas_path, meas_kind = _trajectory(traj_run, "estimate"), "estimate"

@@ -1,0 +1,170 @@
+"""A validation campaign: episodes driven by ``t2e deploy`` against a reality bridge, each re-simulated under the
+nominal and the calibrated configuration; one table of predicted vs measured SR, NE, Count, falls and drift.
+
+Per episode, in processes of their own: ``t2e sim serve --episode ID --reality R`` (the robot at the episode's
+start in its house; the reality stays in that process), a recorder of the bridge's ground-truth topic (the
+motion capture of a field trial: the measured path, NE and SR come from it), and ``t2e deploy`` with the episode's
+instruction and its goal in the robot's start frame (oracle hints from the deployment's own estimate). Then
+:func:`~talk2escape.validation.validate.closed_loop` re-runs the episode in simulation with the deployment's
+configuration and the nominal, then the calibrated, robot. A finished episode leaves ``episode.json`` and is not
+run again when the campaign is started again (a killed campaign resumes).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from talk2escape.config import RunConfig, load_config
+
+SUCCESS_M = 3.0  # VLN-CE's success radius
+# a two-core machine runs the bridge, the controller and the navigation at once: camera at 2 Hz, leg odometry,
+# gentle speeds, lockstep for a late answer (as the deployment tests do)
+BRIDGE_SETS = ["--set", "bridge.frame_rate_hz=2", "--set", "bridge.lockstep_wait_s=0.1"]
+DEPLOY_SETS = ["--set", "navigation.depth_odometry=false", "--set", "tracker.max_vx=0.4", "--set",
+               "tracker.max_wz=0.6", "--set", "navigation.step_timeout_s=30"]
+
+
+def _start(cmd: list[str], ready: str | None = None, timeout: float = 120.0) -> subprocess.Popen:
+    env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "egl")
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, text=True,
+                         env=env)
+    if ready is None:
+        return p
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        line = p.stdout.readline()
+        if ready in line:
+            return p
+        if not line and p.poll() is not None:
+            break
+    p.kill()
+    raise RuntimeError(f"{' '.join(cmd[:6])}: did not start")
+
+
+def _stop(p: subprocess.Popen, sig=signal.SIGINT, timeout: float = 30.0) -> None:
+    if p.poll() is None:
+        p.send_signal(sig)
+        try:
+            p.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def goal_in_start_frame(goal_xy, start_xy, start_yaw: float) -> tuple[float, float]:
+    d = np.asarray(goal_xy, float)[:2] - np.asarray(start_xy, float)[:2]
+    c, s = np.cos(start_yaw), np.sin(start_yaw)
+    return float(c * d[0] + s * d[1]), float(-s * d[0] + c * d[1])
+
+
+def measure_deployment(truth_rows: list[dict], run_dir: Path, goal_xy, start_xy, start_yaw: float) -> tuple[dict, np.ndarray]:
+    """The deployment's SR, NE and odometry drift from the bridge's truth; its path (t, x, y, yaw) in the world."""
+    if not truth_rows:
+        raise RuntimeError("no ground truth arrived from the bridge")
+    path = np.array([[r["t"], r["pos"][0], r["pos"][1], r["rpy"][2]] for r in truth_rows])
+    deployed = json.loads((run_dir / "metrics.json").read_text())
+    with np.load(run_dir / "trajectory.npz") as z:
+        est = z["estimate"]
+    ne = float(np.linalg.norm(path[-1, 1:3] - np.asarray(goal_xy, float)[:2]))
+    c, s = np.cos(start_yaw), np.sin(start_yaw)
+    est_world = np.asarray(start_xy, float)[:2] + np.array([[c, -s], [s, c]]) @ est[-1, 1:3] if len(est) else path[-1, 1:3]
+    stopped = bool(deployed.get("stop_called"))
+    return ({"sr": float(ne < SUCCESS_M and stopped), "ne": round(ne, 3), "count": deployed.get("count"),
+             "falls": deployed.get("falls", 0), "steps": deployed.get("steps"),
+             "final_est_error_m": round(float(np.linalg.norm(est_world - path[-1, 1:3])), 3)}, path)
+
+
+def run_episode(ep, reality: str, configs: dict[str, RunConfig], out: Path, domain: int, max_steps: int,
+                progress) -> dict:
+    from talk2escape.sim.truth_log import read
+    from talk2escape.validation.validate import closed_loop
+
+    py = sys.executable
+    out.mkdir(parents=True, exist_ok=True)
+    run_dir = out / "deploy"
+    start_xy, start_yaw = ep.start_ours[:2], float(ep.start_yaw)
+    gx, gy = goal_in_start_frame(ep.goal_ours, start_xy, start_yaw)
+    progress(f"episode {ep.episode_id}: bridge with the reality, deploy to the goal at ({gx:.1f}, {gy:.1f}) m")
+    bridge = _start([py, "-m", "talk2escape.cli.main", "sim", "serve", "--network", "lo", "--domain-id", str(domain),
+                     "--episode", str(ep.episode_id), "--reality", reality, *BRIDGE_SETS], ready="ready")
+    truth_file = out / "truth.jsonl"
+    recorder = _start([py, "-m", "talk2escape.sim.truth_log", str(domain), str(truth_file)])
+    try:
+        deploy = subprocess.run([py, "-m", "talk2escape.cli.main", "deploy", "--network", "lo", "--domain-id",
+                                 str(domain), "--instruction", ep.text, "--goal", f"{gx:.3f},{gy:.3f}", "--hints",
+                                 "oracle", "--mllm", "offline", "--trigger", "deviation", "--max-steps",
+                                 str(max_steps), "--out", str(run_dir), "--json", *DEPLOY_SETS],
+                                capture_output=True, text=True, timeout=max_steps * 120 + 300, env=dict(os.environ))
+    finally:
+        _stop(recorder, signal.SIGTERM)
+        _stop(bridge)
+    if not (run_dir / "metrics.json").exists():
+        raise RuntimeError(f"t2e deploy exited {deploy.returncode} without metrics: {deploy.stderr[-1500:]}")
+    measured, path = measure_deployment(read(truth_file), run_dir, ep.goal_ours, start_xy, start_yaw)
+    result = {"episode_id": str(ep.episode_id), "deploy_exit": deploy.returncode, "measured": measured}
+    for label, cfg in configs.items():
+        progress(f"episode {ep.episode_id}: re-simulated under the {label} configuration")
+        run_cfg = RunConfig.load(run_dir / "config.yaml")
+        sim_cfg = run_cfg.model_copy(update={"robot": cfg.robot})
+        cl = closed_loop(run_dir, sim_cfg, out / label, str(ep.episode_id), measured_metrics=measured,
+                         measured_path=path)
+        cl.pop("_paths", None)
+        result[label] = cl
+    (out / "episode.json").write_text(json.dumps(result, indent=1, default=str))
+    return result
+
+
+def campaign_table(results: list[dict], labels: tuple[str, ...]) -> dict:
+    """Mean measured and predicted SR, NE, Count, falls and drift, and the gap (predicted - measured) per label."""
+    keys = ("sr", "ne", "count", "falls", "final_est_error_m")
+    table = {}
+    for k in keys:
+        meas = [r["measured"].get(k) for r in results if isinstance(r["measured"].get(k), (int, float))]
+        row = {"measured": round(float(np.mean(meas)), 3) if meas else None}
+        for label in labels:
+            pred = [r[label]["metrics"][k]["predicted"] for r in results
+                    if isinstance(r[label]["metrics"][k]["predicted"], (int, float))]
+            row[label] = round(float(np.mean(pred)), 3) if pred else None
+            gaps = [abs(r[label]["metrics"][k]["predicted"] - r["measured"][k]) for r in results
+                    if isinstance(r[label]["metrics"][k]["predicted"], (int, float))
+                    and isinstance(r["measured"].get(k), (int, float))]
+            row[f"{label}_abs_gap"] = round(float(np.mean(gaps)), 3) if gaps else None
+        table[k] = row
+    return table
+
+
+def run_campaign(reality: str, episodes: list[str], calibrated: Path, out: Path, domain: int = 221,
+                 max_steps: int = 12, data: Path | None = None, progress=None) -> dict:
+    from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
+
+    say = progress or (lambda msg: None)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    configs = {"nominal": RunConfig(), "calibrated": load_config(calibrated)}
+    dataset = load_episodes(data) if data else load_default_episodes()
+    results = []
+    for ep_id in episodes:
+        ep = find_episode(dataset, str(ep_id))
+        ep_dir = out / f"ep{ep.episode_id}"
+        done = ep_dir / "episode.json"
+        if done.exists():
+            say(f"episode {ep.episode_id}: done before, kept")
+            results.append(json.loads(done.read_text()))
+            continue
+        results.append(run_episode(ep, reality, configs, ep_dir, domain, max_steps, say))
+    summary = {"reality": reality, "calibrated": str(calibrated), "episodes": [r["episode_id"] for r in results],
+               "table": campaign_table(results, tuple(configs)),
+               "per_episode": [{"episode_id": r["episode_id"], "measured": r["measured"],
+                                **{label: {k: v["predicted"] for k, v in r[label]["metrics"].items()}
+                                   for label in configs}} for r in results]}
+    (out / "campaign.json").write_text(json.dumps(summary, indent=1, default=str))
+    return summary
