@@ -22,10 +22,9 @@ pytestmark = pytest.mark.slow
 ALIASED_EPISODE = 2  # the goal (a gray wardrobe) is in the second bedroom off the hallway; the first is its look-alike
 # (one episode is one draw of a chaotic closed loop: episodes 1 and 7, rescued by earlier versions of the stand-in
 # and the tracker, now fail with dialogue as well; CHANGELOG.md)
-# what `t2e run --episode 2 --agent mapgpt --faults field --set dialogue.oracle=geodesic` sets (the MapGPT-style agent gets the map of
-# visited places with its coordinates, which is what lets it place the guide's hint)
-# The oracle is the geodesic variant, as in the README's pair; the straight-line oracle rescues
-# this episode too (README).
+# the quick start's settings (`t2e run` with no options; cli/run.py QUICK_START): the MapGPT-style agent gets the map
+# of visited places with its coordinates, which is what lets it place the guide's hint; the geodesic oracle (the
+# straight-line one leaves this episode unrescued)
 OVERRIDES = {"faults.preset": "field", "navigation.agent": "mapgpt", "dialogue.oracle": "geodesic"}
 
 

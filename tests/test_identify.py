@@ -30,7 +30,7 @@ def reality_log():
 def test_plans_stay_inside_their_safety_bounds():
     for plan in (plan_floor(60.0), plan_hanging(30.0)):
         report = check_plan(plan)
-        assert report["max_target_speed_rad_s"] < 4.0
+        assert report["max_speed"] < 4.0 and report["max_tick_torque"] < 0.5
         assert plan.command(0.0).kp.shape == (12,)
     with pytest.raises(ValueError, match="too short"):
         plan_floor(10.0)

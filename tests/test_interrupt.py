@@ -21,7 +21,7 @@ def test_interrupted_run_closes_its_log_and_writes_metrics(tmp_path, sig):
                          text=True, env=env)
     deadline = time.monotonic() + 300
     for line in p.stderr:
-        if "step 1/" in line or time.monotonic() > deadline:
+        if "step 2/" in line or time.monotonic() > deadline:  # step 1 is done
             break
     p.send_signal(sig)
     _, err = p.communicate(timeout=300)

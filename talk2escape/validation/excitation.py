@@ -47,7 +47,7 @@ LIFT_M = 0.09  # m of foot lift
 SHIFT_M = 0.05  # m of trunk shift toward the support triangle's middle
 SWEEP_PEAK = np.array([0.09, 0.14, 0.14])  # rad, hip / thigh / calf peak of the lifted-leg multisine
 SWEEP_FREQS = (0.4, 0.7, 1.1, 1.6, 2.3, 3.1, 4.0, 5.0)  # Hz, dealt round-robin to the three joints
-HANG_PEAK = np.array([0.15, 0.3, 0.3])  # rad, hanging multisine peak per joint
+HANG_PEAK = np.array([0.1, 0.2, 0.2])  # rad, hanging multisine peak per joint
 HANG_FREQS = (0.3, 0.5, 0.8, 1.2, 1.7, 2.3, 3.0, 3.8, 4.7, 5.7, 6.8, 8.0)
 SWAY_PEAK = np.array([0.015, 0.015, 0.02, 0.05, 0.05])  # x, y, z (m), roll, pitch (rad)
 SWAY_FREQS = (0.3, 0.45, 0.65, 0.9, 1.2, 1.6, 2.0)
@@ -299,7 +299,7 @@ def plan_hanging(seconds: float = 60.0, amplitude: float = 1.0) -> ExcitationPla
     """The robot hung up with its feet free: every joint swept at once around the standing pose.
 
     ``stand`` (1.5 s), then ``hang`` (the rest): one multisine per joint (interleaved frequencies per joint,
-    0.3-8 Hz, peak 0.15/0.3/0.3 rad for hip/thigh/calf, the four legs in different phases), kp 30, kd 1."""
+    0.3-8 Hz, peak 0.1/0.2/0.2 rad for hip/thigh/calf, the four legs in different phases), kp 30, kd 1."""
     if not 0.0 < amplitude <= 1.0:
         raise ValueError(f"plan_hanging: amplitude {amplitude} outside (0, 1]")
     if seconds < 5.0:
