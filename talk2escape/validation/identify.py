@@ -56,7 +56,9 @@ DEFAULT_SPACE: dict[str, dict] = {
 }
 VECTOR_SIZE = {"payload_com_offset_m": 3}  # parameters that are vectors whatever per_motor says
 NOT_IDENTIFIED = {
-    "foot_friction": "the excitation never makes a foot slip: friction bounds forces the feet never reach",
+    "foot_friction": "the excitation never makes a foot slip: friction bounds forces the feet never reach (and "
+                     "MuJoCo takes the larger of foot and floor friction, 0.8 on these floors, so a lower foot "
+                     "value changes nothing)",
     "actuator_lag_s": "a sub-millisecond torque lag acts like a fraction of a tick of latency at 0.3-8 Hz: "
                       "lumped into command_latency_s",
 }
@@ -135,18 +137,15 @@ def _worker_init(logs, cfg, replay_config, biases) -> None:
     _WORKER["replays"] = [Replay(log, cfg, config=replay_config, gyro_bias=b) for log, b in zip(logs, biases)]
 
 
-def _worker_residual(args) -> np.ndarray:
-    params, fixed = args
-    return np.concatenate([r.residual(r.run({**fixed, **params})) for r in _WORKER["replays"]])
+def _worker_residual(params: dict) -> np.ndarray:
+    return np.concatenate([r.residual(r.run(params)) for r in _WORKER["replays"]])
 
 
 class ResidualFn:
     """``(x, params) -> ([r], None, None)`` for ``mujoco.sysid.optimize``; ``x`` one point (n,) or a batch
     (n, k), whose columns run on ``workers`` processes."""
 
-    def __init__(self, logs: list[RobotLog], cfg: RunConfig, replay_config: ReplayConfig, biases, fixed: dict,
-                 workers: int = 2):
-        self.fixed = fixed
+    def __init__(self, logs: list[RobotLog], cfg: RunConfig, replay_config: ReplayConfig, biases, workers: int = 2):
         self.replays = [Replay(log, cfg, config=replay_config, gyro_bias=b) for log, b in zip(logs, biases)]
         self.evaluations = 0
         self._pool = None
@@ -156,7 +155,7 @@ class ResidualFn:
 
     def evaluate(self, params: dict) -> np.ndarray:
         self.evaluations += 1
-        return np.concatenate([r.residual(r.run({**self.fixed, **params})) for r in self.replays])
+        return np.concatenate([r.residual(r.run(params)) for r in self.replays])
 
     def __call__(self, x, params):
         x = np.asarray(x, float)
@@ -165,9 +164,9 @@ class ResidualFn:
         points = [overrides_of(params, x[:, i]) for i in range(x.shape[1])]
         self.evaluations += len(points)
         if self._pool is not None and len(points) > 1:
-            cols = self._pool.map(_worker_residual, [(p, self.fixed) for p in points])
+            cols = self._pool.map(_worker_residual, points)
         else:
-            cols = [np.concatenate([r.residual(r.run({**self.fixed, **p})) for r in self.replays]) for p in points]
+            cols = [np.concatenate([r.residual(r.run(p)) for r in self.replays]) for p in points]
         return [np.stack(cols, axis=1)], None, None
 
     def close(self) -> None:
@@ -257,10 +256,10 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
     w = np.array([1.0 / np.maximum(se, 1e-9) ** 2 for _, se in stills])
     bias = (w * np.array([b for b, _ in stills])).sum(axis=0) / w.sum(axis=0)
     bias_se = 1.0 / np.sqrt(w.sum(axis=0))
-    fixed: dict = {}  # what the space leaves out stays the configuration's (the replay's defaults)
     pd0 = parameter_space(cfg, space)
     start = pd0.copy().move_off_bounds()
-    fn = ResidualFn(logs, cfg, replay_config, [bias] * len(logs), fixed, workers)
+    # what the space leaves out stays the configuration's (the replays' defaults)
+    fn = ResidualFn(logs, cfg, replay_config, [bias] * len(logs), workers)
     try:
         r0 = fn(pd0.as_vector(), pd0)[0][0]
         ol_before = _open_loop(fn, overrides_of(pd0))
@@ -317,7 +316,7 @@ def _residual_widths(rep: Replay) -> tuple[int, ...]:
 def _open_loop(fn: ResidualFn, params: dict) -> dict:
     """The open-loop errors of the first log under ``params`` (joint RMSE etc.; see replay.open_loop_errors)."""
     rep = fn.replays[0]
-    return open_loop_errors(rep, rep.run({**fn.fixed, **params}))
+    return open_loop_errors(rep, rep.run(params))
 
 
 def calibrated_config(cfg: RunConfig, result: FitResult) -> RunConfig:
@@ -341,10 +340,9 @@ def write_fit_outputs(result: FitResult, logs: list[RobotLog], cfg: RunConfig, o
         + yaml.safe_dump(result.overlay(), sort_keys=False))
     bias = np.asarray(result.params["imu_gyro_bias_rad_s"]["value"], float)
     rep = Replay(logs[0], cfg, gyro_bias=bias)
-    fixed: dict = {}
     nominal = {k: p["nominal"] for k, p in result.params.items() if k != "imu_gyro_bias_rad_s"}
     fitted = {k: p["value"] for k, p in result.params.items() if k != "imu_gyro_bias_rad_s"}
-    sims = {"nominal model": rep.run({**fixed, **nominal}), "calibrated model": rep.run({**fixed, **fitted})}
+    sims = {"nominal model": rep.run(nominal), "calibrated model": rep.run(fitted)}
     errors = {k: open_loop_errors(rep, v) for k, v in sims.items()}
     summary = (f"<p>{len(logs)} log(s), {sum(l.duration_s for l in logs):.0f} s; fit {result.fit_wall_s:.0f} s, "
                f"{result.iterations} iterations, {result.evaluations} replays. Scaled residual (mean square) "
