@@ -32,7 +32,7 @@ TOLERANCE = {"motor_strength": ("rel", 0.05), "command_latency_s": ("abs", 0.002
              "joint_damping": ("rel", 0.30), "joint_frictionloss": ("rel", 0.30)}
 
 
-LOCKSTEP_WAIT_S = 0.05  # s a bridge step may wait for the collector's answer
+LOCKSTEP_WAIT_S = 0.02  # s a bridge step may wait for the collector's answer (well under the 50 ms link watchdog)
 
 
 def _collect(domain: int, out: Path, seconds: float, timeout: float) -> dict:

@@ -27,14 +27,25 @@ class PlanAborted(RuntimeError):
     """The plan stopped early (a trip, a fall, the operator); the log holds what ran."""
 
 
+def warm_estimator(robot) -> tuple[LegKinematics, KalmanEstimator]:
+    """The onboard estimator, built and run once before anything moves: its first update compiles kernels, which
+    inside the 500 Hz loop would starve the link watchdog."""
+    kin = LegKinematics()
+    est = KalmanEstimator(dt=robot.dt)
+    state = robot.read_state()
+    est.update(state, kin.compute(state.q, state.dq))
+    return kin, KalmanEstimator(dt=robot.dt)
+
+
 def run_plan(robot, plan: ExcitationPlan, *, buffer: LowLevelBuffer, on_tick: Callable[[int], None] | None = None,
-             check: Callable[[object], str | None] | None = None) -> int:
+             check: Callable[[object], str | None] | None = None, estimator=None) -> int:
     """Run ``plan`` on ``robot`` from its current (standing) state; fill ``buffer``; return the ticks run.
 
     ``check(state)`` may return a reason to stop (a fall, an e-stop): the loop raises :class:`PlanAborted`.
-    ``on_tick(k)`` is called after each command (progress, log flushing)."""
-    kin = LegKinematics()
-    est = KalmanEstimator(dt=robot.dt)
+    ``on_tick(k)`` is called after each command (progress, log flushing). ``estimator``: a
+    :func:`warm_estimator` pair (else one is built here)."""
+    kin, est = estimator if estimator is not None else (LegKinematics(), KalmanEstimator(dt=robot.dt))
+    plan.command(0.0)  # the plan's own first evaluation, outside the timed loop
     read_many = getattr(robot, "read_states", None)
     now = getattr(robot, "now", None)
     t0 = robot.read_state().time
@@ -164,6 +175,7 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
 
     try:
         robot.wait_for_state(timeout=2.0)
+        estimator = warm_estimator(robot)
         checks = preflight_motion(cfg, robot)
         for c in checks:
             say(f"pre-flight {c.name}: ok ({c.detail})")
@@ -175,7 +187,7 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
         _hold(robot, SETTLE_S)  # a still robot before the plan: its stand segment reads the gyro's bias
         say(f"running plan {plan.name} ({plan.duration_s:.0f} s)")
         try:
-            outcome["ticks"] = run_plan(robot, plan, buffer=buffer, on_tick=tick, check=check)
+            outcome["ticks"] = run_plan(robot, plan, buffer=buffer, on_tick=tick, check=check, estimator=estimator)
         except PlanAborted as exc:
             outcome["stopped"] = str(exc)
         if robot.tripped is None:
