@@ -255,12 +255,32 @@ def sysid_section(folder: Path, src: dict) -> list[str]:
     return lines
 
 
+def validation_campaign_section(folder: Path, src: dict) -> list[str]:
+    """``t2e validate --campaign``'s campaign.json: predicted vs measured, nominal and calibrated robot."""
+    r = json.loads((folder / "campaign.json").read_text())
+    rows = [["", "measured", "nominal: predicted", "nominal: mean abs gap", "calibrated: predicted",
+             "calibrated: mean abs gap"]]
+    for key, row in r["table"].items():
+        rows.append([key] + [_fmt(row[c]) if row[c] is not None else "-" for c in
+                             ("measured", "nominal", "nominal_abs_gap", "calibrated", "calibrated_abs_gap")])
+    lines = [f"Reality `{r['reality']}`, episodes {', '.join(r['episodes'])} (means over the episodes; the gap is "
+             "|predicted - measured| per episode, then averaged).", ""] + md_table(rows) + [""]
+    per = [["episode", "measured SR / NE / Count", "nominal SR / NE / Count", "calibrated SR / NE / Count"]]
+    for e in r["per_episode"]:
+        def trio(m):
+            return f"{_fmt(m.get('sr'))} / {_fmt(m.get('ne'))} / {_fmt(m.get('count'))}"
+        per.append([e["episode_id"], trio(e["measured"]), trio(e["nominal"]), trio(e["calibrated"])])
+    return lines + md_table(per) + [""]
+
+
 # ---- the page ------------------------------------------------------------------------------------------
 def section_for(folder: Path, src: dict) -> list[str]:
     if (folder / "tune.yaml").exists():
         body = tuning_section(folder, src)
     elif (folder / "report.json").exists() or (folder / "grid.json").exists() or (folder / "config.yaml").exists():
         body = campaign_section(folder, src)
+    elif (folder / "campaign.json").exists():
+        body = validation_campaign_section(folder, src)
     elif any("replay_rmse_nominal" in p.read_text() for p in folder.glob("*.json")):
         body = sysid_section(folder, src)
     elif any(folder.glob("*.json")):

@@ -121,6 +121,7 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
         "collect_wall_s": round(collect_wall, 1),
         "collect": {"fit": collect_fit.get("ticks"), "heldout": collect_held.get("ticks")},
         "bridge": {k: bridge_stats.get(k) for k in ("real_time_factor", "lockstep_waits") if k in bridge_stats},
+        "bridge_lockstep_wait_s": LOCKSTEP_WAIT_S,
         "cpu_count": os.cpu_count(),
         "work_dir": str(work),
     }
