@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from talk2escape.config import RunConfig
+from talk2escape.dialogue.translator import OfflineStandIn
 from talk2escape.navigation.episodes import find_episode, load_default_episodes
 from talk2escape.navigation.mllm.factory import make_client
 from talk2escape.navigation.offline_agent import OfflineMllm
@@ -23,7 +24,7 @@ from talk2escape.mission.loop import AlignedEstimate, GoalRequired, LoopStop, St
 from talk2escape.mission.recorder import RunRecorder
 
 EASY_EPISODE = 3  # house 0, the goal landmark visible from the start (as in test_episode.py)
-LOOP_PY = Path(__file__).resolve().parents[1] / "talk2escape" / "runner" / "loop.py"
+LOOP_PY = Path(__file__).resolve().parents[1] / "talk2escape" / "mission" / "loop.py"
 
 
 class RobotOnly:
@@ -85,7 +86,7 @@ def _sim_robot(cfg: RunConfig):
 def _loop(cfg, robot, instruction, run_dir, hints, **kw):
     stack = RobotStack(robot, cfg)
     recorder = RunRecorder(run_dir, cfg)
-    client = make_client(cfg.mllm, run_dir, offline=OfflineMllm())
+    client = make_client(cfg.mllm, run_dir, offline=OfflineStandIn(OfflineMllm()))  # as a run wires it
     return Talk2EscapeLoop(cfg, stack, instruction, AlignedEstimate(stack), hints, client, recorder, **kw), recorder
 
 

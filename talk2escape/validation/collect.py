@@ -141,7 +141,8 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
 
     from talk2escape.mission.recorder import McapLog
     from talk2escape.robot import go2
-    from talk2escape.robot.unitree import SafetyStop, UnitreeGo2
+    from talk2escape.mission.deploy import PreflightError
+    from talk2escape.robot.unitree import RobotConnectionError, SafetyStop, UnitreeGo2
 
     say = progress or (lambda msg: None)
     run_dir = Path(run_dir)
@@ -174,7 +175,10 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
         return robot.tripped
 
     try:
-        robot.wait_for_state(timeout=2.0)
+        try:
+            robot.wait_for_state(timeout=2.0)
+        except RobotConnectionError as exc:
+            raise PreflightError(f"pre-flight: rt/lowstate: {exc}") from None
         estimator = warm_estimator(robot)
         checks = preflight_motion(cfg, robot)
         for c in checks:
