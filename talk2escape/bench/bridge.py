@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import signal
 import subprocess
 import sys
 import time
@@ -25,39 +23,19 @@ from pathlib import Path
 
 import numpy as np
 
+from talk2escape.sim.bridge_process import BridgeProcess
+
 from talk2escape.tuning.testbed import FALL_ANGLE
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _start_bridge(domain: int, extra: list[str]) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "talk2escape.cli.main", "sim", "serve", "--network", "lo", "--domain-id",
-           str(domain), "--no-payload", *extra]
-    env = dict(os.environ)
-    env.setdefault("MUJOCO_GL", "egl")
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    t_end = time.monotonic() + 120
-    while time.monotonic() < t_end:
-        line = p.stdout.readline()
-        if "ready" in line:
-            return p
-        if not line and p.poll() is not None:
-            break
-    p.kill()
-    raise RuntimeError("t2e sim serve did not start: " + (p.stderr.read() or "")[-2000:])
+def _start_bridge(domain: int, extra: list[str]) -> BridgeProcess:
+    return BridgeProcess(domain, ["--no-payload", *extra])
 
 
-def _stop_bridge(p: subprocess.Popen) -> dict:
-    p.send_signal(signal.SIGINT)
-    try:
-        _, err = p.communicate(timeout=30)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        _, err = p.communicate()
-    for line in reversed(err.splitlines()):
-        if line.startswith("t2e sim serve: stopped "):
-            return json.loads(line[len("t2e sim serve: stopped "):])
-    return {}
+def _stop_bridge(p: BridgeProcess) -> dict:
+    return p.stop()
 
 
 def _pct(values, q) -> float | None:
@@ -224,16 +202,7 @@ def run_deploy_bench(domain: int = 202, out_dir: Path | None = None, deploy_args
     from talk2escape.sim.bridge_msgs import TOPIC_SIM_TRUTH, SimTruth_
 
     out_dir = Path(out_dir or tempfile.mkdtemp(prefix="t2e_bench_deploy_"))
-    p = subprocess.Popen([sys.executable, "-m", "talk2escape.cli.main", "sim", "serve", "--network", "lo",
-                          "--domain-id", str(domain), *(bridge_args or [])], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
-    t_end = time.monotonic() + 120
-    while time.monotonic() < t_end and "ready" not in (p.stdout.readline() or ""):
-        if p.poll() is not None:
-            raise RuntimeError("t2e sim serve did not start")
-    import threading
-
-    threading.Thread(target=lambda: [None for _ in p.stdout], daemon=True).start()
+    p = BridgeProcess(domain, list(bridge_args or []))
     init_dds(domain, "lo")
     reader = DataReader(participant(), Topic(participant(), TOPIC_SIM_TRUTH, SimTruth_))
     truth: list[dict] = []

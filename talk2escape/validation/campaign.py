@@ -17,12 +17,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from talk2escape.config import RunConfig, load_config
+from talk2escape.sim.bridge_process import BridgeProcess
 
 SUCCESS_M = 3.0  # VLN-CE's success radius
 # a two-core machine runs the bridge, the controller and the navigation at once: camera at 2 Hz, leg odometry,
@@ -32,22 +32,11 @@ DEPLOY_SETS = ["--set", "navigation.depth_odometry=false", "--set", "tracker.max
                "tracker.max_wz=0.6", "--set", "navigation.step_timeout_s=30"]
 
 
-def _start(cmd: list[str], ready: str | None = None, timeout: float = 120.0) -> subprocess.Popen:
+def _start(cmd: list[str]) -> subprocess.Popen:
     env = dict(os.environ)
     env.setdefault("MUJOCO_GL", "egl")
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, text=True,
-                         env=env)
-    if ready is None:
-        return p
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        line = p.stdout.readline()
-        if ready in line:
-            return p
-        if not line and p.poll() is not None:
-            break
-    p.kill()
-    raise RuntimeError(f"{' '.join(cmd[:6])}: did not start")
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
+                            env=env)
 
 
 def _stop(p: subprocess.Popen, sig=signal.SIGINT, timeout: float = 30.0) -> None:
@@ -94,8 +83,7 @@ def run_episode(ep, reality: str, configs: dict[str, RunConfig], out: Path, doma
     start_xy, start_yaw = ep.start_ours[:2], float(ep.start_yaw)
     gx, gy = goal_in_start_frame(ep.goal_ours, start_xy, start_yaw)
     progress(f"episode {ep.episode_id}: bridge with the reality, deploy to the goal at ({gx:.1f}, {gy:.1f}) m")
-    bridge = _start([py, "-m", "talk2escape.cli.main", "sim", "serve", "--network", "lo", "--domain-id", str(domain),
-                     "--episode", str(ep.episode_id), "--reality", reality, *BRIDGE_SETS], ready="ready")
+    bridge = BridgeProcess(domain, ["--episode", str(ep.episode_id), "--reality", reality, *BRIDGE_SETS])
     truth_file = out / "truth.jsonl"
     recorder = _start([py, "-m", "talk2escape.sim.truth_log", str(domain), str(truth_file)])
     try:
@@ -106,7 +94,7 @@ def run_episode(ep, reality: str, configs: dict[str, RunConfig], out: Path, doma
                                 capture_output=True, text=True, timeout=max_steps * 120 + 300, env=dict(os.environ))
     finally:
         _stop(recorder, signal.SIGTERM)
-        _stop(bridge)
+        bridge.stop()
     if not (run_dir / "metrics.json").exists():
         raise RuntimeError(f"t2e deploy exited {deploy.returncode} without metrics: {deploy.stderr[-1500:]}")
     measured, path = measure_deployment(read(truth_file), run_dir, ep.goal_ours, start_xy, start_yaw)

@@ -137,8 +137,13 @@ def _worker_init(logs, cfg, replay_config, biases) -> None:
     _WORKER["replays"] = [Replay(log, cfg, config=replay_config, gyro_bias=b) for log, b in zip(logs, biases)]
 
 
+def stacked_residual(replays: list[Replay], params: dict) -> np.ndarray:
+    """Every log's scaled residual under ``params``, one after the other."""
+    return np.concatenate([r.residual(r.run(params)) for r in replays])
+
+
 def _worker_residual(params: dict) -> np.ndarray:
-    return np.concatenate([r.residual(r.run(params)) for r in _WORKER["replays"]])
+    return stacked_residual(_WORKER["replays"], params)
 
 
 class ResidualFn:
@@ -155,7 +160,7 @@ class ResidualFn:
 
     def evaluate(self, params: dict) -> np.ndarray:
         self.evaluations += 1
-        return np.concatenate([r.residual(r.run(params)) for r in self.replays])
+        return stacked_residual(self.replays, params)
 
     def __call__(self, x, params):
         x = np.asarray(x, float)
@@ -166,7 +171,7 @@ class ResidualFn:
         if self._pool is not None and len(points) > 1:
             cols = self._pool.map(_worker_residual, points)
         else:
-            cols = [np.concatenate([r.residual(r.run(p)) for r in self.replays]) for p in points]
+            cols = [stacked_residual(self.replays, p) for p in points]
         return [np.stack(cols, axis=1)], None, None
 
     def close(self) -> None:
