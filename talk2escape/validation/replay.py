@@ -43,6 +43,9 @@ class ReplayConfig:
     sigma_dq: float = 0.1  # rad/s
     sigma_force: float = 5.0  # N of foot force
     use_force: bool = True  # foot forces carry the trunk's load (payload); off for a hung robot
+    # project out of each window's residual what an error in its inferred start (the base's height and velocity)
+    # would explain: those are not measured, and the fit must not bend the robot's parameters to absorb them
+    project_start: bool = True
 
 
 @dataclass
@@ -172,6 +175,7 @@ class Replay:
         self.gyro_bias = np.zeros(3) if gyro_bias is None else np.asarray(gyro_bias, float)
         self._foot_height = self._standing_foot_height()
         self._starts = [self._initial_state(int(s)) for s in self.windows.start]
+        self._projection = None  # the start-state sensitivities, built at the first residual
 
     # ---- set up once ---------------------------------------------------------------------------------
     def _standing_foot_height(self) -> tuple[float, float, float]:
@@ -322,13 +326,56 @@ class Replay:
         return dict(q=log.q[c], dq=log.dq[c], foot_force=log.foot_force[c], base_gyro=log.imu_gyro[c] - self.gyro_bias,
                     base_quat=log.imu_quat[c])
 
-    def residual(self, sim: dict[str, np.ndarray]) -> np.ndarray:
+    def raw_residual(self, sim: dict[str, np.ndarray]) -> np.ndarray:
         """The scaled difference, flat: joint positions, velocities and (on the floor) foot forces."""
         meas, c = self.measured(), self.config
         parts = [((sim["q"] - meas["q"]) / c.sigma_q).ravel(), ((sim["dq"] - meas["dq"]) / c.sigma_dq).ravel()]
         if c.use_force and not self.hanging:
             parts.append(((sim["foot_force"] - meas["foot_force"]) / c.sigma_force).ravel())
         return np.concatenate(parts)
+
+    def residual(self, sim: dict[str, np.ndarray]) -> np.ndarray:
+        """:meth:`raw_residual`, less in each window what an error of its start state would explain (the
+        part of the residual in the span of its start-state sensitivities, :meth:`_start_sensitivity`)."""
+        r = self.raw_residual(sim)
+        if not (self.config.project_start and not self.hanging):
+            return r
+        if self._projection is None:
+            self._projection = self._start_sensitivity()
+        for idx, S, P in self._projection:
+            r[idx] -= S @ (P @ r[idx])
+        return r
+
+    # the start-state directions and their steps: base height (m), base velocity x, y, z (m/s)
+    _START_STEPS = ((2, 0.001, "qpos"), (0, 0.005, "qvel"), (1, 0.005, "qvel"), (2, 0.005, "qvel"))
+
+    def _start_sensitivity(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per window, the raw residual's derivative with respect to the inferred start state, at the
+        configuration's parameters (set up once): (element indices, S, pinv(S))."""
+        params = dict(self.defaults)
+        base = self.raw_residual(self.run(params))
+        starts = self._starts
+        cols = []
+        for i, step, which in self._START_STEPS:
+            moved = []
+            for qpos, qvel in starts:
+                qp, qv = qpos.copy(), qvel.copy()
+                (qp if which == "qpos" else qv)[i] += step
+                moved.append((qp, qv))
+            self._starts = moved
+            cols.append((self.raw_residual(self.run(params)) - base) / step)
+            self._starts = starts
+        J = np.stack(cols, axis=1)
+        widths = (12, 12, 4) if self.config.use_force else (12, 12)
+        row_window = np.repeat(np.arange(len(self.windows.n)), self.windows.n)
+        elem_window = np.concatenate([np.repeat(row_window, w) for w in widths])
+        out = []
+        for w in range(len(self.windows.n)):
+            idx = np.flatnonzero(elem_window == w)
+            S = J[idx]
+            out.append((idx, S, np.linalg.pinv(S)))
+        self.set_params(params)
+        return out
 
 
 def _scalar_or_list(value):
