@@ -3,7 +3,7 @@
 The parts, as in ``mujoco.sysid``: a :class:`mujoco.sysid.ParameterDict` (the search space, from
 :func:`parameter_space`), a residual builder (:func:`build_residual`: the logged commands replayed in
 windows by :class:`~talk2escape.validation.replay.Replay`, scaled errors of joint positions, velocities and
-foot forces), one optimiser (``mujoco.sysid.optimize`` with MuJoCo's Levenberg-Marquardt least squares and
+foot forces, less what an error of a window's inferred start state would explain), one optimiser (``mujoco.sysid.optimize`` with MuJoCo's Levenberg-Marquardt least squares and
 its finite-difference Jacobian), and the 95 % intervals of ``mujoco.sysid.calculate_intervals``.
 
 Why not ``mujoco.sysid``'s own rollout (``ModelSequences`` + ``sysid_rollout``): it drives a model's actuators
