@@ -78,15 +78,10 @@ def collect_in_process(cfg, plan: ExcitationPlan, settle_s: float = SETTLE_S) ->
 
     The robot first settles for ``settle_s`` under the stand hold, as ``t2e sysid collect`` waits for a still
     robot; the log starts with the plan."""
-    from talk2escape.robot.interface import LowCmd
-    from talk2escape.robot import go2
     from talk2escape.sim.robot import SimGo2
 
     robot = SimGo2(cfg)
-    hold = LowCmd.hold(go2.STAND_Q.copy())
-    for _ in range(int(settle_s / robot.dt)):
-        robot.write_command(hold)
-        robot.step()
+    _hold(robot, settle_s)
     buffer = LowLevelBuffer()
     run_plan(robot, plan, buffer=buffer)
     topics = buffer.take()
