@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from talk2escape.config import RunConfig
-from talk2escape.validation.excitation import check_plan, plan_floor, plan_hanging
+from talk2escape.validation.excitation import check_plan, plan_floor, plan_hanging, plan_walk
 
 TRUTH = {"motor_strength": 0.9, "payload_mass_kg": 1.0, "command_latency_s": 0.006, "joint_damping": 0.35}
 
@@ -34,6 +34,33 @@ def test_plans_stay_inside_their_safety_bounds():
         assert plan.command(0.0).kp.shape == (12,)
     with pytest.raises(ValueError, match="too short"):
         plan_floor(10.0)
+
+
+def test_the_walking_staircase_walks_under_the_locomotion_controller_and_replays():
+    from talk2escape.validation.collect import collect_in_process
+    from talk2escape.validation.replay import Replay, open_loop_errors
+
+    plan = plan_walk(12.0)
+    check_plan(plan)
+    log = collect_in_process(_cfg({"motor_strength": 0.9}), plan)
+    assert abs(log.duration_s - 12.0) < 0.1
+    fwd = np.array([plan.velocity(t - log.t[0]) is not None and plan.velocity(t - log.t[0])[0] > 0.3 for t in log.t])
+    assert log.base_vel[fwd, 0].mean() > 0.25  # it walked forward at the staircase's 0.4 m/s step
+    contacts = log.foot_force > 8.0
+    assert (contacts.sum(axis=1) == 2).mean() > 0.3  # trotting: two feet down much of the time
+    rep = Replay(log, RunConfig())
+    truth, nominal = open_loop_errors(rep, rep.run({"motor_strength": 0.9})), open_loop_errors(rep, rep.run({}))
+    assert truth["joint_pos_rmse_rad_all"] < 0.5 * nominal["joint_pos_rmse_rad_all"]
+
+
+def test_the_replay_honours_the_feet_friction():
+    from talk2escape.validation.collect import collect_in_process
+    from talk2escape.validation.replay import Replay
+
+    log = collect_in_process(_cfg({"foot_friction": 0.5}), plan_floor(30.0, legs=("FR",)))
+    rep = Replay(log, RunConfig())
+    r_truth, r_nominal = rep.residual(rep.run({"foot_friction": 0.5})), rep.residual(rep.run({}))
+    assert r_truth @ r_truth < 0.5 * (r_nominal @ r_nominal)
 
 
 def test_the_log_holds_only_what_the_robot_reports(reality_log):

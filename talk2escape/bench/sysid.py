@@ -108,7 +108,7 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
         "reality": reality,
         "truth": truth,
         "params": params,
-        "not_identified": {k: truth.get(k) for k in ("actuator_lag_s", "foot_friction") if k in truth},
+        "not_identified": {k: truth.get(k) for k in ("actuator_lag_s",) if k in truth},
         "replay_rmse_nominal": round(nominal_err["joint_pos_rmse_rad_all"], 6),
         "replay_rmse_calibrated": round(calibrated_err["joint_pos_rmse_rad_all"], 6),
         "replay_rmse_ratio": round(calibrated_err["joint_pos_rmse_rad_all"] / nominal_err["joint_pos_rmse_rad_all"], 4),

@@ -19,7 +19,8 @@ def collect(
     domain_id: int = typer.Option(0, "--domain-id", help="DDS domain id (the Go2 uses 0)."),
     out: Path = typer.Option(..., "--out", help="Run folder for log.mcap and the plan."),
     plan: str = typer.Option("floor", "--plan", help="floor (standing on the floor; the default) | hanging (on a "
-                             "test stand, feet free)."),
+                             "test stand, feet free) | walk (a velocity staircase under the MPC locomotion; "
+                             "3 x 2 m of free floor)."),
     seconds: float = typer.Option(60.0, "--seconds", help="Length of the excitation plan."),
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
@@ -30,12 +31,12 @@ def collect(
     from talk2escape.robot.unitree import RobotConnectionError
     from talk2escape.robot.unitree_dds import DdsError
     from talk2escape.validation.collect import collect_over_dds
-    from talk2escape.validation.excitation import check_plan, plan_floor, plan_hanging
+    from talk2escape.validation.excitation import PLANS, check_plan
 
     cfg = build_config(config, set_)
-    makers = {"floor": plan_floor, "hanging": plan_hanging}
+    makers = PLANS
     if plan not in makers:
-        typer.echo(f"--plan {plan!r}: expected floor or hanging", err=True)
+        typer.echo(f"--plan {plan!r}: expected one of {', '.join(PLANS)}", err=True)
         raise typer.Exit(2)
     try:
         excitation = makers[plan](seconds)

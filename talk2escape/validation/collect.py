@@ -37,14 +37,28 @@ def warm_estimator(robot) -> tuple[LegKinematics, KalmanEstimator]:
     return kin, KalmanEstimator(dt=robot.dt)
 
 
+def warm_walker(cfg, robot, plan: ExcitationPlan):
+    """The locomotion controller that walks a plan's walk segments (None for a plan that never walks), its
+    kernels compiled on the current state before the 500 Hz loop needs them."""
+    if not plan.walks:
+        return None
+    from talk2escape.control.locomotion import LocomotionController
+
+    LocomotionController(cfg.locomotion, robot.dt).update(robot.read_state())  # compiles; then a fresh one
+    return LocomotionController(cfg.locomotion, robot.dt)
+
+
 def run_plan(robot, plan: ExcitationPlan, *, buffer: LowLevelBuffer, on_tick: Callable[[int], None] | None = None,
-             check: Callable[[object], str | None] | None = None, estimator=None) -> int:
+             check: Callable[[object], str | None] | None = None, estimator=None, walker=None) -> int:
     """Run ``plan`` on ``robot`` from its current (standing) state; fill ``buffer``; return the ticks run.
 
     ``check(state)`` may return a reason to stop (a fall, an e-stop): the loop raises :class:`PlanAborted`.
     ``on_tick(k)`` is called after each command (progress, log flushing). ``estimator``: a
-    :func:`warm_estimator` pair (else one is built here)."""
+    :func:`warm_estimator` pair (else one is built here). ``walker``: the :func:`warm_walker` of a plan with
+    walk segments, which it runs on every state so that it is balanced when its segment starts."""
     kin, est = estimator if estimator is not None else (LegKinematics(), KalmanEstimator(dt=robot.dt))
+    if plan.walks and walker is None:
+        raise ValueError(f"run_plan: plan {plan.name} walks: give it a walker (warm_walker)")
     plan.command(0.0)  # the plan's own first evaluation, outside the timed loop
     read_many = getattr(robot, "read_states", None)
     now = getattr(robot, "now", None)
@@ -64,6 +78,12 @@ def run_plan(robot, plan: ExcitationPlan, *, buffer: LowLevelBuffer, on_tick: Ca
             if check is not None and (why := check(state)) is not None:
                 raise PlanAborted(why)
         cmd = plan.command(last - t0)
+        if walker is not None:
+            walked = walker.update(state)
+            velocity = plan.velocity(last - t0)
+            if velocity is not None:
+                walker.set_command(*velocity)
+                cmd = walked
         robot.write_command(cmd)
         buffer.command(now() if now is not None else last, cmd)
         robot.step()
@@ -83,7 +103,7 @@ def collect_in_process(cfg, plan: ExcitationPlan, settle_s: float = SETTLE_S) ->
     robot = SimGo2(cfg)
     _hold(robot, settle_s)
     buffer = LowLevelBuffer()
-    run_plan(robot, plan, buffer=buffer)
+    run_plan(robot, plan, buffer=buffer, walker=warm_walker(cfg, robot, plan))
     topics = buffer.take()
     return robot_log_from_topics(topics, meta=plan.meta())
 
@@ -175,6 +195,7 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
         except RobotConnectionError as exc:
             raise PreflightError(f"pre-flight: rt/lowstate: {exc}") from None
         estimator = warm_estimator(robot)
+        walker = warm_walker(cfg, robot, plan)
         checks = preflight_motion(cfg, robot)
         for c in checks:
             say(f"pre-flight {c.name}: ok ({c.detail})")
@@ -186,7 +207,8 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
         _hold(robot, SETTLE_S)  # a still robot before the plan: its stand segment reads the gyro's bias
         say(f"running plan {plan.name} ({plan.duration_s:.0f} s)")
         try:
-            outcome["ticks"] = run_plan(robot, plan, buffer=buffer, on_tick=tick, check=check, estimator=estimator)
+            outcome["ticks"] = run_plan(robot, plan, buffer=buffer, on_tick=tick, check=check, estimator=estimator,
+                                        walker=walker)
         except PlanAborted as exc:
             outcome["stopped"] = str(exc)
         if robot.tripped is None:

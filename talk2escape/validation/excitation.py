@@ -20,10 +20,19 @@ open loop on top of the motor boards' joint PD hold, exactly like the usual stan
 What each part makes observable: the lifted leg's motion against its own (known) link weight and
 inertia gives motor strength, the latency (phase), joint damping, dry friction and armature; the stance
 legs' sag and the sway give the trunk's load (payload) once the strength is known; the still stand
-gives the gyro bias. Feet never slip (small trunk motions), so foot friction stays unobservable.
+gives the gyro bias. Feet never slip (small trunk motions); the feet's friction coefficient shows only in how
+stiffly a stance foot holds sideways (the contact model's tangential compliance).
 
 :func:`plan_hanging` (the robot hung up, feet free, e.g. on a stand): all twelve joints swept at once with
 larger multisines; no balance involved.
+
+:func:`plan_walk` (on the floor, about 3 x 2 m of free space): a velocity staircase under the project's MPC
+locomotion, the one part of a plan that is closed loop (the walking controller reads the state): stand, then
+forward 0.2 and 0.4 m/s, stop, back 0.2 m/s, left and right 0.15 m/s, yaw +-0.5 rad/s, stop (each step the same
+length; the path returns near its start). It validates the model where the robot works (trotting: contact
+switches, swing legs) and identifies what walking loads, but its half-second windows replay worse than the
+standing plan's (a window that starts with a foot touching down infers its start state badly: measured on a
+nominal log, half the windows misfit 100x more than the rest), so the default fit plan stands.
 
 Safety bounds (checked by :func:`check_plan`): joint targets 0.1 rad inside the joint ranges, target speed
 below 4 rad/s, no target jumps (kp times a tick's target step under 0.5 N m), one lifted leg at most, the
@@ -157,7 +166,7 @@ class Segment:
     name: str
     t0: float
     t1: float
-    kind: str  # stand | shift | lift | sweep | lower | unshift | sway | hang
+    kind: str  # stand | shift | lift | sweep | lower | unshift | sway | hang | walk
     lifted: str | None = None
 
     def as_dict(self) -> dict:
@@ -174,10 +183,21 @@ class ExcitationPlan:
     _signals: dict  # segment name -> (joint indices, [Multisine]) or ("sway", matrix (12, 5), [Multisine] x 5)
     _kp: dict  # segment name -> (12,) kp
     hanging: bool = False
+    _velocity: dict = field(default_factory=dict)  # walk segment name -> (vx, vy, wz) for the locomotion controller
 
     @property
     def duration_s(self) -> float:
         return self.segments[-1].t1
+
+    @property
+    def walks(self) -> bool:
+        """Whether some segment is walked by the locomotion controller (closed loop) rather than joint targets."""
+        return any(s.kind == "walk" for s in self.segments)
+
+    def velocity(self, t: float) -> tuple[float, float, float] | None:
+        """The walking controller's velocity command at ``t`` (None outside walk segments)."""
+        seg = self.segment_at(float(min(max(t, 0.0), self.duration_s)))
+        return self._velocity.get(seg.name) if seg.kind == "walk" else None
 
     def segment_at(self, t: float) -> Segment:
         for seg in self.segments:
@@ -204,7 +224,8 @@ class ExcitationPlan:
         return q
 
     def command(self, t: float) -> LowCmd:
-        """The LowCmd to send ``t`` s after the plan started (Unitree PD law: tau = kp (q - q_meas) + kd (dq - dq_meas))."""
+        """The LowCmd to send ``t`` s after the plan started (Unitree PD law: tau = kp (q - q_meas) + kd (dq - dq_meas));
+        in a walk segment the stand hold (``run_plan`` asks the locomotion controller instead)."""
         h = 1e-4
         q = self.q_target(t)
         dq = (self.q_target(t + h) - self.q_target(t - h)) / (2.0 * h) if 0.0 < t < self.duration_s else np.zeros(12)
@@ -316,6 +337,30 @@ def plan_hanging(seconds: float = 60.0, amplitude: float = 1.0) -> ExcitationPla
                           hanging=True)
 
 
+WALK_STAIRS = ((0.2, 0.0, 0.0), (0.4, 0.0, 0.0), (0.0, 0.0, 0.0), (-0.2, 0.0, 0.0), (0.0, 0.15, 0.0),
+               (0.0, -0.15, 0.0), (0.0, 0.0, 0.5), (0.0, 0.0, -0.5), (0.0, 0.0, 0.0))  # m/s, m/s, rad/s
+
+
+def plan_walk(seconds: float = 20.0) -> ExcitationPlan:
+    """The walking velocity staircase (module doc): ``stand`` 1.5 s, then one ``walk`` segment per step of
+    :data:`WALK_STAIRS`, the rest of ``seconds`` shared equally (at least 1 s a step)."""
+    stand = 1.5
+    step = (seconds - stand) / len(WALK_STAIRS)
+    if step < 1.0:
+        raise ValueError(f"plan_walk: {seconds} s is too short (at least {stand + len(WALK_STAIRS):.1f} s)")
+    q = go2.STAND_Q.copy()
+    segs = [Segment("stand", 0.0, stand, "stand")]
+    poses, kps, vel = {"stand": (q, q)}, {"stand": np.full(12, STAND_KP)}, {}
+    for i, v in enumerate(WALK_STAIRS):
+        name = f"walk_{i}"
+        segs.append(Segment(name, round(stand + i * step, 6), round(stand + (i + 1) * step, 6), "walk"))
+        poses[name], kps[name], vel[name] = (q, q), np.full(12, STAND_KP), tuple(float(x) for x in v)
+    return ExcitationPlan("walk", tuple(segs), poses, {}, kps, _velocity=vel)
+
+
+PLANS = {"floor": plan_floor, "hanging": plan_hanging, "walk": plan_walk}
+
+
 def check_plan(plan: ExcitationPlan, dt: float = 0.002) -> dict:
     """Sample ``plan`` every ``dt`` s and check the safety bounds of the module doc; returns the worst values.
 
@@ -327,6 +372,9 @@ def check_plan(plan: ExcitationPlan, dt: float = 0.002) -> dict:
     for t in ts:
         cmd = plan.command(float(t))
         seg = plan.segment_at(float(t))
+        if seg.kind == "walk":
+            q_prev = None  # the locomotion controller's commands: its own limits
+            continue
         worst["max_speed"] = max(worst["max_speed"], float(np.max(np.abs(cmd.dq))))
         worst["min_range_margin"] = min(worst["min_range_margin"], float(np.min(np.minimum(cmd.q - lo, hi - cmd.q))))
         if q_prev is not None:  # the PD torque a target step between two ticks asks for

@@ -17,8 +17,9 @@ What the data makes observable (the excitation plan's docstring says which part 
 ``motor_strength`` (12), ``joint_damping``, ``joint_armature``, ``joint_frictionloss``, ``payload_mass_kg`` and
 ``command_latency_s`` by the fit, and ``payload_com_offset_m`` with it (weakly: it shifts a few newtons between the
 stance feet, and it means nothing without a payload, where its interval spans its whole range);
-``imu_gyro_bias_rad_s`` in closed form from the still stand. Not identified: ``foot_friction`` (the plan never
-makes a foot slip, so friction only bounds forces it never reaches), ``actuator_lag_s`` (a sub-millisecond
+``foot_friction`` (no foot slips, but the coefficient sets how stiffly a stance foot holds sideways: MuJoCo's
+elliptic friction cone is regularised in proportion to it, and the feet outrank the floor, so theirs is the
+contact's), ``imu_gyro_bias_rad_s`` in closed form from the still stand. Not identified: ``actuator_lag_s`` (a sub-millisecond
 first-order lag looks like a fraction of a tick's latency at the plan's 0.3-8 Hz: it is lumped into
 ``command_latency_s``).
 
@@ -53,12 +54,10 @@ DEFAULT_SPACE: dict[str, dict] = {
     "payload_mass_kg": dict(min=0.0, max=5.0),
     "command_latency_s": dict(min=0.0, max=0.04),
     "payload_com_offset_m": dict(min=-0.1, max=0.1),
+    "foot_friction": dict(min=0.3, max=1.5),
 }
 VECTOR_SIZE = {"payload_com_offset_m": 3}  # parameters that are vectors whatever per_motor says
 NOT_IDENTIFIED = {
-    "foot_friction": "the excitation never makes a foot slip: friction bounds forces the feet never reach (and "
-                     "MuJoCo takes the larger of foot and floor friction, 0.8 on these floors, so a lower foot "
-                     "value changes nothing)",
     "actuator_lag_s": "a sub-millisecond torque lag acts like a fraction of a tick of latency at 0.3-8 Hz: "
                       "lumped into command_latency_s",
 }
@@ -275,8 +274,8 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
 
         # the optimiser's own per-iteration lines go to a buffer (stdout may carry --json); progress() reports
         opt, result = sysid.optimize(start, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
-                                     x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
-                                     output=io.StringIO())
+                                     x_scale=np.array(_scales(start)), iter_callback=on_iter,
+                                     jacobian=fd_jacobian(fn, start), output=io.StringIO())
         r1 = fn(opt.as_vector(), opt)[0][0]
         ol_after = _open_loop(fn, overrides_of(opt))
         J = np.asarray(result.jac)
@@ -305,6 +304,27 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
                      fit_wall_s=round(time.monotonic() - t0, 2), iterations=len(result.extras.get("objective", [])),
                      evaluations=fn.evaluations, open_loop_before=ol_before, open_loop_after=ol_after,
                      interval_inflation=round(inflation, 3))
+
+
+# finite-difference step of each parameter, as a share of its search box: a contact simulation is smooth in its
+# parameters only down to its solver's resolution, and MuJoCo's default (1e-6 of the value) lands below it, where
+# a Jacobian column is noise (measured: column norms 0.04-27x those of a step this size)
+FD_STEP_OF_BOX = 1e-3
+
+
+def fd_jacobian(fn: "ResidualFn", pd, step_of_box: float = FD_STEP_OF_BOX) -> Callable:
+    """A forward-difference Jacobian ``(x, r) -> J`` for ``mujoco.minimize.least_squares``, each parameter
+    stepped by ``step_of_box`` of its box (backwards near the upper bound), the columns on the workers."""
+    lo, hi = (np.asarray(b, float).ravel() for b in pd.get_bounds())
+    step = step_of_box * (hi - lo)
+
+    def jacobian(x, r):
+        x = np.asarray(x, float).ravel()
+        h = np.where(x + step > hi, -step, step)
+        R = fn(x[:, None] + np.diag(h), pd)[0][0]
+        return (R - np.asarray(r, float).reshape(-1, 1)) / h[None, :]
+
+    return jacobian
 
 
 def _scales(pd) -> list[float]:

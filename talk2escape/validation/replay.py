@@ -31,7 +31,7 @@ from talk2escape.validation.log import LogError, RobotLog
 
 # the replay's parameters: robot.* keys the model takes without a rebuild
 REPLAY_PARAMS = ("motor_strength", "joint_damping", "joint_armature", "joint_frictionloss", "payload_mass_kg",
-                 "payload_com_offset_m", "command_latency_s")
+                 "payload_com_offset_m", "command_latency_s", "foot_friction")
 
 
 @dataclass(frozen=True)
@@ -169,6 +169,7 @@ class Replay:
         self._nominal = dict(gear=m.actuator_gear[self._act, 0].copy(), damping=m.dof_damping[self._vadr].copy(),
                              armature=m.dof_armature[self._vadr].copy(),
                              frictionloss=m.dof_frictionloss[self._vadr].copy(),
+                             foot_friction=m.geom_friction[self._feet, 0].copy(),
                              mass=float(m.body_mass[self._base]), ipos=m.body_ipos[self._base].copy(),
                              iquat=m.body_iquat[self._base].copy(), inertia=m.body_inertia[self._base].copy())
         self._cmd_of_state = command_index(log)
@@ -257,6 +258,10 @@ class Replay:
         m.dof_damping[self._vadr] = _per_joint(params.get("joint_damping"), nom["damping"])
         m.dof_armature[self._vadr] = _per_joint(params.get("joint_armature"), nom["armature"])
         m.dof_frictionloss[self._vadr] = _per_joint(params.get("joint_frictionloss"), nom["frictionloss"])
+        # the feet outrank the floor (geom priority), so their coefficient is the contact's: it sets how stiffly a
+        # stance foot holds sideways (the elliptic cone's regularisation scales with it), not only where it slips
+        ff = params.get("foot_friction")
+        m.geom_friction[self._feet, 0] = nom["foot_friction"] if ff is None else float(np.squeeze(ff))
         payload = float(np.squeeze(params.get("payload_mass_kg", 0.0)))
         b = self._base
         if payload > 1e-9:
