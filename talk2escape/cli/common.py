@@ -17,7 +17,8 @@ AgentOpt = typer.Option(None, "--agent", help="navgpt | mapgpt")
 MllmOpt = typer.Option(None, "--mllm", help="offline | openai | gemini | replay")
 FaultsOpt = typer.Option(None, "--faults", help="none | mild | field")
 TriggerOpt = typer.Option(None, "--trigger", help="none | repeat | deviation | hybrid | periodic | human")
-DataOpt = typer.Option(None, "--data", help="R2R-CE episodes file, or a shipped split: val_unseen (default: the built-in dataset).")
+DataOpt = typer.Option(None, "--data", help="R2R-CE episodes file, or a shipped split: val_unseen, rxr_val_unseen "
+                                            "(default: the built-in dataset).")
 
 
 def episode_overrides(agent, mllm, faults, trigger) -> dict[str, Any]:

@@ -1,6 +1,8 @@
 """``t2e data``: procedural houses and R2R-CE-format episodes.
 
     t2e data build --preset r2r-like --scenes 3 --episodes 20 --out data/r2r
+    t2e data build --preset rxr-like --scenes 52 --first-seed 3000 --episodes 260 --split rxr_val_unseen \
+        --out talk2escape/assets/episodes/rxr_val_unseen   # the shipped RxR-like split
     t2e data show 7 --out map.png                 # episode 7 of the default dataset
     t2e data show 3 --data data/r2r/val_unseen.json.gz --out map.png
 """
@@ -21,7 +23,8 @@ PRESETS = ("r2r-like", "rxr-like", "default")
 
 @app.command()
 def build(
-    preset: str = typer.Option("r2r-like", help="r2r-like (6-14 m, 2-4 sentences), rxr-like (longer), or "
+    preset: str = typer.Option("r2r-like", help="r2r-like (6-14 m, 2-4 sentences), rxr-like (10-25 m, "
+                                                "fine-grained: a landmark, doorway or turn every ~2 m), or "
                                                 "default (the shipped 16-episode set)."),
     scenes: int = typer.Option(3, min=1, help="Number of houses (seeds first-seed .. first-seed+N-1)."),
     episodes: int = typer.Option(20, min=1, help="Episodes in total, spread evenly over the houses."),
@@ -37,7 +40,7 @@ def build(
         raise typer.Exit(2)
     cfg = build_config(config, set_)
     from talk2escape.navigation.episodes import gt_path_for, load_episodes
-    from talk2escape.sim.worlds.dataset import build_dataset, build_default
+    from talk2escape.sim.worlds.dataset import build_dataset, build_default, instruction_stats
 
     if preset == "default":
         path = build_default(out)
@@ -49,11 +52,14 @@ def build(
     for e in eps:
         kinds[e.info.get("kind", "?")] = kinds.get(e.info.get("kind", "?"), 0) + 1
     dists = [e.geodesic_distance or 0.0 for e in eps]
+    stats = instruction_stats(eps)
     print_json({
         "episodes": str(path), "gt": str(gt_path_for(path)), "config": str(Path(out) / "config.yaml"),
         "count": len(eps), "scenes": sorted({e.scene_id for e in eps}), "kinds": kinds,
         "geodesic_distance": {"min": round(min(dists), 2), "mean": round(sum(dists) / len(dists), 2),
                               "max": round(max(dists), 2)},
+        "instruction_words": {"min": stats["words_min"], "mean": stats["words_mean"], "max": stats["words_max"]},
+        "path_length_mean": stats["path_length_mean"], "words_per_metre": stats["words_per_metre"],
     })
 
 

@@ -296,11 +296,12 @@ def gt_path_for(path: str | Path) -> Path:
     raise EpisodeFormatError(f"{path}: episode files end in .json or .json.gz")
 
 
-SHIPPED_SPLITS = ("default", "val_unseen")  # under talk2escape/assets/episodes/<name>/<name>.json.gz
+SHIPPED_SPLITS = ("default", "val_unseen", "rxr_val_unseen")  # talk2escape/assets/episodes/<name>/<name>.json.gz
 
 
 def shipped_split_path(name: str) -> Path:
-    """The file of a shipped split (``val_unseen``: 100 episodes over houses 100-119, see README)."""
+    """The file of a shipped split (``val_unseen``: 100 R2R-like episodes over houses 100-119;
+    ``rxr_val_unseen``: 260 RxR-like episodes over houses 3000-3051; see docs/worlds.md)."""
     return DEFAULT_DATASET.parent.parent / name / f"{name}.json.gz"
 
 

@@ -34,7 +34,7 @@ from talk2escape.navigation.episodes import (
 )
 from talk2escape.navigation.geodesic import GeodesicMap, OccupancyGrid, line_of_sight, path_length, resample_path
 from talk2escape.sim.worlds.house import generate_layout
-from talk2escape.sim.worlds.instructions import generate_instruction
+from talk2escape.sim.worlds.instructions import generate_instruction, rxr_instruction
 from talk2escape.sim.worlds.layout import Furniture, Layout
 from talk2escape.sim.worlds.occupancy import geodesic_map, rasterize
 
@@ -258,8 +258,13 @@ def scene_episodes(seed: int, n: int, preset: Preset, first_id: int, rng: random
             continue
         eid = first_id + len(episodes)
         dense = resample_path(draft.path, GT_STEP)
-        text = generate_instruction(t.layout, dense, draft.obj, draft.yaw, preset.style, rng,
-                                    force_ordinal=draft.kind == "aliased")
+        marks = None
+        if preset.style == "rxr":
+            rxr = rxr_instruction(t.layout, dense, draft.obj, draft.yaw, rng, force_ordinal=draft.kind == "aliased")
+            text, marks = rxr.text, [m.as_dict() for m in rxr.marks]
+        else:
+            text = generate_instruction(t.layout, dense, draft.obj, draft.yaw, preset.style, rng,
+                                        force_ordinal=draft.kind == "aliased")
         start_room = t.layout.room_at(*draft.start)
         info = {
             "kind": draft.kind,
@@ -272,6 +277,9 @@ def scene_episodes(seed: int, n: int, preset: Preset, first_id: int, rng: random
             "path_length": round(path_length(draft.path), 4),
             **draft.info,
         }
+        if marks is not None:
+            info["words"] = len(text.split())
+            info["mentions"] = marks
         ep = Episode.from_ours(eid, scene, draft.start, draft.yaw, draft.goal, reference_nodes(draft.path), text,
                                draft.geo, info=info)
         episodes.append(ep)
@@ -280,6 +288,26 @@ def scene_episodes(seed: int, n: int, preset: Preset, first_id: int, rng: random
             "forward_steps": len(dense) - 1,
         }
     return episodes, gt
+
+
+def house_episodes(preset: Preset, seed: int, n: int, first_id: int, n_easy: int | None = None,
+                   n_aliased: int | None = None) -> tuple[list[Episode], dict]:
+    """The ``n`` episodes :func:`build_dataset` makes in house ``seed``: they depend only on the preset, the
+    seed and ``n`` (``first_id`` only numbers them), so any slice of a split can be regenerated alone."""
+    rng = random.Random(f"talk2escape-episodes-{preset.name}-{seed}-{n}")
+    return scene_episodes(seed, n, preset, first_id, rng, n_easy, n_aliased)
+
+
+def instruction_stats(episodes: Sequence[Episode]) -> dict[str, float]:
+    """Length of instructions and paths: mean words (whitespace-separated), mean reference path length
+    (``info.path_length``, else the geodesic distance) and words per metre (total words / total metres)."""
+    if not episodes:
+        raise ValueError("no episodes")
+    words = [len(e.text.split()) for e in episodes]
+    metres = [float(e.info.get("path_length", e.geodesic_distance or 0.0)) for e in episodes]
+    return {"episodes": len(episodes), "words_mean": round(float(np.mean(words)), 1), "words_min": min(words),
+            "words_max": max(words), "path_length_mean": round(float(np.mean(metres)), 2),
+            "words_per_metre": round(sum(words) / max(sum(metres), 1e-9), 2)}
 
 
 def build_dataset(out: str | Path, preset: str = "r2r-like", scenes: Sequence[int] = (0, 1, 2),
@@ -297,10 +325,7 @@ def build_dataset(out: str | Path, preset: str = "r2r-like", scenes: Sequence[in
     for seed, n in zip(scenes, per):
         if n == 0:
             continue
-        rng = random.Random(f"talk2escape-episodes-{preset}-{seed}-{n}")
-        ne = None if n_easy is None else n_easy
-        na = None if n_aliased is None else n_aliased
-        eps, gt = scene_episodes(seed, n, p, len(all_eps) + 1, rng, ne, na)
+        eps, gt = house_episodes(p, seed, n, len(all_eps) + 1, n_easy, n_aliased)
         all_eps += eps
         all_gt.update(gt)
     out = Path(out)
