@@ -455,7 +455,9 @@ class OdometryConfig(_Section):
 class NavigationConfig(_Section):
     """The zero-shot navigation agent and its asynchronous waypoint loop."""
 
-    agent: Literal["navgpt", "mapgpt"] = "navgpt"
+    agent: Literal["navgpt", "mapgpt", "gta"] = "navgpt"
+    # Chain-of-Thought: the prompt asks for step-by-step reasoning before the action (every agent)
+    reasoning: Literal["none", "cot"] = "none"
     max_steps: int = Field(25, ge=1, description="reasoning steps before the episode ends")
     step_timeout_s: float = Field(15.0, gt=0.0, description="s of simulated time to reach one waypoint")
     while_thinking: Literal["hold", "continue"] = "hold"  # robot behaviour while the MLLM call runs

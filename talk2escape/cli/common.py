@@ -13,7 +13,7 @@ from talk2escape.config import ConfigError, RunConfig, load_config
 
 ConfigOpt = typer.Option(None, "--config", "-c", help="YAML run configuration (or a run folder).")
 # options shared by the commands that run episodes (t2e run, t2e eval)
-AgentOpt = typer.Option(None, "--agent", help="navgpt | mapgpt")
+AgentOpt = typer.Option(None, "--agent", help="navgpt | mapgpt | gta")
 MllmOpt = typer.Option(None, "--mllm", help="offline | openai | gemini | replay")
 FaultsOpt = typer.Option(None, "--faults", help="none | mild | field")
 TriggerOpt = typer.Option(None, "--trigger", help="none | repeat | deviation | hybrid | periodic | human")

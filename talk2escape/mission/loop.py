@@ -40,7 +40,8 @@ from talk2escape.navigation.mllm.ask import AskResult, LatencyModel, ask_validat
 from talk2escape.navigation.mllm.factory import key_var
 from talk2escape.navigation.mllm.keys import redact_obj
 from talk2escape.navigation.mllm.prompt import ImageBlock, MllmClient, Prompt, TextBlock
-from talk2escape.navigation.mllm.schema import parse_nav_answer
+from talk2escape.navigation.gta import GtaConfig, GtaMemory, build_gta_prompt
+from talk2escape.navigation.mllm.schema import NavAnswer, parse_nav_answer
 from talk2escape.navigation.prompts import build_nav_prompt, describe_action, format_topological_map
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.navigation.waypoints import FreeSpace, TopologicalGraph, WaypointParams, waypoint_from_answer
@@ -247,6 +248,9 @@ class Talk2EscapeLoop:
         self.dialogue = DialogueHistory()
         self.topo = TopologicalGraph(cfg.navigation.topo_merge_m)
         self.wp_params = WaypointParams(max_step=cfg.navigation.max_step_m)
+        # the GTA-style agent's volumetric map and graph (the other agents see only their views and history)
+        self.gta = GtaMemory(GtaConfig(max_step_m=cfg.navigation.max_step_m)) if cfg.navigation.agent == "gta" else None
+        self._gta_target = None  # the map-validated target of the step's answer
         self.history: list[str] = []
         self.est_track: list[list[float]] = []
         self.truth_track: list[list[float]] = []
@@ -307,11 +311,14 @@ class Talk2EscapeLoop:
         est = self.pose.pose()
         gt = self.truth() if self.truth is not None else None
         node = self.topo.visit(self.stack.pose2d[:2])
+        if self.gta is not None:
+            pose = self.stack.pose2d
+            self._blocking(lambda: self.gta.observe(views, pose[:2], float(pose[2]), step))
         decision = self.check_monitor(gt if self.cfg.dialogue.pose_source == "ground_truth" else est)
         self.observer.monitor_checked(self, step, decision)
         exchange = self.consult(step, views, decision) if decision.fire else None
         prompt = self.build_prompt(step, views, node)
-        result = self.ask_mllm(prompt)
+        result = self.ask_mllm(prompt, views)
         waypoint, outcome = self.act(views, result.answer)
         log = StepLog(step, self.robot.time, est.tolist(), gt.tolist() if gt is not None else None,
                       {"fire": decision.fire, "kind": decision.kind, "reason": decision.reason},
@@ -384,18 +391,28 @@ class Talk2EscapeLoop:
     def build_prompt(self, step: int, views, node):
         nav = self.cfg.navigation
         pviews = [view_for_prompt(v) for v in views]
+        assistance = self.dialogue.format_block(current_step=step) if self.dialogue.exchanges else None
+        if self.gta is not None:
+            marked = self.gta.marked_views(views, {h: labels for h, _, labels in pviews})
+            return build_gta_prompt(self.instruction, self.history, assistance, marked, self.gta.map_text(),
+                                    self.gta.map_png(), step=step, reasoning=nav.reasoning)
         map_text = None
         if nav.agent == "mapgpt":
             nodes, edges = self.topo.as_prompt_data()
             map_text = format_topological_map(nodes, edges, node, self.topo.visits,
                                               math.degrees(self.stack.pose2d[2]))
-        assistance = self.dialogue.format_block(current_step=step) if self.dialogue.exchanges else None
         return build_nav_prompt(nav.agent, self.instruction, self.history, assistance, pviews,
-                                map_text=map_text, step=step)
+                                map_text=map_text, step=step, reasoning=nav.reasoning)
 
     # ---- 4. the MLLM call, concurrent with control (re-asks and fallback inside) ----------------
-    def ask_mllm(self, prompt) -> AskResult:
-        result = self._ask(prompt, parse_nav_answer)
+    def ask_mllm(self, prompt, views=None) -> AskResult:
+        def parse_on_map(raw: str) -> NavAnswer:
+            """The answer, its target checked on the map (a refusal is quoted back when it asks again)."""
+            answer = parse_nav_answer(raw)
+            self._gta_target = None if answer.stop else self._gta_resolve(views, answer)
+            return answer
+
+        result = self._ask(prompt, parse_on_map if self.gta is not None else parse_nav_answer)
         self.mllm_calls += result.attempts
         self.mllm_latency.append(result.charged_s)
         return result
@@ -448,8 +465,18 @@ class Talk2EscapeLoop:
             return None, "stop"
         return self.walk_to(views, answer)
 
+    def _gta_resolve(self, views, answer: NavAnswer):
+        point = None
+        if answer.candidate is None:
+            robot_xy = self.stack.pose2d[:2]
+            point = waypoint_from_answer(views, answer.view, answer.u, answer.v, robot_xy, self.wp_params,
+                                         FreeSpace(views, robot_xy, self.wp_params)).xy
+        return self.gta.resolve(answer, point)
+
     def walk_to(self, views, answer) -> tuple[dict, str]:
         """Turn the answer into a waypoint and track it until arrived, blocked or timed out."""
+        if self.gta is not None and self._gta_target is not None:
+            return self._walk_gta(answer, self._gta_target)
         robot_xy = self.stack.pose2d[:2]
         free = FreeSpace(views, robot_xy, self.wp_params)
         wp = waypoint_from_answer(views, answer.view, answer.u, answer.v, robot_xy, self.wp_params, free)
@@ -477,6 +504,35 @@ class Talk2EscapeLoop:
                     "depth_hit": wp.depth_hit, "moved_m": wp.moved_m, "path_m": wp.path_m,
                     "corners": len(wp.path) - 2 if wp.path is not None else 0,
                     "status": status, "travelled_m": travelled}
+        return waypoint, outcome
+
+    def _walk_gta(self, answer: NavAnswer, target) -> tuple[dict, str]:
+        """Walk the map's path to the GTA-style answer's target (a candidate, or a point it checked)."""
+        start_xy = self._where()[:2]
+        start_yaw = float(self.pose.pose()[2])
+        if len(target.path) > 2:
+            self.stack.follow(target.path)
+        else:
+            self.stack.go_to(*target.path[-1])
+        self._blocked_ticks = self._blocked_ticks_in_step = 0
+        self._run_until(self._step_done, self.cfg.navigation.step_timeout_s)
+        travelled = float(np.linalg.norm(self._where()[:2] - start_xy))
+        status = self.stack.tracker.status.value
+        if self._halted() and status != "arrived":
+            status = "halted"
+        outcome = {"arrived": "Reached it.", "blocked": "Stopped: obstacle ahead.",
+                   "active": "Did not get there in time.",
+                   "halted": "Stopped: the supervisor halted the robot."}.get(status, "")
+        self.stack.hold()
+        turned = math.degrees(math.remainder(float(self.pose.pose()[2]) - start_yaw, math.tau))
+        marker = next(((m.heading, m.u, m.v) for m in self.gta.markers if m.candidate == answer.candidate), None)
+        self.history.append(describe_action(answer, travelled, outcome, turned, marker=marker))
+        goal = target.path[-1]
+        wxy = self.pose.to_map(goal)
+        self.waypoints.append([float(wxy[0]), float(wxy[1])])
+        waypoint = {"odom_xy": [float(goal[0]), float(goal[1])], "world_xy": wxy.tolist(),
+                    "candidate": target.candidate, "path_m": target.path_m, "corners": max(0, len(target.path) - 2),
+                    "status": status, "travelled_m": travelled, "map": self.gta.record()}
         return waypoint, outcome
 
     def _step_done(self) -> bool:

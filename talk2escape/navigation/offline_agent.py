@@ -38,6 +38,7 @@ from talk2escape.navigation.assistance import parse_hint
 from talk2escape.navigation.mllm.prompt import Prompt
 
 from talk2escape.navigation.offline_doors import DoorRules
+from talk2escape.navigation.offline_gta import choose_candidate, read_map
 from talk2escape.navigation.offline_reading import (
     HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, door_column, door_range,
     floor_before, last_move, latest_hint, normalise_word, parse_plan, parse_prompt_full, u_angle, v_for_distance, wrap_angle,
@@ -69,13 +70,23 @@ class OfflineMllm(DoorRules):
         instruction, history, assistance, map_text, views = parse_prompt_full(prompt)
         if not views:
             return json.dumps({"reasoning": "No views in the prompt; holding.", "view": 0, "u": 0.5, "v": 0.9})
+        self._map = read_map(prompt, map_text)  # a GTA-style map with candidate waypoints, if the prompt has one
+        cot = "Think step by step" in (prompt.system or "")
         mem = self.mem
+        reasked = self._map is not None and (self._map.refused_candidates or self._map.refused_point)
+        if reasked and mem.last_answer is not None:
+            # the map refused my last answer: explore by the map instead (the step's memory is already updated)
+            answer = self._explore(mem, mem.plan[min(mem.phase, len(mem.plan) - 1)] if mem.plan else None, views)
+            mem.last_answer = answer
+            return self._reply({k: v for k, v in answer.items() if not k.startswith("_")}, cot, mem)
         if instruction != mem.instruction:
             self.mem = mem = Memory(instruction=instruction, plan=parse_plan(instruction))
         mem.steps += 1
         self._last_move = last_move(history) if len(history) > mem.history_len else None
         self._update_pose(mem, history, map_text)
         self._map_doors(mem, views)
+        if cot:
+            self._review_progress(mem, views)
         answer = self._decide(mem, views, latest_hint(assistance))
         mem.last_answer = answer
         mem.door_heading = answer.get("_door")
@@ -87,7 +98,28 @@ class OfflineMllm(DoorRules):
         else:
             mem.door_from = mem.door_bearing = None
         answer = {k: v for k, v in answer.items() if not k.startswith("_")}
-        return json.dumps(answer)
+        return self._reply(answer, cot, mem)
+
+    def _reply(self, answer: dict, cot: bool, mem: Memory) -> str:
+        """The JSON answer; asked to think step by step, the thoughts first, in plain text."""
+        if not cot:
+            return json.dumps(answer)
+        done = [s.text for s in mem.plan[:mem.phase]]
+        now = mem.plan[min(mem.phase, len(mem.plan) - 1)].text if mem.plan else "(no instruction parsed)"
+        thoughts = [f"1. Done so far: {'; '.join(done) if done else 'nothing yet'}.", f"2. Next: {now}",
+                    f"3. {answer.get('reasoning', '')}", "4. Decision: " + ("stop." if answer.get("stop") else
+                                                                          "walk on, as below.")]
+        return "\n".join(thoughts) + "\n" + json.dumps(answer)
+
+    def _review_progress(self, mem: Memory, views) -> None:
+        """Thinking step by step (Chain-of-Thought) re-reads the instruction against the views: a later
+        sentence's landmark plainly in sight means the sentences before it are behind me."""
+        for k in range(mem.phase + 1, len(mem.plan)):
+            for label in mem.plan[k].landmarks:
+                seen = self._best(views, label)
+                if seen and seen[1].percent >= self.stop_percent and not mem.plan[k].is_goal:
+                    mem.phase, mem.steps_in_phase, mem.approached = k, 0, None
+                    return
 
     # ---- where am I (own frame) -------------------------------------------------------------------
     def _update_pose(self, mem: Memory, history: list[str], map_text: str) -> None:
@@ -471,6 +503,18 @@ class OfflineMllm(DoorRules):
     def _explore(self, mem: Memory, sentence: Sentence | None, views: dict[int, list[Seen]] | None = None,
                  avoid_goal_object: bool = False) -> dict:
         mem.approached = None
+        if getattr(self, "_map", None) is not None:  # a GTA-style map: explore its candidate waypoints
+            side = sentence.side if sentence and sentence.side and mem.steps_in_phase <= 1 else None
+            goal = None
+            if mem.goal_est is not None:
+                goal = math.degrees(self._to_local(mem, mem.goal_est)[1])
+            near = [p for p in mem.visited[:-1] if 0.3 < math.dist(p, (mem.x, mem.y)) < 3.0]
+            bearings = [math.degrees(wrap_angle(math.atan2(p[1] - mem.y, p[0] - mem.x) - mem.yaw)) for p in near]
+            why = (f"The instruction says to go {side};" if side else "Nothing from the instruction in sight;")
+            pick = choose_candidate(self._map, side=side, goal_bearing_deg=goal, visited_bearings=bearings[-6:],
+                                    why=why + " exploring by my map.")
+            if pick is not None:
+                return pick
         wanted = VIEW_FOR_SIDE.get(sentence.side, 0) if sentence and sentence.side and mem.steps_in_phase <= 1 else 0
         best, best_score = None, -1e9
         for heading in (0, 90, 270, 180):

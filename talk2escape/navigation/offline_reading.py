@@ -181,7 +181,7 @@ def parse_prompt_full(prompt: Prompt):
             history = [ln for ln in t.splitlines()[1:] if re.match(r"^\d+\.", ln)]
         elif t.startswith("## Navigation Assistance"):
             assistance = t
-        elif t.startswith("## Map of visited places"):
+        elif t.startswith("## Map"):  # MapGPT's map of visited places, or the GTA-style map
             map_text = t
         else:
             m = _VIEW_RE.match(t.strip())

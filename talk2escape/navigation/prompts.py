@@ -50,6 +50,13 @@ Rules:
 - Stop only when you are at the place where the instruction ends.
 {ANSWER_FORMAT}"""
 
+# Chain-of-Thought (navigation.reasoning=cot): the model thinks aloud before its JSON (the parser takes the
+# JSON after the prose)
+COT_RULE = """Think step by step before you answer: (1) which parts of the instruction are done, (2) which part
+comes next and what it asks for, (3) what the views show that matters for it, (4) your decision. Write these
+thoughts as plain text first, then the JSON object on its own line."""
+COT_REQUEST = "Think step by step in plain text first, then give one JSON object as described in the rules."
+
 AgentKind = Literal["navgpt", "mapgpt"]
 Assistance = Union[str, Sequence[tuple[str, Union[str, None]]], None]
 
@@ -148,7 +155,7 @@ def format_topological_map(
 
 
 def describe_action(answer: NavAnswer, travelled_m: float | None = None, outcome: str | None = None,
-                    turned_deg: float | None = None) -> str:
+                    turned_deg: float | None = None, marker: tuple[int, float, float] | None = None) -> str:
     """A clean, action-centric history line for one step (what the agent chose, what happened).
 
     ``turned_deg`` is how far the body turned during the step (the robot's own odometry, left positive): the
@@ -156,7 +163,12 @@ def describe_action(answer: NavAnswer, travelled_m: float | None = None, outcome
     if answer.stop:
         text = "Decided to stop."
     else:
-        text = f"Walked toward the point u={answer.u:.2f}, v={answer.v:.2f} in the {VIEW_NAMES[answer.view]} view ({answer.view})"
+        if answer.candidate is not None:  # a GTA-style map's candidate; ``marker``: where the views showed it
+            text = f"Walked toward candidate C{answer.candidate}"
+            if marker is not None:
+                text += f", its marker at u={marker[1]:.2f}, v={marker[2]:.2f} in the {VIEW_NAMES[marker[0]]} view ({marker[0]})"
+        else:
+            text = f"Walked toward the point u={answer.u:.2f}, v={answer.v:.2f} in the {VIEW_NAMES[answer.view]} view ({answer.view})"
         if travelled_m is not None:
             text += f", travelled {travelled_m:.1f} m"
         if turned_deg is not None:
@@ -175,8 +187,10 @@ def build_nav_prompt(
     views: Sequence[ViewInput],
     map_text: str | None = None,
     step: int | None = None,
+    reasoning: str = "none",
 ) -> Prompt:
-    """The navigation prompt for ``agent`` ("navgpt" or "mapgpt"); views are sorted 0/90/180/270."""
+    """The navigation prompt for ``agent`` ("navgpt" or "mapgpt"); views are sorted 0/90/180/270;
+    ``reasoning="cot"`` asks for step-by-step thoughts before the answer."""
     if agent not in ("navgpt", "mapgpt"):
         raise ValueError(f"agent must be 'navgpt' or 'mapgpt', got {agent!r}")
     if not instruction or not instruction.strip():
@@ -201,11 +215,12 @@ def build_nav_prompt(
         blocks.append(TextBlock(f"{view_caption(v.heading)} {format_labels(v.labels)}"))
         blocks.append(ImageBlock(v.png, caption=f"[image: view {v.heading}, {VIEW_NAMES[v.heading]}]"))
     available = ", ".join(str(h) for h in headings)
+    ask = COT_REQUEST if reasoning == "cot" else "Answer with one JSON object only, as described in the rules."
     blocks.append(TextBlock(
-        f"{ANSWER_TITLE}\nChoose the next point to walk to (views available: {available}), or stop. "
-        "Answer with one JSON object only, as described in the rules."
+        f"{ANSWER_TITLE}\nChoose the next point to walk to (views available: {available}), or stop. {ask}"
     ))
-    return Prompt(system=SYSTEM_RULES, blocks=tuple(blocks))
+    system = SYSTEM_RULES + (f"\n{COT_RULE}" if reasoning == "cot" else "")
+    return Prompt(system=system, blocks=tuple(blocks))
 
 
 def build_navgpt_prompt(instruction: str, history: Sequence[str], assistance: Assistance,

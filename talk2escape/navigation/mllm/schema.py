@@ -42,6 +42,31 @@ class NavAnswer(BaseModel):
     view: Literal[0, 90, 180, 270] | None = None
     u: float | None = None
     v: float | None = None
+    candidate: int | None = None  # a GTA-style map's candidate waypoint, instead of a point in a view
+    counterfactual: str | None = None  # the GTA-style prompt's "if I take candidate i" line
+
+    @field_validator("candidate", mode="before")
+    @classmethod
+    def _candidate_id(cls, value: Any) -> Any:
+        if value is None:
+            return None
+        if isinstance(value, str):
+            text = value.strip().upper().lstrip("CP")
+            if not text.isdigit():
+                raise ValueError("must be a candidate number such as 3")
+            return int(text)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or float(value) != int(value) or value < 0:
+            raise ValueError("must be a candidate number such as 3")
+        return int(value)
+
+    @field_validator("counterfactual", mode="before")
+    @classmethod
+    def _counterfactual_text(cls, value: Any) -> Any:
+        if value is None or isinstance(value, str):
+            return value
+        if isinstance(value, (list, dict)):
+            return json.dumps(value)
+        raise ValueError("must be a string")
 
     @field_validator("reasoning", mode="before")
     @classmethod
@@ -106,7 +131,7 @@ class NavAnswer(BaseModel):
 
     @model_validator(mode="after")
     def _target_or_stop(self) -> "NavAnswer":
-        if self.stop:
+        if self.stop or self.candidate is not None:
             return self
         missing = [name for name in ("view", "u", "v") if getattr(self, name) is None]
         if missing:
@@ -118,6 +143,8 @@ class NavAnswer(BaseModel):
     def summary(self) -> str:
         if self.stop:
             return "stop"
+        if self.candidate is not None:
+            return f"candidate C{self.candidate}"
         return f"view {self.view} ({VIEW_NAMES[self.view]}) at u={self.u:.2f}, v={self.v:.2f}"
 
 

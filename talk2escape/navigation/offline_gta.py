@@ -1,0 +1,92 @@
+"""What the offline stand-in reads from a GTA-style prompt, and how it uses the map.
+
+From the prompt only: the map block's candidate waypoints (number, distance, walking distance, bearing from the
+robot's front, the size of the opening, the view that marks it), whether the robot has come back to a place
+(a loop), and any refusal of its previous answer ("candidate C5 is unreachable on the map"). Its own rules
+(``offline_agent.py``) still follow the instruction; the map changes how it explores: instead of the most
+open floor of a view it takes a candidate -- new ground first, on the side the sentence names, toward the
+guide's goal when there is one, nearer before farther -- and says what it expects there (the counterfactual).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+from talk2escape.navigation.mllm.prompt import Prompt, TextBlock
+
+_CANDIDATE_RE = re.compile(r"^- C(\d+): ([0-9.]+) m (\S+) \(bearing ([+-]?[0-9.]+) degrees\)"
+                           r"(?:, ([0-9.]+) m walking)?, opening ([0-9.]+) m2(?:, marked in view (\d+))?", re.M)
+_LOOP_RE = re.compile(r"you have come back to a place you had left")
+_REFUSED_CANDIDATE_RE = re.compile(r"(?:candidate C|no candidate C)(\d+)")
+_REFUSED_POINT_RE = re.compile(r"the point in view (\d+) is (\w+) on the map")
+
+
+@dataclass(frozen=True)
+class Candidate:
+    id: int
+    distance_m: float
+    side: str
+    bearing_deg: float  # from the robot's front, left positive
+    path_m: float | None
+    area_m2: float
+    view: int | None
+
+
+@dataclass(frozen=True)
+class MapReading:
+    candidates: tuple[Candidate, ...]
+    loop: bool
+    refused_candidates: frozenset[int]
+    refused_point: bool
+
+
+def read_map(prompt: Prompt, map_text: str) -> MapReading | None:
+    """The GTA map block's contents and the refusals of the re-ask blocks; None without a GTA map."""
+    if not map_text or "Candidate waypoints" not in map_text:
+        return None
+    cands = tuple(Candidate(int(m.group(1)), float(m.group(2)), m.group(3), float(m.group(4)),
+                            float(m.group(5)) if m.group(5) else None, float(m.group(6)),
+                            int(m.group(7)) if m.group(7) else None)
+                  for m in _CANDIDATE_RE.finditer(map_text))
+    refused, point = set(), False
+    for b in prompt.blocks:
+        if isinstance(b, TextBlock) and b.text.startswith("Your previous answer was invalid"):
+            refused.update(int(x) for x in _REFUSED_CANDIDATE_RE.findall(b.text))
+            point = point or bool(_REFUSED_POINT_RE.search(b.text))
+    return MapReading(cands, bool(_LOOP_RE.search(map_text)), frozenset(refused), point)
+
+
+def choose_candidate(reading: MapReading, *, side: str | None, goal_bearing_deg: float | None,
+                     visited_bearings: list[float], why: str) -> dict | None:
+    """The candidate to explore toward (an answer dict), or None when none is left.
+
+    ``visited_bearings``: bearings (from the robot's front, degrees) of places already visited nearby, so that
+    openings back the way it came score lower; after a loop, those count double."""
+    best, best_score = None, -math.inf
+    for c in reading.candidates:
+        if c.id in reading.refused_candidates:
+            continue
+        walk = c.path_m if c.path_m is not None else c.distance_m
+        score = 4.0 * min(c.area_m2, 2.0) - 0.6 * walk
+        if side in ("left", "right"):
+            want = 90.0 if side == "left" else -90.0
+            score += 6.0 * math.cos(math.radians(c.bearing_deg - want))
+        else:
+            score += 2.0 * math.cos(math.radians(c.bearing_deg))  # on ahead rather than back
+        if goal_bearing_deg is not None:
+            score += 10.0 * math.cos(math.radians(c.bearing_deg - goal_bearing_deg))
+        back = sum(max(0.0, math.cos(math.radians(c.bearing_deg - b))) for b in visited_bearings)
+        score -= (8.0 if reading.loop else 4.0) * min(back, 1.5)
+        if score > best_score:
+            best, best_score = c, score
+    if best is None:
+        return None
+    others = sorted((c for c in reading.candidates if c.id != best.id and c.id not in reading.refused_candidates),
+                    key=lambda c: c.distance_m)[:2]
+    counter = [f"C{best.id}: the opening {best.distance_m:.1f} m {best.side}, into space I have not seen"]
+    counter += [f"C{c.id}: {c.distance_m:.1f} m {c.side}" + (", back toward where I have been"
+                                                              if c.side.startswith("behind") else "") for c in others]
+    return {"reasoning": f"{why} Taking candidate C{best.id}, {best.distance_m:.1f} m {best.side}.",
+            "counterfactual": "; ".join(counter) + ".", "candidate": best.id}

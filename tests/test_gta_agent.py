@@ -1,0 +1,127 @@
+"""The GTA-style agent: its map-and-graph prompt, the map's refusals, the stand-in's GTA mode, Chain-of-Thought.
+
+Real rendered views of house seed 0 (posed with the ground truth here, in the test: the odometry frame is the
+world frame), the real volumetric map and graph, the offline stand-in reading only the prompt."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from talk2escape.bench.map_fusion import place_robot
+from talk2escape.config import RunConfig, WorldConfig
+from talk2escape.navigation.gta import GtaMemory, build_gta_prompt
+from talk2escape.navigation.mllm.ask import reask_prompt
+from talk2escape.navigation.mllm.prompt import ImageBlock, TextBlock
+from talk2escape.navigation.mllm.schema import AnswerError, NavAnswer, parse_nav_answer
+from talk2escape.navigation.offline_agent import OfflineMllm
+from talk2escape.navigation.prompts import ASSISTANCE_TITLE, HISTORY_TITLE, VIEWS_TITLE, build_nav_prompt
+from talk2escape.perception.prompt_views import view_for_prompt
+from talk2escape.robot.capture import capture_views
+from talk2escape.sim.robot import SimGo2
+
+SPAWN = (2.575, 4.875, 0.0)  # house 0's living room, facing the hallway door (east)
+INSTRUCTION = "Walk out of the living room into the hallway. Go into the bedroom on the right and stop by the bed."
+
+
+@pytest.fixture(scope="module")
+def step():
+    cfg = RunConfig(world=WorldConfig(name="house", seed=0))
+    robot = SimGo2(cfg)
+    try:
+        place_robot(robot, *SPAWN)
+        views = capture_views(robot, cfg.servo, lambda: robot.ground_truth().matrix())
+    finally:
+        robot.close()
+    memory = GtaMemory()
+    memory.observe(views, SPAWN[:2], SPAWN[2], step=0)
+    return views, memory
+
+
+def _prompt(views, memory, assistance=None, reasoning="none"):
+    pviews = [view_for_prompt(v) for v in views]
+    marked = memory.marked_views(views, {h: labels for h, _, labels in pviews})
+    return build_gta_prompt(INSTRUCTION, ["Walked toward the point u=0.50, v=0.62 in the front view (0), travelled 1.0 m."],
+                            assistance, marked, memory.map_text(), memory.map_png(), step=1, reasoning=reasoning)
+
+
+def test_the_map_offers_reachable_candidates_drawn_on_the_views(step):
+    views, memory = step
+    cands = memory.graph.candidates()
+    assert cands, "a living room with an open doorway has frontiers"
+    for c in cands:
+        assert memory.map.reachable(SPAWN[:2], c.xy)
+    assert memory.markers and {m.candidate for m in memory.markers} <= {c.id for c in cands}
+    marked = memory.marked_views(views, {})
+    plain = {h: png for h, png, _ in (view_for_prompt(v) for v in views)}
+    drawn = [pv for pv in marked if any(m.heading == pv.heading for m in memory.markers)]
+    assert drawn and all(pv.png != plain[pv.heading] for pv in drawn)  # the markers are in the image
+    text = memory.map_text()
+    assert "you are here" in text and "Candidate waypoints" in text
+    assert all(f"C{c.id}:" in text for c in cands)
+
+
+def test_the_prompt_keeps_the_assistance_block_where_the_other_agents_have_it(step):
+    views, memory = step
+    hint = [("Which way is the bedroom?", "Turn right about 60 degrees, the goal is 6.5 m away.")]
+    prompt = _prompt(views, memory, assistance=hint)
+    titles = [b.text.split("\n", 1)[0] for b in prompt.blocks if isinstance(b, TextBlock)]
+    order = [next(i for i, t in enumerate(titles) if t.startswith(name))
+             for name in (HISTORY_TITLE, ASSISTANCE_TITLE, VIEWS_TITLE)]
+    assert order == sorted(order)
+    assert sum(isinstance(b, ImageBlock) for b in prompt.blocks) == 5  # four views and the map image
+    assert "counterfactual" in prompt.system and "Think ahead" in "\n".join(titles)
+
+
+def test_the_map_refuses_an_unknown_candidate_and_a_wall_and_counts_it(step):
+    _, memory = step
+    before = memory.rejected
+    with pytest.raises(AnswerError, match="no candidate C999"):
+        memory.resolve(NavAnswer(reasoning="x", candidate=999))
+    wall = (5.15, 1.0)  # the living room's east wall, south of the doorway
+    with pytest.raises(AnswerError, match="occupied|unknown"):
+        memory.resolve(NavAnswer(reasoning="x", view=0, u=0.5, v=0.6), point_xy=np.array(wall))
+    assert memory.rejected == before + 2
+    c = memory.graph.candidates()[0]
+    target = memory.resolve(NavAnswer(reasoning="x", candidate=c.id))
+    assert np.allclose(target.path[0], SPAWN[:2]) and target.path_m <= 3.0 + 1e-6
+
+
+def test_the_stand_in_explores_by_candidates_and_takes_another_after_a_refusal(step):
+    views, memory = step
+    agent = OfflineMllm()
+    prompt = _prompt(views, memory)
+    first = parse_nav_answer(agent.complete(prompt))
+    if first.candidate is None:  # its rules chose a door or landmark in a view: then refuse that point
+        error = "the point in view 0 is occupied on the map (a wall or furniture): choose another target"
+    else:
+        error = f"candidate C{first.candidate} is unreachable on the map (no free path to it): choose another target"
+    second = parse_nav_answer(agent.complete(reask_prompt(prompt, json.dumps(first.model_dump()), error)))
+    assert second.candidate is not None and second.candidate != first.candidate
+    assert second.candidate in {c.id for c in memory.graph.candidates()}
+    assert second.counterfactual and f"C{second.candidate}" in second.counterfactual
+
+
+def test_chain_of_thought_prompts_and_answers_parse(step):
+    views, memory = step
+    pviews = [view_for_prompt(v) for v in views]
+    for prompt in (build_nav_prompt("navgpt", INSTRUCTION, [], None, pviews, reasoning="cot"),
+                   _prompt(views, memory, reasoning="cot")):
+        assert "Think step by step" in prompt.system
+        raw = OfflineMllm().complete(prompt)
+        assert raw.lstrip().startswith("1. Done so far")  # thoughts first, in plain text
+        answer = parse_nav_answer(raw)
+        assert answer.stop or answer.candidate is not None or answer.view is not None
+    plain = OfflineMllm().complete(build_nav_prompt("navgpt", INSTRUCTION, [], None, pviews))
+    assert plain.lstrip().startswith("{")
+
+
+def test_a_candidate_answer_parses_from_text_and_describes_itself():
+    a = parse_nav_answer('Thoughts first.\n{"reasoning": "r", "counterfactual": ["C3: hallway"], "candidate": "C3"}')
+    assert a.candidate == 3 and "C3" in a.counterfactual and a.summary() == "candidate C3"
+    with pytest.raises(AnswerError, match="candidate"):
+        parse_nav_answer('{"reasoning": "r", "candidate": -2}')
+    assert math.isfinite(NavAnswer(reasoning="r", candidate=0).candidate)
