@@ -84,8 +84,9 @@ def walk(
 
 
 def _load_reality_into(cfg, spec: str, out: Optional[Path]):
-    """``cfg`` with the reality ``spec`` in its robot section; one log line without the values (the deploy side
-    must not learn them), the values only into ``out``. A bad reality: one line and exit 2."""
+    """``cfg`` with the reality ``spec`` in its robot section, and its world keys for the bridge's scene (None when
+    nominal); one log line without the values (the deploy side must not learn them), the values only into
+    ``out``. A bad reality: one line and exit 2."""
     from talk2escape.config import ConfigError
     from talk2escape.sim.reality import apply_reality, load_reality
 
@@ -106,8 +107,19 @@ def _load_reality_into(cfg, spec: str, out: Optional[Path]):
     typer.echo(f"t2e sim serve: reality loaded from {spec}{where}", err=True)
     missing = r.unsimulated()
     if missing:
-        typer.echo(f"t2e sim serve: reality keys accepted but not simulated yet: {', '.join(missing)}", err=True)
-    return cfg
+        typer.echo(f"t2e sim serve: reality keys accepted but not simulated: {', '.join(missing)}", err=True)
+    return cfg, r.world_reality()
+
+
+def _log_world_reality(robot) -> None:
+    """Which world keys the scene holds and which it skipped (names only: the values stay in this process)."""
+    live = robot.scene.live
+    if live is None:
+        return
+    if live.simulated:
+        typer.echo(f"t2e sim serve: reality world keys simulated: {', '.join(live.simulated)}", err=True)
+    for note in live.notes:
+        typer.echo(f"t2e sim serve: {note}", err=True)
 
 
 @app.command("reality")
@@ -172,8 +184,9 @@ def serve(
     from talk2escape.robot.unitree_dds import DdsError
 
     cfg = build_config(config, set_, **{"faults.preset": faults, "sim.hang": True if hang else None})
+    world_reality = None
     if reality is not None:
-        cfg = _load_reality_into(cfg, reality, reality_out)
+        cfg, world_reality = _load_reality_into(cfg, reality, reality_out)
     elif reality_out is not None:
         typer.echo("t2e sim serve: --reality-out needs --reality", err=True)
         raise typer.Exit(2)
@@ -202,7 +215,8 @@ def serve(
     try:
         from talk2escape.sim.bridge import SimBridge
 
-        bridge = SimBridge(cfg, world_name=world, start=start, payload=payload)
+        bridge = SimBridge(cfg, world_name=world, start=start, payload=payload, world_reality=world_reality)
+        _log_world_reality(bridge.robot)
         bridge.open(domain_id, network)
     except (DdsError, ValueError) as exc:
         typer.echo(f"t2e sim serve: {exc}", err=True)

@@ -59,7 +59,7 @@ def _rotz(yaw: float) -> np.ndarray:
 
 
 # ---- rendering in its own process ----------------------------------------------------------------
-def _render_main(conn, cfg_json: str, world_name: str, start) -> None:  # pragma: no cover - child process
+def _render_main(conn, cfg_json: str, world_name: str, start, world_reality=None) -> None:  # pragma: no cover - child process
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -76,7 +76,7 @@ def _render_main(conn, cfg_json: str, world_name: str, start) -> None:  # pragma
 
     cfg = RunConfig.from_dict(json.loads(cfg_json))
     world, start_pose = make_bridge_world(cfg, world_name, start)
-    robot = SimGo2(cfg, world=world, start=start_pose)
+    robot = SimGo2(cfg, world=world, start=start_pose, world_reality=world_reality)  # the same scene as physics'
     conn.send("ready")
     while True:
         msg = conn.recv()
@@ -110,7 +110,8 @@ class SimPayload:
         self._conn, child = ctx.Pipe()
         cfg = bridge.cfg.model_copy(deep=True)
         self._proc = ctx.Process(target=_render_main, args=(child, json.dumps(cfg.model_dump(mode="json")),
-                                                            bridge.world_name, bridge.start_override),
+                                                            bridge.world_name, bridge.start_override,
+                                                            bridge.world_reality),
                                  daemon=True, name="t2e-render")
         self._proc.start()
         self._lock = threading.Lock()
@@ -203,15 +204,18 @@ class BridgeStats:
 
 class SimBridge:
     def __init__(self, cfg: RunConfig, world_name: str | None = None, start=None,
-                 log: Callable[[str], None] | None = None, payload: bool = True):
+                 log: Callable[[str], None] | None = None, payload: bool = True, world_reality=None):
+        """``world_reality``: a reality's world keys (``sim/worlds/reality_world.WorldReality``), in this process
+        and its render process only."""
         from talk2escape.sim.robot import SimGo2
 
         self.cfg = cfg
         self.bc: BridgeConfig = cfg.bridge
         self.world_name = world_name or cfg.world.name
         self.start_override = start
+        self.world_reality = world_reality
         world, pose = make_bridge_world(cfg, self.world_name, start)
-        self.robot = SimGo2(cfg, world=world, start=pose)
+        self.robot = SimGo2(cfg, world=world, start=pose, world_reality=world_reality)
         self.world = world
         self.dt = 1.0 / self.bc.rate_hz
         if abs(self.dt - self.robot.dt) > 1e-9:

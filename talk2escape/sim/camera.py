@@ -2,9 +2,11 @@
 
 Two GPU passes per frame: a lit colour pass, then one flat ID-colour pass whose colour buffer gives
 the segmentation and whose depth buffer gives metric depth (read together, which is why depth
-costs no extra pass). Odometry needs depth alone: :meth:`RgbdRenderer.render_depth` draws one flat
-pass and reads back only its depth. Depth is planar (along the optical axis) like a RealSense stream;
-returns outside [depth_min, depth_max] read 0, as the D435 reports "no data".
+costs no extra pass). Glass (geom group ``GLASS_GEOM_GROUP``, a reality's glass doors) is drawn in the colour
+pass only: depth and segmentation look through it, as an active-stereo camera does. Odometry needs depth
+alone: :meth:`RgbdRenderer.render_depth` draws one flat pass and reads back only its depth. Depth is planar
+(along the optical axis) like a RealSense stream; returns outside [depth_min, depth_max] read 0, as the
+D435 reports "no data".
 
 Every pass draws into an offscreen buffer of exactly its own size. On llvmpipe a 320x240 viewport in
 the scene's 640x480 4x-multisampled buffer cost 2.4x (colour) to 2.7x (depth) the time of the same
@@ -25,6 +27,7 @@ import mujoco  # noqa: E402
 from talk2escape.config import CameraConfig  # noqa: E402
 from talk2escape.sim.go2_model import ROBOT_GEOM_GROUP  # noqa: E402
 from talk2escape.sim.semantics import LabelMap  # noqa: E402
+from talk2escape.sim.worlds.reflective import GLASS_GEOM_GROUP  # noqa: E402
 
 # MuJoCo camera frame (x right, y up, z backward) -> OpenCV optical frame (x right, y down, z forward)
 _MJCAM_R_OPTICAL = np.diag([1.0, -1.0, -1.0])
@@ -65,6 +68,12 @@ class RgbdRenderer:
         self._opt = mujoco.MjvOption()
         self._opt.geomgroup[:] = 1  # every group visible, robot included (it is in the real image too)
         self._opt.sitegroup[:] = 0
+        # the flat pass (depth, labels) leaves the glass out; only a scene with glass needs its own update
+        self._has_glass = bool(np.any(model.geom_group == GLASS_GEOM_GROUP))
+        self._opt_flat = mujoco.MjvOption()
+        self._opt_flat.geomgroup[:] = 1
+        self._opt_flat.geomgroup[GLASS_GEOM_GROUP] = 0
+        self._opt_flat.sitegroup[:] = 0
         self._cam = mujoco.MjvCamera()
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._cam.fixedcamid = self.cam_id
@@ -98,6 +107,9 @@ class RgbdRenderer:
         mujoco.mjr_render(self._rect, self._scene, self._ctx)
         mujoco.mjr_readPixels(self._rgb, None, self._rect, self._ctx)
 
+        if self._has_glass:
+            mujoco.mjv_updateScene(self.model, data, self._opt_flat, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL,
+                                   self._scene)
         flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
         flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
         mujoco.mjr_render(self._rect, self._scene, self._ctx)
@@ -120,7 +132,8 @@ class RgbdRenderer:
                                                              np.empty((height, width), np.float32))
         ctx, zbuf = target
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
-        mujoco.mjv_updateScene(self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
+        mujoco.mjv_updateScene(self.model, data, self._opt_flat, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL,
+                               self._scene)
         flags = self._scene.flags
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True  # flat colours: the cheapest fragment work

@@ -2,10 +2,11 @@
 
 ``t2e sim serve --reality FILE.yaml`` (or ``--reality random:SEED``) builds the bridge's robot from a *reality*:
 motors weaker or stronger than their datasheet, commands that arrive late, a torque that lags, joints with
-other friction, a payload the controller was not told about, a biased gyroscope. The controller on the other
-side of DDS (``t2e deploy``) only ever sees the robot's behaviour, never these values: the bridge logs that a
-reality is loaded and writes the values only to ``--reality-out PATH`` (for a benchmark that needs the truth
-afterwards). Every key is optional; an absent key is the nominal robot (``RobotConfig``'s default).
+other friction, a payload the controller was not told about, a biased gyroscope; and its world keys put persons,
+glass doors and mirrors into the bridge's world. The controller on the other side of DDS (``t2e deploy``) only
+ever sees the robot's behaviour and its camera's images, never these values: the bridge logs that a reality is
+loaded and writes the values only to ``--reality-out PATH`` (for a benchmark that needs the truth afterwards).
+Every key is optional; an absent key is the nominal robot (``RobotConfig``'s default) in the nominal world.
 
 Keys and their plausible ranges (what :func:`random_reality` draws from, uniformly)
 -----------------------------------------------------------------------------------
@@ -44,21 +45,52 @@ imu_gyro_bias_rad_s      |b| <= 0.02 rad/s      a BMI088-class MEMS gyro's zero-
                                                 direction, the magnitude uniform in [0, 0.02]
 =======================  =====================  ==========================================================
 
-World keys (accepted and validated; not simulated yet, the bridge says so when one is set): ``people`` (int,
-persons walking on seeded paths at ~1.2 m/s, seen by the camera and able to bump the robot) and ``reflective``
-(bool, glass and mirror surfaces whose depth is missing). :func:`random_reality` leaves them out.
+World keys (the bridge's world, not its robot: they go into the scene, never into ``RunConfig``)
+----------------------------------------------------------------------------------------------------
+
+=======================  =====================  ==========================================================
+key                      random draw            what is simulated
+=======================  =====================  ==========================================================
+people                   0 (p 0.5), 1 (p 0.3),  0-4 persons (capsules 0.25 m x 1.70 m, 70 kg, label
+                         2 (p 0.2)              ``person``) walking seeded closed tours between the rooms at
+                                                0.8-1.4 m/s (uniform per person; ~1.2 m/s is the adult indoor
+                                                pace), pausing 1-4 s in each room, 0.10 m clear of walls and
+                                                blocking furniture; seen in RGB, depth and labels; they push
+                                                the robot by real contact (up to 200 N, then they wait).
+                                                sim/worlds/people.py
+reflective               true (p 0.5)           glass doors: two doorways hold an open all-glass leaf, a
+                                                physical box the depth camera looks through (depth and
+                                                labels read what is behind it; the RGB shows a tinted pane);
+                                                mirrors: the house's own (over the basins) and two full-length
+                                                wall mirrors, whose pixels' depth is the reflected scene's
+                                                (mirror distance + the reflected ray's way to a wall or the
+                                                floor; 0 where it finds none within depth_max).
+                                                sim/worlds/reflective.py
+world_seed               the reality's seed     seeds the persons' tours and where the glass and the mirrors
+                                                go (absent: 0), together with the house's own seed
+=======================  =====================  ==========================================================
+
+Both need a floor plan: on a house world (``--world house``, ``--episode ID``) they are simulated; on a world
+without one (``empty``, ``demo_room``, ``open_room``, ``corridor``; the identification bench runs on ``empty``)
+a key is skipped and the bridge logs one line saying so (there are no rooms to walk between, no doorways and
+walls to put glass and mirrors into). ``random_reality(seed, world=False)`` draws the robot keys only; with
+``world=True`` (what ``random:SEED`` means) the world keys come from a stream of their own, so the robot keys
+of a seed are the same either way.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from talk2escape.config import GyroBias, JointDamping, MotorStrength, PayloadOffset, RunConfig
+
+if TYPE_CHECKING:  # the scene's side (MuJoCo, grids) loads only when a world key is used
+    from talk2escape.sim.worlds.reality_world import WorldReality
 
 RANDOM_PREFIX = "random:"
 
@@ -79,7 +111,10 @@ PLAUSIBLE: dict[str, tuple[float, float]] = {
 # the keys that go into RunConfig.robot (the rest are world keys)
 ROBOT_KEYS = ("motor_strength", "command_latency_s", "actuator_lag_s", "joint_damping", "joint_armature",
               "joint_frictionloss", "payload_mass_kg", "payload_com_offset_m", "foot_friction", "imu_gyro_bias_rad_s")
-WORLD_KEYS = ("people", "reflective")
+WORLD_KEYS = ("people", "reflective", "world_seed")
+# random_reality's draws of the world keys (the module docstring's second table)
+PEOPLE_DRAW = {0: 0.5, 1: 0.3, 2: 0.2}  # persons: probability
+REFLECTIVE_DRAW = 0.5  # probability of glass doors and mirrors
 
 
 class RealityError(ValueError):
@@ -102,21 +137,26 @@ class Reality(BaseModel):
     payload_com_offset_m: PayloadOffset | None = Field(None, description="m from the trunk's CoM, trunk frame")
     foot_friction: float | None = Field(None, gt=0.0, le=3.0, description="sliding friction of the rubber feet")
     imu_gyro_bias_rad_s: GyroBias | None = Field(None, description="rad/s added to the reported gyroscope")
-    people: int | None = Field(None, ge=0, le=20, description="persons walking on seeded paths (not simulated yet)")
-    reflective: bool | None = Field(None, description="glass/mirror surfaces without depth (not simulated yet)")
+    people: int | None = Field(None, ge=0, le=4, description="persons walking between the rooms on seeded paths")
+    reflective: bool | None = Field(None, description="glass doors the depth looks through, mirrors it reflects in")
+    world_seed: int | None = Field(None, ge=0, description="seed of the persons' paths and of where glass and "
+                                   "mirrors go (absent: 0)")
 
     def robot_overrides(self) -> dict[str, Any]:
         """The ``robot`` fields this reality sets."""
         return {k: getattr(self, k) for k in ROBOT_KEYS if getattr(self, k) is not None}
 
     def unsimulated(self) -> list[str]:
-        """Keys set to something the simulator does not do yet (the world keys)."""
-        out = []
-        if self.people:
-            out.append("people")
-        if self.reflective:
-            out.append("reflective")
-        return out
+        """Keys set to something the simulator does not do (none: every key is simulated; a world key the world
+        cannot hold is skipped by the scene, which says so: ``LiveWorld.notes``)."""
+        return []
+
+    def world_reality(self) -> WorldReality | None:
+        """The world keys for the scene (``SimGo2(world_reality=...)``); None when they leave the world nominal."""
+        from talk2escape.sim.worlds.reality_world import WorldReality
+
+        wr = WorldReality(people=int(self.people or 0), reflective=bool(self.reflective), seed=int(self.world_seed or 0))
+        return wr if wr.any else None
 
     def is_nominal(self) -> bool:
         return not self.model_dump(exclude_none=True)
@@ -182,8 +222,9 @@ def load_reality(path_or_spec: str | Path | Mapping | Reality) -> Reality:
     return reality_from_dict(data, str(path))
 
 
-def random_reality(seed: int) -> Reality:
-    """A reality drawn uniformly from the plausible ranges of the module docstring (reproducible by ``seed``)."""
+def random_reality(seed: int, world: bool = True) -> Reality:
+    """A reality drawn uniformly from the plausible ranges of the module docstring (reproducible by ``seed``);
+    ``world``: the world keys too (their own stream: the robot keys do not depend on it)."""
     rng = np.random.default_rng([0x7EA1, int(seed)])
 
     def u(key: str, n: int | None = None, digits: int = 4):
@@ -194,6 +235,11 @@ def random_reality(seed: int) -> Reality:
     direction = rng.normal(size=3)
     direction /= np.linalg.norm(direction)
     bias = direction * rng.uniform(*PLAUSIBLE["imu_gyro_bias_rad_s"])
+    world_keys = {}
+    if world:
+        wrng = np.random.default_rng([0x7EA1, 0x3011D, int(seed)])
+        world_keys = {"people": int(wrng.choice(list(PEOPLE_DRAW), p=list(PEOPLE_DRAW.values()))),
+                      "reflective": bool(wrng.random() < REFLECTIVE_DRAW), "world_seed": int(seed)}
     return Reality(
         motor_strength=u("motor_strength", 12),
         # whole 2 ms ticks: the simulated Go2 delays commands by whole ticks of its 500 Hz loop
@@ -207,6 +253,7 @@ def random_reality(seed: int) -> Reality:
         foot_friction=u("foot_friction", digits=3),
         # truncated toward zero, so rounding never takes the magnitude past the bound
         imu_gyro_bias_rad_s=[float(np.trunc(b * 1e5) / 1e5) for b in bias],
+        **world_keys,
     )
 
 
@@ -248,9 +295,13 @@ foot_friction: 0.7
 # rad/s the gyroscope reports when the trunk does not turn; plausible |b| <= 0.02
 imu_gyro_bias_rad_s: [0.002, -0.003, 0.005]
 
-# world keys (accepted; not simulated yet):
-# people: persons walking on seeded paths at ~1.2 m/s, seen by the camera and able to bump the robot
+# world keys (simulated on a house world: --world house or --episode ID; skipped, with a log line, elsewhere):
+# people: 0-4 persons walking between the rooms on seeded paths at 0.8-1.4 m/s, seen by the camera (label
+# "person") and pushing the robot when they walk into it
 people: 0
-# reflective: glass and mirror surfaces whose depth is missing
+# reflective: two doorways hold an open glass door the depth camera looks through, and mirrors (the house's own
+# and two on the walls) show the reflected scene's depth
 reflective: false
+# world_seed: seeds the persons' paths and where glass and mirrors go (absent: 0)
+world_seed: 0
 """

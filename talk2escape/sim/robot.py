@@ -25,6 +25,7 @@ from talk2escape.sim.faults import FaultInjector, resolve_faults
 from talk2escape.sim.payload import CAMERA_NAME, SERVO_ACTUATOR, SERVO_JOINT, SERVO_RANGE, camera_intrinsics_px
 from talk2escape.sim.scene import Scene, build_scene
 from talk2escape.sim.worlds import Pose2D, World
+from talk2escape.sim.worlds.reality_world import WorldEffects, WorldReality
 
 CONTROL_PERIOD = 0.002  # s: the Go2's low-level loop runs at 500 Hz
 CONTACT_THRESHOLD = 8.0  # N of normal force before a foot counts as in contact
@@ -89,9 +90,9 @@ class SimGo2:
     """A Go2 with the servo camera in a MuJoCo world, behind the :class:`~talk2escape.robot.interface.Robot` ports."""
 
     def __init__(self, cfg: RunConfig | None = None, world: World | None = None, start: Pose2D | None = None,
-                 scene: Scene | None = None):
+                 scene: Scene | None = None, world_reality: WorldReality | None = None):
         self.cfg = cfg or RunConfig()
-        self.scene = scene or build_scene(self.cfg, world, start)
+        self.scene = scene or build_scene(self.cfg, world, start, world_reality)
         self.model = self.scene.model
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -135,6 +136,10 @@ class SimGo2:
         self._lag_primed = False
         bias = np.asarray(rc.imu_gyro_bias_rad_s, float)
         self._gyro_bias = bias if np.any(bias) else None
+        # a reality's world keys: persons driven before every physics step, mirrors in every depth image
+        live = self.scene.live
+        self.world_effects = WorldEffects(live, m, self.cfg.camera.depth_min, self.cfg.camera.depth_max) \
+            if live is not None and live.active else None
         self.reset()
 
     # ---- lifecycle ----------------------------------------------------------------------------
@@ -152,6 +157,8 @@ class SimGo2:
         self._cmd_line.extend([self._cmd] * self.command_delay_ticks)
         self._lag_primed = False
         self._tau_board[:] = 0.0
+        if self.world_effects is not None:
+            self.world_effects.reset()
 
     @property
     def time(self) -> float:
@@ -207,6 +214,8 @@ class SimGo2:
         for _ in range(self._substeps):
             if self.faults is not None:
                 self.faults.pre_step(m, d)
+            if self.world_effects is not None:
+                self.world_effects.pre_step(m, d)
             for hook in self.pre_step_hooks:
                 hook(self)
             # the motor drivers see the true encoder velocity; only the reported one is corrupted
@@ -270,11 +279,13 @@ class SimGo2:
         with self._past_pose():
             rgb, depth, seg = r.render(self.data)
             pose_world = r.camera_pose_world(self.data)
+        fx, fy, cx, cy = camera_intrinsics_px(self.cfg.camera)
+        if self.world_effects is not None:  # the world's mirrors, before the sensor's own faults
+            depth = self.world_effects.depth(depth, pose_world, fx, fy, cx, cy)
         dropped = False
         if self.faults is not None:
             dropped = self.faults.drop_frame()
             depth = np.zeros_like(depth) if dropped else self.faults.corrupt_depth(depth)
-        fx, fy, cx, cy = camera_intrinsics_px(self.cfg.camera)
         return CameraFrame(
             dropped=dropped,
             rgb=rgb,
@@ -295,12 +306,14 @@ class SimGo2:
         with self._past_pose():
             depth = r.render_depth(self.data, w, h)
             pose_world = r.camera_pose_world(self.data)
+        cam = self.cfg.camera.model_copy(update={"width": w, "height": h})
+        fx, fy, cx, cy = camera_intrinsics_px(cam)
+        if self.world_effects is not None:
+            depth = self.world_effects.depth(depth, pose_world, fx, fy, cx, cy)
         dropped = False
         if self.faults is not None:
             dropped = self.faults.drop_frame()
             depth = np.zeros_like(depth) if dropped else self.faults.corrupt_depth(depth)
-        cam = self.cfg.camera.model_copy(update={"width": w, "height": h})
-        fx, fy, cx, cy = camera_intrinsics_px(cam)
         return DepthFrame(depth=depth, intrinsics=CameraIntrinsics(w, h, fx, fy, cx, cy),
                           servo_angle=float(self._read("servo_pos")[0]), time=self.time,
                           pose_world=pose_world, dropped=dropped)

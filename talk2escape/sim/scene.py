@@ -13,6 +13,7 @@ from talk2escape.sim.faults import add_slip_patches, resolve_faults
 from talk2escape.sim.go2_model import add_go2, add_test_stand
 from talk2escape.sim.payload import add_servo_camera
 from talk2escape.sim.worlds import Pose2D, World, make_world
+from talk2escape.sim.worlds.reality_world import LiveWorld, WorldReality, add_world_reality
 
 
 @dataclass
@@ -21,9 +22,16 @@ class Scene:
     model: mujoco.MjModel
     world: World
     start: Pose2D
+    live: LiveWorld | None = None  # a reality's people and reflective surfaces (sim/worlds/reality_world.py)
 
 
 def build_spec(cfg: RunConfig, world: World | None = None, start: Pose2D | None = None) -> tuple[mujoco.MjSpec, World, Pose2D]:
+    spec, world, start, _ = _compose(cfg, world, start, None)
+    return spec, world, start
+
+
+def _compose(cfg: RunConfig, world: World | None, start: Pose2D | None,
+             world_reality: WorldReality | None) -> tuple[mujoco.MjSpec, World, Pose2D, LiveWorld | None]:
     world = world or make_world(cfg.world)
     start = start or world.spawn
     spec = mujoco.MjSpec()
@@ -47,23 +55,27 @@ def build_spec(cfg: RunConfig, world: World | None = None, start: Pose2D | None 
         add_test_stand(spec, [start.x, start.y, go2.STAND_BASE_HEIGHT + cfg.sim.hang_clearance_m],
                        [math.cos(start.yaw / 2), 0, 0, math.sin(start.yaw / 2)])
     add_servo_camera(spec, cfg.servo, cfg.camera)
-    _add_keyframes(spec, start, cfg)
-    return spec, world, start
+    # after the robot: the persons' joints come after the robot's in qpos (qpos[0:7] stays the base)
+    live = add_world_reality(spec, world, start, world_reality) if world_reality is not None and world_reality.any \
+        else None
+    _add_keyframes(spec, start, cfg, live.qpos0 if live is not None else [])
+    return spec, world, start, live
 
 
-def _add_keyframes(spec: mujoco.MjSpec, start: Pose2D, cfg: RunConfig) -> None:
+def _add_keyframes(spec: mujoco.MjSpec, start: Pose2D, cfg: RunConfig, extra_qpos: list[float]) -> None:
     quat = [math.cos(start.yaw / 2), 0, 0, math.sin(start.yaw / 2)]
     lift = cfg.sim.hang_clearance_m if cfg.sim.hang else 0.0  # a hung robot starts where the stand holds it
     for name, z, q in (("stand", go2.STAND_BASE_HEIGHT, go2.STAND_Q), ("lie", go2.LIE_BASE_HEIGHT, go2.LIE_Q)):
         z = go2.STAND_BASE_HEIGHT + lift if lift else z
-        qpos = [start.x, start.y, z, *quat, *go2.to_mujoco(q), 0.0]  # + servo angle
+        qpos = [start.x, start.y, z, *quat, *go2.to_mujoco(q), 0.0, *extra_qpos]  # + servo angle, + persons
         spec.add_key(name=name, qpos=qpos)
 
 
-def build_scene(cfg: RunConfig, world: World | None = None, start: Pose2D | None = None) -> Scene:
-    spec, world, start = build_spec(cfg, world, start)
+def build_scene(cfg: RunConfig, world: World | None = None, start: Pose2D | None = None,
+                world_reality: WorldReality | None = None) -> Scene:
+    spec, world, start, live = _compose(cfg, world, start, world_reality)
     model = spec.compile()
     # near/far clipping relative to the model extent: keep 5 cm .. 40 m whatever the world size
     model.vis.map.znear = 0.05 / model.stat.extent
     model.vis.map.zfar = 40.0 / model.stat.extent
-    return Scene(spec=spec, model=model, world=world, start=start)
+    return Scene(spec=spec, model=model, world=world, start=start, live=live)
