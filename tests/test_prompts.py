@@ -93,9 +93,14 @@ def test_answer_format_examples_parse_and_are_in_the_system_prompt():
     assert parse_nav_answer(EXAMPLE_STOP).stop
     assert ANSWER_FORMAT in SYSTEM_RULES
     # every field the format names is a field of the schema, and vice versa
-    named = {w.strip('"') for w in ANSWER_FORMAT.split() if w.startswith('"') and w.endswith('":')}
-    named = {w.rstrip(':').strip('"') for w in named}
-    assert named == set(NavAnswer.model_fields)
+    from talk2escape.navigation.gta import GTA_ANSWER_FORMAT, GTA_SYSTEM_RULES
+
+    def named(text):
+        return {w.rstrip(':').strip('"') for w in text.split() if w.startswith('"') and w.endswith('":')}
+
+    # every field a format names is a field of the schema; the GTA-style format names them all
+    assert named(ANSWER_FORMAT) == set(NavAnswer.model_fields) - {"candidate", "counterfactual"}
+    assert named(GTA_ANSWER_FORMAT) == set(NavAnswer.model_fields) and GTA_ANSWER_FORMAT in GTA_SYSTEM_RULES
     assert extract_json_object('x ```\n{"a": {"b": 1}}\n``` y') == {"a": {"b": 1}}
 
 

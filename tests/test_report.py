@@ -85,3 +85,60 @@ def test_the_no_dialogue_campaign_is_the_baseline_of_every_oracle(two, tmp_path)
     base, cond = by_oracle["geodesic"]["conditions"]
     assert base["trigger"] == "none" and base["folder"] == str(none)
     assert cond["paired_vs_no_dialogue"]["sr"]["mean"] == pytest.approx(2 / 3)
+
+
+def _condition(folder, overrides, srs, scene="t2e/house_s0100"):
+    cfg = RunConfig().with_overrides({"dialogue.oracle": "geodesic", **overrides})
+    cfg.save(folder)
+    for eid, sr in srs.items():
+        d = folder / f"ep{eid}"
+        d.mkdir(parents=True)
+        (d / "metrics.json").write_text(json.dumps({**BASE, "sr": sr, "spl": 0.5 * sr, "episode_id": eid,
+                                                    "scene_id": scene, "status": "ok"}))
+    return folder
+
+
+def test_the_paper_tables_and_the_periodic_k_figure(tmp_path):
+    from talk2escape.navigation.episodes import load_episodes, shipped_split_path
+
+    first = load_episodes(shipped_split_path("val_unseen"))[:4]  # the split is read off the episodes
+    ids = [e.episode_id for e in first]
+
+    def srs(*values):
+        return dict(zip(ids, values))
+
+    folders = []
+    for agent in ("navgpt", "gta"):
+        folders.append(_condition(tmp_path / f"{agent}_none", {"navigation.agent": agent, "dialogue.trigger": "none"},
+                                  srs(0, 0, 1, 0), first[0].scene_id))
+        folders.append(_condition(tmp_path / f"{agent}_dev", {"navigation.agent": agent,
+                                                              "dialogue.trigger": "deviation"},
+                                  srs(1, 0, 1, 1), first[0].scene_id))
+        for k, values in ((1, (1, 0, 1, 0)), (5, (1, 1, 1, 1))):
+            folders.append(_condition(tmp_path / f"{agent}_p{k}", {"navigation.agent": agent,
+                                                                   "dialogue.trigger": "periodic",
+                                                                   "dialogue.periodic_every": k},
+                                      srs(*values), first[0].scene_id))
+    folders.append(_condition(tmp_path / "navgpt_cot", {"navigation.agent": "navgpt", "dialogue.trigger": "none",
+                                                         "navigation.reasoning": "cot"}, srs(0, 1, 1, 0),
+                              first[0].scene_id))
+    # the episodes' houses decide the split: the same ids in another house are no shipped split's
+    for f in folders:
+        for m in f.glob("ep*/metrics.json"):
+            d = json.loads(m.read_text())
+            d["scene_id"] = next(e.scene_id for e in first if e.episode_id == d["episode_id"])
+            m.write_text(json.dumps(d))
+    from talk2escape.campaign.paper import paper_tables
+
+    out = tmp_path / "report"
+    write_report(folders, out, sections=(paper_tables,))
+    page = (out / "report.md").read_text()
+    assert "Table 1: R2R-CE (val_unseen)" in page and "T2E (deviation) + GTA" in page
+    assert "Table 2: passive Chain-of-Thought against dialogue" in page and "NavGPT + CoT" in page
+    assert "Table 3: triggers on the GTA-style agent" in page and "periodic k=5" in page
+    assert (out / "fig_periodic_k.png").stat().st_size > 1000
+    tex = (out / "paper.tex").read_text()
+    assert r"\begin{tabular}" in tex and "R2R-CE" in tex
+    # SR 50 % for GTA at k=1 and 100 % at k=5, as the rows were written
+    row = [line for line in page.splitlines() if line.startswith("| GTA |")][-1]  # the periodic-k table's
+    assert "50.0 [" in row and "100.0 [" in row

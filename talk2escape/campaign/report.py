@@ -57,18 +57,58 @@ class Campaign:
         return self.cfg.dialogue.trigger
 
     @property
-    def group(self) -> tuple[str, str, str, str]:
+    def reasoning(self) -> str:
+        return self.cfg.navigation.reasoning
+
+    @property
+    def periodic_every(self) -> int | None:
+        return self.cfg.dialogue.periodic_every if self.trigger == "periodic" else None
+
+    @property
+    def split(self) -> str:
+        """The shipped split these episodes come from (by episode id and house), else ``custom``."""
+        return split_of(self.rows)
+
+    @property
+    def group(self) -> tuple[str, str, str, str, str, str]:
         """Everything but the trigger: campaigns of one group are compared with each other."""
         c = self.cfg
-        return (c.navigation.agent, c.faults.preset, c.dialogue.oracle, c.mllm.backend)
+        return (c.navigation.agent, c.faults.preset, c.dialogue.oracle, c.mllm.backend, self.split, self.reasoning)
+
+    @property
+    def condition(self) -> tuple:
+        """What makes a campaign a condition of its own: its group, trigger and (periodic) interval."""
+        return (*self.group, self.trigger, self.periodic_every)
 
     @property
     def label(self) -> str:
-        return f"{self.agent} / {'no dialogue' if self.trigger == 'none' else 'T2E-' + self.trigger}"
+        base = self.agent + (" + CoT" if self.reasoning == "cot" else "")
+        if self.trigger == "none":
+            return f"{base} / no dialogue"
+        k = f" k={self.periodic_every}" if self.periodic_every is not None else ""
+        return f"{base} / T2E-{self.trigger}{k}"
 
     def values(self, metric: str, ids: Sequence[str] | None = None) -> np.ndarray:
         ids = sorted(self.rows, key=_id_key) if ids is None else ids
         return np.array([float(self.rows[i][metric]) for i in ids])
+
+
+def split_of(rows: dict[str, dict]) -> str:
+    """The shipped split whose episodes (id and house) these metrics rows are; ``custom`` if none."""
+    from talk2escape.navigation.episodes import SHIPPED_SPLITS, load_episodes, shipped_split_path
+
+    pairs = {(str(m.get("episode_id")), m.get("scene_id")) for m in rows.values()}
+    for name in SHIPPED_SPLITS:
+        if name not in _SPLIT_EPISODES:
+            path = shipped_split_path(name)
+            _SPLIT_EPISODES[name] = ({(str(e.episode_id), e.scene_id) for e in load_episodes(path)}
+                                     if path.exists() else set())
+        if pairs <= _SPLIT_EPISODES[name]:
+            return name
+    return "custom"
+
+
+_SPLIT_EPISODES: dict[str, set] = {}
 
 
 def _id_key(i: str):
@@ -148,7 +188,7 @@ def build_report(folders: Sequence[Path]) -> dict:
     campaigns = [load_campaign(f) for f in expand_folders(folders)]
     seen: dict[tuple, Path] = {}
     for c in campaigns:
-        key = (*c.group, c.trigger)
+        key = c.condition
         if key in seen:
             raise ReportError(f"{c.folder} and {seen[key]} are the same condition ({c.label}); report one of them")
         seen[key] = c.folder
@@ -159,16 +199,19 @@ def build_report(folders: Sequence[Path]) -> dict:
     nones = [c for c in campaigns if c.trigger == "none"]
     for group, members in groups.items():
         if not any(c.trigger == "none" for c in members):
-            shared = [c for c in nones if (c.group[0], c.group[1], c.group[3]) == (group[0], group[1], group[3])]
+            shared = [c for c in nones if (c.group[0], c.group[1], *c.group[3:]) == (group[0], group[1], *group[3:])]
             if len(shared) == 1:
                 members.append(shared[0])
     report = {"groups": []}
     for group, members in groups.items():
-        members.sort(key=lambda c: TRIGGER_ORDER.index(c.trigger) if c.trigger in TRIGGER_ORDER else 99)
+        members.sort(key=lambda c: (TRIGGER_ORDER.index(c.trigger) if c.trigger in TRIGGER_ORDER else 99,
+                                    c.periodic_every or 0))
         base = next((c for c in members if c.trigger == "none"), None)
-        entry = {"agent": group[0], "faults": group[1], "oracle": group[2], "mllm": group[3], "conditions": []}
+        entry = {"agent": group[0], "faults": group[1], "oracle": group[2], "mllm": group[3], "split": group[4],
+                 "reasoning": group[5], "conditions": []}
         for c in members:
-            cond = {"label": c.label, "trigger": c.trigger, "folder": str(c.folder), "episodes": len(c.rows),
+            cond = {"label": c.label, "trigger": c.trigger, "periodic_every": c.periodic_every,
+                    "folder": str(c.folder), "episodes": len(c.rows),
                     "failed": c.failed, "metrics": {m: stat(c.values(m)) for m in METRICS}}
             if base is not None and c is not base:
                 ids = check_paired(base, c)
@@ -181,7 +224,8 @@ def build_report(folders: Sequence[Path]) -> dict:
 
 
 def _group_title(g: dict) -> str:
-    return f"agent {g['agent']}, faults {g['faults']}, oracle {g['oracle']}, MLLM {g['mllm']}"
+    cot = ", CoT" if g.get("reasoning") == "cot" else ""
+    return f"agent {g['agent']}{cot}, split {g.get('split')}, faults {g['faults']}, oracle {g['oracle']}, MLLM {g['mllm']}"
 
 
 def table1_rows(report: dict) -> list[list[str]]:
@@ -198,7 +242,7 @@ def table1_rows(report: dict) -> list[list[str]]:
 
 def table3_rows(g: dict) -> list[list[str]]:
     conds = g["conditions"]
-    rows = [["metric", *[c["trigger"] for c in conds]]]
+    rows = [["metric", *[c["trigger"] + (f" k={c['periodic_every']}" if c.get("periodic_every") else "") for c in conds]]]
     for m in ("sr", "spl", "ne", "osr", "ndtw", "count", "rate"):
         rows.append([HEADERS[m], *[fmt(c["metrics"][m], m) for c in conds]])
     return rows
@@ -264,7 +308,9 @@ def _plots(report: dict, out: Path) -> list[str]:
     return files
 
 
-def write_report(folders: Sequence[Path], out: Path) -> dict:
+def write_report(folders: Sequence[Path], out: Path, sections: Sequence = ()) -> dict:
+    """The report page, tables and figures into ``out``; ``sections``: more page sections, each
+    ``(report, out) -> (Markdown lines, files written)`` (the paper's tables: ``campaign.paper.paper_tables``)."""
     report = build_report(folders)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -284,7 +330,11 @@ def write_report(folders: Sequence[Path], out: Path) -> dict:
         if failed:
             md += [f"Failed episodes (not counted): {failed}", ""]
     figures = _plots(report, out)
-    md += ["## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
+    for section in sections:
+        lines, files = section(report, out)
+        md += lines
+        figures += files
+    md += ["## Figures", ""] + [f"![{f}]({f})" for f in figures if f.endswith(".png")] + [""]
     (out / "report.md").write_text("\n".join(md))
     report["files"] = sorted(p.name for p in out.iterdir())
     (out / "report.json").write_text(json.dumps(report, indent=2))

@@ -409,7 +409,7 @@ class Talk2EscapeLoop:
         def parse_on_map(raw: str) -> NavAnswer:
             """The answer, its target checked on the map (a refusal is quoted back when it asks again)."""
             answer = parse_nav_answer(raw)
-            self._gta_target = None if answer.stop else self._gta_resolve(views, answer)
+            self._gta_target = None if answer.stop else self.gta.check_answer(views, answer, self.wp_params)
             return answer
 
         result = self._ask(prompt, parse_on_map if self.gta is not None else parse_nav_answer)
@@ -465,55 +465,32 @@ class Talk2EscapeLoop:
             return None, "stop"
         return self.walk_to(views, answer)
 
-    def _gta_resolve(self, views, answer: NavAnswer):
-        point = None
-        if answer.candidate is None:
-            robot_xy = self.stack.pose2d[:2]
-            point = waypoint_from_answer(views, answer.view, answer.u, answer.v, robot_xy, self.wp_params,
-                                         FreeSpace(views, robot_xy, self.wp_params)).xy
-        return self.gta.resolve(answer, point)
-
     def walk_to(self, views, answer) -> tuple[dict, str]:
         """Turn the answer into a waypoint and track it until arrived, blocked or timed out."""
-        if self.gta is not None and self._gta_target is not None:
-            return self._walk_gta(answer, self._gta_target)
+        if self.gta is not None and self._gta_target is not None:  # the map's path to a checked target
+            target = self._gta_target
+            status, outcome, travelled = self._track(target.path[-1], target.path)
+            marker = next(((m.heading, m.u, m.v) for m in self.gta.markers if m.candidate == answer.candidate), None)
+            info = {"candidate": target.candidate, "path_m": target.path_m, "corners": max(0, len(target.path) - 2),
+                    "map": self.gta.record()}
+            return self._walked(answer, target.path[-1], status, outcome, travelled, info, marker)
         robot_xy = self.stack.pose2d[:2]
         free = FreeSpace(views, robot_xy, self.wp_params)
         wp = waypoint_from_answer(views, answer.view, answer.u, answer.v, robot_xy, self.wp_params, free)
-        start_xy = self._where()[:2]
-        start_yaw = float(self.pose.pose()[2])  # the robot's own estimate: what it can tell of its turning
-        if wp.path is not None and len(wp.path) > 2:
-            self.stack.follow(wp.path)  # around the corner of a doorway, not through its jamb
-        else:
-            self.stack.go_to(*wp.xy)
-        self._blocked_ticks = self._blocked_ticks_in_step = 0
-        self._run_until(self._step_done, self.cfg.navigation.step_timeout_s)
-        travelled = float(np.linalg.norm(self._where()[:2] - start_xy))
-        status = self.stack.tracker.status.value
-        if self._halted() and status != "arrived":
-            status = "halted"
-        outcome = {"arrived": "Reached it.", "blocked": "Stopped: obstacle ahead.",
-                   "active": "Did not get there in time.",
-                   "halted": "Stopped: the supervisor halted the robot."}.get(status, "")
-        self.stack.hold()
-        turned = math.degrees(math.remainder(float(self.pose.pose()[2]) - start_yaw, math.tau))
-        self.history.append(describe_action(answer, travelled, outcome, turned))
-        wxy = self.pose.to_map(wp.xy)
-        self.waypoints.append([float(wxy[0]), float(wxy[1])])
-        waypoint = {"odom_xy": wp.xy.tolist(), "world_xy": wxy.tolist(), "raw_odom": wp.raw.tolist(),
-                    "depth_hit": wp.depth_hit, "moved_m": wp.moved_m, "path_m": wp.path_m,
-                    "corners": len(wp.path) - 2 if wp.path is not None else 0,
-                    "status": status, "travelled_m": travelled}
-        return waypoint, outcome
+        status, outcome, travelled = self._track(wp.xy, wp.path)
+        info = {"raw_odom": wp.raw.tolist(), "depth_hit": wp.depth_hit, "moved_m": wp.moved_m, "path_m": wp.path_m,
+                "corners": len(wp.path) - 2 if wp.path is not None else 0}
+        return self._walked(answer, wp.xy, status, outcome, travelled, info)
 
-    def _walk_gta(self, answer: NavAnswer, target) -> tuple[dict, str]:
-        """Walk the map's path to the GTA-style answer's target (a candidate, or a point it checked)."""
+    def _track(self, goal_xy, path) -> tuple[str, str, float]:
+        """Follow ``path`` (around a doorway's corner, not through its jamb) or go straight to ``goal_xy`` until
+        the step is done; (tracker status, outcome sentence, metres travelled)."""
         start_xy = self._where()[:2]
-        start_yaw = float(self.pose.pose()[2])
-        if len(target.path) > 2:
-            self.stack.follow(target.path)
+        self._start_yaw = float(self.pose.pose()[2])  # the robot's own estimate: what it can tell of its turning
+        if path is not None and len(path) > 2:
+            self.stack.follow(path)
         else:
-            self.stack.go_to(*target.path[-1])
+            self.stack.go_to(*goal_xy)
         self._blocked_ticks = self._blocked_ticks_in_step = 0
         self._run_until(self._step_done, self.cfg.navigation.step_timeout_s)
         travelled = float(np.linalg.norm(self._where()[:2] - start_xy))
@@ -524,15 +501,16 @@ class Talk2EscapeLoop:
                    "active": "Did not get there in time.",
                    "halted": "Stopped: the supervisor halted the robot."}.get(status, "")
         self.stack.hold()
-        turned = math.degrees(math.remainder(float(self.pose.pose()[2]) - start_yaw, math.tau))
-        marker = next(((m.heading, m.u, m.v) for m in self.gta.markers if m.candidate == answer.candidate), None)
+        return status, outcome, travelled
+
+    def _walked(self, answer, goal_xy, status, outcome, travelled, info, marker=None) -> tuple[dict, str]:
+        """The step's history line and waypoint record."""
+        turned = math.degrees(math.remainder(float(self.pose.pose()[2]) - self._start_yaw, math.tau))
         self.history.append(describe_action(answer, travelled, outcome, turned, marker=marker))
-        goal = target.path[-1]
-        wxy = self.pose.to_map(goal)
+        wxy = self.pose.to_map(goal_xy)
         self.waypoints.append([float(wxy[0]), float(wxy[1])])
-        waypoint = {"odom_xy": [float(goal[0]), float(goal[1])], "world_xy": wxy.tolist(),
-                    "candidate": target.candidate, "path_m": target.path_m, "corners": max(0, len(target.path) - 2),
-                    "status": status, "travelled_m": travelled, "map": self.gta.record()}
+        waypoint = {"odom_xy": [float(goal_xy[0]), float(goal_xy[1])], "world_xy": wxy.tolist(), **info,
+                    "status": status, "travelled_m": travelled}
         return waypoint, outcome
 
     def _step_done(self) -> bool:

@@ -36,6 +36,7 @@ from talk2escape.navigation.prompts import (
     format_labels, view_caption,
 )
 from talk2escape.navigation.topo_graph import TopoGraphConfig, TopologicalGraph
+from talk2escape.navigation.waypoints import FreeSpace, WaypointParams, waypoint_from_answer
 from talk2escape.perception.prompt_views import encode_png, grid_view_png
 from talk2escape.perception.volumetric_map import VolumetricMap, VolumetricMapConfig
 
@@ -243,6 +244,14 @@ class GtaMemory:
             raise AnswerError(f"{label} is {check.reason} on the map ({_why(check.reason)}): choose another target")
         path = self._path(start, goal)
         return Target(goal, path, answer.candidate, path_length(path))
+
+    def check_answer(self, views, answer: NavAnswer, params: WaypointParams) -> Target:
+        """:meth:`resolve` for an answer as it comes: a point in a view first becomes its floor waypoint."""
+        point = None
+        if answer.candidate is None:
+            point = waypoint_from_answer(views, answer.view, answer.u, answer.v, self._robot_xy, params,
+                                         FreeSpace(views, self._robot_xy, params)).xy
+        return self.resolve(answer, point)
 
     def _path(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
         path = self._geodesic.path(start, goal) if self._geodesic is not None else np.zeros((0, 2))
