@@ -59,9 +59,9 @@ Fields:
 - "reasoning": one or two sentences on what you see and why you choose this target.
 - "counterfactual": for the two or three most promising candidates, what you expect to see and where you will
   be if you take each (one short sentence each).
-- "candidate": the number of a candidate waypoint (the numbered markers on the views and the map) to walk to;
-  or instead "view", "u", "v": a floor point in one view (u, v in [0, 1] read off the grid), for a target that
-  has no marker, such as the floor in front of a landmark.
+- "candidate": the number of a candidate waypoint (the numbered markers on the views and the map) to walk to,
+  or of a place you visited (P3 -> 3) to go back there; or instead "view", "u", "v": a floor point in one view
+  (u, v in [0, 1] read off the grid), for a target that has no marker, such as the floor in front of a landmark.
 - "stop": true only when you have arrived where the instruction ends.
 A target the map shows as a wall, unexplored or unreachable is refused and you are asked again."""
 
@@ -230,12 +230,13 @@ class GtaMemory:
         start = self._robot_xy
         if answer.candidate is not None:
             node = self.graph.nodes.get(int(answer.candidate))
-            if node is None or node.kind != "candidate":
+            if node is None:
                 known = ", ".join(f"C{c.id}" for c in self.graph.candidates()) or "none"
                 self.rejected += 1
                 raise AnswerError(f"field \"candidate\" = {answer.candidate}: there is no candidate "
                                   f"C{answer.candidate} (candidates now: {known})")
-            goal, label = node.xy.copy(), f"candidate C{node.id}"
+            # a visited place is a target too: going back the way it came
+            goal, label = node.xy.copy(), (f"candidate C{node.id}" if node.kind == "candidate" else f"place P{node.id}")
         else:
             goal, label = np.asarray(point_xy, float)[:2], f"the point in view {answer.view}"
         check = self.map.check_waypoint(start, goal)

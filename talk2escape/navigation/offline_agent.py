@@ -38,7 +38,7 @@ from talk2escape.navigation.assistance import parse_hint
 from talk2escape.navigation.mllm.prompt import Prompt
 
 from talk2escape.navigation.offline_doors import DoorRules
-from talk2escape.navigation.offline_gta import choose_candidate, read_map
+from talk2escape.navigation.offline_gta import backtrack, choose_candidate, read_map
 from talk2escape.navigation.offline_reading import (
     HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, door_column, door_range,
     floor_before, last_move, latest_hint, normalise_word, parse_plan, parse_prompt_full, u_angle, v_for_distance, wrap_angle,
@@ -87,7 +87,17 @@ class OfflineMllm(DoorRules):
         self._map_doors(mem, views)
         if cot:
             self._review_progress(mem, views)
-        answer = self._decide(mem, views, latest_hint(assistance))
+        answer = None
+        if self._map is not None:
+            # two walks in a row that got nowhere: my map knows the way back
+            short = [float(m.group(4) or 0.0) for m in map(MOVE_RE.search, history[-2:]) if m]
+            mem.stuck_steps = mem.stuck_steps + 1 if len(short) == 2 and max(short) < 0.5 else 0
+            if mem.stuck_steps >= 1:
+                answer = backtrack(self._map, (mem.x, mem.y), mem.visited[:-1])
+                if answer is not None:
+                    mem.stuck_steps = -2  # give the way on two steps before backtracking again
+        if answer is None:
+            answer = self._decide(mem, views, latest_hint(assistance))
         mem.last_answer = answer
         mem.door_heading = answer.get("_door")
         if mem.door_heading is not None:

@@ -18,6 +18,7 @@ from talk2escape.navigation.mllm.prompt import Prompt, TextBlock
 
 _CANDIDATE_RE = re.compile(r"^- C(\d+): ([0-9.]+) m (\S+) \(bearing ([+-]?[0-9.]+) degrees\)"
                            r"(?:, ([0-9.]+) m walking)?, opening ([0-9.]+) m2(?:, marked in view (\d+))?", re.M)
+_PLACE_RE = re.compile(r"^- P(\d+): \((-?[0-9.]+), (-?[0-9.]+)\)", re.M)
 _LOOP_RE = re.compile(r"you have come back to a place you had left")
 _REFUSED_CANDIDATE_RE = re.compile(r"(?:candidate C|no candidate C)(\d+)")
 _REFUSED_POINT_RE = re.compile(r"the point in view (\d+) is (\w+) on the map")
@@ -37,6 +38,7 @@ class Candidate:
 @dataclass(frozen=True)
 class MapReading:
     candidates: tuple[Candidate, ...]
+    places: tuple[tuple[int, float, float], ...]  # visited places (id, x, y), oldest first
     loop: bool
     refused_candidates: frozenset[int]
     refused_point: bool
@@ -55,7 +57,24 @@ def read_map(prompt: Prompt, map_text: str) -> MapReading | None:
         if isinstance(b, TextBlock) and b.text.startswith("Your previous answer was invalid"):
             refused.update(int(x) for x in _REFUSED_CANDIDATE_RE.findall(b.text))
             point = point or bool(_REFUSED_POINT_RE.search(b.text))
-    return MapReading(cands, bool(_LOOP_RE.search(map_text)), frozenset(refused), point)
+    places = tuple((int(m.group(1)), float(m.group(2)), float(m.group(3))) for m in _PLACE_RE.finditer(map_text))
+    return MapReading(cands, places, bool(_LOOP_RE.search(map_text)), frozenset(refused), point)
+
+
+def backtrack(reading: MapReading, here: tuple[float, float], trail: list[tuple[float, float]],
+              min_m: float = 2.0) -> dict | None:
+    """Stuck (walks that get nowhere): go back to the last place of my own trail at least ``min_m`` from here that
+    the map knows (a visited node), the way I came in. None when there is none."""
+    for x, y in reversed(trail):
+        if math.dist((x, y), here) < min_m:
+            continue
+        node = min(reading.places, key=lambda p: math.dist((p[1], p[2]), (x, y)), default=None)
+        if node is not None and math.dist((node[1], node[2]), (x, y)) < 1.0 and node[0] not in reading.refused_candidates:
+            d = math.dist((node[1], node[2]), here)
+            return {"reasoning": f"My last walks got nowhere; going back to P{node[0]}, {d:.1f} m away, where I "
+                                 "came from.", "counterfactual": f"P{node[0]}: back where I was, with the way on open.",
+                    "candidate": node[0]}
+    return None
 
 
 def choose_candidate(reading: MapReading, *, side: str | None, goal_bearing_deg: float | None,

@@ -76,6 +76,7 @@ class Memory:
     visited: list[tuple[float, float]] = field(default_factory=list)
     travel_dir: float | None = None  # direction (own frame) of my last real move
     last_answer: dict | None = None
+    stuck_steps: int = 0  # GTA-style map: consecutive steps whose last two walks got nowhere
     approached: str | None = None  # what the last step walked toward
     door_heading: int | None = None  # view of the door walked toward at the last step
     door_from: tuple[float, float] | None = None  # where I stood when I headed for that door
