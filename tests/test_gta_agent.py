@@ -125,3 +125,19 @@ def test_a_candidate_answer_parses_from_text_and_describes_itself():
     with pytest.raises(AnswerError, match="candidate"):
         parse_nav_answer('{"reasoning": "r", "candidate": -2}')
     assert math.isfinite(NavAnswer(reasoning="r", candidate=0).candidate)
+
+
+def test_a_gta_episode_walks_by_its_map(tmp_path):
+    from talk2escape.mission.episode import EpisodeRunner
+    from talk2escape.navigation.episodes import find_episode, load_default_episodes
+
+    cfg = RunConfig().with_overrides({"navigation.agent": "gta", "navigation.max_steps": 3, "dialogue.trigger": "none"})
+    result = EpisodeRunner(cfg, find_episode(load_default_episodes(), 2), tmp_path).run()
+    records = [json.loads(line) for line in (tmp_path / "transcript.jsonl").read_text().splitlines()]
+    steps = [r for r in records if "waypoint" in r]
+    assert steps and not result.metrics["fell"]
+    first = steps[0]["prompt"]["blocks"]
+    assert any(b.get("type") == "text" and b["text"].startswith("## Map") for b in first)
+    walked = [r["waypoint"] for r in steps if r["waypoint"]]
+    assert walked and all("map" in w and w["travelled_m"] >= 0.0 for w in walked)
+    assert sum(w["travelled_m"] for w in walked) > 1.0  # it walked, on the map's paths
