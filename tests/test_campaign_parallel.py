@@ -50,6 +50,11 @@ def test_serial_and_two_workers_give_identical_metrics(tmp_path):
     assert serial["mean"] == parallel["mean"] and not parallel["failed"]
     # each episode ran with its own seed, written into its folder
     assert RunConfig.load(tmp_path / "parallel" / "ep2").seed == episode_seed(0, 2)
+    # each worker process recorded its peak memory; the summary reports max and mean per worker
+    worker = json.loads((tmp_path / "parallel" / "ep2" / "worker.json").read_text())
+    assert worker["backend"] == "local" and worker["pid"] != os.getpid() and worker["peak_rss_mb"] > 50
+    mem = parallel["memory"]
+    assert mem["workers"] == 3 and mem["peak_rss_mb_max"] >= mem["peak_rss_mb_mean"] > 50
 
 
 def test_ray_backend_equals_serial(tmp_path):
@@ -57,13 +62,24 @@ def test_ray_backend_equals_serial(tmp_path):
     cfg = RunConfig().with_overrides(TINY)
     eps = _episodes([1, 2])
     run_campaign(cfg, eps, tmp_path / "serial")
+    bad = eps[0].model_copy(update={"scene_id": "no/such_scene"})
     try:
         run_campaign(cfg, eps, tmp_path / "ray", workers=2, backend="ray")
+        stamp = (tmp_path / "ray" / "ep1" / "metrics.json").stat().st_mtime_ns
+        again = run_campaign(cfg, eps, tmp_path / "ray", workers=2, backend="ray")  # resumes: nothing to run
+        failed = run_campaign(cfg, [bad], tmp_path / "ray_bad", workers=2, backend="ray")
     finally:
         import ray
 
         ray.shutdown()
     assert _metrics(tmp_path / "serial") == _metrics(tmp_path / "ray")
+    assert (tmp_path / "ray" / "ep1" / "metrics.json").stat().st_mtime_ns == stamp and again["mean"]["episodes"] == 2
+    # the folders came back from the tasks' temporary folders, naming their place in the campaign
+    assert json.loads((tmp_path / "ray" / "ep1" / "metrics.json").read_text())["run_dir"] == str(tmp_path / "ray" / "ep1")
+    assert json.loads((tmp_path / "ray" / "ep2" / "worker.json").read_text())["backend"] == "ray"
+    # an episode that raises on Ray is retried once by the campaign, then recorded as failed with its error
+    entry = failed["failed"][0]
+    assert entry["attempts"] == 2 and len(entry["errors"]) == 2 and "no/such_scene" in entry["errors"][0]
 
 
 def test_a_raising_worker_is_retried_once_then_recorded_as_failed(tmp_path):
@@ -139,7 +155,7 @@ def test_a_grid_over_oracles_runs_the_no_dialogue_condition_once():
     from talk2escape.campaign.evaluate import grid_conditions, load_grid
 
     conds = dict(grid_conditions(load_grid(Path(__file__).parents[1] / "configs" / "paper_grid.yaml")))
-    assert len(conds) == 2 * (1 + 2 * 4)
+    assert len(conds) == 3 * (1 + 2 * 4)
     assert conds["agent=mapgpt__trigger=none"] == {"navigation.agent": "mapgpt", "dialogue.trigger": "none"}
     assert conds["agent=mapgpt__oracle=geodesic__trigger=repeat"]["dialogue.oracle"] == "geodesic"
     assert not any("oracle" in name and name.endswith("trigger=none") for name in conds)

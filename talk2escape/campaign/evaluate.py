@@ -2,10 +2,12 @@
 
     DIR/config.yaml            the campaign's configuration (every episode runs with it, its seed
                                replaced by the episode's own: see :func:`episode_seed`)
-    DIR/ep<ID>/...             one run folder per episode (see mission/recorder.py)
+    DIR/ep<ID>/...             one run folder per episode (see mission/recorder.py), with worker.json: the
+                               peak memory (RSS) of the process that ran it, its host and pid
     DIR/ep<ID>/failed.json     an episode whose worker died or raised twice: its error (no metrics.json)
     DIR/summary.json           per-episode metrics, the means over the episodes that ran (SR, OSR, SPL,
-                               NE, TL, nDTW, SDTW, Count, Rate), and the failed episodes with their errors
+                               NE, TL, nDTW, SDTW, Count, Rate), the failed episodes with their errors, and
+                               ``memory``: max and mean peak RSS per worker over the finished episodes
 
 An episode counts as done once its ``metrics.json`` exists and its status is not ``aborted_mllm``;
 re-running the same command skips done episodes and re-runs the others from scratch (a folder left by
@@ -14,20 +16,30 @@ episode twice and loses at most the episodes that were running.
 
 Scheduling (:func:`run_tasks`, shared by campaigns and grids): ``workers=1`` runs the episodes in
 this process; ``workers=N`` runs each in its own local process (spawned, at most N at a time);
-``backend="ray"`` submits the same task function to Ray (``ray.init()`` locally, or ``ray_address``
-for a running cluster whose nodes see DIR). A worker that dies or raises is retried once, then the
-episode is recorded as failed with its error. Each episode's seed comes from the campaign seed and
-its id, so the results do not depend on the scheduling.
+``backend="ray"`` runs each as a Ray task (``ray.init()`` locally, or ``ray_address``: ``HOST:PORT`` or
+``auto`` for a running cluster), at most N at a time. A Ray task runs its episode in a temporary folder on
+its node and returns the folder's files, which the driver writes into ``DIR/ep<ID>/``: the nodes need no
+shared file system (:mod:`.worker`). Every backend takes the next episode from one queue, longest first
+(:func:`longest_first`), so a long episode does not start last while the other workers idle.
+
+A worker that raises is retried once, then the episode is recorded as failed with its error; on Ray a
+task whose worker or node died is re-run by Ray (``RAY_SYSTEM_RETRIES`` times) on a live node. An episode
+counts once: its folder is written (one rename) and booked only when its task's result reaches the
+driver, whatever ran before. Each episode's seed comes from the campaign seed and its id, so the results
+do not depend on the scheduling.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import math
 import multiprocessing as mp
 from multiprocessing.connection import wait as wait_for_processes
 import os
 import shutil
+import statistics
 import sys
 import traceback
 from dataclasses import dataclass, field
@@ -35,13 +47,15 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from talk2escape.campaign.folder import CampaignError, FolderLock, watch_parent
+from talk2escape.campaign.worker import (INCOMING_PREFIX, METRICS_FILE, read_worker_info, run_episode_packed,
+                                         run_episode_task, unpack_run_folder)
 from talk2escape.config import RunConfig
 from talk2escape.navigation.episodes import Episode
 from talk2escape.navigation.metrics import aggregate
 
-METRICS_FILE = "metrics.json"
 FAILED_FILE = "failed.json"
 RETRIES = 1  # a dead or raising worker is retried this many times, then the episode is recorded as failed
+RAY_SYSTEM_RETRIES = 3  # on Ray, a task whose worker process or node died is re-run this many times by Ray
 
 
 def episode_seed(campaign_seed: int, episode_id) -> int:
@@ -79,23 +93,35 @@ def read_done(run_dir: Path) -> dict | None:
     return None if m.get("status") == "aborted_mllm" else m
 
 
-# ---- the task function (the same in-process, in a local worker and on Ray) ------------------------
-def run_episode_task(cfg_data: dict, episode_data: dict, run_dir: str) -> dict:
-    """Run one episode from plain data into ``run_dir`` (started from scratch) and return its metrics."""
-    from talk2escape.mission.episode import EpisodeRunner
+# ---- the order of the queue ----------------------------------------------------------------------
+def expected_cost(episode: Episode) -> float:
+    """How long an episode is expected to run, as the length of its way to the goal in metres: the
+    geodesic distance (``info``), else the reference path's length, else the start-goal distance."""
+    for key in ("geodesic_distance", "path_length"):
+        value = episode.info.get(key)
+        if isinstance(value, (int, float)) and math.isfinite(value):
+            return float(value)
+    ref = episode.reference_path
+    if len(ref) >= 2:
+        return float(sum(math.dist(a, b) for a, b in zip(ref, ref[1:])))
+    return float(math.dist(episode.start_position, episode.goals[0].position))
 
-    cfg = RunConfig.from_dict(cfg_data)
-    episode = Episode.model_validate(episode_data)
-    path = Path(run_dir)
-    if path.exists():  # died half-way before: start that episode again from scratch
-        shutil.rmtree(path)
-    return EpisodeRunner(cfg, episode, path).run().metrics
+
+def longest_first(tasks: Sequence[EpisodeTask]) -> list[EpisodeTask]:
+    """The queue, longest expected episode first (:func:`expected_cost`): with one queue and N workers, a
+    long episode taken last would run alone at the end. Ties keep their order, and the tasks of one
+    episode (the conditions of a grid) stay together, so a grid stopped half-way leaves whole episodes."""
+    first: dict[str, int] = {}
+    for i, t in enumerate(tasks):
+        first.setdefault(str(t.episode.episode_id), i)
+    return sorted(tasks, key=lambda t: (-expected_cost(t.episode), first[str(t.episode.episode_id)]))
 
 
+# ---- the local worker process --------------------------------------------------------------------
 def _local_worker(cfg_data: dict, episode_data: dict, run_dir: str, parent_pid: int) -> None:
     watch_parent(parent_pid)
     try:
-        run_episode_task(cfg_data, episode_data, run_dir)
+        run_episode_task(cfg_data, episode_data, run_dir, backend="local")
     except BaseException as exc:  # reported to the campaign through the folder, then exit non-zero
         Path(run_dir).mkdir(parents=True, exist_ok=True)
         (Path(run_dir) / "worker_error.txt").write_text(
@@ -182,7 +208,8 @@ def _run_serial(tasks: list[EpisodeTask], progress: Progress) -> None:
         task.attempts += 1
         progress.started(task)
         try:
-            run_episode_task(task.cfg.model_dump(mode="json"), task.episode.model_dump(mode="json"), str(task.run_dir))
+            run_episode_task(task.cfg.model_dump(mode="json"), task.episode.model_dump(mode="json"), str(task.run_dir),
+                             backend="serial")
             error = None
         except KeyboardInterrupt:
             raise
@@ -227,6 +254,19 @@ def _run_local(tasks: list[EpisodeTask], workers: int, progress: Progress) -> No
             proc.join()
 
 
+def _ray_error(exc: Exception) -> tuple[str, bool]:
+    """A failed Ray task's error line, and whether it is a system failure Ray retried already (a dead worker
+    process or node, a lost result) rather than the episode raising (which the campaign retries once)."""
+    import ray.exceptions as rex
+
+    if isinstance(exc, rex.RayTaskError):
+        cause = exc.cause if isinstance(getattr(exc, "cause", None), BaseException) else exc
+        text = str(cause).splitlines()[0] if str(cause) else ""
+        return f"{type(cause).__name__}: {text}", False
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{type(exc).__name__}: {text}", True
+
+
 def _run_ray(tasks: list[EpisodeTask], workers: int, progress: Progress, address: str | None) -> None:
     try:
         import ray
@@ -234,46 +274,70 @@ def _run_ray(tasks: list[EpisodeTask], workers: int, progress: Progress, address
         raise CampaignError("--backend ray needs the 'ray' package: pip install 'talk2escape[campaign]'") from None
     if not ray.is_initialized():
         kwargs = {"address": address} if address else {"num_cpus": workers, "include_dashboard": False}
-        ray.init(log_to_driver=False, **kwargs)
-    # the same task function; Ray's own retry re-runs a task whose worker died or raised, once
-    remote = ray.remote(num_cpus=1, max_retries=RETRIES, retry_exceptions=True)(run_episode_task)
-    queue = list(tasks)
+        try:
+            ray.init(log_to_driver=False, **kwargs)
+        except ConnectionError as exc:
+            raise CampaignError(f"--ray-address {address}: {exc}") from None
+    # one fresh worker process per episode (max_calls=1): no GL context carried over, and its peak RSS is the
+    # episode's; Ray re-runs a task whose worker or node died; an exception comes back to be retried here
+    remote = ray.remote(num_cpus=1, max_calls=1, max_retries=RAY_SYSTEM_RETRIES,
+                        retry_exceptions=False)(run_episode_packed)
+    # Ray prints cluster errors (a task re-run after its node died) to stdout: to stderr with them, so that
+    # stdout stays the campaign's summary (t2e eval --json)
+    with contextlib.redirect_stdout(sys.stderr):
+        _ray_loop(ray, remote, list(tasks), workers, progress)
+
+
+def _ray_loop(ray, remote, queue: list[EpisodeTask], workers: int, progress: Progress) -> None:
+    """At most ``workers`` tasks in flight, the next one from the queue as one ends. Exactly once: a task has
+    at most one ref in flight (taken off the queue when submitted, queued again only after that ref failed),
+    and it is booked only here, once its ref's result has reached the driver and its folder is written."""
     running: dict = {}
-    while queue or running:
-        while queue and len(running) < workers:
-            task = queue.pop(0)
-            task.attempts += 1
-            ref = remote.remote(task.cfg.model_dump(mode="json"), task.episode.model_dump(mode="json"),
-                                str(task.run_dir))
-            running[ref] = task
-            progress.started(task)
-        ready, _ = ray.wait(list(running), num_returns=1, timeout=1.0)
-        for ref in ready:
-            task = running.pop(ref)
-            try:
-                ray.get(ref)
+    try:
+        while queue or running:
+            while queue and len(running) < workers:
+                task = queue.pop(0)
+                task.attempts += 1
+                ref = remote.remote(task.cfg.model_dump(mode="json"), task.episode.model_dump(mode="json"))
+                running[ref] = task
+                progress.started(task)
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=1.0)
+            for ref in ready:
+                task = running.pop(ref)
                 error = None
-            except Exception as exc:  # noqa: BLE001 - Ray already retried it once
-                error = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-                task.attempts = RETRIES + 1
-            _outcome(task, error, progress, queue)
+                try:
+                    result = ray.get(ref)
+                except Exception as exc:  # noqa: BLE001 - recorded with the episode, the campaign goes on
+                    error, system = _ray_error(exc)
+                    if system:  # Ray has re-run it RAY_SYSTEM_RETRIES times already
+                        task.attempts = RETRIES + 1
+                else:
+                    unpack_run_folder(result["archive"], task.run_dir)
+                _outcome(task, error, progress, queue)
+    finally:
+        for ref in running:  # interrupted: stop this campaign's tasks on the cluster
+            try:
+                ray.cancel(ref, force=True)
+            except Exception:  # noqa: BLE001 - finished or gone already
+                pass
 
 
 def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 1, backend: str = "local", ray_address: str | None = None,
               progress: Callable[[str], None] | None = None, bar: bool = False, already_done: int = 0) -> None:
-    """Run episode tasks (any campaign folders): in this process, in local processes, or on Ray."""
+    """Run episode tasks (any campaign folders), longest first: in this process, in local processes, or on Ray."""
     if workers < 1:
         raise CampaignError(f"--workers must be >= 1, got {workers}")
     if backend not in ("local", "ray"):
         raise CampaignError(f"--backend must be local or ray, got {backend!r}")
     prog = Progress(len(tasks) + already_done, already_done, progress or (lambda m: None), bar)
+    queue = longest_first(tasks)
     try:
         if backend == "ray":
-            _run_ray(list(tasks), workers, prog, ray_address)
+            _run_ray(queue, workers, prog, ray_address)
         elif workers == 1:
-            _run_serial(list(tasks), prog)
+            _run_serial(queue, prog)
         else:
-            _run_local(list(tasks), workers, prog)
+            _run_local(queue, workers, prog)
     finally:
         prog.close()
 
@@ -289,6 +353,8 @@ def prepare_campaign(cfg: RunConfig, episodes: Sequence[Episode], out: Path, lab
             raise CampaignError(f"{saved}: this campaign folder was started with another configuration; "
                                 "use a new --out or the same configuration to resume")
     cfg.save(out)
+    for stale in out.glob(f"{INCOMING_PREFIX}ep*"):  # a driver killed while writing a returned folder
+        shutil.rmtree(stale, ignore_errors=True)
     tasks = []
     for ep in episodes:
         run_dir = out / f"ep{ep.episode_id}"
@@ -297,14 +363,26 @@ def prepare_campaign(cfg: RunConfig, episodes: Sequence[Episode], out: Path, lab
     return tasks
 
 
+def memory_summary(workers: dict[str, dict]) -> dict:
+    """Max and mean peak RSS per worker over episodes' ``worker.json`` (episode id -> worker info)."""
+    peaks = {k: float(w["peak_rss_mb"]) for k, w in workers.items() if isinstance(w.get("peak_rss_mb"), (int, float))}
+    if not peaks:
+        return {"workers": 0}
+    return {"workers": len(peaks), "peak_rss_mb_max": round(max(peaks.values()), 1),
+            "peak_rss_mb_mean": round(statistics.fmean(peaks.values()), 1),
+            "hosts": sorted({str(workers[k].get("host")) for k in peaks}), "peak_rss_mb": peaks}
+
+
 def summarize(out: Path, episodes: Sequence[Episode]) -> dict:
     """``summary.json`` of a campaign folder: rows in episode order, failures listed apart."""
-    rows, failed = [], []
+    rows, failed, workers = [], [], {}
     for ep in episodes:
         run_dir = out / f"ep{ep.episode_id}"
         m = read_done(run_dir)
         if m is not None:
             rows.append(m)
+            if (w := read_worker_info(run_dir)) is not None:
+                workers[str(ep.episode_id)] = w
             continue
         entry = {"episode_id": ep.episode_id}
         if (run_dir / FAILED_FILE).exists():
@@ -317,7 +395,8 @@ def summarize(out: Path, episodes: Sequence[Episode]) -> dict:
     summary = {"episodes": [r["episode_id"] for r in rows], "mean": aggregate(rows),
                "falls": sum(bool(r.get("fell")) for r in rows),  # episodes ended by a fall (not recovered)
                "falls_total": sum(int(r.get("falls", int(bool(r.get("fell"))))) for r in rows),
-               "recoveries": sum(int(r.get("recoveries", 0)) for r in rows), "failed": failed, "per_episode": rows}
+               "recoveries": sum(int(r.get("recoveries", 0)) for r in rows), "failed": failed,
+               "memory": memory_summary(workers), "per_episode": rows}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
 
@@ -412,7 +491,8 @@ def run_grid(cfg: RunConfig, episodes: Sequence[Episode], out: Path, axes: dict[
                 raise CampaignError(f"grid condition {name}: {exc}") from None
             folders.append((name, overrides, out / name))
             tasks += prepare_campaign(ccfg, episodes, out / name, label=name)
-        # episode-major order: a grid stopped half-way leaves whole episodes (every condition), which pair
+        # episode-major order (run_tasks keeps it, longest episode first): a grid stopped half-way leaves
+        # whole episodes (every condition), which pair
         order = {str(ep.episode_id): i for i, ep in enumerate(episodes)}
         tasks.sort(key=lambda t: order[str(t.episode.episode_id)])
         total = len(conditions) * len(episodes)
@@ -423,6 +503,7 @@ def run_grid(cfg: RunConfig, episodes: Sequence[Episode], out: Path, axes: dict[
         for name, overrides, folder in folders:
             summary = summarize(folder, episodes)
             grid["conditions"].append({"name": name, "overrides": overrides, "folder": str(folder),
-                                       "mean": summary["mean"], "failed": len(summary["failed"])})
+                                       "mean": summary["mean"], "failed": len(summary["failed"]),
+                                       "memory": {k: v for k, v in summary["memory"].items() if k != "peak_rss_mb"}})
         (out / "grid.json").write_text(json.dumps(grid, indent=2))
         return grid

@@ -22,7 +22,7 @@ def evaluate(
     trigger: Optional[str] = TriggerOpt,
     workers: int = typer.Option(1, "--workers", "-w", min=1, help="Episodes run at once (local processes, or Ray tasks)."),
     backend: str = typer.Option("local", "--backend", help="local | ray"),
-    ray_address: Optional[str] = typer.Option(None, "--ray-address", help="Ray cluster address (default: a local ray.init())."),
+    ray_address: Optional[str] = typer.Option(None, "--ray-address", help="Ray cluster: HOST:PORT of its head, or auto (the cluster this machine is a node of); default: a local ray.init(). Nodes need no shared folder."),
     grid: Optional[Path] = typer.Option(None, "--grid", help="YAML: configuration field -> list of values; one sub-folder per condition."),
     matrix: Optional[list[str]] = typer.Option(None, "--matrix", help="KEY=V1,V2 (repeatable): a grid axis, e.g. dialogue.trigger=none,deviation."),
     progress_bar: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar with ETA on stderr."),
@@ -74,7 +74,8 @@ def evaluate(
             for c in result["conditions"]:
                 m = c["mean"]
                 typer.echo(f"{c['name']}: {m['episodes']} episodes, SR={m.get('sr', 0):.3f} SPL={m.get('spl', 0):.3f} "
-                           f"NE={m.get('ne', 0):.2f} m Count={m.get('count', 0):.2f} failed={c['failed']}")
+                           f"NE={m.get('ne', 0):.2f} m Count={m.get('count', 0):.2f} failed={c['failed']}"
+                           f"{_memory_text(c.get('memory', {}))}")
             typer.echo(f"-> {out}/grid.json")
         return
     if json_:
@@ -85,5 +86,12 @@ def evaluate(
             typer.echo(f"no episode finished; failed: {len(result['failed'])} -> {out}/summary.json")
             return
         typer.echo(f"{m['episodes']} episodes: SR={m['sr']:.3f} OSR={m['osr']:.3f} SPL={m['spl']:.3f} "
-                   f"NE={m['ne']:.2f} m nDTW={m['ndtw']:.3f} Count={m['count']:.2f} failed={len(result['failed'])} "
-                   f"-> {out}/summary.json")
+                   f"NE={m['ne']:.2f} m nDTW={m['ndtw']:.3f} Count={m['count']:.2f} failed={len(result['failed'])}"
+                   f"{_memory_text(result.get('memory', {}))} -> {out}/summary.json")
+
+
+def _memory_text(memory: dict) -> str:
+    """`` peak RSS/worker max=612 mean=540 MiB`` (from summary.json's memory), or nothing without worker.json."""
+    if not memory.get("workers"):
+        return ""
+    return f" peak RSS/worker max={memory['peak_rss_mb_max']:.0f} mean={memory['peak_rss_mb_mean']:.0f} MiB"
