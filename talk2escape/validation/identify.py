@@ -274,8 +274,8 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
 
         # the optimiser's own per-iteration lines go to a buffer (stdout may carry --json); progress() reports
         opt, result = sysid.optimize(start, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
-                                     x_scale=np.array(_scales(start)), iter_callback=on_iter,
-                                     jacobian=fd_jacobian(fn, start), output=io.StringIO())
+                                     x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
+                                     output=io.StringIO())
         r1 = fn(opt.as_vector(), opt)[0][0]
         ol_after = _open_loop(fn, overrides_of(opt))
         J = np.asarray(result.jac)
@@ -304,27 +304,6 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
                      fit_wall_s=round(time.monotonic() - t0, 2), iterations=len(result.extras.get("objective", [])),
                      evaluations=fn.evaluations, open_loop_before=ol_before, open_loop_after=ol_after,
                      interval_inflation=round(inflation, 3))
-
-
-# finite-difference step of each parameter, as a share of its search box: a contact simulation is smooth in its
-# parameters only down to its solver's resolution, and MuJoCo's default (1e-6 of the value) lands below it, where
-# a Jacobian column is noise (measured: column norms 0.04-27x those of a step this size)
-FD_STEP_OF_BOX = 1e-3
-
-
-def fd_jacobian(fn: "ResidualFn", pd, step_of_box: float = FD_STEP_OF_BOX) -> Callable:
-    """A forward-difference Jacobian ``(x, r) -> J`` for ``mujoco.minimize.least_squares``, each parameter
-    stepped by ``step_of_box`` of its box (backwards near the upper bound), the columns on the workers."""
-    lo, hi = (np.asarray(b, float).ravel() for b in pd.get_bounds())
-    step = step_of_box * (hi - lo)
-
-    def jacobian(x, r):
-        x = np.asarray(x, float).ravel()
-        h = np.where(x + step > hi, -step, step)
-        R = fn(x[:, None] + np.diag(h), pd)[0][0]
-        return (R - np.asarray(r, float).reshape(-1, 1)) / h[None, :]
-
-    return jacobian
 
 
 def _scales(pd) -> list[float]:
