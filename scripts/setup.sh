@@ -28,3 +28,12 @@ if ! [ -x /usr/bin/chromium ] || ! [ -x /usr/bin/chromedriver ]; then
     echo "setup.sh: chromium or chromium-driver is missing: install them (apt-get install chromium chromium-driver) for the console's browser tests" >&2
   fi
 fi
+# t2e tune --storage's test starts a PostgreSQL server from Debian's packages on loopback
+if ! command -v initdb >/dev/null && ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    (apt-get install -y -qq postgresql >/dev/null 2>&1 || { apt-get update -qq >/dev/null 2>&1 && apt-get install -y -qq postgresql >/dev/null 2>&1; }) \
+      || echo "setup.sh: could not install postgresql: the tuning storage test will be skipped" >&2
+  else
+    echo "setup.sh: PostgreSQL is missing: install it (apt-get install postgresql) for the tuning storage test" >&2
+  fi
+fi

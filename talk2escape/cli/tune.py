@@ -30,6 +30,10 @@ def tune(
     workers: int = typer.Option(1, "--workers", "-w", min=1, max=16, help="Processes sharing the study (--backend "
                                 "mjx: processes of the report's CPU re-scores)."),
     study: Optional[Path] = typer.Option(None, "--study", help="Study folder (re-run the same command to resume)."),
+    storage_url: Optional[str] = typer.Option(None, "--storage", help="Keep the trials in a PostgreSQL database "
+                                              "instead of DIR/study.db, shared by `t2e tune` on many machines "
+                                              "(each with its own --study folder): "
+                                              "postgresql+psycopg2://USER@HOST:PORT/DB. The folder remembers it."),
     sampler: str = typer.Option("tpe", "--sampler", help="tpe | cmaes | random"),
     multi_objective: bool = typer.Option(False, "--multi-objective", help="Two objectives: tracking score and energy "
                                          "per metre; reports the Pareto front."),
@@ -113,7 +117,8 @@ def tune(
         bar = progress_bar and sys.stderr.isatty()
         # on mjx one process drives the GPU; --workers is the report's CPU re-scores
         summary = run_study(study, spec, cfg, trials, 1 if backend == "mjx" else workers, progress=bar,
-                            log=lambda m: print(f"[t2e tune] {m}", file=sys.stderr, flush=True))
+                            log=lambda m: print(f"[t2e tune] {m}", file=sys.stderr, flush=True),
+                            storage_url=storage_url)
         if report:
             from talk2escape.tuning.report import write_report
 

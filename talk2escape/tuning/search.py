@@ -6,15 +6,18 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import os
+import socket
 import sys
 import time
+import zlib
 from pathlib import Path
 from typing import Any, Callable, Sequence
 import numpy as np
 import yaml
 from talk2escape.config import ConfigError, RunConfig
-from talk2escape.tuning.study import (STUDY_NAME, StudyPaths, StudySpec, TuneError, apply_params, default_params,
-                                      finished_count, make_sampler, storage, suggest)
+from talk2escape.tuning.study import (DB_FILE, STUDY_ATTR, STUDY_NAME, StudyPaths, StudySpec, TuneError, apply_params,
+                                      check_storage_url, default_params, finished_count, make_sampler, show_url,
+                                      storage, suggest)
 
 
 # ---- one trial -----------------------------------------------------------------------------------
@@ -84,10 +87,11 @@ def objective_values(results: list[dict], multi: bool, baseline: dict[str, float
 
 
 class Objective:
-    def __init__(self, spec: StudySpec, base: RunConfig):
+    def __init__(self, spec: StudySpec, base: RunConfig, tags: dict[str, Any] | None = None):
         from talk2escape.tuning.scenarios import load_scenarios
 
         self.spec, self.base = spec, base
+        self.tags = dict(tags or {})  # user attributes of every trial: the `t2e tune` run and study folder
         self.space = spec.space()
         self.scenario_set = load_scenarios(spec.scenarios_file)
         self._baseline: dict[str, float] | None = None
@@ -105,10 +109,12 @@ class Objective:
     def __call__(self, trial):
         import optuna
 
+        trial.set_user_attr("pid", os.getpid())
+        for k, v in self.tags.items():  # first: a trial interrupted from here on is known to be this folder's
+            trial.set_user_attr(k, v)
         params = suggest(trial, self.space)
         cfg = apply_params(self.base, params)  # a ConfigError fails the trial (optimize catches it)
         baseline = self.baseline()
-        trial.set_user_attr("pid", os.getpid())
         t0 = time.perf_counter()
         results = evaluate_config(cfg, self.spec.scenarios, self.spec.train_seeds, self.scenario_set)
         trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 2))
@@ -130,7 +136,8 @@ class Objective:
                                 self.spec.scenarios[0], self.spec.guard_slack)
 
 
-def _optimize(root: str, n_trials: int, worker: int, callbacks: list | None = None) -> None:
+def _optimize(root: str, n_trials: int, worker: int, callbacks: list | None = None,
+              tags: dict[str, Any] | None = None) -> None:
     """One worker: trials until the study has ``n_trials`` finished ones."""
     import optuna
     from optuna.study import MaxTrialsCallback
@@ -145,28 +152,47 @@ def _optimize(root: str, n_trials: int, worker: int, callbacks: list | None = No
     left = n_trials - finished_count(probe)
     if left <= 0:
         return
-    study = optuna.load_study(study_name=STUDY_NAME, storage=st,
-                              sampler=make_sampler(spec, n_trials, 7919 * finished_count(probe) + worker))
-    study.optimize(Objective(spec, base), n_trials=left, catch=(ConfigError,),
+    offset = 7919 * finished_count(probe) + worker
+    if paths.server and tags:  # other machines' runs start from the same count: their samplers must differ too
+        offset += zlib.crc32(tags["run"].encode()) % 999_983
+    study = optuna.load_study(study_name=STUDY_NAME, storage=st, sampler=make_sampler(spec, n_trials, offset))
+    study.optimize(Objective(spec, base, tags), n_trials=left, catch=(ConfigError,),
                    callbacks=[MaxTrialsCallback(n_trials, states=(TrialState.COMPLETE, TrialState.PRUNED)),
                               *(callbacks or [])])
 
 
-def _worker_main(root: str, n_trials: int, worker: int, parent_pid: int) -> None:
+def _worker_main(root: str, n_trials: int, worker: int, parent_pid: int, tags: dict[str, Any]) -> None:
     from talk2escape.campaign.folder import watch_parent
 
     watch_parent(parent_pid)  # a killed `t2e tune` takes its workers with it (its trials are requeued on resume)
-    _optimize(root, n_trials, worker)
+    _optimize(root, n_trials, worker, tags=tags)
+
+
+def folder_tag(root: Path) -> str:
+    """This study folder on this machine (a server study's trials say which folder ran them)."""
+    return f"{socket.gethostname()}:{Path(root).resolve()}"
 
 
 # ---- the study -----------------------------------------------------------------------------------
-def prepare_study(root: Path, spec: StudySpec, base: RunConfig):
-    """Create the study folder or check that it holds the same study; requeue trials a kill interrupted."""
+def prepare_study(root: Path, spec: StudySpec, base: RunConfig, storage_url: str | None = None):
+    """Create the study folder or check that it holds the same study; requeue trials a kill interrupted.
+    ``storage_url``: the PostgreSQL database of the trials (recorded in the folder; None: the one the folder
+    recorded, else its SQLite file). Returns the study, the requeued count and the server's URL (or None)."""
     import optuna
+    from optuna.study import StudyDirection
     from optuna.trial import TrialState
 
     paths = StudyPaths(root)
-    root.mkdir(parents=True, exist_ok=True)
+    recorded = paths.server
+    if storage_url is not None:
+        storage_url = check_storage_url(storage_url)
+        if paths.db.exists():
+            raise TuneError(f"{root}: its trials live in its {DB_FILE} (SQLite): drop --storage, or use a new "
+                            "--study folder")
+        if recorded is not None and show_url(recorded) != show_url(storage_url):
+            raise TuneError(f"{root}: its trials live in {show_url(recorded)}, not {show_url(storage_url)}: give "
+                            "the same --storage, or use a new --study folder")
+    url = storage_url or recorded  # None: the folder's SQLite file
     if paths.spec.exists():
         old = StudySpec.model_validate(yaml.safe_load(paths.spec.read_text()))
         diff = [k for k in StudySpec.model_fields if getattr(old, k) != getattr(spec, k)]
@@ -175,29 +201,64 @@ def prepare_study(root: Path, spec: StudySpec, base: RunConfig):
         if RunConfig.load(root).model_dump() != base.model_dump():
             raise TuneError(f"{root}: holds a study with another base configuration (--config/--set); "
                             "use a new --study folder")
-    else:
+    root.mkdir(parents=True, exist_ok=True)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    st = storage(paths, url)  # a server that cannot be reached stops here, before the folder is written
+    if storage_url is not None and recorded != storage_url:
+        paths.storage_file.write_text(storage_url + "\n")
+        paths.storage_file.chmod(0o600)  # the URL may hold a password (better: ~/.pgpass or PGPASSWORD)
+    if not paths.spec.exists():
         paths.spec.write_text(yaml.safe_dump(spec.model_dump(), sort_keys=False))
         base.save(root)
-    directions = ["minimize", "minimize"] if spec.multi_objective else ["minimize"]
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    st = storage(paths)
-    study = optuna.create_study(study_name=STUDY_NAME, storage=st, directions=directions, load_if_exists=True)
-    if not study.trials:
-        defaults = default_params(base, spec.space())
-        if defaults is not None:  # the base controller is trial 0: the search starts from a known point
-            study.enqueue_trial(defaults, user_attrs={"baseline": True})
-        for k, point in enumerate(spec.start_points):
-            study.enqueue_trial(point, user_attrs={"start_point": k})
+    try:
+        st.create_new_study([StudyDirection.MINIMIZE] * (2 if spec.multi_objective else 1), STUDY_NAME)
+        created = True
+    except optuna.exceptions.DuplicatedStudyError:
+        created = False
+    study = optuna.load_study(study_name=STUDY_NAME, storage=st)
+    where = f"the study {STUDY_NAME!r} in {show_url(url)}" if url else str(root)
+    attrs = st.get_study_system_attrs(study._study_id)
+    deadline = time.time() + 60
+    while url and not created and STUDY_ATTR not in attrs and time.time() < deadline:
+        time.sleep(0.5)  # another machine created the study a moment ago: it records it after the baseline
+        attrs = st.get_study_system_attrs(study._study_id)
+    if STUDY_ATTR not in attrs:
+        if not study.trials:
+            defaults = default_params(base, spec.space())
+            if defaults is not None:  # the base controller is trial 0: the search starts from a known point
+                study.enqueue_trial(defaults, user_attrs={"baseline": True})
+            for k, point in enumerate(spec.start_points):
+                study.enqueue_trial(point, user_attrs={"start_point": k})
+        # what the study searches, from what: a machine with other settings is refused (the folder's
+        # tune.yaml guards a SQLite study; a server's study is shared by folders on many machines)
+        st.set_study_system_attr(study._study_id, STUDY_ATTR, {"spec": spec.model_dump(mode="json"),
+                                                               "config": base.model_dump(mode="json")})
+    elif url:
+        old = StudySpec.model_validate(attrs[STUDY_ATTR]["spec"])
+        diff = [k for k in StudySpec.model_fields if getattr(old, k) != getattr(spec, k)]
+        if diff:
+            raise TuneError(f"{where}: holds another study (different {', '.join(diff)}); give the same settings, "
+                            "or use another database (createdb) for a new study")
+        if RunConfig.model_validate(attrs[STUDY_ATTR]["config"]).model_dump() != base.model_dump():
+            raise TuneError(f"{where}: holds a study with another base configuration (--config/--set); give the "
+                            "same, or use another database (createdb) for a new study")
     requeued = 0
+    tag = folder_tag(root)
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
-        # only this process may run the study (folder lock), so a running trial belongs to a dead process
-        # the reason first: a finished trial cannot be written to any more
-        st.set_trial_system_attr(t._trial_id, "fail_reason", "interrupted (process killed); parameters requeued")
-        st.set_trial_state_values(t._trial_id, TrialState.FAIL)
+        # only this process may run this folder's trials (folder lock), so a running trial of this folder
+        # belongs to a dead process; a server's trial of another folder may be running on another machine
+        # (its heartbeat tells: storage() requeues it once silent)
+        if url and t.user_attrs.get("folder") != tag:
+            continue
+        try:  # the reason first: a finished trial cannot be written to any more
+            st.set_trial_system_attr(t._trial_id, "fail_reason", "interrupted (process killed); parameters requeued")
+            st.set_trial_state_values(t._trial_id, TrialState.FAIL)
+        except optuna.exceptions.UpdateFinishedTrialError:
+            continue  # another machine found it silent first and requeued it
         if set(t.params) == set(spec.space()):
             study.enqueue_trial(t.params, user_attrs={"requeued_from": t.number})
             requeued += 1
-    return study, requeued
+    return study, requeued, url
 
 
 class _Bar:
@@ -242,8 +303,10 @@ class _Bar:
 
 
 def run_study(root: Path, spec: StudySpec, base: RunConfig, n_trials: int, workers: int = 1,
-              progress: bool = True, log: Callable[[str], None] = lambda m: None) -> dict:
-    """Run (or resume) the study to ``n_trials`` finished trials; write ``best.yaml``."""
+              progress: bool = True, log: Callable[[str], None] = lambda m: None,
+              storage_url: str | None = None) -> dict:
+    """Run (or resume) the study to ``n_trials`` finished trials; write ``best.yaml``. ``storage_url``: a
+    PostgreSQL database holding the trials (``t2e tune --storage``; the folder remembers it)."""
     from talk2escape.campaign.folder import CampaignError, FolderLock
 
     if spec.multi_objective and spec.sampler == "cmaes":
@@ -262,11 +325,14 @@ def run_study(root: Path, spec: StudySpec, base: RunConfig, n_trials: int, worke
     except CampaignError as exc:
         raise TuneError(str(exc)) from None
     try:
-        study, requeued = prepare_study(root, spec, base)
+        study, requeued, url = prepare_study(root, spec, base, storage_url)
         done = finished_count(study)
         if requeued:
             log(f"{requeued} interrupted trial(s) requeued")
-        log(f"study {root}: {done} finished trial(s), {max(0, n_trials - done)} to go, {workers} worker(s)")
+        log(f"study {root}{f' (trials in {show_url(url)})' if url else ''}: {done} finished trial(s), "
+            f"{max(0, n_trials - done)} to go, {workers} worker(s)")
+        # the trials this run finishes (a server's study may also be run from other machines meanwhile)
+        tags = {"run": f"{socket.gethostname()}:{os.getpid()}:{time.time():.3f}", "folder": folder_tag(root)}
         bar = _Bar(n_trials, done, progress, log)
         bar.update(study)
         t0 = time.perf_counter()
@@ -277,10 +343,11 @@ def run_study(root: Path, spec: StudySpec, base: RunConfig, n_trials: int, worke
             mjx_info = optimize_mjx(root, n_trials, on_generation=bar.update, log=log)
         elif done < n_trials:
             if workers <= 1:
-                _optimize(str(root), n_trials, 0, callbacks=[lambda s, t: bar.update(s)])
+                _optimize(str(root), n_trials, 0, callbacks=[lambda s, t: bar.update(s)], tags=tags)
             else:
                 ctx = mp.get_context("spawn")
-                procs = [ctx.Process(target=_worker_main, args=(str(root), n_trials, w, os.getpid()), daemon=False)
+                procs = [ctx.Process(target=_worker_main, args=(str(root), n_trials, w, os.getpid(), tags),
+                                     daemon=False)
                          for w in range(workers)]
                 for p in procs:
                     p.start()
@@ -294,10 +361,15 @@ def run_study(root: Path, spec: StudySpec, base: RunConfig, n_trials: int, worke
         bar.update(study)
         bar.close()
         summary = study_summary(study)
-        summary["this_run"] = {"wall_s": round(wall, 1), "trials_finished": finished_count(study) - done,
-                               "workers": workers,
-                               "trials_per_hour": round(3600 * (finished_count(study) - done) / wall, 1)
-                               if wall > 0 and finished_count(study) > done else None}
+        if spec.backend == "mjx":
+            mine = finished_count(study) - done
+        else:
+            from optuna.trial import TrialState
+
+            mine = sum(t.user_attrs.get("run") == tags["run"]
+                       for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED)))
+        summary["this_run"] = {"wall_s": round(wall, 1), "trials_finished": mine, "workers": workers,
+                               "trials_per_hour": round(3600 * mine / wall, 1) if wall > 0 and mine else None}
         if mjx_info is not None:
             summary["mjx"] = mjx_info
         write_best(root, study, base, spec)

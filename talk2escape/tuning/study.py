@@ -5,6 +5,7 @@ A study is one folder::
     DIR/tune.yaml     what is searched: the space, scenarios, seeds, sampler, objectives (a re-run must match)
     DIR/config.yaml   the base run configuration every trial starts from
     DIR/study.db      Optuna's RDB storage (SQLite): every trial, its parameters, scores and state
+    DIR/storage.url   instead of study.db with ``--storage URL``: the PostgreSQL database holding the trials
     DIR/best.yaml     the base configuration with the best trial's parameters (``--config best.yaml``)
     DIR/pareto.json   the Pareto front (two-objective mode)
     DIR/report/       report.md, history.png, importance.png, trot.png, heldout.json (tuning/report.py)
@@ -23,6 +24,14 @@ proposal is not lost. ``--workers K`` starts K processes that share the study: e
 for a new trial (Optuna hands every trial to exactly one of them) until the study has ``--trials``
 finished trials (K-1 more may finish when several end at once). A folder lock keeps a second
 ``t2e tune`` off a study that is running.
+
+A PostgreSQL server (``--storage postgresql+psycopg2://user@host:port/db``, Optuna's way for workers on
+many machines) holds the trials instead: each machine runs ``t2e tune`` with its own study folder (its
+config, reports and best.yaml) and the same URL, and they share the study as local workers do. The
+study records its specification and base configuration in the database, so a machine with other
+settings is refused. A running trial there may belong to another machine: on resume only this folder's
+own interrupted trials are requeued at once; the others carry a heartbeat (every HEARTBEAT_S seconds)
+and are failed and requeued by whichever worker sees them silent for GRACE_S seconds.
 """
 
 from __future__ import annotations
@@ -39,7 +48,10 @@ from talk2escape.config import ConfigError, RunConfig
 
 EXAMPLE_SPACE_FILE = Path(__file__).resolve().parents[1] / "assets" / "tune" / "example_space.yaml"
 STUDY_NAME = "tune"
-SPEC_FILE, DB_FILE, BEST_FILE = "tune.yaml", "study.db", "best.yaml"
+SPEC_FILE, DB_FILE, BEST_FILE, STORAGE_FILE = "tune.yaml", "study.db", "best.yaml", "storage.url"
+HEARTBEAT_S, GRACE_S = 60, 300  # a server study: a running trial's heartbeat; silent this long, it is requeued
+STUDY_ATTR = "t2e_tune"  # the study's system attribute: its specification and base configuration
+_TABLES_LOCK = 0x7432655F  # the PostgreSQL advisory lock key under which Optuna's tables are created
 _KEY = re.compile(r"^(locomotion|tracker)\.([a-z_0-9]+)(?:\[(\d+)\])?$")
 
 
@@ -222,15 +234,104 @@ class StudyPaths:
         return self.root / BEST_FILE
 
     @property
+    def storage_file(self) -> Path:
+        return self.root / STORAGE_FILE
+
+    @property
+    def server(self) -> str | None:
+        """The database URL a ``--storage`` study recorded in the folder (None: the folder's SQLite)."""
+        return self.storage_file.read_text().strip() if self.storage_file.exists() else None
+
+    @property
     def storage_url(self) -> str:
-        return f"sqlite:///{self.db.resolve()}"
+        return self.server or f"sqlite:///{self.db.resolve()}"
 
 
-def storage(paths: StudyPaths):
+def check_storage_url(url: str) -> str:
+    """``--storage URL``: a PostgreSQL database URL (SQLAlchemy's form, as Optuna takes it), else a TuneError.
+    A URL without a driver (``postgresql://``) gets psycopg2, the 'tune' extra's (SQLAlchemy's default for it
+    changes between versions)."""
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError
+
+    hint = "expected postgresql+psycopg2://USER[:PASSWORD]@HOST[:PORT]/DATABASE"
+    try:
+        u = make_url(url.strip())
+    except ArgumentError:
+        raise TuneError(f"--storage {url!r}: not a database URL ({hint})") from None
+    if u.get_backend_name() != "postgresql":
+        raise TuneError(f"--storage {show_url(url)}: not a PostgreSQL URL ({hint}; without --storage the study "
+                        "lives in the folder's SQLite file)")
+    if not u.database:
+        raise TuneError(f"--storage {show_url(url)}: names no database ({hint})")
+    if u.drivername == "postgresql":
+        return u.set(drivername="postgresql+psycopg2").render_as_string(hide_password=False)
+    return url.strip()
+
+
+def show_url(url: str) -> str:
+    """The URL with its password hidden (for messages and logs)."""
+    from sqlalchemy.engine import make_url
+
+    try:
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:
+        return "<the --storage URL>"
+
+
+def _server_name(url: str) -> str:
+    from sqlalchemy.engine import make_url
+
+    u = make_url(url)
+    return f"{u.host or 'localhost'}:{u.port or 5432}"
+
+
+def requeue_stale(study, trial) -> None:
+    """A server study's trial whose worker went silent (heartbeat): queue its parameters again (if complete)."""
+    space = study._storage.get_study_system_attrs(study._study_id).get(STUDY_ATTR, {}).get("spec", {}).get("space_yaml")
+    full = space is None or set(trial.params) == set(parse_space(yaml.safe_load(space), "tune.yaml space"))
+    if trial.params and full:
+        study.enqueue_trial(trial.params, user_attrs={"requeued_from": trial.number})
+
+
+def storage(paths: StudyPaths, url: str | None = None):
+    """The study's Optuna storage: the folder's SQLite file, or the PostgreSQL database of ``url`` (or the one
+    the folder recorded); a database that cannot be reached is a one-line TuneError naming the server."""
+    import inspect
+    import warnings
+
     import optuna
+    import sqlalchemy
+    from sqlalchemy.exc import SQLAlchemyError
 
-    # several worker processes write to one SQLite file: wait for the lock instead of failing at once
-    return optuna.storages.RDBStorage(paths.storage_url, engine_kwargs={"connect_args": {"timeout": 120}})
+    url = url or paths.storage_url
+    if url.startswith("sqlite:"):
+        # several worker processes write to one SQLite file: wait for the lock instead of failing at once
+        return optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": {"timeout": 120}})
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)  # the heartbeat
+    where = f"the PostgreSQL server {_server_name(url)} (--storage {show_url(url)})"
+    # the stale-trial callback's argument was renamed in Optuna 4.9
+    stale = "heartbeat_stale_trial_callback" if "heartbeat_stale_trial_callback" in \
+        inspect.signature(optuna.storages.RDBStorage).parameters else "failed_trial_callback"
+    engine_kwargs = {"connect_args": {"connect_timeout": 10}, "pool_pre_ping": True}
+    try:
+        # Optuna creates its tables when they are missing, and two processes doing so at once on a new
+        # database collide (a duplicate key in PostgreSQL's catalogue): one at a time, under an advisory lock
+        lock = sqlalchemy.create_engine(url, **engine_kwargs)
+        try:
+            with lock.connect() as con:
+                con.execute(sqlalchemy.text("SELECT pg_advisory_lock(:k)"), {"k": _TABLES_LOCK})
+                return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, heartbeat_interval=HEARTBEAT_S,
+                                                  grace_period=GRACE_S, **{stale: requeue_stale})
+        finally:
+            lock.dispose()  # its connection's end releases the lock
+    except ImportError as exc:
+        cause = f" ({exc.__cause__ or exc})"
+        raise TuneError(f"cannot use {where}: no database driver{cause}: use postgresql+psycopg2:// with "
+                        "psycopg2-binary installed (the 'tune' extra)") from None
+    except SQLAlchemyError as exc:
+        detail = str(getattr(exc, "orig", None) or exc).strip().splitlines()
+        raise TuneError(f"cannot use {where}: {detail[0] if detail else type(exc).__name__}") from None
 
 
 def load_study(root: str | Path):
@@ -238,8 +339,8 @@ def load_study(root: str | Path):
     import optuna
 
     paths = StudyPaths(Path(root))
-    if not paths.db.exists():
-        raise TuneError(f"{root}: no {DB_FILE} (not a t2e tune study folder)")
+    if not paths.db.exists() and not paths.storage_file.exists():
+        raise TuneError(f"{root}: no {DB_FILE} or {STORAGE_FILE} (not a t2e tune study folder)")
     return optuna.load_study(study_name=STUDY_NAME, storage=storage(paths))
 
 
