@@ -261,6 +261,10 @@ class DialogueConfig(_Section):
     repeat_count: int = Field(3, ge=1, description="n_rep: visits (the current one included) that fire")
     deviation_window: int = Field(2, ge=1, description="k_away: reasoning steps per moving-average window")
     periodic_every: int = Field(5, ge=1, description="k_per: periodic fires at steps k, 2k, ... (0-based)")
+    # true: the repeat and deviation triggers judge only the steps since the last question (a hint changes the
+    # agent's plan; distances or visits from before it say little about the new plan). It asks less, but on the
+    # quick-start episode the second question then came too late and the rescue failed (measured), so it is off
+    windows_since_question: bool = False
     oracle: Literal["euclidean", "geodesic"] = "euclidean"
     d_th: float = Field(1.0, gt=0.0, description="m; closer than this the oracle says 'very close'")
     geodesic_lookahead: float = Field(1.0, gt=0.0, description="m along the shortest path the geodesic hint points to")

@@ -160,3 +160,17 @@ def test_dialogue_package_does_not_import_the_simulator():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_the_windows_start_again_at_each_question():
+    from talk2escape.dialogue.triggers import DeviationTrigger, DialogueMonitor
+
+    rising = [5.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0]  # walking away from the goal all along
+    whole = DialogueMonitor(DeviationTrigger(2))
+    fresh = DialogueMonitor(DeviationTrigger(2), since_question=True)
+    for d in rising:
+        whole.observe((0.0, 0.0), d)
+        fresh.observe((0.0, 0.0), d)
+    assert whole.fired_steps == [3, 4, 5, 6, 7]  # every step once the windows exist
+    # after the question at step 3 the next needs two fresh windows: steps 3..6
+    assert fresh.fired_steps == [3, 6]

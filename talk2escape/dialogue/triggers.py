@@ -303,6 +303,9 @@ class DialogueMonitor:
     """
 
     trigger: Trigger
+    # the windows of the repeat and deviation triggers start again at each question (the periodic one counts
+    # steps, the human one asks a person: both see the whole episode)
+    since_question: bool = False
     positions: list[tuple[float, float]] = field(default_factory=list)
     goal_distances: list[float] = field(default_factory=list)
     decisions: list[TriggerDecision] = field(default_factory=list)
@@ -316,7 +319,10 @@ class DialogueMonitor:
             if not math.isfinite(goal_distance):
                 raise ValueError("goal distance must be finite")
             self.goal_distances.append(float(goal_distance))
-        decision = self.trigger.decide(step, self.positions, self.goal_distances)
+        since = self.fired_steps[-1] if self.since_question and self.fired_steps else 0
+        if getattr(self.trigger, "name", "") in ("periodic", "human"):
+            since = 0
+        decision = self.trigger.decide(step, self.positions[since:], self.goal_distances[since:])
         self.decisions.append(decision)
         if decision.fire:
             self.fired_steps.append(step)

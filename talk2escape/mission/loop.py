@@ -242,7 +242,7 @@ class Talk2EscapeLoop:
         self.observer = observer or LoopObserver()
         self.halt = halt
         self.latency = LatencyModel.from_config(cfg.mllm.latency, seed=cfg.seed)
-        self.monitor = DialogueMonitor(make_trigger(cfg, human_poll=human_poll))
+        self.monitor = DialogueMonitor(make_trigger(cfg, human_poll=human_poll), since_question=dia.windows_since_question)
         # the MLLM translator asks this loop's client (cache, replay, re-asks, latency: see translate)
         self.translator = make_translator(cfg) if dia.translator != "mllm" else None
         self.dialogue = DialogueHistory()
