@@ -9,8 +9,8 @@ setting: >-
   dry friction within 30 %. "Interval holds truth" counts every identified element, the gyro bias included; the
   command latency's truth is the reality's latency alone, while the fit sees it plus the actuator lag (lumped).
 measured: >-
-  the commit of this page on a 2-core x86_64 machine (CPU only), the benchmarks one after another; one JSON file
-  per run
+  the commit of this page on a 2-core x86_64 machine (CPU only), the benchmarks one after another while a
+  campaign ran beside them at the lowest priority (nice 19); one JSON file per run
 commands:
   - "t2e bench sysid --json --reality random:2"
   - "t2e bench sysid --json --reality random:3"
