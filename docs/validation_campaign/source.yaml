@@ -6,11 +6,13 @@ setting: >-
   `t2e deploy` with the episode's instruction and its goal in the start frame (deviation trigger, oracle hints
   from the deployment's estimate, offline MLLM, leg odometry, at most 12 steps); then the episode re-run in
   simulation with the deployment's configuration and the nominal, then the calibrated robot (the calibrated.yaml
-  of the `t2e bench sysid --reality random:2` run above). Two episodes: a closed loop through an MLLM is chaotic,
+  of the `t2e bench sysid --reality random:2` run above). The reality draws two persons and glass doors and
+  mirrors for its house world as well (`people`, `reflective`): the deployed robot meets them, the
+  re-simulations do not. Two episodes: a closed loop through an MLLM is chaotic,
   so one episode's predicted and measured runs part ways at the first different waypoint; the table says how
   far apart they end, not how well the model predicts the robot.
 measured: >-
-  the commit of this page on a 2-core x86_64 machine, beside a `t2e bench sysid` run
+  the commit of this page on a 2-core x86_64 machine, beside a campaign at the lowest priority
 commands:
   - "t2e bench sysid --json --reality random:2 --out runs/bench_sysid_r2"
   - "t2e validate --campaign --reality random:2 --calibrated runs/bench_sysid_r2/fit/calibrated.yaml --episodes 1,2 --max-steps 12 --out runs/vcampaign"
