@@ -44,7 +44,7 @@ DWELL_RANGE = (1.0, 4.0)  # s stopped at each room point
 PLAN_RADIUS = 0.35  # m: paths keep this far from every obstacle's grid cells (capsule + 0.10 m)
 MIN_START_DISTANCE = 1.5  # m from the robot's start and between persons at t = 0
 ROOMS_PER_TOUR = 5
-PUSH_LIMIT_N = 200.0  # N of contact force beyond which a person waits instead of pressing on
+PUSH_LIMIT_N = 60.0  # N: a bump, not a shove (a walker who runs into something stops pressing); beyond it, waits
 NEAR_ROBOT_M = 1.2  # m between a person's and the robot base's centre within which contacts are looked at
 CLOTHES = ((0.16, 0.20, 0.40, 1.0), (0.55, 0.12, 0.12, 1.0), (0.22, 0.40, 0.25, 1.0), (0.35, 0.35, 0.38, 1.0),
            (0.70, 0.55, 0.20, 1.0))
