@@ -122,6 +122,37 @@ def test_batched_admm_matches_osqp_on_the_mpc_qp():
         assert np.all(np.abs(f[~contact]) < 0.5) and np.all(f[..., 2] > -0.5)
 
 
+def test_block_diagonal_constraints_give_the_dense_iteration():
+    """solve_qp with C as its blocks (what the MPC passes) follows the dense-C iteration to float32 rounding."""
+    from talk2escape.control.jax_qp import BlockDiag, solve_qp
+
+    rng = np.random.default_rng(3)
+    nb, r, c = 6, 5, 3
+    A = rng.normal(size=(nb * c, nb * c))
+    P = jnp.asarray(A @ A.T + 0.1 * np.eye(nb * c), jnp.float32)
+    q = jnp.asarray(rng.normal(size=nb * c), jnp.float32)
+    blocks = BlockDiag(jnp.asarray(rng.normal(size=(nb, r, c)), jnp.float32))
+    lo = jnp.asarray(np.where(rng.random(nb * r) < 0.3, -np.inf, -1.0), jnp.float32)
+    hi = jnp.asarray(np.where(rng.random(nb * r) < 0.3, np.inf, 1.0), jnp.float32)
+    dense = solve_qp(P, q, blocks.dense(), lo, hi, iterations=60, rho=0.1)
+    block = solve_qp(P, q, blocks, lo, hi, iterations=60, rho=0.1)
+    assert np.allclose(np.asarray(dense.x), np.asarray(block.x), atol=1e-4, rtol=1e-4)
+    assert np.allclose(np.asarray(dense.y), np.asarray(block.y), atol=1e-3, rtol=1e-3)
+
+
+def test_bench_mjx_chunks_a_population_that_exceeds_the_chunk_size():
+    from talk2escape.bench.mjx import plan_chunks, xla_bytes
+
+    assert plan_chunks(4096) == (1, 4096)
+    assert plan_chunks(65536, max_chunk=16384) == (4, 16384)
+    assert plan_chunks(65536, chunk_batch=8192) == (8, 8192)
+    assert plan_chunks(10, chunk_batch=4) == (3, 4)  # the last chunk is padded
+    assert plan_chunks(3, chunk_batch=8) == (1, 3)
+    with pytest.raises(ValueError):
+        plan_chunks(8, chunk_batch=-1)
+    assert xla_bytes({"argument": 10, "output": 5, "alias": 5, "temp": 100}) == 110 and xla_bytes(None) is None
+
+
 EQUIVALENCE_PROFILE = (
     ("stand", 0.5, (0.0, 0.0, 0.0)),
     ("forward", 1.5, (0.5, 0.0, 0.0)),

@@ -63,7 +63,10 @@ def instrument(runner, timer: SectionTimer) -> None:
 
 
 def run_episode_bench(cfg: RunConfig, episode_id: str = DEFAULT_EPISODE, data: Path | None = None,
-                      out: Path | None = None, progress=None, cpu_breakdown: bool = False) -> dict:
+                      out: Path | None = None, progress=None, cpu_breakdown: bool = False,
+                      profile: Path | None = None) -> dict:
+    """The benchmark (module doc); ``profile``: also run it under cProfile and write the statistics there
+    (``.pstats``, for snakeviz or ``python -m pstats``) with the top functions in the result."""
     from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
     from talk2escape.mission.episode import EpisodeRunner
 
@@ -76,8 +79,17 @@ def run_episode_bench(cfg: RunConfig, episode_id: str = DEFAULT_EPISODE, data: P
         runner = EpisodeRunner(cfg, ep, run_dir, progress=progress)
         setup_s = time.perf_counter() - t0
         instrument(runner, timer)
+        profiler = None
+        if profile is not None:
+            import cProfile
+
+            profiler = cProfile.Profile()
         t0, c0 = time.perf_counter(), time.process_time()
+        if profiler is not None:
+            profiler.enable()
         outcome = runner.run()
+        if profiler is not None:
+            profiler.disable()
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     m = dict(outcome.metrics)
     m.pop("run_dir", None)
@@ -101,4 +113,27 @@ def run_episode_bench(cfg: RunConfig, episode_id: str = DEFAULT_EPISODE, data: P
             "frames": odo.stats.frames, "fused": odo.stats.fused, "degenerate": odo.stats.degenerate,
             "map_resets": odo.stats.map_resets, "icp_ms_p50": round(p50, 2) if p50 is not None else None},
         "metrics": m,
+        **({"profile": _profile_summary(profiler, Path(profile))} if profiler is not None else {}),
     }
+
+
+def _profile_summary(profiler, path: Path, top: int = 25) -> dict:
+    """Write the cProfile statistics to ``path``; the functions with the most own time and the most time
+    inside them (cumulative), as (function, calls, seconds)."""
+    import pstats
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    profiler.dump_stats(str(path))
+    st = pstats.Stats(str(path))
+
+    def name(key) -> str:
+        file, line, func = key
+        short = file.split("site-packages/")[-1].split("talk2escape/")[-1]
+        return f"{short}:{line}({func})"
+
+    rows = [(name(k), v[1], v[2], v[3]) for k, v in st.stats.items()]  # (name, calls, tottime, cumtime)
+    by_own = sorted(rows, key=lambda r: -r[2])[:top]
+    by_cum = sorted(rows, key=lambda r: -r[3])[:top]
+    return {"file": str(path),
+            "own_time_s": [[n, c, round(t, 3)] for n, c, t, _ in by_own],
+            "cumulative_s": [[n, c, round(t, 3)] for n, c, _, t in by_cum]}

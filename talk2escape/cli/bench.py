@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Optional
 
@@ -70,7 +71,7 @@ def locomotion(
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
 ) -> None:
-    """Convex-MPC trot on the issue-3 command profile: real-time factor, MPC time, velocity RMSE, falls."""
+    """Convex-MPC trot on the reference command profile: real-time factor, MPC time, velocity RMSE, falls."""
     from talk2escape.tuning.testbed import run_locomotion_bench
 
     if estimator not in (None, "kalman", "ground_truth"):
@@ -154,6 +155,8 @@ def episode(
     set_: Optional[list[str]] = SetOpt,
     cpu_breakdown: bool = typer.Option(False, "--cpu-breakdown", help="Also CPU time per component (two process_time "
                                        "calls per timed section: the episode runs a few per cent slower)."),
+    profile: Optional[Path] = typer.Option(None, "--profile", help="Also run under cProfile: statistics to this "
+                                           ".pstats file, the top functions in the result (slower run)."),
 ) -> None:
     """One fixed episode (field faults, kiss-icp on): real-time factor, wall time per component, metrics."""
     import sys
@@ -163,7 +166,7 @@ def episode(
     # the fixed episode: the README's rescue episode (mapgpt, geodesic oracle); --set overrides these
     cfg = build_config(config, [*EPISODE_BENCH_DEFAULTS, *(set_ or [])], **{"faults.preset": faults})
     try:
-        result = run_episode_bench(cfg, episode_id, data=data, cpu_breakdown=cpu_breakdown,
+        result = run_episode_bench(cfg, episode_id, data=data, cpu_breakdown=cpu_breakdown, profile=profile,
                                    progress=lambda m: print(f"[bench episode] {m}", file=sys.stderr, flush=True))
     except (KeyError, ValueError, FileNotFoundError) as exc:
         typer.echo(f"bench episode: {exc}", err=True)
@@ -179,6 +182,17 @@ def mjx_bench(
                                             help="Simulated seconds of the profile (default: all 18 on a GPU, 3 on CPU)."),
     cpu_reference: bool = typer.Option(True, "--cpu-reference/--no-cpu-reference",
                                        help="Also run the CPU controller (speed and equivalence)."),
+    chunk_batch: Optional[int] = typer.Option(None, "--chunk-batch",
+                                              help="Robots per compiled rollout; a larger --batch runs as sequential "
+                                                   "chunks of this size (default: up to 16384, smaller where XLA's "
+                                                   "memory analysis says it does not fit)."),
+    compile_cache: Optional[Path] = typer.Option(None, "--compile-cache",
+                                                 help="Folder of JAX's persistent compilation cache (default: "
+                                                      "$T2E_JAX_CACHE, else ~/.cache/talk2escape/jax)."),
+    no_compile_cache: bool = typer.Option(False, "--no-compile-cache", help="Compile without the persistent cache."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress lines on stderr."),
+    breakdown: bool = typer.Option(False, "--breakdown", help="Also time physics, controller and one MPC solve "
+                                   "per tick, each alone, at the chunk size (\"tick_parts\" in the output)."),
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
 ) -> None:
@@ -189,13 +203,17 @@ def mjx_bench(
     except ImportError as exc:
         typer.echo(f"bench mjx: needs the 'mjx' extra (pip install '.[mjx]'): {exc}", err=True)
         raise typer.Exit(2)
-    from talk2escape.bench.mjx import run_mjx_bench
+    from talk2escape.bench.mjx import default_cache_dir, run_mjx_bench
 
     gpu = jax.devices()[0].platform != "cpu"
     batch = batch if batch is not None else (4096 if gpu else 4)
     seconds = seconds if seconds is not None else (18.0 if gpu else 3.0)
+    cache = None if no_compile_cache else str(compile_cache or default_cache_dir())
+    t_start = time.perf_counter()
+    log = None if quiet else (lambda msg: typer.echo(f"[{time.perf_counter() - t_start:6.1f} s] {msg}", err=True))
     try:
-        result = run_mjx_bench(build_config(config, set_), batch=batch, seconds=seconds, cpu_reference=cpu_reference)
+        result = run_mjx_bench(build_config(config, set_), batch=batch, seconds=seconds, cpu_reference=cpu_reference,
+                               chunk_batch=chunk_batch, compile_cache=cache, log=log, breakdown=breakdown)
     except ValueError as exc:
         typer.echo(f"bench mjx: {exc}", err=True)
         raise typer.Exit(2)
@@ -281,4 +299,24 @@ def sysid(
     from talk2escape.bench.sysid import run_sysid_bench
 
     result = run_sysid_bench(reality, seconds, heldout_seconds, domain_id, workers, out)
+    print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
+
+
+@app.command("map-fusion")
+def map_fusion(
+    json_: bool = typer.Option(False, "--json", help="Print JSON only."),
+    steps: int = typer.Option(8, "--steps", help="4-view steps through a house (each fused once per repeat)."),
+    backend: str = typer.Option("numba", "--backend", help="numba (the agent's) | open3d_vbg | open3d_scalable | "
+                                "vdbfusion | all"),
+    width: int = typer.Option(320, "--width", help="Depth image width (px)."),
+    height: int = typer.Option(240, "--height", help="Depth image height (px)."),
+    repeats: int = typer.Option(3, "--repeats", help="Passes over the steps, each into a fresh map."),
+) -> None:
+    """The GTA-style agent's map: ms per 4-view step to fuse the depth views and derive the floor grid and frontiers."""
+    from talk2escape.bench.map_fusion import BACKENDS, run_map_fusion_bench
+
+    if backend != "all" and backend not in BACKENDS:
+        typer.echo(f"--backend {backend!r}: expected all or one of {', '.join(BACKENDS)}", err=True)
+        raise typer.Exit(2)
+    result = run_map_fusion_bench(steps, backend, width=width, height=height, repeats=repeats)
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))

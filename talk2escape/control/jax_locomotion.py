@@ -405,9 +405,11 @@ def mpc_weights(p: LocoParams, k: RobotConstants) -> MpcWeights:
                       fz_max=p.fz_max, q_weights=p.q_weights, r_weight=p.r_weight, terminal_weight=p.terminal_weight)
 
 
-def tick_mpc(p: LocoParams, k: RobotConstants, s: LocoState, problem: MpcProblem, iterations: int, rho: float):
+def tick_mpc(p: LocoParams, k: RobotConstants, s: LocoState, problem: MpcProblem, iterations: int, rho: float,
+             dense_constraints: bool = False):
     """The convex MPC of one robot: (first forces (4, 3), QP solution, multipliers)."""
-    forces, sol = solve_mpc(mpc_weights(p, k), problem, s.qp_x, s.qp_y, s.has_qp, iterations=iterations, rho=rho)
+    forces, sol = solve_mpc(mpc_weights(p, k), problem, s.qp_x, s.qp_y, s.has_qp, iterations=iterations, rho=rho,
+                            dense_constraints=dense_constraints)
     return forces[0], sol.x, sol.y
 
 

@@ -15,7 +15,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from talk2escape.control.jax_qp import solve_qp
+from talk2escape.control.jax_qp import BlockDiag, solve_qp
 
 NX = 12
 NU = 12
@@ -96,10 +96,7 @@ def condensed_qp(w: MpcWeights, pb: MpcProblem):
     GQ = Gam.T * Qs[None, :]
     P = 2.0 * (GQ @ Gam + w.r_weight * jnp.eye(NU * N, dtype=dtype))
     q = 2.0 * GQ @ (X_free - pb.x_ref).reshape(-1)
-    mu = w.mu
-    block = jnp.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], dtype)
-    block = block.at[:, 2].set(jnp.stack([-mu, mu, -mu, mu, jnp.ones_like(mu)]))
-    C = jnp.kron(jnp.eye(4 * N, dtype=dtype), block)  # (20 N, 12 N)
+    C = jnp.kron(jnp.eye(4 * N, dtype=dtype), friction_block(w.mu, dtype))  # (20 N, 12 N)
     inf = jnp.inf
     l = jnp.tile(jnp.array([-inf, 0.0, -inf, 0.0, 0.0], dtype), 4 * N)
     fz_hi = jnp.where(pb.contact.reshape(-1), w.fz_max, 0.0).astype(dtype)  # (4 N,)
@@ -108,11 +105,24 @@ def condensed_qp(w: MpcWeights, pb: MpcProblem):
     return P, q, C, l, u, X_free, Gam
 
 
+def friction_block(mu: jax.Array, dtype) -> jax.Array:
+    """(5, 3): one foot's friction pyramid and normal-force rows (bounds in :func:`condensed_qp`)."""
+    block = jnp.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], dtype)
+    return block.at[:, 2].set(jnp.stack([-mu, mu, -mu, mu, jnp.ones_like(mu)]).astype(dtype))
+
+
 def solve_mpc(w: MpcWeights, pb: MpcProblem, warm_x: jax.Array, warm_y: jax.Array, has_warm: jax.Array,
-              iterations: int = 40, rho: float = 0.001):
-    """Forces (N, 4, 3) and the (unshifted) solution / multipliers to warm-start the next cycle."""
+              iterations: int = 40, rho: float = 0.001, dense_constraints: bool = False):
+    """Forces (N, 4, 3) and the (unshifted) solution / multipliers to warm-start the next cycle.
+
+    The constraint matrix goes to the solver as its 5 x 3 blocks (one per foot and step,
+    :class:`~talk2escape.control.jax_qp.BlockDiag`); ``dense_constraints`` passes the dense matrix instead
+    (the same QP and iteration, more memory traffic per iteration).
+    """
     N = pb.x_ref.shape[0]
     P, q, C, l, u, _, _ = condensed_qp(w, pb)
+    if not dense_constraints:
+        C = BlockDiag(jnp.broadcast_to(friction_block(w.mu, P.dtype), (4 * N, 5, NU // 4)))
     xs = jnp.concatenate([warm_x[NU:], warm_x[-NU:]])
     ys = jnp.concatenate([warm_y[20:], warm_y[-20:]])
     x0 = jnp.where(pb.shift, xs, warm_x)

@@ -12,6 +12,11 @@ friendly). There is no convergence test: the caller chooses ``iterations`` by me
 OSQP (docs/mjx.md).
 
 Warm start: pass the previous solution ``x`` and constraint multipliers ``y`` (unscaled).
+
+``C`` may be a :class:`BlockDiag` (the MPC's friction pyramids: one 5 x 3 block per foot and step): the
+same iteration, with ``C x`` and ``C^T y`` as small per-block products, so that each iteration reads the
+inverted KKT matrix and no dense ``C`` (on a GPU the iterations are memory-bound: the dense ``C`` of the
+MPC is 1.7 times the size of the KKT inverse and is read twice per iteration).
 """
 
 from __future__ import annotations
@@ -26,6 +31,24 @@ SIGMA = 1e-6
 ALPHA = 1.6
 
 
+class BlockDiag(NamedTuple):
+    """A block-diagonal constraint matrix: ``blocks`` (nb, r, c) is ``C`` = diag(blocks) of shape (nb r, nb c)."""
+
+    blocks: jax.Array
+
+    def dense(self) -> jax.Array:
+        nb, r, c = self.blocks.shape
+        eye = jnp.eye(nb, dtype=self.blocks.dtype)
+        return (eye[:, None, :, None] * self.blocks[:, :, None, :]).reshape(nb * r, nb * c)
+
+
+def _block_ops(blocks: jax.Array):
+    nb, r, c = blocks.shape
+    mul = lambda x: jnp.einsum("brc,bc->br", blocks, x.reshape(nb, c)).reshape(-1)  # noqa: E731
+    tmul = lambda y: jnp.einsum("brc,br->bc", blocks, y.reshape(nb, r)).reshape(-1)  # noqa: E731
+    return mul, tmul
+
+
 class QpSolution(NamedTuple):
     x: jax.Array  # primal solution
     y: jax.Array  # constraint multipliers
@@ -33,36 +56,55 @@ class QpSolution(NamedTuple):
     dual_res: jax.Array  # ||P x + q + C^T y||_inf (unscaled)
 
 
-def solve_qp(P: jax.Array, q: jax.Array, C: jax.Array, l: jax.Array, u: jax.Array,
+def solve_qp(P: jax.Array, q: jax.Array, C: "jax.Array | BlockDiag", l: jax.Array, u: jax.Array,
              x0: jax.Array | None = None, y0: jax.Array | None = None,
              iterations: int = 40, rho: float | jax.Array = 0.001) -> QpSolution:
-    """One QP (no batch dimension). ``l``/``u`` may hold -inf/inf; ``iterations`` is static."""
+    """One QP (no batch dimension). ``l``/``u`` may hold -inf/inf; ``iterations`` is static. ``C``: dense (m, n)
+    or a :class:`BlockDiag` whose rows and columns follow the blocks."""
     n, m = q.shape[0], l.shape[0]
     dt = P.dtype
+    blocky = isinstance(C, BlockDiag)
     # ---- scaling: D (variables) from P's diagonal, E (rows) to unit row norms, c (cost) -------------
     d = 1.0 / jnp.sqrt(jnp.maximum(jnp.diag(P), 1e-12))
     Ps = P * d[:, None] * d[None, :]
-    Cd = C * d[None, :]
-    e = 1.0 / jnp.maximum(jnp.linalg.norm(Cd, axis=1), 1e-12)
-    Cs = Cd * e[:, None]
+    if blocky:
+        nb, r, cc = C.blocks.shape
+        Bd = C.blocks * d.reshape(nb, 1, cc)
+        e = 1.0 / jnp.maximum(jnp.linalg.norm(Bd, axis=2), 1e-12)  # (nb, r)
+        Bs = Bd * e[:, :, None]
+        e = e.reshape(-1)
+        c_mul, c_tmul = _block_ops(Bs)
+        o_mul, o_tmul = _block_ops(C.blocks)
+    else:
+        Cd = C * d[None, :]
+        e = 1.0 / jnp.maximum(jnp.linalg.norm(Cd, axis=1), 1e-12)
+        Cs = Cd * e[:, None]
+        c_mul, c_tmul = (lambda x: Cs @ x), (lambda y: Cs.T @ y)
+        o_mul, o_tmul = (lambda x: C @ x), (lambda y: C.T @ y)
     qs = q * d
     c = 1.0 / jnp.maximum(jnp.max(jnp.abs(qs)), 1.0)  # cost scaling keeps the iterates O(1)
     Ps, qs = Ps * c, qs * c
     ls, us = l * e, u * e
     eq = jnp.abs(u - l) < 1e-9
     rho_v = jnp.where(eq, rho * EQ_RHO_FACTOR, rho).astype(dt)
-    K = Ps + SIGMA * jnp.eye(n, dtype=dt) + (Cs.T * rho_v[None, :]) @ Cs
+    K = Ps + SIGMA * jnp.eye(n, dtype=dt)
+    if blocky:  # C^T diag(rho) C is block diagonal: (nb, c, c) added on K's diagonal blocks
+        BtB = jnp.einsum("brc,br,brd->bcd", Bs, rho_v.reshape(nb, r), Bs)
+        idx = jnp.arange(nb)
+        K = K.reshape(nb, cc, nb, cc).at[idx, :, idx, :].add(BtB).reshape(n, n)
+    else:
+        K = K + (Cs.T * rho_v[None, :]) @ Cs
     L = jnp.linalg.cholesky(K)
     Kinv = jax.scipy.linalg.cho_solve((L, True), jnp.eye(n, dtype=dt))
     # ---- warm start in the scaled variables ----------------------------------------------------------
     xs = jnp.zeros(n, dt) if x0 is None else x0 / d
     ys = jnp.zeros(m, dt) if y0 is None else y0 * c / e
-    zs = jnp.clip(Cs @ xs, ls, us)
+    zs = jnp.clip(c_mul(xs), ls, us)
 
     def body(_, carry):
         x, z, y = carry
-        xt = Kinv @ (SIGMA * x - qs + Cs.T @ (rho_v * z - y))
-        zt = Cs @ xt
+        xt = Kinv @ (SIGMA * x - qs + c_tmul(rho_v * z - y))
+        zt = c_mul(xt)
         x_new = ALPHA * xt + (1.0 - ALPHA) * x
         zr = ALPHA * zt + (1.0 - ALPHA) * z
         z_new = jnp.clip(zr + y / rho_v, ls, us)
@@ -72,7 +114,7 @@ def solve_qp(P: jax.Array, q: jax.Array, C: jax.Array, l: jax.Array, u: jax.Arra
     xs, zs, ys = jax.lax.fori_loop(0, iterations, body, (xs, zs, ys))
     x = xs * d
     y = ys * e / c
-    Cx = C @ x
+    Cx = o_mul(x)
     prim = jnp.max(jnp.abs(Cx - jnp.clip(Cx, l, u)))
-    dual = jnp.max(jnp.abs(P @ x + q + C.T @ y))
+    dual = jnp.max(jnp.abs(P @ x + q + o_tmul(y)))
     return QpSolution(x=x, y=y, prim_res=prim, dual_res=dual)

@@ -8,7 +8,7 @@ scores all of them at once, the sampler is told the scores. :func:`cmaes_search`
 One generation is ONE batched rollout of ``population x seeds`` robots: robot ``(i, s)`` runs
 parameter set ``i`` under disturbance seed ``s``. A seed fixes the command scale (0.6..1.0 of the
 profile) and the pushes (``pushes_per_robot`` lateral pushes of 30-60 N for 0.2 s at random times,
-random direction), the issue-15 push range. The score of a robot is
+random direction), the tuning scenarios' push range. The score of a robot is
 ``vx_rmse + vy_rmse + 0.5 wz_rmse`` (ground truth, body frame, after settling), or
 ``FALL_PENALTY + 1`` if it fell (or its simulation diverged);
 a parameter set's score is its mean over the seeds (lower is better).

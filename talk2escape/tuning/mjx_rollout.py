@@ -55,6 +55,8 @@ class Rollout:
     batch: int
     ticks: int
     compile_s: float | None = None
+    lower_s: float | None = None  # tracing and lowering to StableHLO (paid again on a compilation-cache hit)
+    memory: dict | None = None  # XLA's memory analysis of the compiled rollout (bytes)
 
     def __call__(self, params: LocoParams, commands, cmd_scale, settle, pushes=None) -> RolloutResult:
         return self.fn(params, commands, cmd_scale, settle, pushes)
@@ -90,7 +92,7 @@ def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, fricti
     act = jnp.asarray(layout.act)
     base_body = model.body("base").id
     d0 = mjx.make_data(mx).replace(qpos=jnp.asarray(layout.qpos_stand), ctrl=jnp.asarray(layout.ctrl_stand))
-    d0 = mjx.forward(mx, d0)
+    d0 = jax.jit(mjx.forward)(mx, d0)  # one compiled program (cacheable), not hundreds of op-by-op ones
     threshold, cone = float(mcfg.contact_threshold), mcfg.cone
 
     def run(params: LocoParams, commands, cmd_scale, settle, pushes):
@@ -153,12 +155,37 @@ def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, fricti
 
 
 def compile_rollout(ro: Rollout, params: LocoParams, commands, cmd_scale, settle, pushes=None) -> float:
-    """Compile ahead of time (so that timing excludes it); returns the compile wall time in seconds."""
+    """Compile ahead of time (so that timing excludes it); returns the wall time of lowering + compiling.
+
+    ``ro.lower_s`` is the tracing/lowering part; with JAX's persistent compilation cache on
+    (``jax_compilation_cache_dir``) the compile part of a second run is a cache load. ``ro.memory``
+    holds XLA's memory analysis of the compiled program (arguments, outputs, temporaries: bytes).
+    """
     t0 = time.perf_counter()
-    compiled = ro.fn.lower(params, commands, cmd_scale, settle, pushes).compile()
+    lowered = ro.fn.lower(params, commands, cmd_scale, settle, pushes)
+    ro.lower_s = time.perf_counter() - t0
+    compiled = lowered.compile()
     ro.fn = compiled
     ro.compile_s = time.perf_counter() - t0
+    ro.memory = compiled_memory(compiled)
     return ro.compile_s
+
+
+def compiled_memory(compiled) -> dict | None:
+    """XLA's memory analysis of a compiled program (bytes), or None where the backend gives none."""
+    try:
+        m = compiled.memory_analysis()
+    except Exception:  # noqa: BLE001 - not every backend/version implements it
+        return None
+    if m is None:
+        return None
+    out = {}
+    for key in ("argument_size_in_bytes", "output_size_in_bytes", "alias_size_in_bytes", "temp_size_in_bytes",
+                "generated_code_size_in_bytes"):
+        v = getattr(m, key, None)
+        if v is not None:
+            out[key.removesuffix("_size_in_bytes")] = int(v)
+    return out or None
 
 
 def command_schedule(profile, ticks: int, dt: float = TICK, settle_s: float = 0.5):

@@ -1,5 +1,5 @@
 # A search space for `t2e tune --backend mjx`: only locomotion.* fields the JAX controller has
-# (control/jax_locomotion.LocoParams; q_weights[i] elements too). The issue-16 population search's six.
+# (control/jax_locomotion.LocoParams; q_weights[i] elements too). The population search's six.
 params:
   locomotion.raibert_k: {low: 0.05, high: 0.35}
   locomotion.step_height: {low: 0.05, high: 0.12}
