@@ -14,4 +14,5 @@ measured: >-
 commands:
   - "t2e bench sysid --json --reality random:2"
   - "t2e bench sysid --json --reality random:3"
+  - "t2e bench sysid --json --reality random:17   # a reality not looked at while the fit was built"
   - "t2e bench sysid --json --reality nominal.yaml   # an empty file: the nominal robot"
