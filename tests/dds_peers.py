@@ -68,18 +68,9 @@ class Bridge:
 
     def stop(self, sig=signal.SIGINT, timeout: float = 20.0) -> dict:
         """Stop it with a signal; return the summary it prints."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._err.join(timeout=10)
-        for line in reversed(self.stderr_lines):
-            if line.startswith("t2e sim serve: stopped "):
-                return json.loads(line[len("t2e sim serve: stopped "):])
-        return {}
+        from talk2escape.sim.bridge_process import stop_serve
+
+        return stop_serve(self.proc, self._err, self.stderr_lines, sig, timeout)
 
     def kill(self) -> None:
         if self.proc.poll() is None:

@@ -43,15 +43,22 @@ class BridgeProcess:
 
     def stop(self, timeout: float = 30.0) -> dict:
         """SIGINT, then the summary the bridge prints as it stops ({} if it printed none)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._err.join(timeout=10)
-        for line in reversed(self.stderr_lines):
-            if line.startswith("t2e sim serve: stopped "):
-                return json.loads(line[len("t2e sim serve: stopped "):])
-        return {}
+        return stop_serve(self.proc, self._err, self.stderr_lines, signal.SIGINT, timeout)
+
+
+def stop_serve(proc: subprocess.Popen, err_reader: threading.Thread, stderr_lines: list[str],
+               sig: int = signal.SIGINT, timeout: float = 30.0) -> dict:
+    """Stop a ``t2e sim serve`` process with ``sig`` (killed after ``timeout`` s), let its stderr reader finish,
+    and return the summary it printed as it stopped ({} if none)."""
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    err_reader.join(timeout=10)
+    for line in reversed(stderr_lines):
+        if line.startswith("t2e sim serve: stopped "):
+            return json.loads(line[len("t2e sim serve: stopped "):])
+    return {}
