@@ -204,6 +204,29 @@ def mjx_section(folder: Path, src: dict) -> list[str]:
              "Equivalence: robot 0's planar body velocity against the CPU controller's on the same profile, tick by "
              "tick. Speedup: robot-seconds per wall-second against the CPU controller's in the same run.", ""]
     lines += md_table(rows) + [""]
+    scaled = [(p, r) for p, r in runs if "chunk_batch" in r]
+    if scaled:
+        rows = [["file", "robots", "chunks x robots", "M steps/s", "wall s (chunks)", "compile s: build / lower / XLA",
+                 "cache hits / misses", "device bytes per robot", "peak device GiB"]]
+        for p, r in scaled:
+            c, m = r.get("compile", {}), r.get("memory", {})
+            peak = m.get("peak_bytes_in_use")
+            rows.append([f"`{p.name}`", r["robots"], f"{r['chunks']} x {r['chunk_batch']}", f"{r['steps_per_s'] / 1e6:.2f}",
+                         f"{r['wall_s']:.1f}", f"{c.get('build_s', 0):.1f} / {c.get('lower_s', 0):.1f} / "
+                         f"{c.get('xla_compile_s', 0):.1f}", f"{c.get('cache_hits', '-')} / {c.get('cache_misses', '-')}",
+                         m.get("bytes_per_robot") or "-", "-" if peak is None else f"{peak / 2**30:.2f}"])
+        lines += ["Chunks, memory and the compilation cache (one compiled program per chunk size; a run in the same "
+                  "order as the rows, so a later row finds the earlier rows' cache entries):", ""] + md_table(rows) + [""]
+        for p, r in scaled:
+            tp = r.get("tick_parts")
+            if tp:
+                rows = [["part", "ms per tick", "compile s"]]
+                for k, v in tp.items():
+                    if k.endswith("_ms") and k not in ("rollout_tick_ms", "sum_ms"):
+                        rows.append([k.removesuffix("_ms"), v, tp.get(k.replace("_ms", "_compile_s"), "-")])
+                lines += [f"Where a tick goes at {tp['batch']} robots (`--breakdown`, `{p.name}`): the rollout's tick "
+                          f"{tp['rollout_tick_ms']} ms; physics + controller + MPC share {tp['mpc_tick_share']} x MPC = "
+                          f"{tp['sum_ms']} ms.", ""] + md_table(rows) + [""]
     for p in sorted(folder.glob("*.json")):
         r = json.loads(p.read_text())
         if "population" not in r:

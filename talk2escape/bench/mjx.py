@@ -310,16 +310,17 @@ def time_tick_parts(cfg: RunConfig, batch: int, steps: int = 25, repeats: int = 
     ``physics_ms``: ``mjx.step`` of the batch (standing start, the controller's torques held); ``controller_ms``:
     the controller's two per-tick halves without the MPC (``tick_pre_mpc`` + ``tick_post_mpc``); ``mpc_ms``: one
     batched MPC solve (``tick_mpc``, QP build and ADMM), paid on the ticks where some robot replans
-    (``mpc_dense_constraints_ms``: the same with the dense constraint matrix). Milliseconds
+    (``mpc_one_iteration_ms``: the same with one ADMM iteration, i.e. mostly condensing, scaling and the KKT
+    factorisation: with zero, XLA would drop the unused factorisation). Milliseconds
     per tick, best of ``repeats``; the rollout's tick costs about physics + controller + (MPC share) x mpc.
     """
     import jax
     import jax.numpy as jnp
-    from mujoco import mjx
 
     from talk2escape.control.jax_locomotion import (initial_state, params_from_config, robot_constants,
                                                     tick_mpc, tick_post_mpc, tick_pre_mpc)
-    from talk2escape.sim.mjx_scene import Go2Layout, build_mjx_model
+    from talk2escape.sim.mjx_scene import Go2Layout, build_mjx_model, import_mjx
+    mjx = import_mjx()
     from talk2escape.tuning.mjx_rollout import observe
 
     mcfg = cfg.mjx
@@ -339,7 +340,7 @@ def time_tick_parts(cfg: RunConfig, batch: int, steps: int = 25, repeats: int = 
     pre = jax.vmap(lambda pp, ss, oo, cc: tick_pre_mpc(pp, consts, ss, oo, cc, horizon))
     post = jax.vmap(lambda pp, ss, cc, oo, mo, nn: tick_post_mpc(pp, consts, ss, cc, oo, mo, nn))
     mpc = jax.vmap(lambda pp, ss, pb: tick_mpc(pp, consts, ss, pb, mcfg.qp_iterations, mcfg.qp_rho))
-    mpc_dense = jax.vmap(lambda pp, ss, pb: tick_mpc(pp, consts, ss, pb, mcfg.qp_iterations, mcfg.qp_rho, True))
+    mpc_setup = jax.vmap(lambda pp, ss, pb: tick_mpc(pp, consts, ss, pb, 1, mcfg.qp_rho))
 
     def f32(f):
         def g(*a):
@@ -377,7 +378,7 @@ def time_tick_parts(cfg: RunConfig, batch: int, steps: int = 25, repeats: int = 
     out = {"batch": batch, "steps": steps}
     for name, fn, args in (("physics_ms", physics, (data,)), ("controller_ms", controller, (state, data)),
                            ("mpc_ms", solver(mpc), (state, data)),
-                           ("mpc_dense_constraints_ms", solver(mpc_dense), (state, data))):
+                           ("mpc_one_iteration_ms", solver(mpc_setup), (state, data))):
         t0 = time.perf_counter()
         comp = fn.lower(*args).compile()
         c = time.perf_counter() - t0

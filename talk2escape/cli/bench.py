@@ -199,7 +199,8 @@ def mjx_bench(
     """The JAX controller on MuJoCo MJX, batched, vs the CPU controller: throughput and equivalence."""
     try:
         import jax
-        from mujoco import mjx  # noqa: F401
+        from talk2escape.sim.mjx_scene import import_mjx
+        import_mjx()
     except ImportError as exc:
         typer.echo(f"bench mjx: needs the 'mjx' extra (pip install '.[mjx]'): {exc}", err=True)
         raise typer.Exit(2)
@@ -233,7 +234,8 @@ def mjx_tune(
     """CMA-ES over the example locomotion space, each generation one MJX rollout (the mjx backend of tuning)."""
     try:
         import jax  # noqa: F401
-        from mujoco import mjx  # noqa: F401
+        from talk2escape.sim.mjx_scene import import_mjx
+        import_mjx()
     except ImportError as exc:
         typer.echo(f"bench mjx-tune: needs the 'mjx' extra (pip install '.[mjx]'): {exc}", err=True)
         raise typer.Exit(2)

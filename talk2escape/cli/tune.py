@@ -93,7 +93,8 @@ def tune(
             raise TuneError(f"--backend {backend!r}: cpu | mjx")
         if backend == "mjx":
             try:
-                from mujoco import mjx  # noqa: F401
+                from talk2escape.sim.mjx_scene import import_mjx
+                import_mjx()
             except ImportError as exc:
                 raise TuneError(f"--backend mjx needs the 'mjx' extra (pip install '.[mjx]'): {exc}") from None
         if objective not in ("mean", "worst-relative", "target-guarded"):

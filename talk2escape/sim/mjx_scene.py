@@ -18,6 +18,9 @@ parameters are the CPU model's.
 
 from __future__ import annotations
 
+import contextlib
+import sys
+
 import mujoco
 import numpy as np
 
@@ -25,6 +28,17 @@ from talk2escape.config import MjxConfig, RunConfig
 from talk2escape.robot import go2
 from talk2escape.sim.scene import build_spec
 from talk2escape.sim.worlds import EmptyWorld
+
+
+def import_mjx():
+    """``mujoco.mjx``, imported with its import-time notices sent to stderr.
+
+    MJX prints "Failed to import warp" on stdout where the optional Warp backend is absent, which would
+    corrupt the JSON that ``t2e bench mjx --json`` prints there.
+    """
+    with contextlib.redirect_stdout(sys.stderr):
+        from mujoco import mjx
+    return mjx
 
 FLOOR_GEOM = "floor"
 

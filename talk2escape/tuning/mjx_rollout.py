@@ -22,12 +22,13 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 
 from talk2escape.config import RunConfig
 from talk2escape.control.jax_locomotion import (LocoParams, Observation, RobotConstants, batched_tick,
                                                 initial_state, quat_to_R, robot_constants, rpy_from_R)
-from talk2escape.sim.mjx_scene import Go2Layout, build_mjx_model, foot_normal_forces
+from talk2escape.sim.mjx_scene import Go2Layout, build_mjx_model, foot_normal_forces, import_mjx
+
+mjx = import_mjx()
 
 FALL_HEIGHT = 0.15
 FALL_ANGLE = 0.8

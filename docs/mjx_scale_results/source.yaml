@@ -1,0 +1,19 @@
+order: 31
+title: "MJX past 4096 robots: chunks, device memory and the compilation cache"
+setting: >-
+  `t2e bench mjx` with the shipped locomotion defaults on one GPU, 6 simulated seconds per robot, the four runs one
+  after another on one machine with one compilation cache (`T2E_JAX_CACHE`): 4096 robots cold (with the CPU
+  reference), 16384 cold for that shape (with `--breakdown`), 16384 again (warm cache), 65536 (four chunks of 16384
+  through the program compiled for 16384).
+measured: >-
+  one NVIDIA H200 (143771 MiB, driver 580.178.04) with JAX 0.11.2 and mujoco-mjx 3.17.0, the CPU reference on that
+  machine's CPU (one process); one JSON file per run. No H100 came for this run
+commands:
+  - "export T2E_JAX_CACHE=/tmp/jaxcache"
+  - "t2e bench mjx --json --seconds 6 --batch 4096"
+  - "t2e bench mjx --json --seconds 6 --batch 16384 --breakdown --no-cpu-reference"
+  - "t2e bench mjx --json --seconds 6 --batch 16384 --no-cpu-reference"
+  - "t2e bench mjx --json --seconds 6 --batch 65536 --no-cpu-reference"
+notes:
+  - "Throughput stops growing past 16384 robots a chunk: 65536 runs at the same 2.2 M steps/s as 16384, in four chunks of 22 s."
+  - "The MPC is solved on 251 of the 3000 ticks (share 0.084) but costs 38 ms at 16384 robots against 4 ms for the physics step, so it takes 43 % of the rollout."
