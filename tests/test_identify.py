@@ -81,6 +81,27 @@ def test_replay_under_the_truth_predicts_the_log_and_the_nominal_model_does_not(
     assert truth["contact_agreement"] > 0.98
 
 
+def test_commands_are_aligned_from_the_motor_boards_torque_reports(reality_log):
+    """The tick each command took effect, read from tau_est, survives a link that delivers some commands late."""
+    from dataclasses import replace
+
+    from talk2escape.validation.replay import align_commands, command_index
+
+    a = align_commands(reality_log)
+    assert a.delay_ticks == 3 and a.delay_share > 0.99  # 6 ms at 500 Hz
+    # 5 % of the commands look a tick later on the deploy side's clock than the robot applied them: a constant
+    # latency then names the wrong command at those ticks, the alignment still names the applied one
+    late = np.random.default_rng(0).random(len(reality_log.cmd_t)) < 0.05
+    jittered = replace(reality_log, cmd_t=reality_log.cmd_t + np.where(late, 0.002, 0.0))
+    b = align_commands(jittered)
+    assert b.delay_ticks == 3
+    distinct = np.abs(np.diff(reality_log.cmd_q, axis=0)).max(axis=1) > 1e-6  # ticks where the choice matters
+    telling = np.concatenate([[False], distinct])[a.applied]
+    assert (b.applied[telling] == a.applied[telling]).mean() > 0.99
+    constant = np.clip(command_index(jittered) - 3, 0, None)
+    assert (constant[telling] != a.applied[telling]).mean() > 0.02
+
+
 def test_fit_recovers_strength_payload_latency_and_damping(reality_log, tmp_path):
     from talk2escape.validation.identify import fit, write_fit_outputs
 

@@ -4,7 +4,8 @@
    lockstep (each physics step waits up to ``LOCKSTEP_WAIT_S`` for the answer to the last state), so that the
    latency identified is the reality's and not this machine's scheduling;
 2. ``t2e sysid collect`` twice, in processes of their own, over DDS: the fit log (``--seconds``) and a held-out
-   log (a plan of another length, so other multisine timings);
+   log (a plan of another length, so other multisine timings); an ``out`` folder that already holds both (a run
+   stopped during the fit) is fitted again without collecting;
 3. the fit on the first log (this process, reading only the logs);
 4. the held-out log replayed open loop under the nominal and the calibrated model: joint-position RMSE;
 5. only then the truth file is read, for the table: per parameter truth, estimate, interval, error, whether the
@@ -72,13 +73,20 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
     t0 = time.monotonic()
     # lockstep: the simulated robot waits for each answer, so the latency it shows is the reality's own and not
     # this machine's scheduling (on a real robot the identified latency includes the transport; docs/validation.md)
-    bridge = _start_bridge(domain, ["--world", "empty", "--reality", reality, "--reality-out", str(truth_path),
-                                    "--set", f"bridge.lockstep_wait_s={LOCKSTEP_WAIT_S}"])
-    try:
-        collect_fit = _collect(domain, work / "fit_log", seconds, timeout=seconds * 4 + 120)
-        collect_held = _collect(domain, work / "heldout_log", heldout_seconds, timeout=heldout_seconds * 4 + 120)
-    finally:
-        bridge_stats = _stop_bridge(bridge)
+    collected = [work / name / "collect.json" for name in ("fit_log", "heldout_log")]
+    if truth_path.exists() and all(p.exists() for p in collected) and (work / "bridge.json").exists():
+        # a folder that holds both logs already (a run stopped during the fit): fit them again, collect nothing
+        collect_fit, collect_held = (json.loads(p.read_text()) for p in collected)
+        bridge_stats = json.loads((work / "bridge.json").read_text())
+    else:
+        bridge = _start_bridge(domain, ["--world", "empty", "--reality", reality, "--reality-out", str(truth_path),
+                                        "--set", f"bridge.lockstep_wait_s={LOCKSTEP_WAIT_S}"])
+        try:
+            collect_fit = _collect(domain, work / "fit_log", seconds, timeout=seconds * 4 + 120)
+            collect_held = _collect(domain, work / "heldout_log", heldout_seconds, timeout=heldout_seconds * 4 + 120)
+        finally:
+            bridge_stats = _stop_bridge(bridge)
+        (work / "bridge.json").write_text(json.dumps(bridge_stats, default=str))
     collect_wall = time.monotonic() - t0
     cfg = RunConfig()
     fit_log = read_robot_log(work / "fit_log")
@@ -87,6 +95,7 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
     # the held-out log under the nominal and the calibrated model (the bias each model knows)
     held = read_robot_log(work / "heldout_log")
     fitted = {k: p["value"] for k, p in result.params.items() if k != "imu_gyro_bias_rad_s"}
+    # (the simulator's own prediction: each model's constant latency, not the log's command alignment)
     rep_nom = Replay(held, cfg)
     nominal_err = open_loop_errors(rep_nom, rep_nom.run({}))
     rep_cal = Replay(held, cfg, gyro_bias=np.asarray(result.params["imu_gyro_bias_rad_s"]["value"]))

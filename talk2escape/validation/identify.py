@@ -15,13 +15,14 @@ is the simulated Go2's (``sim/robot.py``), so the replay steps it the same way; 
 
 What the data makes observable (the excitation plan's docstring says which part excites what):
 ``motor_strength`` (12), ``joint_damping``, ``joint_armature``, ``joint_frictionloss``, ``payload_mass_kg`` and
-``command_latency_s`` by the fit, and ``payload_com_offset_m`` with it (weakly: it shifts a few newtons between the
-stance feet, and it means nothing without a payload, where its interval spans its whole range);
-``foot_friction`` (no foot slips, but the coefficient sets how stiffly a stance foot holds sideways: MuJoCo's
-elliptic friction cone is regularised in proportion to it, and the feet outrank the floor, so theirs is the
-contact's), ``imu_gyro_bias_rad_s`` in closed form from the still stand. Not identified: ``actuator_lag_s`` (a sub-millisecond
-first-order lag looks like a fraction of a tick's latency at the plan's 0.3-8 Hz: it is lumped into
-``command_latency_s``).
+``foot_friction`` by the fit (no foot slips, but the coefficient sets how stiffly a stance foot holds sideways:
+MuJoCo's elliptic friction cone is regularised in proportion to it, and the feet outrank the floor, so theirs is the
+contact's), and ``payload_com_offset_m`` with them (weakly: it shifts a few newtons between the stance feet, and it
+means nothing without a payload, where its interval spans its whole range). Measured, not fitted:
+``command_latency_s`` from which logged command each tick applied
+(:func:`~talk2escape.validation.replay.align_commands`), ``imu_gyro_bias_rad_s`` in closed form from the still
+stand. Not identified: ``actuator_lag_s`` (a sub-millisecond first-order lag of the torque: at the plan's 0.3-8 Hz
+it changes the torque by a fraction of what one tick does).
 
 Intervals: ``calculate_intervals`` assumes independent, equal-variance residuals, but a replay's errors are
 smooth in time and shared within a window (each window's start state is inferred, not measured exactly), so
@@ -43,7 +44,9 @@ import yaml
 
 from talk2escape.config import RunConfig, per_motor
 from talk2escape.validation.log import RobotLog
-from talk2escape.validation.replay import Replay, ReplayConfig, gyro_bias_from_still, open_loop_errors
+from talk2escape.sim.robot import CONTROL_PERIOD
+from talk2escape.validation.replay import (CommandAlignment, Replay, ReplayConfig, align_commands, gyro_bias_from_still,
+                                           open_loop_errors)
 
 # name: (lower, upper, per motor) of the default search space (wider than the reality stand-in's ranges)
 DEFAULT_SPACE: dict[str, dict] = {
@@ -58,8 +61,8 @@ DEFAULT_SPACE: dict[str, dict] = {
 }
 VECTOR_SIZE = {"payload_com_offset_m": 3}  # parameters that are vectors whatever per_motor says
 NOT_IDENTIFIED = {
-    "actuator_lag_s": "a sub-millisecond torque lag acts like a fraction of a tick of latency at 0.3-8 Hz: "
-                      "lumped into command_latency_s",
+    "actuator_lag_s": "a sub-millisecond torque lag changes the torque by a fraction of one tick's change at "
+                      "0.3-8 Hz: left out of the fit",
 }
 
 
@@ -246,7 +249,7 @@ class FitResult:
 
 
 def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dict] | None = None,
-        replay_config: ReplayConfig = ReplayConfig(), workers: int = 2, max_iters: int = 30,
+        replay_config: ReplayConfig = ReplayConfig(align_commands=True), workers: int = 2, max_iters: int = 30,
         progress: Callable[[int, float], None] | None = None) -> FitResult:
     """Identify the parameters of ``space`` (default: :data:`DEFAULT_SPACE`) from ``logs`` on the model of
     ``cfg`` (default: the nominal robot). ``progress(iteration, cost)`` after each optimiser iteration."""
@@ -260,6 +263,10 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
     w = np.array([1.0 / np.maximum(se, 1e-9) ** 2 for _, se in stills])
     bias = (w * np.array([b for b, _ in stills])).sum(axis=0) / w.sum(axis=0)
     bias_se = 1.0 / np.sqrt(w.sum(axis=0))
+    # with aligned commands the latency is measured from the motor boards' torque reports, not fitted
+    alignments = [align_commands(log) for log in logs] if replay_config.align_commands else []
+    if alignments:
+        space = {k: v for k, v in space.items() if k != "command_latency_s"}
     pd0 = parameter_space(cfg, space)
     start = pd0.copy().move_off_bounds()
     # what the space leaves out stays the configuration's (the replays' defaults)
@@ -300,10 +307,26 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
     params["imu_gyro_bias_rad_s"] = dict(value=bias.round(6).tolist(), ci_low=(bias - 1.96 * bias_se).round(6).tolist(),
                                          ci_high=(bias + 1.96 * bias_se).round(6).tolist(),
                                          nominal=nominal_bias.tolist())
+    if alignments:
+        params["command_latency_s"] = measured_latency(alignments, float(cfg.robot.command_latency_s))
     return FitResult(params=params, residual_before=float(r0 @ r0 / r0.size), residual_after=float(r1 @ r1 / r1.size),
                      fit_wall_s=round(time.monotonic() - t0, 2), iterations=len(result.extras.get("objective", [])),
                      evaluations=fn.evaluations, open_loop_before=ol_before, open_loop_after=ol_after,
                      interval_inflation=round(inflation, 3))
+
+
+def measured_latency(alignments: list[CommandAlignment], nominal: float) -> dict:
+    """The command latency from the command alignments: the most common delay (ticks weighted by how many tell),
+    with the interval of one tick's resolution (the robot applies commands at its 500 Hz ticks, so a latency
+    anywhere within half a tick of the delay looks the same)."""
+    votes: dict[int, int] = {}
+    for a in alignments:
+        votes[a.delay_ticks] = votes.get(a.delay_ticks, 0) + a.telling_ticks
+    ticks = max(votes, key=votes.get)
+    value = ticks * CONTROL_PERIOD
+    return dict(value=round(value, 6), ci_low=round(max(0.0, value - 0.5 * CONTROL_PERIOD), 6),
+                ci_high=round(value + 0.5 * CONTROL_PERIOD, 6), nominal=nominal,
+                delay_share=round(float(np.mean([a.delay_share for a in alignments])), 4))
 
 
 def _scales(pd) -> list[float]:

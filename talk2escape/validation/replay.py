@@ -10,8 +10,12 @@ error over half a second, not an accumulated drift.
 :class:`Replay` is set up once per log (model, windows, command indices) and then, like an OSQP problem,
 updated and solved in the loop: :meth:`Replay.run` takes a parameter dict (``robot.*`` names) and returns
 the simulated joint positions, velocities and foot forces at every logged tick the windows cover.
-The command latency is continuous here (the commands of neighbouring ticks blended linearly), so that a
-least-squares fit can move it smoothly; at whole ticks it equals the simulated Go2's delay line.
+Which command a tick applied is read from the log itself (:func:`align_commands`: the motor boards report the
+torque they command, and one logged command reproduces it), so jitter on the link does not become a model error,
+and the command latency is measured from the same alignment (``ReplayConfig.align_commands``, what identification
+uses). Without alignment (the simulator's own prediction) the latency is a continuous parameter (the commands of neighbouring ticks
+blended linearly), so that a least-squares fit can move it smoothly; at whole ticks it equals the simulated Go2's
+delay line.
 """
 
 from __future__ import annotations
@@ -46,6 +50,10 @@ class ReplayConfig:
     # project out of each window's residual what an error in its inferred start (the base's height and velocity)
     # would explain: those are not measured, and the fit must not bend the robot's parameters to absorb them
     project_start: bool = True
+    # apply at each tick the command the motor boards report they applied (align_commands) instead of the newest
+    # one delayed by the model's constant latency: what identification replays (command_latency_s is then measured,
+    # not fitted); off, the replay is the simulator's own prediction (validation, held-out errors)
+    align_commands: bool = False
 
 
 @dataclass
@@ -88,6 +96,67 @@ def command_index(log: RobotLog) -> np.ndarray:
     command sent before the next tick (the controller answers state k within its tick)."""
     idx = np.searchsorted(log.cmd_t, log.t + 0.999 * CONTROL_PERIOD, side="right") - 1
     return np.clip(idx, 0, len(log.cmd_t) - 1)
+
+
+@dataclass(frozen=True)
+class CommandAlignment:
+    """Which logged command each tick applied, read from the motor boards' own torque reports.
+
+    ``applied[k]``: the command in effect from state k to state k + 1. ``delay_ticks``: the ticks between a
+    command answering a state and the tick it takes effect, the most common over the ticks that tell (ticks where
+    neighbouring commands differ); ``matched_share``: the ticks whose reported torque one candidate reproduces."""
+
+    applied: np.ndarray
+    delay_ticks: int
+    delay_share: float  # of the telling ticks, those at ``delay_ticks``
+    matched_share: float
+    telling_ticks: int
+
+
+MAX_DELAY_TICKS = 22  # 44 ms: past the identification space's latency bound (40 ms)
+
+
+def align_commands(log: RobotLog, max_delay_ticks: int = MAX_DELAY_TICKS) -> CommandAlignment:
+    """The command each tick applied, from the LowStates' ``tau_est``.
+
+    A motor board reports the torque it commands: ``tau_est[k + 1] = clip(kp (q* - q[k]) + kd (dq* - dq[k]) + tau)``
+    of the LowCmd it applied over the step from state k (the PD law acts on the joint state at the step's start). So
+    every candidate command (the one answering state k, and up to ``max_delay_ticks`` earlier ones) predicts a torque,
+    and the one that reproduces the report is the one the robot applied. A constant latency is the usual answer; but
+    a command that crossed the link late, or two that arrived within one tick, shift single ticks, and a replay that
+    assumes a constant latency applies the wrong command there (a model error the fit would absorb into the
+    robot's parameters). Where candidates tie (identical commands), the common delay is taken."""
+    ci = command_index(log)
+    n, m = len(log.t), len(log.cmd_t)
+    lim = np.asarray(go2.TORQUE_LIMITS, float)
+    delays = np.arange(0, max_delay_ticks + 1)
+    err = np.empty((max(n - 1, 0), len(delays)))
+    for a, dl in enumerate(delays):
+        j = np.clip(ci[:-1] - dl, 0, m - 1)
+        pred = log.cmd_kp[j] * (log.cmd_q[j] - log.q[:-1]) + log.cmd_kd[j] * (log.cmd_dq[j] - log.dq[:-1]) + log.cmd_tau[j]
+        err[:, a] = np.abs(np.clip(pred, -lim, lim) - log.tau_est[1:]).max(axis=1)
+    if not len(err):
+        return CommandAlignment(ci.copy(), 0, 0.0, 0.0, 0)
+    best = err.min(axis=1)
+    # the reports' own resolution: float32 on the wire here, a current sensor's noise on a robot
+    tol = 1e-3 + 2.0 * float(np.median(best))
+    close = err <= best[:, None] + tol
+    telling = close.sum(axis=1) == 1
+    picked = delays[np.argmin(err, axis=1)]
+    if telling.any():
+        counts = np.bincount(picked[telling], minlength=len(delays))
+        common = int(np.argmax(counts))
+        share = float(counts[common] / telling.sum())
+    else:
+        common, share = 0, 0.0
+    # ties: the common delay where it is among the best, else the best candidate nearest to it
+    dist = np.where(close, np.abs(delays[None, :] - common), np.iinfo(np.int64).max)
+    chosen = delays[np.argmin(dist, axis=1)]
+    applied = np.empty(n, int)
+    applied[:-1] = np.clip(ci[:-1] - chosen, 0, m - 1)
+    applied[-1] = np.clip(ci[-1] - common, 0, m - 1)
+    matched = float(np.mean(best <= tol + 1e-3))
+    return CommandAlignment(applied, common, round(share, 4), round(matched, 4), int(telling.sum()))
 
 
 def gyro_bias_from_still(log: RobotLog, seconds: float = 1.5, skip_s: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
@@ -172,7 +241,8 @@ class Replay:
                              foot_friction=m.geom_friction[self._feet, 0].copy(),
                              mass=float(m.body_mass[self._base]), ipos=m.body_ipos[self._base].copy(),
                              iquat=m.body_iquat[self._base].copy(), inertia=m.body_inertia[self._base].copy())
-        self._cmd_of_state = command_index(log)
+        self.alignment = align_commands(log) if config.align_commands else None
+        self._cmd_of_state = self.alignment.applied if self.alignment is not None else command_index(log)
         self.gyro_bias = np.zeros(3) if gyro_bias is None else np.asarray(gyro_bias, float)
         self._foot_height = self._standing_foot_height()
         self._starts = [self._initial_state(int(s)) for s in self.windows.start]
@@ -277,9 +347,10 @@ class Replay:
         self._latency = float(np.squeeze(params["command_latency_s"]))
 
     def _commands(self, latency_s: float) -> tuple[np.ndarray, ...]:
-        """The command applied from each logged state to the next, ``latency_s`` late (blended between ticks)."""
+        """The command applied from each logged state to the next, ``latency_s`` late (blended between ticks); with
+        aligned commands, the one the robot reports it applied (the latency is in the alignment)."""
         log = self.log
-        d = max(0.0, latency_s / CONTROL_PERIOD)
+        d = 0.0 if self.alignment is not None else max(0.0, latency_s / CONTROL_PERIOD)
         whole, frac = int(np.floor(d)), d - np.floor(d)
         k = np.arange(len(log.t))
         a = self._cmd_of_state[np.clip(k - whole, 0, None)]
