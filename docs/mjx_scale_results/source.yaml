@@ -14,6 +14,10 @@ commands:
   - "t2e bench mjx --json --seconds 6 --batch 16384 --breakdown --no-cpu-reference"
   - "t2e bench mjx --json --seconds 6 --batch 16384 --no-cpu-reference"
   - "t2e bench mjx --json --seconds 6 --batch 65536 --no-cpu-reference"
+  - "t2e bench mjx --json --seconds 1 --batch 16384 --no-cpu-reference --breakdown   # h200_b16384_1s_parts.json, a later machine"
+  - "python3 scripts/probe_batched_inverse.py"
 notes:
   - "Throughput stops growing past 16384 robots a chunk: 65536 runs at the same 2.2 M steps/s as 16384, in four chunks of 22 s."
   - "The MPC is solved on 251 of the 3000 ticks (share 0.084) but costs 38 ms at 16384 robots against 4 ms for the physics step, so it takes 43 % of the rollout."
+  - "Inside the MPC (h200_b16384_1s_parts.json): 38.0 ms per solve, 23.9 ms with a single ADMM iteration, so the setup (condensing, scaling, the KKT matrix's factorisation and explicit inverse) is 62 % of it and the 39 other iterations 14 ms. scripts/probe_batched_inverse.py at 16384 random 120 x 120 SPD matrices: Cholesky 5.3 ms, Cholesky + cho_solve against the identity (the solver's way) 20.0 ms, Cholesky + triangular inverse 14.2 ms, LU inverse 21.9 ms; 40 batched matrix-vector products 11.0 ms. The explicit inverse is the first thing to make cheaper; not done yet."
+  - "Goal not met: 2.22 M steps/s with the controller at the best chunk (16384) against the 3 M asked; warm-cache compile 13 s (goal 30 s: met); 16384 and 65536 finish."
