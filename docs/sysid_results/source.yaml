@@ -10,7 +10,8 @@ setting: >-
   command latency's truth is the reality's latency alone, while the fit sees it plus the actuator lag (lumped).
 measured: >-
   the commit of this page on a 2-core x86_64 machine (CPU only), the benchmarks one after another while a
-  campaign ran beside them at the lowest priority (nice 19); one JSON file per run
+  campaign ran beside them at the lowest priority (nice 19); one JSON file per run. These fits still fitted the
+  command latency as a constant (before each tick's command was read from the torque reports: the next section)
 commands:
   - "t2e bench sysid --json --reality random:2"
   - "t2e bench sysid --json --reality random:3"

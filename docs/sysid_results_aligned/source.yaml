@@ -1,0 +1,14 @@
+order: 41
+title: "Identification with each tick's command read from the torque reports"
+setting: >-
+  `t2e bench sysid` as above, with the fit replaying each tick under the command the motor boards report they
+  applied (`align_commands`) and the command latency measured from that alignment instead of fitted. The
+  `random:2` run collected new logs (another collection than the section above's) and was fitted twice: first
+  with a constant fitted latency (coverage 0.583, the latency 0.00471 against 4 ms, damping 0.3829 against 0.402,
+  armature 0.03505 against 0.0369), then, as here, aligned.
+measured: >-
+  the commit of this page on a 2-core x86_64 machine (CPU only), alone on it; one JSON file per run
+commands:
+  - "t2e bench sysid --json --reality random:2 --out runs/bench_sysid_r2"
+notes:
+  - "On the same logs, alignment moved damping from 4.7 % to 1.8 % low and armature from 5.0 % to 1.3 % low, and the latency to the truth; the intervals narrowed with the errors, so the coverage stayed at 0.583."
