@@ -145,3 +145,18 @@ def test_a_bad_parameter_space_names_the_parameter(tmp_path):
     bad.write_text("payload_mass_kg: {min: 3, max: 1}\n")
     with pytest.raises(SpaceError, match="payload_mass_kg"):
         load_space(bad)
+
+
+def test_cluster_intervals_hold_for_parameters_of_very_different_units():
+    """A column a million times another's (an armature beside a mass): both intervals finite, nonzero, and equal
+    to the ordinary least-squares ones when every sample is its own cluster."""
+    from talk2escape.validation.identify import cluster_intervals
+
+    rng = np.random.default_rng(1)
+    n = 4000
+    J = np.column_stack([rng.normal(size=n) * 1e4, rng.normal(size=n) * 1e-4, rng.normal(size=n)])
+    r = rng.normal(size=n) * 0.1
+    half = cluster_intervals(r, J, np.arange(n))
+    ols = 1.96 * np.sqrt(np.diag(np.linalg.inv(J.T @ J)) * (r @ r) / n)
+    assert np.all(np.isfinite(half)) and np.all(half > 0)
+    np.testing.assert_allclose(half, ols, rtol=0.1)

@@ -209,14 +209,19 @@ def cluster_intervals(r: np.ndarray, J: np.ndarray, clusters: np.ndarray, alpha:
     col = np.linalg.norm(J, axis=0)
     seen = col > 1e-9 * max(float(col.max()), 1e-300)
     half = np.full(J.shape[1], np.inf)
-    Js = J[:, seen]
+    # columns scaled to unit norm first: the parameters' units differ by orders of magnitude (an armature in kg m^2
+    # beside a mass in kg), and pinv's cut-off on the unscaled J'J would drop a well-measured direction, giving it a
+    # zero-width interval
+    scale = col[seen]
+    Js = J[:, seen] / scale
     H_inv = np.linalg.pinv(Js.T @ Js)
     n_w = int(clusters.max()) + 1
     G = np.zeros((n_w, Js.shape[1]))
     np.add.at(G, clusters, Js * r[:, None])
     meat = G.T @ G * n_w / max(n_w - 1, 1)
     cov = H_inv @ meat @ H_inv
-    half[seen] = np.sqrt(np.clip(np.diag(cov), 0.0, None)) * scipy.special.stdtrit(max(n_w - 1, 1), 1 - alpha / 2)
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) / scale
+    half[seen] = sd * scipy.special.stdtrit(max(n_w - 1, 1), 1 - alpha / 2)
     return half
 
 
