@@ -77,7 +77,8 @@ def fit(
     out: Path = typer.Option(..., "--out", help="Folder for estimates.json, calibrated.yaml, report.html."),
     params: Optional[Path] = typer.Option(None, "--params", help="YAML search space: a subset of motor_strength, "
                                           "joint_damping, joint_armature, joint_frictionloss, payload_mass_kg, "
-                                          "command_latency_s, each with min/max (default: all)."),
+                                          "payload_com_offset_m, foot_friction, each with min/max (default: all); "
+                                          "command_latency_s is measured from the log."),
     workers: int = typer.Option(2, "--workers", help="Processes replaying the logs."),
     max_iters: int = typer.Option(30, "--max-iters", help="Optimiser iterations at most."),
     json_: bool = typer.Option(False, "--json", help="Print estimates.json."),
