@@ -46,10 +46,8 @@ class BridgeProcess:
         return stop_serve(self.proc, self._err, self.stderr_lines, signal.SIGINT, timeout)
 
 
-def stop_serve(proc: subprocess.Popen, err_reader: threading.Thread, stderr_lines: list[str],
-               sig: int = signal.SIGINT, timeout: float = 30.0) -> dict:
-    """Stop a ``t2e sim serve`` process with ``sig`` (killed after ``timeout`` s), let its stderr reader finish,
-    and return the summary it printed as it stopped ({} if none)."""
+def stop_process(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 30.0) -> None:
+    """Send ``sig`` to a running process and wait for it; kill it after ``timeout`` s."""
     if proc.poll() is None:
         proc.send_signal(sig)
         try:
@@ -57,6 +55,13 @@ def stop_serve(proc: subprocess.Popen, err_reader: threading.Thread, stderr_line
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+def stop_serve(proc: subprocess.Popen, err_reader: threading.Thread, stderr_lines: list[str],
+               sig: int = signal.SIGINT, timeout: float = 30.0) -> dict:
+    """Stop a ``t2e sim serve`` process with ``sig`` (killed after ``timeout`` s), let its stderr reader finish,
+    and return the summary it printed as it stopped ({} if none)."""
+    stop_process(proc, sig, timeout)
     err_reader.join(timeout=10)
     for line in reversed(stderr_lines):
         if line.startswith("t2e sim serve: stopped "):

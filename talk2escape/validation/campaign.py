@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from talk2escape.config import RunConfig, load_config
-from talk2escape.sim.bridge_process import BridgeProcess
+from talk2escape.sim.bridge_process import BridgeProcess, stop_process
 
 SUCCESS_M = 3.0  # VLN-CE's success radius
 # a two-core machine runs the bridge, the controller and the navigation at once: camera at 2 Hz, leg odometry,
@@ -37,16 +37,6 @@ def _start(cmd: list[str]) -> subprocess.Popen:
     env.setdefault("MUJOCO_GL", "egl")
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
                             env=env)
-
-
-def _stop(p: subprocess.Popen, sig=signal.SIGINT, timeout: float = 30.0) -> None:
-    if p.poll() is None:
-        p.send_signal(sig)
-        try:
-            p.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
 
 
 def goal_in_start_frame(goal_xy, start_xy, start_yaw: float) -> tuple[float, float]:
@@ -93,7 +83,7 @@ def run_episode(ep, reality: str, configs: dict[str, RunConfig], out: Path, doma
                                  str(max_steps), "--out", str(run_dir), "--json", *DEPLOY_SETS],
                                 capture_output=True, text=True, timeout=max_steps * 120 + 300, env=dict(os.environ))
     finally:
-        _stop(recorder, signal.SIGTERM)
+        stop_process(recorder, signal.SIGTERM)
         bridge.stop()
     if not (run_dir / "metrics.json").exists():
         raise RuntimeError(f"t2e deploy exited {deploy.returncode} without metrics: {deploy.stderr[-1500:]}")
