@@ -320,8 +320,9 @@ def time_tick_parts(cfg: RunConfig, batch: int, steps: int = 25, repeats: int = 
     from talk2escape.control.jax_locomotion import (initial_state, params_from_config, robot_constants,
                                                     tick_mpc, tick_post_mpc, tick_pre_mpc)
     from talk2escape.sim.mjx_scene import Go2Layout, build_mjx_model, import_mjx
-    mjx = import_mjx()
     from talk2escape.tuning.mjx_rollout import observe
+
+    mjx = import_mjx()
 
     mcfg = cfg.mjx
     model = build_mjx_model(cfg, mcfg)
@@ -340,7 +341,7 @@ def time_tick_parts(cfg: RunConfig, batch: int, steps: int = 25, repeats: int = 
     pre = jax.vmap(lambda pp, ss, oo, cc: tick_pre_mpc(pp, consts, ss, oo, cc, horizon))
     post = jax.vmap(lambda pp, ss, cc, oo, mo, nn: tick_post_mpc(pp, consts, ss, cc, oo, mo, nn))
     mpc = jax.vmap(lambda pp, ss, pb: tick_mpc(pp, consts, ss, pb, mcfg.qp_iterations, mcfg.qp_rho))
-    mpc_setup = jax.vmap(lambda pp, ss, pb: tick_mpc(pp, consts, ss, pb, 1, mcfg.qp_rho))
+    mpc_one_iteration = jax.vmap(lambda pp, ss, pb: tick_mpc(pp, consts, ss, pb, 1, mcfg.qp_rho))
 
     def f32(f):
         def g(*a):
@@ -378,7 +379,7 @@ def time_tick_parts(cfg: RunConfig, batch: int, steps: int = 25, repeats: int = 
     out = {"batch": batch, "steps": steps}
     for name, fn, args in (("physics_ms", physics, (data,)), ("controller_ms", controller, (state, data)),
                            ("mpc_ms", solver(mpc), (state, data)),
-                           ("mpc_one_iteration_ms", solver(mpc_setup), (state, data))):
+                           ("mpc_one_iteration_ms", solver(mpc_one_iteration), (state, data))):
         t0 = time.perf_counter()
         comp = fn.lower(*args).compile()
         c = time.perf_counter() - t0
