@@ -11,6 +11,7 @@ measured: >-
 commands:
   - "t2e bench sysid --json --reality random:2 --out runs/bench_sysid_r2"
   - "t2e bench sysid --json --reality random:3 --out runs/bench_sysid_r3"
+  - "t2e bench sysid --json --reality random:23 --out runs/bench_sysid_r23   # a reality not looked at before"
   - "t2e bench sysid --json --reality nominal.yaml --out runs/bench_sysid_nominal   # an empty file: the nominal robot"
 notes:
   - "On the same logs, alignment moved damping from 4.7 % to 1.8 % low and armature from 5.0 % to 1.3 % low, and the latency to the truth; the intervals narrowed with the errors, so the coverage stayed at 0.583."
