@@ -95,7 +95,10 @@ def solve_qp(P: jax.Array, q: jax.Array, C: "jax.Array | BlockDiag", l: jax.Arra
     else:
         K = K + (Cs.T * rho_v[None, :]) @ Cs
     L = jnp.linalg.cholesky(K)
-    Kinv = jax.scipy.linalg.cho_solve((L, True), jnp.eye(n, dtype=dt))
+    # K^-1 = L^-T L^-1: one triangular inverse and a product, which a GPU runs batched faster than cho_solve
+    # against the identity (two triangular solves); scripts/probe_batched_inverse.py measures both
+    Li = jax.scipy.linalg.solve_triangular(L, jnp.eye(n, dtype=dt), lower=True)
+    Kinv = Li.T @ Li
     # ---- warm start in the scaled variables ----------------------------------------------------------
     xs = jnp.zeros(n, dt) if x0 is None else x0 / d
     ys = jnp.zeros(m, dt) if y0 is None else y0 * c / e
