@@ -45,7 +45,7 @@ import yaml
 from talk2escape.config import RunConfig, per_motor
 from talk2escape.validation.log import RobotLog
 from talk2escape.sim.robot import CONTROL_PERIOD
-from talk2escape.validation.replay import (CommandAlignment, Replay, ReplayConfig, align_commands, gyro_bias_from_still,
+from talk2escape.validation.replay import (CommandAlignment, Replay, ReplayConfig, gyro_bias_from_still,
                                            open_loop_errors)
 
 # name: (lower, upper, per motor) of the default search space (wider than the reality stand-in's ranges)
@@ -269,13 +269,13 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
     bias = (w * np.array([b for b, _ in stills])).sum(axis=0) / w.sum(axis=0)
     bias_se = 1.0 / np.sqrt(w.sum(axis=0))
     # with aligned commands the latency is measured from the motor boards' torque reports, not fitted
-    alignments = [align_commands(log) for log in logs] if replay_config.align_commands else []
-    if alignments:
+    if replay_config.align_commands:
         space = {k: v for k, v in space.items() if k != "command_latency_s"}
     pd0 = parameter_space(cfg, space)
     start = pd0.copy().move_off_bounds()
     # what the space leaves out stays the configuration's (the replays' defaults)
     fn = ResidualFn(logs, cfg, replay_config, [bias] * len(logs), workers)
+    alignments = [rep.alignment for rep in fn.replays if rep.alignment is not None]  # each replay aligned its log
     try:
         r0 = fn(pd0.as_vector(), pd0)[0][0]
         ol_before = _open_loop(fn, overrides_of(pd0))

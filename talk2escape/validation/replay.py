@@ -13,9 +13,9 @@ the simulated joint positions, velocities and foot forces at every logged tick t
 Which command a tick applied is read from the log itself (:func:`align_commands`: the motor boards report the
 torque they command, and one logged command reproduces it), so jitter on the link does not become a model error,
 and the command latency is measured from the same alignment (``ReplayConfig.align_commands``, what identification
-uses). Without alignment (the simulator's own prediction) the latency is a continuous parameter (the commands of neighbouring ticks
-blended linearly), so that a least-squares fit can move it smoothly; at whole ticks it equals the simulated Go2's
-delay line.
+uses). Without alignment (the simulator's own prediction) the latency is a continuous parameter (the commands of
+neighbouring ticks blended linearly), so that a least-squares fit can move it smoothly; at whole ticks it equals the
+simulated Go2's delay line.
 """
 
 from __future__ import annotations
