@@ -310,6 +310,10 @@ class MllmConfig(_Section):
     max_tokens: int = Field(2048, ge=16)
     cache: str | None = None  # SQLite answer cache path; None: mllm_cache.sqlite inside the run folder
     replay_from: str | None = None  # run folder (or cache file) that backend 'replay' answers from
+    # how 'replay' matches a call to a recorded one: 'prompt' (the same prompt: a faithful re-run) or 'sequence'
+    # (the recorded calls in order, whatever is asked: the same decisions, step by step, for re-simulating a robot
+    # run whose camera saw other images, so that the runs differ by how the robot moved and not by what it chose)
+    replay_order: Literal["prompt", "sequence"] = "prompt"
     latency: MllmLatencyConfig = MllmLatencyConfig()
     preflight: bool = True  # one cheap reachability check (GET <base_url>/models) before the robot moves
     max_consecutive_failures: int = Field(6, ge=0, description="failed requests in a row (re-sends included) that "

@@ -304,6 +304,30 @@ def test_replay_reproduces_a_recorded_run_with_zero_server_calls(server, nav_pro
     assert again.recorded_calls == 4 and again.model == "scripted-vlm"
 
 
+def test_replay_in_sequence_serves_the_recorded_decisions_whatever_the_views(server, nav_prompt, pngs, tmp_path):
+    run = tmp_path / "run1"
+    cfg = MllmConfig(backend="openai", model="scripted-vlm", base_url=server.url, timeout_s=CLIENT_TIMEOUT)
+    first = {"reasoning": "door on the left", "view": 90, "u": 0.4, "v": 0.7}
+    server.push(Reply.json(first), Reply.json({"reasoning": "done", "stop": True}))
+    live = make_client(cfg, run)
+    second = build_navgpt_prompt("Walk past the sofa and stop at the kitchen door.", ["Walked 1.2 m forward.",
+                                 "Turned left."], None, [(h, pngs[h], []) for h in (0, 90, 180, 270)])
+    rec = [ask_validated(live, p, parse_nav_answer) for p in (nav_prompt, second)]
+    live.close()
+    # a re-simulation's camera sees other images: the prompts differ from the recorded ones
+    other = build_navgpt_prompt("Walk past the sofa and stop at the kitchen door.", ["Walked 1.1 m forward."], None,
+                                [(h, pngs[(h + 90) % 360], []) for h in (0, 90, 180, 270)])
+    by_prompt = make_client(MllmConfig(backend="replay", replay_from=str(run)))
+    with pytest.raises(ReplayMissError, match="diverged"):
+        ask_validated(by_prompt, other, parse_nav_answer)
+    in_order = make_client(MllmConfig(backend="replay", replay_from=str(run), replay_order="sequence"))
+    rep = [ask_validated(in_order, other, parse_nav_answer) for _ in range(2)]
+    assert [a.answer for a in rep] == [a.answer for a in rec]
+    assert rep[0].answer.view == 90 and rep[1].answer.stop and in_order.unreplayed == 0
+    with pytest.raises(ReplayMissError, match="asks more than the recording answered"):
+        in_order.complete(other)
+
+
 def test_replay_miss_is_a_clear_error(tmp_path, nav_prompt):
     cache = AnswerCache(tmp_path / RUN_CACHE_FILE)
     cache.close()

@@ -32,6 +32,7 @@ intervals reported are cluster-robust, with the windows as the independent sampl
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import multiprocessing as mp
 import time
@@ -135,8 +136,9 @@ def overrides_of(pd, x: np.ndarray | None = None) -> dict:
 _WORKER: dict = {}
 
 
-def _worker_init(logs, cfg, replay_config, biases) -> None:
-    _WORKER["replays"] = [Replay(log, cfg, config=replay_config, gyro_bias=b) for log, b in zip(logs, biases)]
+def _worker_init(logs, cfg, replay_config, biases, start_params) -> None:
+    _WORKER["replays"] = [Replay(log, cfg, config=replay_config, gyro_bias=b, start_params=start_params)
+                          for log, b in zip(logs, biases)]
 
 
 def stacked_residual(replays: list[Replay], params: dict) -> np.ndarray:
@@ -152,13 +154,16 @@ class ResidualFn:
     """``(x, params) -> ([r], None, None)`` for ``mujoco.sysid.optimize``; ``x`` one point (n,) or a batch
     (n, k), whose columns run on ``workers`` processes."""
 
-    def __init__(self, logs: list[RobotLog], cfg: RunConfig, replay_config: ReplayConfig, biases, workers: int = 2):
-        self.replays = [Replay(log, cfg, config=replay_config, gyro_bias=b) for log, b in zip(logs, biases)]
+    def __init__(self, logs: list[RobotLog], cfg: RunConfig, replay_config: ReplayConfig, biases, workers: int = 2,
+                 start_params: dict | None = None):
+        self.replays = [Replay(log, cfg, config=replay_config, gyro_bias=b, start_params=start_params)
+                        for log, b in zip(logs, biases)]
         self.evaluations = 0
         self._pool = None
         if workers > 1:
             ctx = mp.get_context("fork")
-            self._pool = ctx.Pool(workers, initializer=_worker_init, initargs=(logs, cfg, replay_config, biases))
+            self._pool = ctx.Pool(workers, initializer=_worker_init,
+                                  initargs=(logs, cfg, replay_config, biases, start_params))
 
     def evaluate(self, params: dict) -> np.ndarray:
         self.evaluations += 1
@@ -274,21 +279,41 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
     pd0 = parameter_space(cfg, space)
     start = pd0.copy().move_off_bounds()
     # what the space leaves out stays the configuration's (the replays' defaults)
-    fn = ResidualFn(logs, cfg, replay_config, [bias] * len(logs), workers)
+    # Two passes when the windows' start states are refined (ReplayConfig.refine_start_s): a start refined under
+    # the wrong robot absorbs part of the difference (a payload's weight read as a lower trunk), so a coarse first
+    # pass (every third window) fits from the stance-foot inference, and the second refines every start under the
+    # first pass's robot and fits all windows from there.
+    refine = replay_config.refine_start_s > 0
+    passes = [dataclasses.replace(replay_config, refine_start_s=0.0, window_stride=3), replay_config] if refine \
+        else [replay_config]
+    biases = [bias] * len(logs)
+    fn = ResidualFn(logs, cfg, passes[0], biases, workers)
     alignments = [rep.alignment for rep in fn.replays if rep.alignment is not None]  # each replay aligned its log
+    iterations = 0
+    evaluations = 0
     try:
+        opt = start
+        for i, pass_config in enumerate(passes):
+            if i > 0:
+                evaluations += fn.evaluations
+                fn.close()
+                fn = ResidualFn(logs, cfg, pass_config, biases, workers, start_params=overrides_of(opt))
+
+            def on_iter(trace, done=iterations, size=_residual_size(fn.replays)):
+                if progress is not None:
+                    progress(done + len(trace), float(trace[-1].objective) / max(1, size))
+
+            # the optimiser's own per-iteration lines go to a buffer (stdout may carry --json); progress() reports
+            x0 = opt.copy().move_off_bounds() if i else opt
+            opt, result = sysid.optimize(x0, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
+                                         x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
+                                         output=io.StringIO())
+            iterations += len(result.extras.get("objective", []))
+        # before and after on the last pass's replays (all windows, refined starts)
         r0 = fn(pd0.as_vector(), pd0)[0][0]
         ol_before = _open_loop(fn, overrides_of(pd0))
-
-        def on_iter(trace):
-            if progress is not None:
-                progress(len(trace), float(trace[-1].objective) / max(1, r0.size))
-
-        # the optimiser's own per-iteration lines go to a buffer (stdout may carry --json); progress() reports
-        opt, result = sysid.optimize(start, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
-                                     x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
-                                     output=io.StringIO())
         r1 = fn(opt.as_vector(), opt)[0][0]
+        evaluations += fn.evaluations
         ol_after = _open_loop(fn, overrides_of(opt))
         J = np.asarray(result.jac)
         # the optimiser's last Jacobian may be from the step before the optimum's; close enough for intervals
@@ -315,8 +340,8 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
     if alignments:
         params["command_latency_s"] = measured_latency(alignments, float(cfg.robot.command_latency_s))
     return FitResult(params=params, residual_before=float(r0 @ r0 / r0.size), residual_after=float(r1 @ r1 / r1.size),
-                     fit_wall_s=round(time.monotonic() - t0, 2), iterations=len(result.extras.get("objective", [])),
-                     evaluations=fn.evaluations, open_loop_before=ol_before, open_loop_after=ol_after,
+                     fit_wall_s=round(time.monotonic() - t0, 2), iterations=iterations,
+                     evaluations=evaluations, open_loop_before=ol_before, open_loop_after=ol_after,
                      interval_inflation=round(inflation, 3))
 
 
@@ -343,6 +368,10 @@ def _scales(pd) -> list[float]:
 def _residual_widths(rep: Replay) -> tuple[int, ...]:
     """Channels per tick of each part of a replay's residual (joint positions, velocities, foot forces)."""
     return (12, 12, 4) if rep.config.use_force and not rep.hanging else (12, 12)
+
+
+def _residual_size(replays: list[Replay]) -> int:
+    return sum(int(rep.windows.n.sum()) * sum(_residual_widths(rep)) for rep in replays)
 
 
 def _open_loop(fn: ResidualFn, params: dict) -> dict:

@@ -1,7 +1,8 @@
 """Open-loop replay of a robot log in the simulator: the model's prediction of what the robot did.
 
 The log is cut into short windows (``window_s``, 0.5 s by default); each window starts from the logged state
-(joints, IMU attitude, the estimator's base velocity, the stance feet on the floor) and steps the MuJoCo
+(joints, IMU attitude, the stance feet on the floor; the base's height and velocity, which no sensor gives, then
+fitted to the window's first 50 ms: :meth:`Replay.refine_starts`) and steps the MuJoCo
 model of the robot under the logged commands, one physics step per 500 Hz tick, through the same motor
 torque law as the simulated Go2 (``sim/robot.py``: Unitree PD with the torque clip, zero-order hold, the
 command delay line). Restarting every window keeps a replay from diverging, so the error is the model's
@@ -54,6 +55,13 @@ class ReplayConfig:
     # one delayed by the model's constant latency: what identification replays (command_latency_s is then measured,
     # not fitted); off, the replay is the simulator's own prediction (validation, held-out errors)
     align_commands: bool = False
+    # refine each window's inferred start (base height and velocity) by fitting the window's first ticks: the
+    # stance-foot inference is off by about half a millimetre in height and a few mm/s, and MuJoCo's stiff contact
+    # turns half a millimetre into newtons of foot force for the whole window (0 = keep the inference)
+    refine_start_s: float = 0.05
+    refine_start_iterations: int = 4
+    # replay every n-th window only (a coarse first pass of a fit: a third of the data finds the neighbourhood)
+    window_stride: int = 1
 
 
 @dataclass
@@ -196,7 +204,10 @@ class Replay:
     """A log's windows replayed on the model of ``cfg`` with parameter overrides (set up once, run often)."""
 
     def __init__(self, log: RobotLog, cfg: RunConfig | None = None, windows: Windows | None = None,
-                 config: ReplayConfig = ReplayConfig(), gyro_bias: np.ndarray | None = None):
+                 config: ReplayConfig = ReplayConfig(), gyro_bias: np.ndarray | None = None,
+                 start_params: dict | None = None):
+        """``start_params``: the parameters under which the windows' start states are refined and their
+        sensitivities taken (default: the configuration's robot, the model the replay predicts with)."""
         base = cfg or RunConfig()
         self.hanging = bool(log.meta.get("hanging", base.sim.hang))
         # what run() uses for a parameter it is not given: the configuration's robot
@@ -213,6 +224,8 @@ class Replay:
         self.config = config
         self.log = log
         self.windows = windows or make_windows(log, config.window_s, config.max_gap_s)
+        if config.window_stride > 1:
+            self.windows = Windows(self.windows.start[::config.window_stride], self.windows.n[::config.window_stride])
         if not len(self.windows.start):
             raise LogError(f"the log ({log.duration_s:.1f} s) holds no complete {config.window_s} s window")
         scene = build_scene(self.cfg, world=None)
@@ -247,6 +260,9 @@ class Replay:
         self._foot_height = self._standing_foot_height()
         self._starts = [self._initial_state(int(s)) for s in self.windows.start]
         self._projection = None  # the start-state sensitivities, built at the first residual
+        self.start_params = dict(self.defaults if start_params is None else {**self.defaults, **start_params})
+        if config.refine_start_s > 0 and not self.hanging:
+            self.refine_starts(self.start_params)
 
     # ---- set up once ---------------------------------------------------------------------------------
     def _standing_foot_height(self) -> tuple[float, float, float]:
@@ -316,6 +332,66 @@ class Replay:
         qvel[0:3] = -np.mean(v_feet, axis=0)
         return qpos, qvel
 
+    def refine_starts(self, params: dict) -> None:
+        """Fit each window's unmeasured start state (base height, base velocity) to its first
+        ``refine_start_s`` of joint positions, velocities and foot forces under ``params``: damped Gauss-Newton
+        on finite differences, a step kept only when it lowers the window's error. Parameters act on a
+        50 ms stretch far less than the start state does, which is what lets the two be told apart."""
+        self.set_params(params)
+        ticks = max(2, int(round(self.config.refine_start_s / CONTROL_PERIOD)))
+        cmds = self._commands(self._latency)
+        refined = []
+        for i, (qpos, qvel) in enumerate(self._starts):
+            n = min(ticks, int(self.windows.n[i]))
+            qpos, qvel = qpos.copy(), qvel.copy()
+            r = self._head_residual(i, qpos, qvel, n, cmds)
+            for _ in range(self.config.refine_start_iterations):
+                cols = []
+                for j, step, which in self._START_STEPS:
+                    qp, qv = qpos.copy(), qvel.copy()
+                    (qp if which == "qpos" else qv)[j] += step
+                    cols.append((self._head_residual(i, qp, qv, n, cmds) - r) / step)
+                delta = -np.linalg.lstsq(np.stack(cols, axis=1), r, rcond=None)[0]
+                for shrink in (1.0, 0.5, 0.25):
+                    qp, qv = qpos.copy(), qvel.copy()
+                    for (j, _, which), dx in zip(self._START_STEPS, shrink * delta):
+                        (qp if which == "qpos" else qv)[j] += dx
+                    r_new = self._head_residual(i, qp, qv, n, cmds)
+                    if r_new @ r_new < r @ r:
+                        qpos, qvel, r = qp, qv, r_new
+                        break
+                else:
+                    break
+            refined.append((qpos, qvel))
+        self._starts = refined
+        self.start_params = {**self.defaults, **params}
+        self._projection = None
+
+    def _head_residual(self, i: int, qpos0: np.ndarray, qvel0: np.ndarray, n: int, cmds) -> np.ndarray:
+        """The scaled error of window ``i``'s first ``n`` ticks from the start ``(qpos0, qvel0)``."""
+        m, d, log, c = self.model, self.data, self.log, self.config
+        cq, cdq, ckp, ckd, ctau = cmds
+        s = int(self.windows.start[i])
+        self._reset_window(qpos0, qvel0)
+        out = np.empty((n, 28))
+        for row, k in enumerate(range(s, s + n)):
+            motor_torques(cq[k], cdq[k], ckp[k], ckd[k], ctau[k], d.qpos, d.qvel, self._qadr, self._vadr, self._act,
+                          self._limits, d.ctrl)
+            mujoco.mj_step(m, d)
+            # the step from state k predicts state k + 1 (what run() records at covered state k + 1)
+            out[row, :12] = (d.qpos[self._qadr] - log.q[k + 1]) / c.sigma_q
+            out[row, 12:24] = (d.qvel[self._vadr] - log.dq[k + 1]) / c.sigma_dq
+            out[row, 24:] = (d.sensordata[self._touch] - log.foot_force[k + 1]) / c.sigma_force
+        return out.ravel()
+
+    def _reset_window(self, qpos0: np.ndarray, qvel0: np.ndarray) -> None:
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = qpos0
+        d.qvel[:] = qvel0
+        d.ctrl[:] = 0.0
+        d.ctrl[self._servo_act] = qpos0[self._servo_qadr]  # the camera servo holds where it is
+
     # ---- update ----------------------------------------------------------------------------------------
     def set_params(self, params: dict) -> None:
         """Write ``robot.*`` values (absent keys: the configuration's own) into the model."""
@@ -380,11 +456,7 @@ class Replay:
         qu, gy = self._imu_quat, self._imu_gyro
         row = 0
         for (qpos0, qvel0), s, n in zip(self._starts, self.windows.start, self.windows.n):
-            mujoco.mj_resetData(m, d)
-            d.qpos[:] = qpos0
-            d.qvel[:] = qvel0
-            d.ctrl[:] = 0.0
-            d.ctrl[self._servo_act] = qpos0[self._servo_qadr]  # the camera servo holds where it is
+            self._reset_window(qpos0, qvel0)
             for k in range(s, s + n):
                 motor_torques(cq[k], cdq[k], ckp[k], ckd[k], ctau[k], d.qpos, d.qvel, qadr, vadr, act, lim, d.ctrl)
                 mujoco.mj_step(m, d)
@@ -427,8 +499,8 @@ class Replay:
 
     def _start_sensitivity(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Per window, the raw residual's derivative with respect to the inferred start state, at the
-        configuration's parameters (set up once): (element indices, S, pinv(S))."""
-        params = dict(self.defaults)
+        start's parameters (set up once): (element indices, S, pinv(S))."""
+        params = dict(self.start_params)
         base = self.raw_residual(self.run(params))
         starts = self._starts
         cols = []

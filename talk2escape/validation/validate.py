@@ -19,6 +19,7 @@ import numpy as np
 
 from talk2escape.config import RunConfig
 from talk2escape.validation.log import LogError, read_robot_log
+from talk2escape.navigation.mllm.cache import RUN_CACHE_FILE
 from talk2escape.validation.replay import Replay, open_loop_errors
 
 
@@ -83,10 +84,17 @@ def _timeline(run_dir: Path) -> list[dict]:
 
 
 def closed_loop(run_dir: Path, cfg: RunConfig, out: Path, episode_id: str | None = None, data: Path | None = None,
-                progress=None, measured_metrics: dict | None = None, measured_path: np.ndarray | None = None) -> dict:
+                progress=None, measured_metrics: dict | None = None, measured_path: np.ndarray | None = None,
+                replay_decisions: bool = True) -> dict:
     """Re-run ``run_dir``'s episode in simulation under ``cfg`` and compare the two runs. ``measured_metrics`` and
     ``measured_path`` (rows t, x, y, yaw in the episode's frame) replace the run's own where a campaign measured them
-    from outside (the bridge's truth for a deployment)."""
+    from outside (the bridge's truth for a deployment).
+
+    ``replay_decisions``: where the run recorded its MLLM calls, the re-run gets the same answers in the same order
+    (``mllm.replay_order: sequence``) instead of asking afresh. A closed loop through an MLLM is chaotic: asked
+    afresh, the simulated robot sees slightly other images, picks another waypoint and the two runs part ways for
+    reasons that have nothing to do with the robot's model; with the run's own decisions they differ by how the
+    robot walked, which is what a validation measures."""
     from talk2escape.mission.episode import EpisodeRunner
     from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
     from talk2escape.navigation.metrics import ndtw
@@ -101,6 +109,11 @@ def closed_loop(run_dir: Path, cfg: RunConfig, out: Path, episode_id: str | None
     episodes = load_episodes(data) if data else load_default_episodes()
     ep = find_episode(episodes, str(episode_id))
     resim_dir = out / "resimulated"
+    decisions = "asked afresh"
+    if replay_decisions and (run_dir / RUN_CACHE_FILE).exists():
+        cfg = cfg.model_copy(update={"mllm": cfg.mllm.model_copy(update={
+            "backend": "replay", "replay_from": str(run_dir), "replay_order": "sequence"})})
+        decisions = "the run's, replayed in order"
     runner = EpisodeRunner(cfg, ep, resim_dir, progress=progress)
     predicted = runner.run().metrics
     traj_run = run_dir / "trajectory.npz"
@@ -119,6 +132,7 @@ def closed_loop(run_dir: Path, cfg: RunConfig, out: Path, episode_id: str | None
     return {
         "episode_id": str(episode_id),
         "path_compared": meas_kind,
+        "decisions": decisions,
         "trajectory": _evo_errors(meas_path, sim_path),
         "ndtw_between_paths": round(float(ndtw(sim_path[:, 1:3], meas_path[:, 1:3])), 3),
         "odometry_drift_m": {"measured": measured.get("final_est_error_m"),

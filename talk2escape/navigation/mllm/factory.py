@@ -46,7 +46,7 @@ def make_client(cfg, run_dir: str | Path | None = None, *, offline: MllmClient |
     if cfg.backend == "replay":
         if not cfg.replay_from:
             raise MllmConfigError("backend 'replay' needs mllm.replay_from: the run folder to replay")
-        return ReplayClient.from_path(cfg.replay_from, record=run_cache)
+        return ReplayClient.from_path(cfg.replay_from, record=run_cache, in_sequence=cfg.replay_order == "sequence")
     if cfg.backend == "offline":
         if offline is None:
             raise MllmConfigError("backend 'offline' needs the offline agent's client (make_client(..., offline=...))")

@@ -32,8 +32,12 @@ def resolve_cache_path(path: str | Path) -> Path:
 class ReplayClient:
     name = "replay"
 
-    def __init__(self, source: AnswerCache, *, record: AnswerCache | None = None, session: str | None = None):
+    def __init__(self, source: AnswerCache, *, record: AnswerCache | None = None, session: str | None = None,
+                 in_sequence: bool = False):
+        """``in_sequence``: serve the recorded calls in their order whatever the prompt (``mllm.replay_order:
+        sequence``), not by the prompt's digest."""
         self.source = source
+        self.in_sequence = in_sequence
         self.record = record
         self.session = session or uuid.uuid4().hex
         self.last_latency_s: float | None = None
@@ -41,6 +45,7 @@ class ReplayClient:
         self.served = 0
         self.api_calls = 0  # always: replay never calls a model
         recorded = source.calls()
+        self._sequence: deque[CallRecord] = deque(recorded)
         self._pending: dict[str, deque[CallRecord]] = defaultdict(deque)
         for call in recorded:
             self._pending[call.prompt_digest].append(call)
@@ -50,17 +55,20 @@ class ReplayClient:
         self.model = first.model if first else "unknown"
 
     @classmethod
-    def from_path(cls, path: str | Path, *, record: AnswerCache | None = None) -> "ReplayClient":
+    def from_path(cls, path: str | Path, *, record: AnswerCache | None = None,
+                  in_sequence: bool = False) -> "ReplayClient":
         cache_path = resolve_cache_path(path)
         if not cache_path.is_file():
             raise MllmError(
                 f"replay: no recorded MLLM cache at {cache_path} (expected a run folder containing "
                 f"{RUN_CACHE_FILE}, or the path of a cache file)"
             )
-        return cls(AnswerCache(cache_path), record=record)
+        return cls(AnswerCache(cache_path), record=record, in_sequence=in_sequence)
 
     def complete(self, prompt: Prompt) -> str:
         digest = prompt_digest(prompt)
+        if self.in_sequence:
+            return self._next_in_sequence(digest)
         queue = self._pending.get(digest)
         if queue:
             call = queue.popleft()
@@ -84,6 +92,18 @@ class ReplayClient:
             "the replayed run diverged from the recording"
         )
 
+    def _next_in_sequence(self, digest: str) -> str:
+        if not self._sequence:
+            raise ReplayMissError(
+                f"replay in sequence: call {self.served + 1} asked, {self.recorded_calls} recorded in "
+                f"{self.source.path}; the replayed run asks more than the recording answered")
+        call = self._sequence.popleft()
+        self._serve(call.key, digest, call.backend, call.model, call.temperature, call.latency_s, call.answer,
+                    call.error)
+        if call.outcome == "error":
+            raise RecordedCallError(call.error or "recorded failure")
+        return call.answer or ""
+
     def _serve(self, key, digest, backend, model, temperature, latency_s, answer, error) -> None:
         self.served += 1
         self.last_latency_s = float(latency_s)
@@ -99,6 +119,8 @@ class ReplayClient:
     @property
     def unreplayed(self) -> int:
         """Recorded calls not replayed (yet); 0 at the end of a faithful replay."""
+        if self.in_sequence:
+            return len(self._sequence)
         return sum(len(q) for q in self._pending.values())
 
     def close(self) -> None:
