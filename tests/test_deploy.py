@@ -58,6 +58,11 @@ def test_deploy_runs_a_short_episode_and_walks_to_its_waypoints(tmp_path, mode):
     for name in ("config.yaml", "metrics.json", "transcript.jsonl", "map.png", "trajectory.npz", "log.mcap"):
         assert (run / name).exists(), name
     assert len(list((run / "views").glob("*.png"))) >= 4
+    # each view was taken with the servo at its heading (the camera streams at 2 Hz: the newest frame when the
+    # servo settles is often one taken on the way there)
+    for line in (run / "transcript.jsonl").read_text().splitlines():
+        for v in json.loads(line)["views"]:
+            assert abs(math.remainder(math.radians(v["servo_deg"] - v["heading_deg"]), math.tau)) < math.radians(3.5), v
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["exit_reason"] == res["exit_reason"] and metrics["safety_stop"] is False
     assert [c["name"] for c in metrics["preflight"]][:2] == ["rt/lowstate", "imu"]

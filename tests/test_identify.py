@@ -81,6 +81,23 @@ def test_replay_under_the_truth_predicts_the_log_and_the_nominal_model_does_not(
     assert truth["contact_agreement"] > 0.98
 
 
+def test_refined_starts_leave_the_truth_almost_no_misfit_and_only_under_the_right_robot(reality_log):
+    """The stance-foot inference of a window's start (base height and velocity) is what the replay misses under
+    the truth; fitting the start to the window's first 50 ms removes most of it, when done under the right robot."""
+    from talk2escape.validation.replay import Replay, ReplayConfig
+
+    def misfit(rep):
+        r = rep.residual(rep.run(TRUTH))
+        return float(r @ r / r.size)
+
+    aligned = ReplayConfig(align_commands=True)
+    inferred = misfit(Replay(reality_log, RunConfig(), config=ReplayConfig(align_commands=True, refine_start_s=0.0)))
+    under_truth = misfit(Replay(reality_log, RunConfig(), config=aligned, start_params=TRUTH))
+    under_nominal = misfit(Replay(reality_log, RunConfig(), config=aligned))
+    assert under_truth < 0.1 * inferred
+    assert under_nominal > 3 * under_truth  # why the fit refines under its first pass's robot, not the nominal
+
+
 def test_commands_are_aligned_from_the_motor_boards_torque_reports(reality_log):
     """The tick each command took effect, read from tau_est, survives a link that delivers some commands late."""
     from dataclasses import replace

@@ -26,6 +26,7 @@ from talk2escape.navigation.episodes import Episode
 from talk2escape.navigation.metrics import episode_metrics
 from talk2escape.navigation.mllm.factory import make_client
 from talk2escape.navigation.mllm.prompt import MllmClient
+from talk2escape.navigation.mllm.replay import ReplayMissError
 from talk2escape.dialogue.translator import OfflineStandIn
 from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.stack import RobotStack
@@ -90,7 +91,9 @@ class EpisodeRunner:
             truth=self.gt_world, fall_check=self._fall_check,
             title=f"episode {episode.episode_id}: {episode.text}", progress=progress, tick_hooks=[self.stop_flag],
             step_status=lambda: f"d_goal={self._goal_distance(self.gt_world()):.1f} m",
-            observer=observer, halt=getattr(human, "halted", None))
+            observer=observer, halt=getattr(human, "halted", None),
+            # a re-run on another run's decisions in order ends where that run's answers end
+            stop_on=(ReplayMissError,) if cfg.mllm.backend == "replay" and cfg.mllm.replay_order == "sequence" else ())
 
     # ---- what only the simulator knows ------------------------------------------------------------
     def gt_world(self) -> np.ndarray:

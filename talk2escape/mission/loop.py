@@ -241,6 +241,7 @@ class Talk2EscapeLoop:
         self.step_status = step_status
         self.observer = observer or LoopObserver()
         self.halt = halt
+        self._view_angles: list[dict] | None = None  # the last sweep's headings and servo angles
         self.latency = LatencyModel.from_config(cfg.mllm.latency, seed=cfg.seed)
         self.monitor = DialogueMonitor(make_trigger(cfg, human_poll=human_poll), since_question=dia.windows_since_question)
         # the MLLM translator asks this loop's client (cache, replay, re-asks, latency: see translate)
@@ -337,6 +338,9 @@ class Talk2EscapeLoop:
         finally:
             self.stack.sweeping = False
         self.recorder.save_views(step, views)
+        # the servo angle each view was taken at, beside its heading: what a field run's log shows of its camera
+        self._view_angles = [{"heading_deg": v.heading_deg, "servo_deg": round(math.degrees(v.servo_angle), 2)}
+                             for v in views]
         return views
 
     # ---- 2. the monitor and, if it fires, the dialogue -----------------------------------------
@@ -534,7 +538,8 @@ class Talk2EscapeLoop:
     def record_step(self, prompt, result: AskResult, log: StepLog) -> None:
         record = {"step": log.step, "prompt": self.recorder.prompt_record(log.step, prompt), "ask": result.to_record()}
         record.update({"trigger": log.trigger, "exchange": log.exchange, "answer": log.answer,
-                       "waypoint": log.waypoint, "pose_est_world": log.pose_est_world})
+                       "waypoint": log.waypoint, "pose_est_world": log.pose_est_world,
+                       "views": self._view_angles})
         if log.pose_gt_world is not None:
             record["pose_gt_world"] = log.pose_gt_world
         record["time"] = log.time

@@ -65,22 +65,31 @@ def run_ticks(robot: Robot, seconds: float, on_tick: TickCallback | None = None)
         robot.step()
 
 
-def grab_valid_frame(robot: Robot, on_tick: TickCallback | None = None, tries: int = 10):
-    """Grab a frame, waiting for the next one while the driver drops them.
+def grab_valid_frame(robot: Robot, on_tick: TickCallback | None = None, tries: int = 10,
+                     at_angle: float | None = None, angle_tolerance: float = math.radians(3.0)):
+    """Grab a frame, waiting for the next one while the driver drops them; with ``at_angle``, also while the
+    frames were taken with the servo elsewhere (a camera streaming over the network at a few hertz hands out a
+    frame taken before the servo reached its heading: that view would carry the wrong heading's label).
 
     A robot whose camera comes over the network says how long a frame may take
     (``robot.frame_timeout_s``, robot time); the simulator's camera gets ``tries`` frame periods."""
     budget = getattr(robot, "frame_timeout_s", None)
     t0 = robot.time
-    n = 0
+    n = stale = 0
     while True:
         frame = robot.grab_frame()
         if not frame.dropped:
-            return frame
+            off = None if at_angle is None else abs(math.remainder(frame.servo_angle - at_angle, math.tau))
+            if off is None or off <= angle_tolerance:
+                return frame
+            stale += 1
         n += 1
         if (budget is None and n >= tries) or (budget is not None and robot.time - t0 > budget):
             break
         run_ticks(robot, FRAME_PERIOD, on_tick)
+    if stale:
+        raise ServoSweepTimeout(f"no camera frame taken at {math.degrees(at_angle):.0f} deg within "
+                                f"{budget if budget is not None else n * FRAME_PERIOD:g} s ({stale} taken elsewhere)")
     raise ServoSweepTimeout(f"camera dropped {n} frames in a row" if budget is None else
                             f"no camera frame within {budget:g} s ({n} tries)")
 
@@ -101,7 +110,8 @@ def capture_views(
     views = []
     for heading in headings_deg:
         settle_servo(robot, math.radians(heading), cfg, on_tick)
-        frame = grab_valid_frame(robot, on_tick)
+        frame = grab_valid_frame(robot, on_tick, at_angle=math.radians(heading),
+                                 angle_tolerance=max(3.0 * cfg.settle_tolerance, math.radians(2.0)))
         T_base = _pose(odom_T_base)
         views.append(View(heading_deg=int(heading), frame=frame,
                           pose_odom=T_base @ go2.base_T_camera(frame.servo_angle), base_pose_odom=T_base))
