@@ -21,10 +21,13 @@ MLLM, the human poll, the human's answer -- runs beside the control loop, which 
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
@@ -184,6 +187,39 @@ class LoopOutcome:
     wall_s: float = 0.0
 
 
+def recorded_moves(run_dir: Path) -> list[dict]:
+    """The walking steps of a run folder's ``transcript.jsonl``, in order: where each started (odometry x, y, yaw),
+    its waypoint and its path (odometry frame)."""
+    path = run_dir / "transcript.jsonl"
+    if not path.exists():
+        raise ValueError(f"navigation.replay_moves_from: {path} does not exist (a run folder holds transcript.jsonl)")
+    moves = []
+    for n, line in enumerate(path.read_text().splitlines(), 1):
+        wp = (json.loads(line).get("waypoint") or {})
+        if not wp:
+            continue
+        if "from_odom" not in wp:
+            raise ValueError(f"navigation.replay_moves_from: {path}:{n}: the step does not record where it started "
+                             "(from_odom): a run recorded before steps did cannot be repeated move by move")
+        moves.append({"from": wp["from_odom"], "goal": wp["odom_xy"], "path": wp.get("path_odom")})
+    return moves
+
+
+def repeat_move(move: dict, start: Sequence[float]) -> tuple[np.ndarray, np.ndarray | None]:
+    """A recorded move (``recorded_moves``) done again from ``start`` (x, y, yaw): its goal and path, taken in the
+    robot's frame at the recorded step's start and placed in the robot's frame now."""
+    x0, y0, th0 = move["from"]
+    x1, y1, th1 = start
+    d = th1 - th0
+    c, s = math.cos(d), math.sin(d)
+    R = np.array([[c, -s], [s, c]])
+
+    def place(p):
+        return np.asarray([x1, y1]) + (np.asarray(p, float) - [x0, y0]) @ R.T
+
+    return place(move["goal"]), (None if move.get("path") is None else place(move["path"]))
+
+
 class Talk2EscapeLoop:
     """One Talk2Escape episode on any robot: :meth:`run` is the paper's loop, one method per stage.
 
@@ -242,6 +278,8 @@ class Talk2EscapeLoop:
         self.observer = observer or LoopObserver()
         self.halt = halt
         self._view_angles: list[dict] | None = None  # the last sweep's headings and servo angles
+        self._replayed_moves = (deque(recorded_moves(Path(cfg.navigation.replay_moves_from)))
+                                if cfg.navigation.replay_moves_from else None)
         self.latency = LatencyModel.from_config(cfg.mllm.latency, seed=cfg.seed)
         self.monitor = DialogueMonitor(make_trigger(cfg, human_poll=human_poll), since_question=dia.windows_since_question)
         # the MLLM translator asks this loop's client (cache, replay, re-asks, latency: see translate)
@@ -471,19 +509,26 @@ class Talk2EscapeLoop:
 
     def walk_to(self, views, answer) -> tuple[dict, str]:
         """Turn the answer into a waypoint and track it until arrived, blocked or timed out."""
+        start = [float(x) for x in self.stack.pose2d]  # where the step starts, in the odometry frame
+        if self._replayed_moves:
+            goal, path = repeat_move(self._replayed_moves.popleft(), start)
+            status, outcome, travelled = self._track(goal, path)
+            info = {"replayed_move": True, "from_odom": start, "path_odom": None if path is None else path.tolist()}
+            return self._walked(answer, goal, status, outcome, travelled, info)
         if self.gta is not None and self._gta_target is not None:  # the map's path to a checked target
             target = self._gta_target
             status, outcome, travelled = self._track(target.path[-1], target.path)
             marker = next(((m.heading, m.u, m.v) for m in self.gta.markers if m.candidate == answer.candidate), None)
             info = {"candidate": target.candidate, "path_m": target.path_m, "corners": max(0, len(target.path) - 2),
-                    "map": self.gta.record()}
+                    "map": self.gta.record(), "from_odom": start, "path_odom": np.asarray(target.path).tolist()}
             return self._walked(answer, target.path[-1], status, outcome, travelled, info, marker)
         robot_xy = self.stack.pose2d[:2]
         free = FreeSpace(views, robot_xy, self.wp_params)
         wp = waypoint_from_answer(views, answer.view, answer.u, answer.v, robot_xy, self.wp_params, free)
         status, outcome, travelled = self._track(wp.xy, wp.path)
         info = {"raw_odom": wp.raw.tolist(), "depth_hit": wp.depth_hit, "moved_m": wp.moved_m, "path_m": wp.path_m,
-                "corners": len(wp.path) - 2 if wp.path is not None else 0}
+                "corners": len(wp.path) - 2 if wp.path is not None else 0, "from_odom": start,
+                "path_odom": None if wp.path is None else np.asarray(wp.path).tolist()}
         return self._walked(answer, wp.xy, status, outcome, travelled, info)
 
     def _track(self, goal_xy, path) -> tuple[str, str, float]:

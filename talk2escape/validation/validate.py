@@ -91,11 +91,15 @@ def closed_loop(run_dir: Path, cfg: RunConfig, out: Path, episode_id: str | None
     from outside (the bridge's truth for a deployment).
 
     ``replay_decisions``: where the run recorded its MLLM calls, the re-run gets the same answers in the same order
-    (``mllm.replay_order: sequence``) instead of asking afresh. A closed loop through an MLLM is chaotic: asked
-    afresh, the simulated robot sees slightly other images, picks another waypoint and the two runs part ways for
-    reasons that have nothing to do with the robot's model; with the run's own decisions they differ by how the
-    robot walked, which is what a validation measures."""
+    (``mllm.replay_order: sequence``) instead of asking afresh, and makes the same moves (``navigation.
+    replay_moves_from``: each step's recorded waypoint and path, placed relative to where the robot is). A closed
+    loop through an MLLM is chaotic: asked afresh, the simulated robot sees slightly other images and picks another
+    waypoint, and even the same answer (a point in a view) lands elsewhere on the floor when the robot stands a few
+    centimetres off; from there the runs part ways for reasons that have nothing to do with the robot's model. With
+    the run's own moves they differ by how the robot walked them and how its odometry drifted, which is what a
+    validation measures."""
     from talk2escape.mission.episode import EpisodeRunner
+    from talk2escape.mission.loop import recorded_moves
     from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
     from talk2escape.navigation.metrics import ndtw
 
@@ -111,9 +115,16 @@ def closed_loop(run_dir: Path, cfg: RunConfig, out: Path, episode_id: str | None
     resim_dir = out / "resimulated"
     decisions = "asked afresh"
     if replay_decisions and (run_dir / RUN_CACHE_FILE).exists():
-        cfg = cfg.model_copy(update={"mllm": cfg.mllm.model_copy(update={
-            "backend": "replay", "replay_from": str(run_dir), "replay_order": "sequence"})})
-        decisions = "the run's, replayed in order"
+        update = {"mllm": cfg.mllm.model_copy(update={"backend": "replay", "replay_from": str(run_dir),
+                                                      "replay_order": "sequence"})}
+        decisions = "the run's answers, replayed in order"
+        try:
+            recorded_moves(run_dir)
+            update["navigation"] = cfg.navigation.model_copy(update={"replay_moves_from": str(run_dir)})
+            decisions = "the run's answers and moves, replayed in order"
+        except ValueError:
+            pass  # a run recorded before steps said where they started: its answers alone
+        cfg = cfg.model_copy(update=update)
     runner = EpisodeRunner(cfg, ep, resim_dir, progress=progress)
     predicted = runner.run().metrics
     traj_run = run_dir / "trajectory.npz"
