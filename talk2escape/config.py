@@ -468,9 +468,9 @@ class NavigationConfig(_Section):
     reasoning: Literal["none", "cot"] = "none"
     max_steps: int = Field(25, ge=1, description="reasoning steps before the episode ends")
     step_timeout_s: float = Field(15.0, gt=0.0, description="s of simulated time to reach one waypoint")
-    # a run folder whose moves this run repeats, each from where the robot is: the recorded waypoint (and path)
-    # of every walking step, taken relative to the robot's pose at that step's start (how a validation re-runs a
-    # robot run, with mllm.replay_order=sequence; None: waypoints come from the answers)
+    # a run folder whose moves this run repeats: the recorded waypoint (and path) of every walking step, carried
+    # from that run's odometry frame into this one's by their first steps' starts (how a validation re-runs a robot
+    # run, with mllm.replay_order=sequence; None: waypoints come from the answers)
     replay_moves_from: str | None = None
     while_thinking: Literal["hold", "continue"] = "hold"  # robot behaviour while the MLLM call runs
     depth_odometry: bool = True  # fuse kiss-icp depth odometry into the pose estimate

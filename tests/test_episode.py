@@ -73,19 +73,18 @@ def test_replay_reproduces_the_trajectory_with_zero_calls(offline_run, easy_epis
 
 
 def test_a_re_run_on_the_runs_answers_and_moves_walks_the_same_waypoints(offline_run, easy_episode, tmp_path):
-    """How a validation re-runs a robot run: answers in sequence, each step's recorded move placed from where the
-    robot is. On another robot (weaker motors, a payload) the moves are the run's, not new projections."""
+    """How a validation re-runs a robot run: answers in sequence and the run's own waypoints, carried into the
+    re-run's odometry frame. On another robot (weaker motors, a payload) the waypoints are the run's."""
     from talk2escape.mission.loop import recorded_moves, repeat_move
 
     src = Path(offline_run.metrics["run_dir"])
     moves = recorded_moves(src)
     assert moves and all(len(m["from"]) == 3 for m in moves)
-    # a move placed from its own start is itself; from a turned start it turns with the robot
-    goal, _ = repeat_move(moves[0], moves[0]["from"])
-    assert np.allclose(goal, moves[0]["goal"])
-    x, y, th = moves[0]["from"]
-    turned, _ = repeat_move(moves[0], [x, y, th + np.pi / 2])
-    d0, d1 = np.subtract(moves[0]["goal"], (x, y)), np.subtract(turned, (x, y))
+    origin = moves[0]["from"]
+    # the same origin leaves a move where it was; an origin turned by 90 degrees turns it about the origin
+    assert np.allclose(repeat_move(moves[-1], origin, origin)[0], moves[-1]["goal"])
+    turned, _ = repeat_move(moves[-1], origin, [origin[0], origin[1], origin[2] + np.pi / 2])
+    d0, d1 = np.subtract(moves[-1]["goal"], origin[:2]), np.subtract(turned, origin[:2])
     assert np.isclose(np.linalg.norm(d0), np.linalg.norm(d1)) and abs(np.dot(d0, d1)) < 1e-6
     cfg = RunConfig.load(src).with_overrides({
         "mllm.backend": "replay", "mllm.replay_from": str(src), "mllm.replay_order": "sequence",
@@ -94,17 +93,15 @@ def test_a_re_run_on_the_runs_answers_and_moves_walks_the_same_waypoints(offline
     rec = [json.loads(line) for line in (src / "transcript.jsonl").read_text().splitlines()]
     again = [json.loads(line) for line in (tmp_path / "again" / "transcript.jsonl").read_text().splitlines()]
     assert len(again) == len(rec) and out.metrics["stop_called"] == offline_run.metrics["stop_called"]
-    walked = [(a, b) for a, b in zip(rec, again) if a["waypoint"]]
+    walked = [b for a, b in zip(rec, again) if a["waypoint"]]
     assert len(walked) == len(moves)
-    for move, (a, b) in zip(moves, walked):
+    new_origin = walked[0]["waypoint"]["from_odom"]
+    for move, b in zip(moves, walked):
         assert b["waypoint"]["replayed_move"]
-        # the recorded move, placed from where this step began
-        assert np.allclose(b["waypoint"]["odom_xy"], repeat_move(move, b["waypoint"]["from_odom"])[0])
-        # so the waypoints differ by no more than the steps' starts do (position, and heading times reach)
-        fa, fb = np.asarray(a["waypoint"]["from_odom"]), np.asarray(b["waypoint"]["from_odom"])
-        reach = np.linalg.norm(np.subtract(a["waypoint"]["odom_xy"], fa[:2]))
-        gap = np.linalg.norm(np.subtract(a["waypoint"]["odom_xy"], b["waypoint"]["odom_xy"]))
-        assert gap <= np.linalg.norm(fa[:2] - fb[:2]) + reach * abs(fa[2] - fb[2]) + 1e-6
+        assert np.allclose(b["waypoint"]["odom_xy"], repeat_move(move, origin, new_origin)[0])
+    # the same simulator from the same start: the frames coincide, so the waypoints are the recorded ones
+    assert np.allclose(new_origin, origin, atol=0.05)
+    assert np.allclose([b["waypoint"]["odom_xy"] for b in walked], [m["goal"] for m in moves], atol=0.1)
 
 
 def test_openai_server_with_bad_answers_never_crashes_and_keys_stay_out(easy_episode, tmp_path, monkeypatch):

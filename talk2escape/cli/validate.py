@@ -26,6 +26,8 @@ def validate(
                                               "t2e sysid fit."),
     max_steps: int = typer.Option(12, "--max-steps", help="With --campaign: reasoning steps per episode."),
     domain_id: int = typer.Option(221, "--domain-id", help="With --campaign: DDS domain on lo."),
+    resimulate: bool = typer.Option(False, "--resimulate", help="With --campaign: keep the episodes' deployments "
+                                    "and re-run only their re-simulations (a new --calibrated robot, say)."),
     data: Optional[Path] = DataOpt,
     json_: bool = typer.Option(False, "--json", help="Print validation.json."),
     config: Optional[Path] = ConfigOpt,
@@ -34,7 +36,8 @@ def validate(
     """Open loop (the logged commands replayed in windows: joint, rate, attitude and contact errors) and closed loop
     (the episode re-run in simulation: APE/RPE, nDTW, drift, triggers, SR/NE/SPL/Count predicted vs measured).
     With --campaign: episodes deployed against a reality bridge, each re-simulated under the nominal and the
-    calibrated robot; one table of predicted vs measured (a campaign started again keeps finished episodes)."""
+    calibrated robot; one table of predicted vs measured (a campaign started again keeps finished episodes, and an
+    episode's finished deployment)."""
     from talk2escape.validation.validate import validate as run_validation
 
     def progress(msg: str) -> None:
@@ -50,7 +53,7 @@ def validate(
             raise typer.Exit(2)
         try:
             summary = run_campaign(reality, [e.strip() for e in episodes.split(",") if e.strip()], calibrated, out,
-                                   domain_id, max_steps, data, progress)
+                                   domain_id, max_steps, data, progress, resimulate=resimulate)
         except (ConfigError, KeyError, RuntimeError) as exc:
             typer.echo(f"t2e validate --campaign: {exc}", err=True)
             raise typer.Exit(1) from None

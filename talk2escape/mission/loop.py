@@ -205,11 +205,15 @@ def recorded_moves(run_dir: Path) -> list[dict]:
     return moves
 
 
-def repeat_move(move: dict, start: Sequence[float]) -> tuple[np.ndarray, np.ndarray | None]:
-    """A recorded move (``recorded_moves``) done again from ``start`` (x, y, yaw): its goal and path, taken in the
-    robot's frame at the recorded step's start and placed in the robot's frame now."""
-    x0, y0, th0 = move["from"]
-    x1, y1, th1 = start
+def repeat_move(move: dict, recorded_origin: Sequence[float], origin: Sequence[float]
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+    """A recorded move (``recorded_moves``) in this run's odometry frame: its goal and path carried by the rigid
+    transform that takes the recorded run's first step start (``recorded_origin``: x, y, yaw) to this run's
+    (``origin``). Both runs start at the episode's start, so the transform maps one odometry frame onto the other
+    and the robot walks to the same waypoints of its estimated map; what differs is how it gets there and how far
+    its estimate drifts from the truth."""
+    x0, y0, th0 = recorded_origin
+    x1, y1, th1 = origin
     d = th1 - th0
     c, s = math.cos(d), math.sin(d)
     R = np.array([[c, -s], [s, c]])
@@ -280,6 +284,7 @@ class Talk2EscapeLoop:
         self._view_angles: list[dict] | None = None  # the last sweep's headings and servo angles
         self._replayed_moves = (deque(recorded_moves(Path(cfg.navigation.replay_moves_from)))
                                 if cfg.navigation.replay_moves_from else None)
+        self._moves_origin: tuple | None = None
         self.latency = LatencyModel.from_config(cfg.mllm.latency, seed=cfg.seed)
         self.monitor = DialogueMonitor(make_trigger(cfg, human_poll=human_poll), since_question=dia.windows_since_question)
         # the MLLM translator asks this loop's client (cache, replay, re-asks, latency: see translate)
@@ -511,7 +516,10 @@ class Talk2EscapeLoop:
         """Turn the answer into a waypoint and track it until arrived, blocked or timed out."""
         start = [float(x) for x in self.stack.pose2d]  # where the step starts, in the odometry frame
         if self._replayed_moves:
-            goal, path = repeat_move(self._replayed_moves.popleft(), start)
+            move = self._replayed_moves.popleft()
+            if self._moves_origin is None:  # the first step: where each run's odometry frame starts
+                self._moves_origin = (move["from"], start)
+            goal, path = repeat_move(move, *self._moves_origin)
             status, outcome, travelled = self._track(goal, path)
             info = {"replayed_move": True, "from_odom": start, "path_odom": None if path is None else path.tolist()}
             return self._walked(answer, goal, status, outcome, travelled, info)

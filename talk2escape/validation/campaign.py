@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -71,26 +72,35 @@ def run_episode(ep, reality: str, configs: dict[str, RunConfig], out: Path, doma
     out.mkdir(parents=True, exist_ok=True)
     run_dir = out / "deploy"
     start_xy, start_yaw = ep.start_ours[:2], float(ep.start_yaw)
-    gx, gy = goal_in_start_frame(ep.goal_ours, start_xy, start_yaw)
-    progress(f"episode {ep.episode_id}: bridge with the reality, deploy to the goal at ({gx:.1f}, {gy:.1f}) m")
-    bridge = BridgeProcess(domain, ["--episode", str(ep.episode_id), "--reality", reality, *BRIDGE_SETS])
     truth_file = out / "truth.jsonl"
-    recorder = _start([py, "-m", "talk2escape.sim.truth_log", str(domain), str(truth_file)])
-    try:
-        deploy = subprocess.run([py, "-m", "talk2escape.cli.main", "deploy", "--network", "lo", "--domain-id",
-                                 str(domain), "--instruction", ep.text, "--goal", f"{gx:.3f},{gy:.3f}", "--hints",
-                                 "oracle", "--mllm", "offline", "--trigger", "deviation", "--max-steps",
-                                 str(max_steps), "--out", str(run_dir), "--json", *DEPLOY_SETS],
-                                capture_output=True, text=True, timeout=max_steps * 120 + 300, env=dict(os.environ))
-    finally:
-        stop_process(recorder, signal.SIGTERM)
-        bridge.stop()
-    if not (run_dir / "metrics.json").exists():
-        raise RuntimeError(f"t2e deploy exited {deploy.returncode} without metrics: {deploy.stderr[-1500:]}")
+    deployed = out / "deployed.json"  # written once the deployment and its truth are complete
+    if deployed.exists():
+        progress(f"episode {ep.episode_id}: deployed before, kept")
+        deploy_exit = json.loads(deployed.read_text())["deploy_exit"]
+    else:
+        gx, gy = goal_in_start_frame(ep.goal_ours, start_xy, start_yaw)
+        progress(f"episode {ep.episode_id}: bridge with the reality, deploy to the goal at ({gx:.1f}, {gy:.1f}) m")
+        bridge = BridgeProcess(domain, ["--episode", str(ep.episode_id), "--reality", reality, *BRIDGE_SETS])
+        recorder = _start([py, "-m", "talk2escape.sim.truth_log", str(domain), str(truth_file)])
+        try:
+            deploy = subprocess.run([py, "-m", "talk2escape.cli.main", "deploy", "--network", "lo", "--domain-id",
+                                     str(domain), "--instruction", ep.text, "--goal", f"{gx:.3f},{gy:.3f}", "--hints",
+                                     "oracle", "--mllm", "offline", "--trigger", "deviation", "--max-steps",
+                                     str(max_steps), "--out", str(run_dir), "--json", *DEPLOY_SETS],
+                                    capture_output=True, text=True, timeout=max_steps * 120 + 300,
+                                    env=dict(os.environ))
+        finally:
+            stop_process(recorder, signal.SIGTERM)
+            bridge.stop()
+        if not (run_dir / "metrics.json").exists():
+            raise RuntimeError(f"t2e deploy exited {deploy.returncode} without metrics: {deploy.stderr[-1500:]}")
+        deploy_exit = deploy.returncode
+        deployed.write_text(json.dumps({"deploy_exit": deploy_exit, "reality": reality}))
     measured, path = measure_deployment(read(truth_file), run_dir, ep.goal_ours, start_xy, start_yaw)
-    result = {"episode_id": str(ep.episode_id), "deploy_exit": deploy.returncode, "measured": measured}
+    result = {"episode_id": str(ep.episode_id), "deploy_exit": deploy_exit, "measured": measured}
     for label, cfg in configs.items():
         progress(f"episode {ep.episode_id}: re-simulated under the {label} configuration")
+        shutil.rmtree(out / label, ignore_errors=True)  # a re-simulation starts from an empty folder
         run_cfg = RunConfig.load(run_dir / "config.yaml")
         sim_cfg = run_cfg.model_copy(update={"robot": cfg.robot})
         cl = closed_loop(run_dir, sim_cfg, out / label, str(ep.episode_id), measured_metrics=measured,
@@ -121,7 +131,9 @@ def campaign_table(results: list[dict], labels: tuple[str, ...]) -> dict:
 
 
 def run_campaign(reality: str, episodes: list[str], calibrated: Path, out: Path, domain: int = 221,
-                 max_steps: int = 12, data: Path | None = None, progress=None) -> dict:
+                 max_steps: int = 12, data: Path | None = None, progress=None, resimulate: bool = False) -> dict:
+    """The campaign (module doc). A finished episode is kept; with ``resimulate``, only its deployment is, and
+    its re-simulations run again (under a new calibrated robot, say)."""
     from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
 
     say = progress or (lambda msg: None)
@@ -134,7 +146,7 @@ def run_campaign(reality: str, episodes: list[str], calibrated: Path, out: Path,
         ep = find_episode(dataset, str(ep_id))
         ep_dir = out / f"ep{ep.episode_id}"
         done = ep_dir / "episode.json"
-        if done.exists():
+        if done.exists() and not resimulate:
             say(f"episode {ep.episode_id}: done before, kept")
             results.append(json.loads(done.read_text()))
             continue
