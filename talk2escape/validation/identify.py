@@ -27,7 +27,8 @@ it changes the torque by a fraction of what one tick does).
 Intervals: ``calculate_intervals`` assumes independent, equal-variance residuals, but a replay's errors are
 smooth in time and shared within a window (each window's start state is inferred, not measured exactly), so
 its intervals come out far too narrow (``interval_inflation`` in ``estimates.json`` says by how much). The
-intervals reported are cluster-robust, with the windows as the independent samples (:func:`cluster_intervals`).
+intervals reported are cluster-robust, with the windows as the independent samples (:func:`cluster_intervals`), on
+a Jacobian taken afresh at the estimate with steps that span contact events (:func:`jacobian_at`).
 """
 
 from __future__ import annotations
@@ -315,8 +316,8 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
         r1 = fn(opt.as_vector(), opt)[0][0]
         evaluations += fn.evaluations
         ol_after = _open_loop(fn, overrides_of(opt))
-        J = np.asarray(result.jac)
-        # the optimiser's last Jacobian may be from the step before the optimum's; close enough for intervals
+        J = jacobian_at(fn, opt)
+        evaluations += 2 * J.shape[1]
         _, half_iid = sysid.calculate_intervals([r1], J)
         half = cluster_intervals(r1, J, window_clusters(fn.replays))
         finite = np.isfinite(half) & np.isfinite(half_iid)
@@ -343,6 +344,26 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
                      fit_wall_s=round(time.monotonic() - t0, 2), iterations=iterations,
                      evaluations=evaluations, open_loop_before=ol_before, open_loop_after=ol_after,
                      interval_inflation=round(inflation, 3))
+
+
+def jacobian_at(fn: ResidualFn, pd, step: float = 1e-3) -> np.ndarray:
+    """The residual's Jacobian at ``pd`` by central differences, each parameter stepped by ``step`` of its box
+    (one-sided at a bound), for the intervals.
+
+    Not the optimiser's last Jacobian: that one is taken with steps of 1e-6 of a parameter's scale, and at that
+    scale a foot contact that opens or closes one tick earlier makes a foot force jump by newtons, so some columns
+    come out hundreds of times too large and their intervals collapse (measured on a 60 s DDS log: coverage 0.29
+    with it, 0.55 at 1e-3 of each box and 0.30 at 1e-4). A thousandth of the box spans many such events and
+    averages them out."""
+    x = pd.as_vector()
+    lo, hi = pd.get_bounds()
+    h = step * (hi - lo)
+    up, down = np.minimum(x + h, hi), np.maximum(x - h, lo)
+    n = len(x)
+    X = np.concatenate([np.where(np.eye(n, dtype=bool), up[:, None], x[:, None]),
+                        np.where(np.eye(n, dtype=bool), down[:, None], x[:, None])], axis=1)
+    R = fn(X, pd)[0][0]
+    return (R[:, :n] - R[:, n:]) / (up - down)[None, :]
 
 
 def measured_latency(alignments: list[CommandAlignment], nominal: float) -> dict:
