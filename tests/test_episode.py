@@ -75,7 +75,7 @@ def test_replay_reproduces_the_trajectory_with_zero_calls(offline_run, easy_epis
 def test_a_re_run_on_the_runs_answers_and_moves_walks_the_same_waypoints(offline_run, easy_episode, tmp_path):
     """How a validation re-runs a robot run: answers in sequence and the run's own waypoints, carried into the
     re-run's odometry frame. On another robot (weaker motors, a payload) the waypoints are the run's."""
-    from talk2escape.mission.loop import recorded_moves, repeat_move
+    from talk2escape.mission.map_frame import recorded_moves, repeat_move
 
     src = Path(offline_run.metrics["run_dir"])
     moves = recorded_moves(src)

@@ -20,7 +20,8 @@ from talk2escape.navigation.mllm.factory import make_client
 from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.robot.interface import Robot
-from talk2escape.mission.loop import AlignedEstimate, GoalRequired, LoopStop, StopFlag, Talk2EscapeLoop
+from talk2escape.mission.map_frame import AlignedEstimate
+from talk2escape.mission.loop import GoalRequired, LoopStop, StopFlag, Talk2EscapeLoop
 from talk2escape.mission.recorder import RunRecorder
 
 EASY_EPISODE = 3  # house 0, the goal landmark visible from the start (as in test_episode.py)

@@ -39,7 +39,8 @@ from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.robot import go2
 from talk2escape.robot.interface import grab_depth
-from talk2escape.mission.loop import AlignedEstimate, GoalRequired, LoopStop, StopFlag, Talk2EscapeLoop, \
+from talk2escape.mission.map_frame import AlignedEstimate
+from talk2escape.mission.loop import GoalRequired, LoopStop, StopFlag, Talk2EscapeLoop, \
     euclidean_goal_distance
 from talk2escape.mission.recorder import RunRecorder
 

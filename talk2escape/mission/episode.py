@@ -31,7 +31,8 @@ from talk2escape.dialogue.translator import OfflineStandIn
 from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.sim.robot import SimGo2
-from talk2escape.mission.loop import (AlignedEstimate, LoopObserver, LoopOutcome, StepLog, StopFlag, Talk2EscapeLoop,
+from talk2escape.mission.map_frame import AlignedEstimate
+from talk2escape.mission.loop import (LoopObserver, LoopOutcome, StepLog, StopFlag, Talk2EscapeLoop,
                                      euclidean_goal_distance)
 from talk2escape.mission.recorder import RunRecorder
 from talk2escape.sim.worlds import Pose2D, world_for_scene

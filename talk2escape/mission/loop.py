@@ -21,14 +21,13 @@ MLLM, the human poll, the human's answer -- runs beside the control loop, which 
 
 from __future__ import annotations
 
-import json
 import math
 import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Protocol, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -48,9 +47,9 @@ from talk2escape.navigation.mllm.schema import NavAnswer, parse_nav_answer
 from talk2escape.navigation.prompts import build_nav_prompt, describe_action, format_topological_map
 from talk2escape.navigation.stack import RobotStack
 from talk2escape.navigation.waypoints import FreeSpace, TopologicalGraph, WaypointParams, waypoint_from_answer
-from talk2escape.perception.depth_odometry import planar, pose2d_to_matrix
 from talk2escape.perception.prompt_views import view_for_prompt
 from talk2escape.robot.capture import capture_views
+from talk2escape.mission.map_frame import PoseSource, recorded_moves, repeat_move
 
 SAMPLE_PERIOD = 0.1  # s between recorded trajectory samples
 FALL_CHECK_TICKS = 10  # control ticks between fall checks (50 Hz: a fall takes far longer than 20 ms)
@@ -113,40 +112,6 @@ class GoalRequired(ValueError):
     """A trigger or oracle that needs the goal, in a run that has none (the field without --goal)."""
 
 
-class PoseSource(Protocol):
-    """The pose estimate in the map frame (the frame of the monitor, the goal and the maps)."""
-
-    def pose(self) -> np.ndarray: ...  # (x, y, yaw) of the base now
-
-    def to_map(self, odom_xy: Sequence[float]) -> np.ndarray: ...  # a point of the odometry frame, in the map frame
-
-
-class AlignedEstimate:
-    """The fused estimate (``stack.odom_T_base``), expressed in a map frame fixed at the first call.
-
-    The odometry frame is wherever the estimator put its origin; the map frame is chosen by
-    ``start_pose``: the pose the robot has in the map frame at the first call. The simulator wiring
-    gives the ground-truth start (map = world); the field gives nothing (map = where the robot
-    stood when the loop started, x forward, y left: the frame of ``--goal X,Y``).
-    """
-
-    def __init__(self, stack: RobotStack, start_pose: PoseFn | None = None):
-        self.stack = stack
-        self.start_pose = start_pose
-        self.map_T_odom: np.ndarray | None = None
-
-    def pose(self) -> np.ndarray:
-        if self.map_T_odom is None:
-            start = self.start_pose() if self.start_pose is not None else np.zeros(3)
-            self.map_T_odom = pose2d_to_matrix(start) @ np.linalg.inv(pose2d_to_matrix(planar(self.stack.odom_T_base)))
-        return planar(self.map_T_odom @ self.stack.odom_T_base)
-
-    def to_map(self, odom_xy: Sequence[float]) -> np.ndarray:
-        if self.map_T_odom is None:
-            self.pose()
-        return (self.map_T_odom @ np.array([odom_xy[0], odom_xy[1], 0.0, 1.0]))[:2]
-
-
 def euclidean_goal_distance(goal: Sequence[float]) -> GoalDistance:
     """d_t of the paper: the planar Euclidean distance to ``goal`` (x, y in the map frame)."""
     g = np.asarray(goal, float)[:2]
@@ -185,43 +150,6 @@ class LoopOutcome:
     interventions: int = 0
     time_s: float = 0.0  # robot time at the end
     wall_s: float = 0.0
-
-
-def recorded_moves(run_dir: Path) -> list[dict]:
-    """The walking steps of a run folder's ``transcript.jsonl``, in order: where each started (odometry x, y, yaw),
-    its waypoint and its path (odometry frame)."""
-    path = run_dir / "transcript.jsonl"
-    if not path.exists():
-        raise ValueError(f"navigation.replay_moves_from: {path} does not exist (a run folder holds transcript.jsonl)")
-    moves = []
-    for n, line in enumerate(path.read_text().splitlines(), 1):
-        wp = (json.loads(line).get("waypoint") or {})
-        if not wp:
-            continue
-        if "from_odom" not in wp:
-            raise ValueError(f"navigation.replay_moves_from: {path}:{n}: the step does not record where it started "
-                             "(from_odom): a run recorded before steps did cannot be repeated move by move")
-        moves.append({"from": wp["from_odom"], "goal": wp["odom_xy"], "path": wp.get("path_odom")})
-    return moves
-
-
-def repeat_move(move: dict, recorded_origin: Sequence[float], origin: Sequence[float]
-                ) -> tuple[np.ndarray, np.ndarray | None]:
-    """A recorded move (``recorded_moves``) in this run's odometry frame: its goal and path carried by the rigid
-    transform that takes the recorded run's first step start (``recorded_origin``: x, y, yaw) to this run's
-    (``origin``). Both runs start at the episode's start, so the transform maps one odometry frame onto the other
-    and the robot walks to the same waypoints of its estimated map; what differs is how it gets there and how far
-    its estimate drifts from the truth."""
-    x0, y0, th0 = recorded_origin
-    x1, y1, th1 = origin
-    d = th1 - th0
-    c, s = math.cos(d), math.sin(d)
-    R = np.array([[c, -s], [s, c]])
-
-    def place(p):
-        return np.asarray([x1, y1]) + (np.asarray(p, float) - [x0, y0]) @ R.T
-
-    return place(move["goal"]), (None if move.get("path") is None else place(move["path"]))
 
 
 class Talk2EscapeLoop:

@@ -99,7 +99,7 @@ def closed_loop(run_dir: Path, cfg: RunConfig, out: Path, episode_id: str | None
     the run's own moves they differ by how the robot walked them and how its odometry drifted, which is what a
     validation measures."""
     from talk2escape.mission.episode import EpisodeRunner
-    from talk2escape.mission.loop import recorded_moves
+    from talk2escape.mission.map_frame import recorded_moves
     from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
     from talk2escape.navigation.metrics import ndtw
 
