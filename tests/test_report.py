@@ -142,3 +142,15 @@ def test_the_paper_tables_and_the_periodic_k_figure(tmp_path):
     # SR 50 % for GTA at k=1 and 100 % at k=5, as the rows were written
     row = [line for line in page.splitlines() if line.startswith("| GTA |")][-1]  # the periodic-k table's
     assert "50.0 [" in row and "100.0 [" in row
+
+
+def test_the_periodic_k_figure_gives_a_single_episode_an_honest_interval():
+    """A bootstrap over one episode has no width; the figure's SR interval is Wilson's score interval."""
+    from talk2escape.campaign.paper import wilson_interval
+
+    lo, hi = wilson_interval(0, 1)
+    assert lo == 0.0 and abs(hi - 0.7935) < 1e-3
+    lo, hi = wilson_interval(1, 1)
+    assert abs(lo - 0.2065) < 1e-3 and hi == 1.0
+    lo, hi = wilson_interval(5, 10)
+    assert abs(lo - 0.2366) < 1e-3 and abs(hi - 0.7634) < 1e-3

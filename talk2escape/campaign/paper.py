@@ -7,7 +7,7 @@
   against dialogue).
 * Table 3: the triggers side by side on the GTA style, as the paper has it (the other agents' trigger tables
   are in the report's per-group tables).
-* Figure: SR against the periodic trigger's interval k, one line per agent, 95 % CIs.
+* Figure: SR against the periodic trigger's interval k, one line per agent, 95 % Wilson intervals.
 
 Every cell is ``mean [95 % CI]`` over the episodes of its condition (the report's bootstrap); every row says
 how many episodes it has. A table whose conditions were not run is left out, and the page says which.
@@ -15,6 +15,7 @@ how many episodes it has. A table whose conditions were not run is left out, and
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from talk2escape.campaign.report import HEADERS, fmt
@@ -133,6 +134,17 @@ def _latex(rows: list[list[str]], caption: str) -> str:
                       r"\end{table}", ""])
 
 
+def wilson_interval(successes: float, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a success rate: honest at a handful of episodes, where a bootstrap over
+    one episode (or all successes) collapses to a point."""
+    if n <= 0:
+        return 0.0, 1.0
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
 def _figure(series: dict, out: Path) -> str:
     import matplotlib
 
@@ -140,16 +152,19 @@ def _figure(series: dict, out: Path) -> str:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    for agent, pts in series.items():
-        ks = [k for k, _, _ in pts]
+    for i, (agent, pts) in enumerate(series.items()):
+        shift = 0.15 * (i - (len(series) - 1) / 2)  # agents side by side, so their intervals do not hide each other
+        ks = [k + shift for k, _, _ in pts]
         sr = [100 * s["mean"] for _, s, _ in pts]
-        err = [[100 * (s["mean"] - s["ci95"][0]) for _, s, _ in pts], [100 * (s["ci95"][1] - s["mean"]) for _, s, _ in pts]]
+        # SR is a share of episodes: its interval is Wilson's (a bootstrap over one episode has no width)
+        ci = [wilson_interval(s["mean"] * n, n) for _, s, n in pts]
+        err = [[max(0.0, v - 100 * lo) for v, (lo, _) in zip(sr, ci)], [max(0.0, 100 * hi - v) for v, (_, hi) in zip(sr, ci)]]
         ax.errorbar(ks, sr, yerr=err, marker="o", capsize=3, label=f"{AGENT_NAMES.get(agent, agent)} "
-                    f"({pts[0][2]} episodes per k)")
+                    f"({pts[0][2]} episode{'' if pts[0][2] == 1 else 's'} per k)")
     ax.set_xlabel("periodic trigger interval k (steps)")
     ax.set_ylabel("SR (%)")
     ax.set_ylim(0, 100)
-    ax.set_title("SR against intervention frequency (95 % CI)")
+    ax.set_title("SR against intervention frequency (95 % Wilson)", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     name = "fig_periodic_k.png"

@@ -11,4 +11,4 @@ commands:
   - t2e report runs/periodic_k1 --out runs/periodic_k1_report
 notes:
   - "NavGPT reached the goal at no k (NE 6.9-8.7 m); GTA only at k = 7 (NE 2.96 m; 5.5-7.5 m elsewhere). Count is the trigger's schedule: 24, 8, 4, 3, 2 questions at k = 1, 3, 5, 7, 10."
-  - "With one episode per point the figure's intervals do not show: the figure needs more episodes per k (the paper's grid, configs/paper_grid.yaml) before its shape means anything."
+  - "With one episode per point every SR is 0 or 1 and its 95 % Wilson interval spans 0-79 % or 21-100 % (the figure draws Wilson's score interval for SR: a bootstrap over one episode has no width): the figure needs more episodes per k (the paper's grid, configs/paper_grid.yaml) before its shape means anything."
