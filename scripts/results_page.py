@@ -12,6 +12,8 @@ A result folder is any folder under docs/ with a ``source.yaml``: ``title``, ``s
   triggers side by side, per agent and oracle), as ``t2e report`` writes them, plus the failed episodes;
 * a tuning study folder (``t2e tune --study``: ``tune.yaml`` and ``report/report.json``): the held-out table
   (base configuration vs best), the goal check and the best trial's parameters;
+* a folder of ``t2e bench episode --json`` outputs: the real-time factor, wall time per stage and, from
+  ``--profile`` runs, the hottest functions;
 * a folder of ``t2e bench mjx --json`` outputs (``*.json``): one row per run, with the command that gives it.
 
 Only folders that exist make sections; nothing is copied by hand.
@@ -296,6 +298,33 @@ def validation_campaign_section(folder: Path, src: dict) -> list[str]:
     return lines + md_table(per) + [""]
 
 
+def episode_profile_section(folder: Path, src: dict) -> list[str]:
+    """``t2e bench episode --json [--profile]`` outputs: real-time factor, wall time per stage, hottest functions."""
+    lines = []
+    for p in sorted(folder.glob("*.json")):
+        r = json.loads(p.read_text())
+        if "breakdown_s" not in r:
+            continue
+        m = r.get("metrics", {})
+        lines += [f"### `{p.name}`", "",
+                  f"Episode {r['episode']} ({r['faults']} faults, {r['agent']}, trigger {r['trigger']}): "
+                  f"{r['sim_time_s']:g} s simulated in {r['wall_time_s']:g} s, **{r['real_time_factor']:.2f}x real "
+                  f"time**; NE {_fmt(m.get('ne'))} m, SR {_fmt(m.get('sr'))}, {m.get('steps')} steps."
+                  + (" Under cProfile (slower than without)." if "profile" in r else ""), ""]
+        rows = [["stage", "wall s", "share", "calls", "ms per call"]]
+        calls = r.get("calls", {})
+        for name, sec in r["breakdown_s"].items():
+            n = calls.get(name)
+            rows.append([name, f"{sec:.2f}", f"{r['breakdown_pct'].get(name, 0):.1f} %", n if n else "-",
+                         f"{1e3 * sec / n:.3f}" if n else "-"])
+        lines += md_table(rows) + [""]
+        if "profile" in r:
+            top = [["function (own time)", "calls", "s"]]
+            top += [[f"`{f}`", n, f"{t:.2f}"] for f, n, t in r["profile"]["own_time_s"][:15]]
+            lines += md_table(top) + [""]
+    return lines
+
+
 # ---- the page ------------------------------------------------------------------------------------------
 def section_for(folder: Path, src: dict) -> list[str]:
     if (folder / "tune.yaml").exists():
@@ -304,6 +333,8 @@ def section_for(folder: Path, src: dict) -> list[str]:
         body = campaign_section(folder, src)
     elif (folder / "campaign.json").exists():
         body = validation_campaign_section(folder, src)
+    elif any('"breakdown_s"' in p.read_text() for p in folder.glob("*.json")):
+        body = episode_profile_section(folder, src)
     elif any("replay_rmse_nominal" in p.read_text() for p in folder.glob("*.json")):
         body = sysid_section(folder, src)
     elif any(folder.glob("*.json")):
