@@ -98,6 +98,27 @@ def test_refined_starts_leave_the_truth_almost_no_misfit_and_only_under_the_righ
     assert under_nominal > 3 * under_truth  # why the fit refines under its first pass's robot, not the nominal
 
 
+def test_the_replay_models_the_actuator_lag_and_the_fit_space_reads_it_in_seconds():
+    """A motor whose torque lags by a millisecond replays with the lag and misfits without it; the fit moves the
+    lag's weight (the share of the last tick's torque left), which has a slope at zero lag where the lag has none."""
+    from talk2escape.validation.collect import collect_in_process
+    from talk2escape.validation.identify import lag_of_weight, lag_weight, load_space, overrides_of, parameter_space
+    from talk2escape.validation.replay import Replay, ReplayConfig
+
+    lagged = {"actuator_lag_s": 0.001}
+    log = collect_in_process(_cfg(lagged), plan_floor(30.0, legs=("FR",)))
+    rep = Replay(log, RunConfig(), config=ReplayConfig(align_commands=True), start_params=lagged)
+
+    def misfit(params):
+        r = rep.residual(rep.run(params))
+        return float(r @ r / r.size)
+
+    assert misfit(lagged) < 0.5 * misfit({})
+    assert abs(float(lag_of_weight(lag_weight(0.00067))) - 0.00067) < 1e-12 and float(lag_weight(0.0)) == 0.0
+    pd = parameter_space(RunConfig(), {"actuator_lag_s": load_space(None)["actuator_lag_s"]})
+    assert overrides_of(pd, [float(lag_weight(0.001))]) == {"actuator_lag_s": pytest.approx(0.001)}
+
+
 def test_commands_are_aligned_from_the_motor_boards_torque_reports(reality_log):
     """The tick each command took effect, read from tau_est, survives a link that delivers some commands late."""
     from dataclasses import replace

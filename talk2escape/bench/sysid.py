@@ -63,7 +63,7 @@ def _compare(name: str, truth, est: dict) -> list[dict]:
 
 def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_seconds: float = 40.0,
                     domain: int = 213, workers: int = 2, out: Path | None = None) -> dict:
-    from talk2escape.validation.identify import fit, write_fit_outputs
+    from talk2escape.validation.identify import NOT_IDENTIFIED, fit, write_fit_outputs
     from talk2escape.validation.log import read_robot_log
     from talk2escape.validation.replay import Replay, open_loop_errors
 
@@ -117,7 +117,7 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
         "reality": reality,
         "truth": truth,
         "params": params,
-        "not_identified": {k: truth.get(k) for k in ("actuator_lag_s",) if k in truth},
+        "not_identified": {k: truth.get(k) for k in NOT_IDENTIFIED if k in truth},
         "replay_rmse_nominal": round(nominal_err["joint_pos_rmse_rad_all"], 6),
         "replay_rmse_calibrated": round(calibrated_err["joint_pos_rmse_rad_all"], 6),
         "replay_rmse_ratio": round(calibrated_err["joint_pos_rmse_rad_all"] / nominal_err["joint_pos_rmse_rad_all"], 4),

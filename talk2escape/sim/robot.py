@@ -41,7 +41,7 @@ def motor_torques(q, dq, kp, kd, tau, qpos, qvel, qadr, vadr, act, limits, ctrl)
 
 
 @njit(cache=True)
-def _motor_torques_lagged(q, dq, kp, kd, tau, qpos, qvel, qadr, vadr, act, limits, alpha, board, applied, ctrl):
+def motor_torques_lagged(q, dq, kp, kd, tau, qpos, qvel, qadr, vadr, act, limits, alpha, board, applied, ctrl):
     """:func:`motor_torques` with a first-order lag of the motor torque (``robot.actuator_lag_s``): ``board`` gets
     the motor board's torque law (clipped), ``applied`` (and ``ctrl``) follows it by ``alpha`` per physics step."""
     for j in range(12):
@@ -224,7 +224,7 @@ class SimGo2:
                     motor_torques(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr,
                                    np.arange(12), go2.TORQUE_LIMITS, self._tau_applied)
                     self._lag_primed = True
-                _motor_torques_lagged(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr,
+                motor_torques_lagged(cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau, d.qpos, d.qvel, self._qadr, self._vadr,
                                       self._act, go2.TORQUE_LIMITS, self._lag_alpha, self._tau_board,
                                       self._tau_applied, d.ctrl)
             else:

@@ -21,8 +21,10 @@ contact's), and ``payload_com_offset_m`` with them (weakly: it shifts a few newt
 means nothing without a payload, where its interval spans its whole range). Measured, not fitted:
 ``command_latency_s`` from which logged command each tick applied
 (:func:`~talk2escape.validation.replay.align_commands`), ``imu_gyro_bias_rad_s`` in closed form from the still
-stand. Not identified: ``actuator_lag_s`` (a sub-millisecond first-order lag of the torque: at the plan's 0.3-8 Hz
-it changes the torque by a fraction of what one tick does).
+stand. ``actuator_lag_s`` (a first-order lag of the torque, a fraction of a tick) is fitted as the share of the
+previous tick's torque that a tick still applies, ``exp(-dt / lag)``: that share moves the replay linearly from zero
+lag, where the lag itself has no slope at all, and it is reported back in seconds. Left unmodelled, a 1 ms lag read
+as 1.5 % less joint damping.
 
 Intervals: ``calculate_intervals`` assumes independent, equal-variance residuals, but a replay's errors are
 smooth in time and shared within a window (each window's start state is inferred, not measured exactly), so
@@ -60,12 +62,25 @@ DEFAULT_SPACE: dict[str, dict] = {
     "command_latency_s": dict(min=0.0, max=0.04),
     "payload_com_offset_m": dict(min=-0.1, max=0.1),
     "foot_friction": dict(min=0.3, max=1.5),
+    "actuator_lag_s": dict(min=0.0, max=0.002),
 }
 VECTOR_SIZE = {"payload_com_offset_m": 3}  # parameters that are vectors whatever per_motor says
-NOT_IDENTIFIED = {
-    "actuator_lag_s": "a sub-millisecond torque lag changes the torque by a fraction of one tick's change at "
-                      "0.3-8 Hz: left out of the fit",
-}
+NOT_IDENTIFIED: dict[str, str] = {}
+XTOL = 1e-6  # the optimiser's relative step below which a pass ends
+# the lag is fitted as the share of the previous tick's torque a tick still applies (lag_weight), reported in seconds
+LAG_WEIGHT = "actuator_lag_weight"
+
+
+def lag_weight(lag_s):
+    """``exp(-dt / lag)``: the share of the previous tick's applied torque that is left after one tick."""
+    lag = np.asarray(lag_s, float)
+    return np.where(lag > 0, np.exp(-CONTROL_PERIOD / np.maximum(lag, 1e-300)), 0.0)
+
+
+def lag_of_weight(weight):
+    """The lag time constant (s) of a lag weight (inverse of :func:`lag_weight`)."""
+    w = np.clip(np.asarray(weight, float), 0.0, 1.0 - 1e-12)
+    return np.where(w > 0, -CONTROL_PERIOD / np.log(np.maximum(w, 1e-300)), 0.0)
 
 
 class SpaceError(ValueError):
@@ -109,6 +124,10 @@ def parameter_space(cfg: RunConfig, space: dict[str, dict]):
     pd = sysid.ParameterDict()
     for name, spec in space.items():
         nominal = getattr(cfg.robot, name)
+        if name == "actuator_lag_s":
+            lo, hi = lag_weight([spec["min"], spec["max"]])
+            pd.add(sysid.Parameter(LAG_WEIGHT, float(np.clip(lag_weight(nominal), lo, hi)), float(lo), float(hi)))
+            continue
         if name in VECTOR_SIZE:
             nominal = np.asarray(nominal, float)
         elif spec.get("per_motor"):
@@ -129,6 +148,9 @@ def overrides_of(pd, x: np.ndarray | None = None) -> dict:
     out = {}
     for name, p in pd.parameters.items():
         v = np.asarray(p.value, float)
+        if name == LAG_WEIGHT:
+            out["actuator_lag_s"] = float(lag_of_weight(v[0]))
+            continue
         out[name] = v.tolist() if v.size > 1 else float(v[0])
     return out
 
@@ -137,9 +159,6 @@ def overrides_of(pd, x: np.ndarray | None = None) -> dict:
 _WORKER: dict = {}
 
 
-def _worker_init(logs, cfg, replay_config, biases, start_params) -> None:
-    _WORKER["replays"] = [Replay(log, cfg, config=replay_config, gyro_bias=b, start_params=start_params)
-                          for log, b in zip(logs, biases)]
 
 
 def stacked_residual(replays: list[Replay], params: dict) -> np.ndarray:
@@ -162,9 +181,12 @@ class ResidualFn:
         self.evaluations = 0
         self._pool = None
         if workers > 1:
-            ctx = mp.get_context("fork")
-            self._pool = ctx.Pool(workers, initializer=_worker_init,
-                                  initargs=(logs, cfg, replay_config, biases, start_params))
+            # forked workers inherit these replays, refined starts and projections included, instead of building
+            # and refining their own
+            for rep in self.replays:
+                rep.prepared()
+            _WORKER["replays"] = self.replays
+            self._pool = mp.get_context("fork").Pool(workers)
 
     def evaluate(self, params: dict) -> np.ndarray:
         self.evaluations += 1
@@ -186,6 +208,7 @@ class ResidualFn:
         if self._pool is not None:
             self._pool.terminate()
             self._pool = None
+            _WORKER.pop("replays", None)
 
 
 def window_clusters(replays: list[Replay]) -> np.ndarray:
@@ -280,13 +303,15 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
     pd0 = parameter_space(cfg, space)
     start = pd0.copy().move_off_bounds()
     # what the space leaves out stays the configuration's (the replays' defaults)
-    # Two passes when the windows' start states are refined (ReplayConfig.refine_start_s): a start refined under
+    # Three passes when the windows' start states are refined (ReplayConfig.refine_start_s): a start refined under
     # the wrong robot absorbs part of the difference (a payload's weight read as a lower trunk), so a coarse first
-    # pass (every third window) fits from the stance-foot inference, and the second refines every start under the
-    # first pass's robot and fits all windows from there.
+    # pass (every third window) fits from the stance-foot inference, a second refines those windows' starts under
+    # the first pass's robot and fits again, and the last refines every start under the second's and fits all
+    # windows. Two passes left a motor strength 0.16 % and the payload 6 % off on a DDS log where starts refined
+    # under the truth give 0.05 % and 1 %: the first pass's robot is too far off to refine under.
     refine = replay_config.refine_start_s > 0
-    passes = [dataclasses.replace(replay_config, refine_start_s=0.0, window_stride=3), replay_config] if refine \
-        else [replay_config]
+    coarse = dataclasses.replace(replay_config, window_stride=3)
+    passes = [dataclasses.replace(coarse, refine_start_s=0.0), coarse, replay_config] if refine else [replay_config]
     biases = [bias] * len(logs)
     fn = ResidualFn(logs, cfg, passes[0], biases, workers)
     alignments = [rep.alignment for rep in fn.replays if rep.alignment is not None]  # each replay aligned its log
@@ -306,9 +331,11 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
 
             # the optimiser's own per-iteration lines go to a buffer (stdout may carry --json); progress() reports
             x0 = opt.copy().move_off_bounds() if i else opt
+            # xtol: a step under 1e-6 of the parameters ends a pass (the intervals are a few 1e-4 wide; the default
+            # 1e-8 spent iterations on digits no interval resolves)
             opt, result = sysid.optimize(x0, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
                                          x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
-                                         output=io.StringIO())
+                                         xtol=XTOL, output=io.StringIO())
             iterations += len(result.extras.get("objective", []))
         # before and after on the last pass's replays (all windows, refined starts)
         r0 = fn(pd0.as_vector(), pd0)[0][0]
@@ -331,7 +358,10 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
         lo_b, hi_b = p.min_value.ravel(), p.max_value.ravel()
         nominal = np.asarray(pd0.parameters[name].nominal, float).ravel()
         entry = dict(value=v, ci_low=np.maximum(v - h, lo_b), ci_high=np.minimum(v + h, hi_b), nominal=nominal)
-        params[name] = {k: (a.round(6).tolist() if n > 1 else round(float(a[0]), 6)) for k, a in entry.items()}
+        if name == LAG_WEIGHT:  # reported in seconds (the map is monotonic, so the interval maps end to end)
+            name, entry = "actuator_lag_s", {k: lag_of_weight(a) for k, a in entry.items()}
+        digits = 7 if name == "actuator_lag_s" else 6
+        params[name] = {k: (a.round(digits).tolist() if n > 1 else round(float(a[0]), digits)) for k, a in entry.items()}
         off += n
     nominal_bias = np.asarray(cfg.robot.imu_gyro_bias_rad_s, float)
     params["imu_gyro_bias_rad_s"] = dict(value=bias.round(6).tolist(), ci_low=(bias - 1.96 * bias_se).round(6).tolist(),
@@ -430,7 +460,8 @@ def write_fit_outputs(result: FitResult, logs: list[RobotLog], cfg: RunConfig, o
                f"{result.residual_before:.4g} before, {result.residual_after:.4g} after. Joint position RMSE "
                f"{errors['nominal model']['joint_pos_rmse_rad_all'] * 1e3:.2f} mrad nominal, "
                f"{errors['calibrated model']['joint_pos_rmse_rad_all'] * 1e3:.2f} mrad calibrated.</p>"
-               "<p>Not identified: " + "; ".join(f"<b>{k}</b>: {v}" for k, v in NOT_IDENTIFIED.items()) + "</p>")
+               + ("<p>Not identified: " + "; ".join(f"<b>{k}</b>: {v}" for k, v in NOT_IDENTIFIED.items()) + "</p>"
+                  if NOT_IDENTIFIED else ""))
     report.write_page(out / "report.html", "System identification", [
         ("Summary", summary),
         ("Parameters", report.parameter_table(result.params)),

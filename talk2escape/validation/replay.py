@@ -30,13 +30,14 @@ from talk2escape.config import FaultConfig, RobotConfig, RunConfig, per_motor
 from talk2escape.robot import go2
 from talk2escape.sim.go2_model import with_point_mass
 from talk2escape.sim.payload import SERVO_ACTUATOR, SERVO_JOINT
-from talk2escape.sim.robot import CONTACT_THRESHOLD, CONTROL_PERIOD, motor_torques
+from talk2escape.sim.robot import CONTACT_THRESHOLD, CONTROL_PERIOD, motor_torques, motor_torques_lagged
 from talk2escape.sim.scene import build_scene
 from talk2escape.validation.log import LogError, RobotLog
 
 # the replay's parameters: robot.* keys the model takes without a rebuild
 REPLAY_PARAMS = ("motor_strength", "joint_damping", "joint_armature", "joint_frictionloss", "payload_mass_kg",
-                 "payload_com_offset_m", "command_latency_s", "foot_friction")
+                 "payload_com_offset_m", "command_latency_s", "foot_friction", "actuator_lag_s")
+LAG_PRIME_TICKS = 8  # ticks of the logged torque law a window's lagged torque is settled over before it starts
 
 
 @dataclass(frozen=True)
@@ -264,6 +265,13 @@ class Replay:
         if config.refine_start_s > 0 and not self.hanging:
             self.refine_starts(self.start_params)
 
+    def prepared(self) -> "Replay":
+        """Build the start-state projection now rather than at the first residual (before forking workers that
+        share this replay)."""
+        if self._projection is None and self.config.project_start and not self.hanging:
+            self._projection = self._start_sensitivity()
+        return self
+
     # ---- set up once ---------------------------------------------------------------------------------
     def _standing_foot_height(self) -> tuple[float, float, float]:
         """How the stance feet rest on the floor: their centre height and normal force when the nominal robot
@@ -369,15 +377,14 @@ class Replay:
 
     def _head_residual(self, i: int, qpos0: np.ndarray, qvel0: np.ndarray, n: int, cmds) -> np.ndarray:
         """The scaled error of window ``i``'s first ``n`` ticks from the start ``(qpos0, qvel0)``."""
-        m, d, log, c = self.model, self.data, self.log, self.config
-        cq, cdq, ckp, ckd, ctau = cmds
+        d, log, c = self.data, self.log, self.config
         s = int(self.windows.start[i])
         self._reset_window(qpos0, qvel0)
+        board = np.zeros(12)
+        applied = self._lagged_start(s, cmds) if self._lag_alpha else board
         out = np.empty((n, 28))
         for row, k in enumerate(range(s, s + n)):
-            motor_torques(cq[k], cdq[k], ckp[k], ckd[k], ctau[k], d.qpos, d.qvel, self._qadr, self._vadr, self._act,
-                          self._limits, d.ctrl)
-            mujoco.mj_step(m, d)
+            self._step_window(k, cmds, board, applied)
             # the step from state k predicts state k + 1 (what run() records at covered state k + 1)
             out[row, :12] = (d.qpos[self._qadr] - log.q[k + 1]) / c.sigma_q
             out[row, 12:24] = (d.qvel[self._vadr] - log.dq[k + 1]) / c.sigma_dq
@@ -421,6 +428,35 @@ class Replay:
             m.body_iquat[b], m.body_inertia[b] = nom["iquat"], nom["inertia"]
         mujoco.mj_setConst(m, self.data)
         self._latency = float(np.squeeze(params["command_latency_s"]))
+        lag = float(np.squeeze(params["actuator_lag_s"]))
+        # the simulated Go2's lag (sim/robot.py): the applied torque moves this share of the way per physics step
+        self._lag_alpha = -np.expm1(-m.opt.timestep / lag) if lag > 0 else 0.0
+
+    def _lagged_start(self, s: int, cmds) -> np.ndarray:
+        """The torque the motors apply just before window ``s`` starts under the actuator lag: the motor boards'
+        torque law on the logged states and commands of the ticks before, run through the lag (its memory fades by
+        ``1 - alpha`` per tick, so a few ticks settle it; the first window starts settled)."""
+        log, a = self.log, self._lag_alpha
+        cq, cdq, ckp, ckd, ctau = cmds
+        lo = max(s - LAG_PRIME_TICKS, 0)
+        applied = None
+        for k in range(lo, max(s, lo + 1)):
+            board = np.clip(ckp[k] * (cq[k] - log.q[k]) + ckd[k] * (cdq[k] - log.dq[k]) + ctau[k], -self._limits,
+                            self._limits)
+            applied = board if applied is None else applied + a * (board - applied)
+        return applied.copy()
+
+    def _step_window(self, k: int, cmds, board: np.ndarray, applied: np.ndarray) -> None:
+        """One tick of the replay: the motor boards' torque law (lagged when the robot's motors lag), one step."""
+        d = self.data
+        cq, cdq, ckp, ckd, ctau = cmds
+        if self._lag_alpha:
+            motor_torques_lagged(cq[k], cdq[k], ckp[k], ckd[k], ctau[k], d.qpos, d.qvel, self._qadr, self._vadr,
+                                 self._act, self._limits, self._lag_alpha, board, applied, d.ctrl)
+        else:
+            motor_torques(cq[k], cdq[k], ckp[k], ckd[k], ctau[k], d.qpos, d.qvel, self._qadr, self._vadr, self._act,
+                          self._limits, d.ctrl)
+        mujoco.mj_step(self.model, d)
 
     def _commands(self, latency_s: float) -> tuple[np.ndarray, ...]:
         """The command applied from each logged state to the next, ``latency_s`` late (blended between ticks); with
@@ -444,22 +480,23 @@ class Replay:
             self.set_params(params)
         elif not hasattr(self, "_latency"):
             self.set_params({})
-        m, d = self.model, self.data
-        cq, cdq, ckp, ckd, ctau = self._commands(self._latency)
+        d = self.data
+        cmds = self._commands(self._latency)
         total = int(self.windows.n.sum())
         q = np.empty((total, 12))
         dq = np.empty((total, 12))
         ff = np.empty((total, 4))
         gyro = np.empty((total, 3))
         quat = np.empty((total, 4))
-        qadr, vadr, act, lim, touch = self._qadr, self._vadr, self._act, self._limits, self._touch
+        qadr, vadr, touch = self._qadr, self._vadr, self._touch
         qu, gy = self._imu_quat, self._imu_gyro
+        board = np.zeros(12)
         row = 0
         for (qpos0, qvel0), s, n in zip(self._starts, self.windows.start, self.windows.n):
             self._reset_window(qpos0, qvel0)
+            applied = self._lagged_start(int(s), cmds) if self._lag_alpha else board
             for k in range(s, s + n):
-                motor_torques(cq[k], cdq[k], ckp[k], ckd[k], ctau[k], d.qpos, d.qvel, qadr, vadr, act, lim, d.ctrl)
-                mujoco.mj_step(m, d)
+                self._step_window(k, cmds, board, applied)
                 q[row] = d.qpos[qadr]
                 dq[row] = d.qvel[vadr]
                 ff[row] = d.sensordata[touch]
