@@ -141,3 +141,23 @@ def test_a_gta_episode_walks_by_its_map(tmp_path):
     walked = [r["waypoint"] for r in steps if r["waypoint"]]
     assert walked and all("map" in w and w["travelled_m"] >= 0.0 for w in walked)
     assert sum(w["travelled_m"] for w in walked) > 1.0  # it walked, on the map's paths
+
+
+def test_with_the_hinted_way_shut_the_stand_in_takes_the_candidate_of_the_shortest_detour():
+    """Walk to a candidate plus the straight line from it to the guide's goal, the least of it; a candidate where I
+    have already stood counts a little more, so that a detour is not walked back and forth."""
+    from talk2escape.navigation.offline_gta import Candidate, MapReading
+    from talk2escape.navigation.offline_reading import Memory
+
+    agent = OfflineMllm()
+    ahead = Candidate(1, 2.0, "ahead", 0.0, 2.0, 0.5, 0)
+    left = Candidate(2, 3.0, "left", 90.0, 3.5, 0.5, 90)
+    agent._map = MapReading((ahead, left), (), False, frozenset(), False)
+    mem = Memory()  # at the origin, facing +x; the goal 6 m to the left, behind a wall
+    pick = agent._map_detour(mem, (0.0, 6.0), "The guide says the goal is left")
+    assert pick["candidate"] == 2 and "C2" in pick["counterfactual"]  # 3.5 + 3.0 against 2.0 + 6.3
+    mem.visited = [(0.0, 3.0), (0.0, 0.0)]  # I stood where C2 is, and came back
+    agent._map = MapReading((ahead, Candidate(2, 3.0, "left", 90.0, 4.5, 0.5, 90)), (), False, frozenset(), False)
+    assert agent._map_detour(mem, (0.0, 6.0), "x")["candidate"] == 1  # 4.5 + 3.0 + 1.5 against 8.3
+    agent._map = MapReading((ahead, left), (), False, frozenset({1, 2}), False)
+    assert agent._map_detour(mem, (0.0, 6.0), "x") is None  # both refused: the doors I remember decide

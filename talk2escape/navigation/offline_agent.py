@@ -376,6 +376,10 @@ class OfflineMllm(DoorRules):
             return {"reasoning": f"{why}; the way there looks open.", "view": view, "u": round(u, 3),
                     "v": round(v_for_distance(min(gd, 2.5)), 3)}
         goal = mem.goal_est
+        if getattr(self, "_map", None) is not None:  # a GTA-style map: the candidate that makes the shortest detour
+            pick = self._map_detour(mem, goal, why)
+            if pick is not None:
+                return pick
         cands = []
         for h, s, b, r in visible:
             p = self._ahead(mem, b, r)
@@ -396,6 +400,27 @@ class OfflineMllm(DoorRules):
             return {"reasoning": f"{why}; a wall is in the way; back to the door I saw earlier.", "view": view,
                     "u": round(u, 3), "v": round(v_for_distance(min(d, 3.0)), 3)}
         return self._explore(mem, None, views)
+
+    def _map_detour(self, mem: Memory, goal: tuple[float, float], why: str) -> dict | None:
+        """With the way to the guide's goal shut: the map's candidate with the least walk to it plus straight line
+        from it to the goal (frontier search with the goal as its heuristic), places I have stood on counting a
+        little more, so that a detour is not walked back and forth."""
+        best, best_cost = None, math.inf
+        for c in self._map.candidates:
+            if c.id in self._map.refused_candidates:
+                continue
+            p = self._ahead(mem, math.radians(c.bearing_deg), c.distance_m)
+            walk = c.path_m if c.path_m is not None else c.distance_m
+            been = min((math.dist(p, v) for v in mem.visited[:-1]), default=9.0)
+            cost = walk + math.dist(p, goal) + (1.5 if been < 1.0 else 0.0)
+            if cost < best_cost:
+                best, best_cost = c, cost
+        if best is None:
+            return None
+        return {"reasoning": f"{why}; a wall is in the way; by my map candidate C{best.id}, {best.distance_m:.1f} m "
+                             f"{best.side}, is the shortest way round.",
+                "counterfactual": f"C{best.id}: about {best_cost:.1f} m of walking to the goal from here that way.",
+                "candidate": best.id}
 
     def _along_the_hallway(self, mem: Memory, views, visible, gd: float, gb: float, why: str) -> dict | None:
         """In a hallway, a goal off to its side lies in a room beside it: walk down the hallway the way the goal
