@@ -161,3 +161,16 @@ def test_with_the_hinted_way_shut_the_stand_in_takes_the_candidate_of_the_shorte
     assert agent._map_detour(mem, (0.0, 6.0), "x")["candidate"] == 1  # 4.5 + 3.0 + 1.5 against 8.3
     agent._map = MapReading((ahead, left), (), False, frozenset({1, 2}), False)
     assert agent._map_detour(mem, (0.0, 6.0), "x") is None  # both refused: the doors I remember decide
+
+
+def test_a_candidate_the_robot_was_stopped_short_of_is_not_chosen_again():
+    from talk2escape.navigation.offline_gta import Candidate, MapReading, failed_candidates, without_candidates
+
+    history = ["Walked toward candidate C22, travelled 2.6 m, turned 165 degrees left. Stopped: obstacle ahead.",
+               "Walked toward candidate C22, travelled 0.0 m, turned 15 degrees left. Stopped: obstacle ahead.",
+               "Walked toward candidate C16, its marker at u=0.26, v=0.57 in the left view (90), travelled 0.2 m, "
+               "turned 5 degrees left. Reached it.",
+               "Walked toward candidate C5, travelled 0.3 m, turned 2 degrees left. Stopped: obstacle ahead."]
+    assert failed_candidates(history) == {22, 5}  # C16 was reached, C22's first walk got somewhere
+    reading = MapReading((Candidate(22, 4.1, "left", 80.0, 4.1, 0.3, None),), (), False, frozenset({7}), False)
+    assert without_candidates(reading, failed_candidates(history)).refused_candidates == {7, 22, 5}

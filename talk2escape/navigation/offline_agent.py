@@ -38,7 +38,8 @@ from talk2escape.navigation.assistance import parse_hint
 from talk2escape.navigation.mllm.prompt import Prompt
 
 from talk2escape.navigation.offline_doors import DoorRules
-from talk2escape.navigation.offline_gta import backtrack, choose_candidate, read_map
+from talk2escape.navigation.offline_gta import (TRAVELLED_RE, backtrack, choose_candidate, failed_candidates,
+                                                read_map, without_candidates)
 from talk2escape.navigation.offline_reading import (
     HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, door_column, door_range,
     floor_before, last_move, latest_hint, normalise_word, parse_plan, parse_prompt_full, u_angle, v_for_distance, wrap_angle,
@@ -74,6 +75,8 @@ class OfflineMllm(DoorRules):
         cot = "Think step by step" in (prompt.system or "")
         mem = self.mem
         reasked = self._map is not None and (self._map.refused_candidates or self._map.refused_point)
+        if self._map is not None:  # a candidate I was stopped short of is shut for me, whatever the map offers
+            self._map = without_candidates(self._map, failed_candidates(history))
         if reasked and mem.last_answer is not None:
             # the map refused my last answer: explore by the map instead (the step's memory is already updated)
             answer = self._explore(mem, mem.plan[min(mem.phase, len(mem.plan) - 1)] if mem.plan else None, views)
@@ -90,9 +93,10 @@ class OfflineMllm(DoorRules):
         answer = None
         if self._map is not None:
             # two walks in a row that got nowhere: my map knows the way back
-            short = [float(m.group(4) or 0.0) for m in map(MOVE_RE.search, history[-2:]) if m]
+            short = [float(m.group(1)) for m in map(TRAVELLED_RE.search, history[-2:]) if m]
             mem.stuck_steps = mem.stuck_steps + 1 if len(short) == 2 and max(short) < 0.5 else 0
-            if mem.stuck_steps >= 1:
+            # (not while walking up to the goal object: a short walk there is arriving, and the rules stop)
+            if mem.stuck_steps >= 1 and not mem.goal_approaches:
                 answer = backtrack(self._map, (mem.x, mem.y), mem.visited[:-1])
                 if answer is not None:
                     mem.stuck_steps = -2  # give the way on two steps before backtracking again

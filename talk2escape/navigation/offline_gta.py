@@ -10,6 +10,7 @@ guide's goal when there is one, nearer before farther -- and says what it expect
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass
@@ -22,6 +23,8 @@ _PLACE_RE = re.compile(r"^- P(\d+): \((-?[0-9.]+), (-?[0-9.]+)\)", re.M)
 _LOOP_RE = re.compile(r"you have come back to a place you had left")
 _REFUSED_CANDIDATE_RE = re.compile(r"(?:candidate C|no candidate C)(\d+)")
 _REFUSED_POINT_RE = re.compile(r"the point in view (\d+) is (\w+) on the map")
+_CANDIDATE_WALK_RE = re.compile(r"Walked toward candidate C(\d+)\b.*?travelled ([0-9.]+) m.*Stopped")
+TRAVELLED_RE = re.compile(r"travelled ([0-9.]+) m")
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,18 @@ def read_map(prompt: Prompt, map_text: str) -> MapReading | None:
             point = point or bool(_REFUSED_POINT_RE.search(b.text))
     places = tuple((int(m.group(1)), float(m.group(2)), float(m.group(3))) for m in _PLACE_RE.finditer(map_text))
     return MapReading(cands, places, bool(_LOOP_RE.search(map_text)), frozenset(refused), point)
+
+
+def failed_candidates(history: list[str], min_m: float = 0.5) -> frozenset[int]:
+    """Candidates my history says I walked toward and was stopped short of, under ``min_m`` along: the map offers
+    them again (their frontier is still unexplored), but the way there is shut for the robot."""
+    return frozenset(int(m.group(1)) for m in map(_CANDIDATE_WALK_RE.search, history)
+                     if m and float(m.group(2)) < min_m)
+
+
+def without_candidates(reading: MapReading, ids: frozenset[int]) -> MapReading:
+    """The reading with ``ids`` counted as refused (never chosen again)."""
+    return dataclasses.replace(reading, refused_candidates=reading.refused_candidates | ids) if ids else reading
 
 
 def backtrack(reading: MapReading, here: tuple[float, float], trail: list[tuple[float, float]],
