@@ -8,7 +8,7 @@ setting: >-
   does not backtrack while it walks up to the goal object. The folder is the campaign with those rules; the notes
   give the same campaign on the code before them, run the same hour.
 measured: >-
-  commit a53e259 plus the failed-candidate rule (committed next), 2 workers on a 2-core machine (about 4.5 min for
+  commit 6a0fb32, 2 workers on a 2-core machine (about 4.5 min for
   the 8 episodes); before: commit 71e392b, same machine, same hour
 commands:
   - t2e eval --out runs/gta_detour_after2 --data val_unseen --episodes 1,6,11,16 --faults field --set navigation.agent=gta --set dialogue.trigger=deviation --matrix dialogue.oracle=geodesic,euclidean --workers 2
