@@ -8,8 +8,8 @@ setting: >-
   central-difference Jacobian at the estimate. Each run re-fitted the logs collected for the earlier sections
   (`--out` on a folder that holds both logs fits them again), so the sections differ by the fit alone.
 measured: >-
-  commit 4b11753 on a 2-core x86_64 machine (CPU only), each fit alone on it; random_61.json on the same fit one
-  commit earlier, before the workers shared the main process's refined replays (same estimates, more wall time)
+  commit 4b11753 on a 2-core x86_64 machine (CPU only), each fit alone on it; random_61.json on that code less the
+  workers' sharing of the main process's refined replays (the same estimates, more wall time)
 commands:
   - "t2e bench sysid --json --reality random:61 --out runs/bench_sysid_r61"
   - "t2e bench sysid --json --reality random:2 --out runs/bench_sysid_r2"
