@@ -230,9 +230,9 @@ def test_a_campaign_on_two_nodes_survives_a_node_killed_mid_campaign(ray_cluster
         assert not w["workdir"].startswith(str(out)) and not Path(w["workdir"]).exists()  # removed on the node
     from_node = [i for i, w in workers.items() if w["workdir"].startswith(str(node_tmp))]
     assert from_node and killed not in from_node
-    # the killed episode ran again on the head, and only that run counts; the node's attempt left its folder
+    # the killed episode (read off its run folder on the node when the node was killed) ran again on the head, and
+    # only that run counts (whether the node's attempt still has its folder depends on how fast its worker died)
     assert workers[killed]["workdir"].startswith(str(head_tmp))
-    assert any(seeds.get(RunConfig.load(w / "run").seed) == killed for w in node_tmp.glob("t2e-ep-*"))
     assert ray_cluster.node.poll() is not None and ray_cluster.head.poll() is None
 
     mem = summary["memory"]
