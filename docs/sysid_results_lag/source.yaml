@@ -8,13 +8,15 @@ setting: >-
   central-difference Jacobian at the estimate. Each run re-fitted the logs collected for the earlier sections
   (`--out` on a folder that holds both logs fits them again), so the sections differ by the fit alone.
 measured: >-
-  commit 4b11753 on a 2-core x86_64 machine (CPU only), each fit alone on it; random_61.json on that code less the
+  commit 4b11753 on a 2-core x86_64 machine (CPU only), each fit alone on it (random_77.json: commit d58c1ec); random_61.json on that code less the
   workers' sharing of the main process's refined replays (the same estimates, more wall time)
 commands:
+  - "t2e bench sysid --json --reality random:77 --out runs/bench_sysid_r77   # a new reality: collected, then fitted"
   - "t2e bench sysid --json --reality random:61 --out runs/bench_sysid_r61"
   - "t2e bench sysid --json --reality random:2 --out runs/bench_sysid_r2"
   - "t2e bench sysid --json --reality nominal.yaml --out runs/bench_sysid_nominal   # an empty file: the nominal robot"
 notes:
+  - "random:77 is a reality not looked at before (a 1.33 kg payload, a 0.24 ms lag), collected for this section from separate processes over DDS: coverage 0.84, every strength within 0.014 %, the payload within 1 g, the lag fitted at 0 (interval up to 0.42 ms, holding the truth); fit 427 s; held-out RMSE ratio 0.145."
   - "Coverage: random:2 0.96 (0.875 before the lag), random:61 0.80 (0.625), nominal 0.88 (0.875); every estimate within its goal (16/16). random:2's damping -1.47 % -> -0.05 %, random:61's -0.43 % -> -0.02 %; the lag itself 0.985 ms for 0.99 and 0.677 ms for 0.67 (intervals a few microseconds wide: both miss)."
   - "The nominal robot still does not identify as nominal: damping -1.39 %, armature -1.24 %, foot friction +0.12 % miss their intervals; its fitted lag is 0 (interval up to 0.23 ms)."
   - "Fits 448 s (nominal) and 540 s (random:2) with shared replays; random:61 645 s before the sharing (over the 600 s goal; not re-measured after it). The three passes cost about 100 s more than two."

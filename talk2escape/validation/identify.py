@@ -184,7 +184,7 @@ class ResidualFn:
             # forked workers inherit these replays, refined starts and projections included, instead of building
             # and refining their own
             for rep in self.replays:
-                rep.prepared()
+                rep.build_projection()
             _WORKER["replays"] = self.replays
             self._pool = mp.get_context("fork").Pool(workers)
 
