@@ -13,4 +13,4 @@ commands:
 notes:
   - "NavGPT: SR 4/4 at k = 1 (10.5 questions per episode), 3/4 at k = 3, 5, 7 and 10 (NE 0.47, 1.36, 2.12, 1.74, 1.99 m)."
   - "GTA: 3/4 at k = 1, 4/4 at k = 3, 3/4 at k = 5, 1/4 at k = 7 and 10 (NE 1.21, 0.24, 2.43, 4.27, 3.49 m): its best at k = 3 with fewer at both ends, the shape the paper reports for its strong agent (best at k = 5 there), but four episodes per point cannot tell it from chance (the intervals overlap)."
-  - "Falls: GTA episode 21 logged 6 falls at k = 1 and one at k = 7, all recovered; no episode ended fallen."
+  - "Falls: GTA episode 21 logged 6 falls at k = 1 and one each at k = 7 and k = 10, all recovered; no episode ended fallen."
