@@ -97,8 +97,16 @@ def test_a_re_run_on_the_runs_answers_and_moves_walks_the_same_waypoints(offline
     assert len(walked) == len(moves)
     new_origin = walked[0]["waypoint"]["from_odom"]
     for move, b in zip(moves, walked):
-        assert b["waypoint"]["replayed_move"]
-        assert np.allclose(b["waypoint"]["odom_xy"], repeat_move(move, origin, new_origin)[0])
+        wp = b["waypoint"]
+        assert wp["replayed_move"]
+        began = repeat_move({"goal": move["from"][:2]}, origin, new_origin)[0]
+        # a step that begins where the recorded one did walks its waypoint; one that begins elsewhere walks
+        # from where the robot stands, through the free space it sees, toward the same waypoint
+        assert wp["replanned"] == bool(np.linalg.norm(began - wp["from_odom"][:2]) > 0.5)
+        if wp["replanned"]:
+            assert np.allclose(wp["path_odom"][0], wp["from_odom"][:2])
+        else:
+            assert np.allclose(wp["odom_xy"], repeat_move(move, origin, new_origin)[0])
     # the same simulator from the same start: the frames coincide, so the waypoints are the recorded ones
     assert np.allclose(new_origin, origin, atol=0.05)
     assert np.allclose([b["waypoint"]["odom_xy"] for b in walked], [m["goal"] for m in moves], atol=0.1)

@@ -60,3 +60,21 @@ def test_the_loops_fall_check_fires_only_for_a_fall_that_ends_the_episode():
     loco.recovery_failed = True
     info = EpisodeRunner._fall_check(r)
     assert info is not None and info["time"] == 2.0 and r.fell
+
+
+def test_a_deployments_falls_are_counted_from_the_bridges_truth_by_the_simulators_rule():
+    """A validation campaign's measured falls: the bridge's truth within the mission (the lie-down and stand-up
+    around it are not falls), each time the trunk goes down counted once, as the re-simulation counts them."""
+    from talk2escape.mission.episode import FALL_HEIGHT
+    from talk2escape.validation.campaign import falls_in_truth
+
+    def row(t, z, pitch=0.0):
+        return {"t": t, "pos": [0.0, 0.0, z], "rpy": [0.0, pitch, 0.0]}
+
+    standing, low = 0.28, FALL_HEIGHT - 0.01
+    rows = ([row(t, low) for t in (0.0, 0.5)] + [row(1.0 + 0.1 * k, standing) for k in range(10)]
+            + [row(2.0, low), row(2.1, low), row(2.2, standing), row(2.3, standing, pitch=0.9), row(2.4, standing)]
+            + [row(9.0, low)])
+    assert falls_in_truth(rows, 1.0, 8.0) == 2  # one dip below the height, one tilt; not the lying at the ends
+    assert falls_in_truth(rows, 0.0, 10.0) == 4
+    assert falls_in_truth(rows, 1.0, 1.9) == 0

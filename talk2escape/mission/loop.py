@@ -55,6 +55,8 @@ SAMPLE_PERIOD = 0.1  # s between recorded trajectory samples
 FALL_CHECK_TICKS = 10  # control ticks between fall checks (50 Hz: a fall takes far longer than 20 ms)
 BLOCKED_GIVE_UP_S = 2.0  # s held by the safety stop, facing the target, before the step ends and the agent re-plans
 BLOCKED_TURNING_GIVE_UP_S = 6.0  # likewise while still turning toward the target (turns take a second or two)
+# a repeated move whose recorded start lies farther than this from the robot is walked from here, not along its path
+REPLAN_OFF_M = 0.5
 GOAL_TRIGGERS = ("deviation", "hybrid")  # the triggers that compare goal distances
 
 GoalDistance = Callable[[np.ndarray], float]  # (x, y, yaw) in the map frame -> d_t, metres
@@ -448,8 +450,14 @@ class Talk2EscapeLoop:
             if self._moves_origin is None:  # the first step: where each run's odometry frame starts
                 self._moves_origin = (move["from"], start)
             goal, path = repeat_move(move, *self._moves_origin)
+            began, _ = repeat_move({"goal": move["from"][:2]}, *self._moves_origin)
+            replan = bool(np.linalg.norm(began - start[:2]) > REPLAN_OFF_M)
+            if replan:  # the recorded path starts elsewhere: to its goal by the free space seen from here
+                goal, _, path = FreeSpace(views, np.asarray(start[:2]), self.wp_params).reachable_path(
+                    np.asarray(start[:2]), goal)
             status, outcome, travelled = self._track(goal, path)
-            info = {"replayed_move": True, "from_odom": start, "path_odom": None if path is None else path.tolist()}
+            info = {"replayed_move": True, "replanned": replan, "from_odom": start,
+                    "path_odom": None if path is None else np.asarray(path).tolist()}
             return self._walked(answer, goal, status, outcome, travelled, info)
         if self.gta is not None and self._gta_target is not None:  # the map's path to a checked target
             target = self._gta_target

@@ -46,20 +46,40 @@ def goal_in_start_frame(goal_xy, start_xy, start_yaw: float) -> tuple[float, flo
     return float(c * d[0] + s * d[1]), float(-s * d[0] + c * d[1])
 
 
+def falls_in_truth(truth_rows: list[dict], t_from: float, t_to: float) -> int:
+    """Falls the bridge's truth shows between ``t_from`` and ``t_to`` (the mission: a deployment lies down and
+    stands up around it), by the simulator's own rule (trunk below ``FALL_HEIGHT`` or tilted past ``FALL_ANGLE``),
+    so that measured and re-simulated falls are counted alike: each time the robot goes down counts once."""
+    from talk2escape.mission.episode import FALL_ANGLE, FALL_HEIGHT
+
+    falls, down_before = 0, False
+    for r in truth_rows:
+        if not t_from <= r["t"] <= t_to:
+            continue
+        down = r["pos"][2] < FALL_HEIGHT or abs(r["rpy"][0]) > FALL_ANGLE or abs(r["rpy"][1]) > FALL_ANGLE
+        falls += down and not down_before
+        down_before = down
+    return int(falls)
+
+
 def measure_deployment(truth_rows: list[dict], run_dir: Path, goal_xy, start_xy, start_yaw: float) -> tuple[dict, np.ndarray]:
-    """The deployment's SR, NE and odometry drift from the bridge's truth; its path (t, x, y, yaw) in the world."""
+    """The deployment's SR, NE, falls and odometry drift from the bridge's truth; its path (t, x, y, yaw) in the
+    world. The deployment's own fall count (from its estimate's tilt) stays beside it as ``falls_seen``."""
     if not truth_rows:
         raise RuntimeError("no ground truth arrived from the bridge")
     path = np.array([[r["t"], r["pos"][0], r["pos"][1], r["rpy"][2]] for r in truth_rows])
     deployed = json.loads((run_dir / "metrics.json").read_text())
     with np.load(run_dir / "trajectory.npz") as z:
         est = z["estimate"]
+    # the mission's span in the bridge's clock: the estimate is stamped with the robot's ticks
+    mission = (float(est[0, 0]), float(est[-1, 0])) if len(est) else (path[0, 0], path[-1, 0])
     ne = float(np.linalg.norm(path[-1, 1:3] - np.asarray(goal_xy, float)[:2]))
     c, s = np.cos(start_yaw), np.sin(start_yaw)
     est_world = np.asarray(start_xy, float)[:2] + np.array([[c, -s], [s, c]]) @ est[-1, 1:3] if len(est) else path[-1, 1:3]
     stopped = bool(deployed.get("stop_called"))
     return ({"sr": float(ne < SUCCESS_M and stopped), "ne": round(ne, 3), "count": deployed.get("count"),
-             "falls": deployed.get("falls", 0), "steps": deployed.get("steps"),
+             "falls": falls_in_truth(truth_rows, *mission), "falls_seen": deployed.get("falls", 0),
+             "steps": deployed.get("steps"),
              "final_est_error_m": round(float(np.linalg.norm(est_world - path[-1, 1:3])), 3)}, path)
 
 
