@@ -154,3 +154,29 @@ def test_the_periodic_k_figure_gives_a_single_episode_an_honest_interval():
     assert abs(lo - 0.2065) < 1e-3 and hi == 1.0
     lo, hi = wilson_interval(5, 10)
     assert abs(lo - 0.2366) < 1e-3 and abs(hi - 0.7634) < 1e-3
+
+
+def test_deployment_campaigns_make_the_deploy_side_table_and_stay_out_of_the_simulated_ones(tmp_path):
+    """A deployment campaign's folder (t2e validate --campaign without --calibrated: a deployment.json naming the
+    bridge's reality) is a group of its own: its rows go to the deploy-side table, not to Table 1 or 3."""
+    from talk2escape.campaign.paper import deploy_table, table1, table3
+
+    sims, deployed = [], []
+    for trigger, srs in (("none", (0, 1)), ("deviation", (1, 1))):
+        sims.append(_condition(tmp_path / f"sim_{trigger}", {"navigation.agent": "gta", "dialogue.trigger": trigger},
+                               dict(zip(("1", "2"), srs))))
+        d = _condition(tmp_path / f"dep_{trigger}", {"navigation.agent": "gta", "dialogue.trigger": trigger},
+                       dict(zip(("1", "2"), srs[::-1])))
+        (d / "deployment.json").write_text(json.dumps({"reality": "random_2_robot.yaml", "max_steps": 12}))
+        deployed.append(d)
+    rep = build_report(sims + deployed)
+    assert sorted(g["where"] for g in rep["groups"]) == ["deployed: random_2_robot.yaml", "simulation"]
+    rows = deploy_table(rep)
+    assert [r[0] for r in rows[1:]] == ["GTA", "T2E (deviation) + GTA"]
+    assert all(r[1] == "random_2_robot.yaml" and r[3] == "2" for r in rows[1:])
+    assert sum(len(r) - 1 for r in table1(rep).values()) and all(
+        "deployed" not in cell for r in sum(table1(rep).values(), []) for cell in r)
+    assert table3(rep)[1] == ["episodes", "2", "2"]
+    # the deployed GTA without dialogue: SR (1 + 0) / 2 in the table's per cent
+    assert rows[1][6].startswith("50.0 [")
+    assert deploy_table(build_report(sims)) is None

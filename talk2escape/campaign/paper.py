@@ -8,6 +8,8 @@
 * Table 3: the triggers side by side on the GTA style, as the paper has it (the other agents' trigger tables
   are in the report's per-group tables).
 * Figure: SR against the periodic trigger's interval k, one line per agent, 95 % Wilson intervals.
+* Deploy-side table: deployment campaigns (``t2e deploy`` against a bridge, its reality named, measured by the
+  bridge's truth), each agent without and with Talk2Escape. The other tables are of simulated campaigns only.
 
 Every cell is ``mean [95 % CI]`` over the episodes of its condition (the report's bootstrap); every row says
 how many episodes it has. A table whose conditions were not run is left out, and the page says which.
@@ -27,10 +29,12 @@ TABLE1_METRICS = ("ne", "osr", "sr", "spl", "ndtw", "count", "rate")
 PERCENT = ("osr", "sr", "spl", "ndtw", "sdtw", "rate")
 
 
-def _conditions(report: dict):
+def _conditions(report: dict, where: str = "simulation"):
+    """The conditions of the simulated campaigns (``where="deployed"``: of the deployment campaigns)."""
     for g in report["groups"]:
-        for c in g["conditions"]:
-            yield g, c
+        if (g.get("where", "simulation") == "simulation") == (where == "simulation"):
+            for c in g["conditions"]:
+                yield g, c
 
 
 def _cell(c: dict, m: str) -> str:
@@ -54,7 +58,7 @@ def _row_name(g: dict, c: dict) -> str:
 def table1(report: dict) -> dict[str, list[list[str]]]:
     """{split: rows}: agents without and with Talk2Escape (no CoT), the oracle named per row."""
     out = {}
-    splits = sorted({g.get("split") for g in report["groups"]}, key=lambda s: (s not in SPLIT_NAMES, str(s)))
+    splits = sorted({g.get("split") for g, _ in _conditions(report)}, key=lambda s: (s not in SPLIT_NAMES, str(s)))
     for split in splits:
         metrics = TABLE1_METRICS + (("sdtw",) if split == "rxr_val_unseen" else ())
         rows = [["method", "oracle", "episodes", *[HEADERS[m] for m in metrics]]]
@@ -75,7 +79,7 @@ def table2(report: dict) -> list[list[str]] | None:
     """Base, + CoT, + T2E (the deviation trigger, else any) for NavGPT and MapGPT, per split."""
     rows = [["method", "split", "episodes", *[HEADERS[m] for m in ("ne", "osr", "sr", "spl", "count")]]]
     for agent in ("navgpt", "mapgpt"):
-        for split in sorted({g.get("split") for g in report["groups"]}, key=str):
+        for split in sorted({g.get("split") for g, _ in _conditions(report)}, key=str):
             found = {}
             for g, c in _conditions(report):
                 if g["agent"] != agent or g.get("split") != split:
@@ -98,7 +102,8 @@ def table2(report: dict) -> list[list[str]] | None:
 def table3(report: dict) -> list[list[str]] | None:
     """The triggers side by side on the GTA style (no CoT), one column each."""
     for g in report["groups"]:
-        if g["agent"] == "gta" and g.get("reasoning", "none") == "none" and len(g["conditions"]) > 1:
+        if g["agent"] == "gta" and g.get("reasoning", "none") == "none" and len(g["conditions"]) > 1 \
+                and g.get("where", "simulation") == "simulation":
             conds = g["conditions"]
             rows = [["metric", *[c["trigger"] + (f" k={c['periodic_every']}" if c.get("periodic_every") else "")
                                  for c in conds]], ["episodes", *[str(c["episodes"]) for c in conds]]]
@@ -106,6 +111,19 @@ def table3(report: dict) -> list[list[str]] | None:
                 rows.append([HEADERS[m], *[_cell(c, m) for c in conds]])
             return rows
     return None
+
+
+def deploy_table(report: dict) -> list[list[str]] | None:
+    """The deployment campaigns: each agent without and with Talk2Escape over ``t2e deploy`` against a bridge (its
+    reality named), measured by the bridge's truth."""
+    rows = [["method", "robot", "oracle", "episodes", *[HEADERS[m] for m in TABLE1_METRICS]]]
+    for agent in AGENTS:
+        for g, c in _conditions(report, "deployed"):
+            if g["agent"] == agent:
+                rows.append([_row_name(g, c), g["where"].removeprefix("deployed: "),
+                             "-" if c["trigger"] == "none" else g["oracle"], str(c["episodes"]),
+                             *[_cell(c, m) for m in TABLE1_METRICS]])
+    return rows if len(rows) > 1 else None
 
 
 def periodic_series(report: dict) -> dict[str, list[tuple[int, dict, int]]]:
@@ -185,7 +203,9 @@ def paper_tables(report: dict, out: Path) -> tuple[list[str], list[str]]:
     if not t1:
         missing.append("Table 1")
     for name, rows, title in (("Table 2", table2(report), "Table 2: passive Chain-of-Thought against dialogue"),
-                              ("Table 3", table3(report), "Table 3: triggers on the GTA-style agent")):
+                              ("Table 3", table3(report), "Table 3: triggers on the GTA-style agent"),
+                              ("the deploy-side table", deploy_table(report),
+                               "Deployed: t2e deploy against the bridge, measured by its truth")):
         if rows is None:
             missing.append(name)
             continue

@@ -70,10 +70,18 @@ class Campaign:
         return split_of(self.rows)
 
     @property
-    def group(self) -> tuple[str, str, str, str, str, str]:
+    def where(self) -> str:
+        """``simulation``, or ``deployed: REALITY`` for a deployment campaign (``t2e validate --campaign`` without
+        --calibrated: episodes driven by t2e deploy against a bridge, measured by its truth)."""
+        marker = self.folder / "deployment.json"
+        return f"deployed: {json.loads(marker.read_text()).get('reality')}" if marker.exists() else "simulation"
+
+    @property
+    def group(self) -> tuple[str, str, str, str, str, str, str]:
         """Everything but the trigger: campaigns of one group are compared with each other."""
         c = self.cfg
-        return (c.navigation.agent, c.faults.preset, c.dialogue.oracle, c.mllm.backend, self.split, self.reasoning)
+        return (c.navigation.agent, c.faults.preset, c.dialogue.oracle, c.mllm.backend, self.split, self.reasoning,
+                self.where)
 
     @property
     def condition(self) -> tuple:
@@ -82,7 +90,8 @@ class Campaign:
 
     @property
     def label(self) -> str:
-        base = self.agent + (" + CoT" if self.reasoning == "cot" else "")
+        base = self.agent + (" + CoT" if self.reasoning == "cot" else "") + (
+            " deployed" if self.where != "simulation" else "")
         if self.trigger == "none":
             return f"{base} / no dialogue"
         k = f" k={self.periodic_every}" if self.periodic_every is not None else ""
@@ -208,7 +217,7 @@ def build_report(folders: Sequence[Path]) -> dict:
                                     c.periodic_every or 0))
         base = next((c for c in members if c.trigger == "none"), None)
         entry = {"agent": group[0], "faults": group[1], "oracle": group[2], "mllm": group[3], "split": group[4],
-                 "reasoning": group[5], "conditions": []}
+                 "reasoning": group[5], "where": group[6], "conditions": []}
         for c in members:
             cond = {"label": c.label, "trigger": c.trigger, "periodic_every": c.periodic_every,
                     "folder": str(c.folder), "episodes": len(c.rows),
@@ -225,7 +234,9 @@ def build_report(folders: Sequence[Path]) -> dict:
 
 def _group_title(g: dict) -> str:
     cot = ", CoT" if g.get("reasoning") == "cot" else ""
-    return f"agent {g['agent']}{cot}, split {g.get('split')}, faults {g['faults']}, oracle {g['oracle']}, MLLM {g['mllm']}"
+    where = f", {g['where']}" if g.get("where", "simulation") != "simulation" else ""
+    return (f"agent {g['agent']}{cot}, split {g.get('split')}, faults {g['faults']}, oracle {g['oracle']}, "
+            f"MLLM {g['mllm']}{where}")
 
 
 def table1_rows(report: dict) -> list[list[str]]:

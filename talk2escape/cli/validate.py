@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from talk2escape.cli.common import ConfigOpt, DataOpt, SetOpt, build_config, print_json
+from talk2escape.cli.common import AgentOpt, ConfigOpt, DataOpt, SetOpt, build_config, print_json
 
 
 def validate(
@@ -23,7 +23,11 @@ def validate(
     reality: str = typer.Option("random:1", "--reality", help="With --campaign: the bridge's reality."),
     episodes: str = typer.Option("1,2", "--episodes", help="With --campaign: episode ids, comma-separated."),
     calibrated: Optional[Path] = typer.Option(None, "--calibrated", help="With --campaign: calibrated.yaml of "
-                                              "t2e sysid fit."),
+                                              "t2e sysid fit (without it: deployed and measured only, a folder t2e "
+                                              "report reads for its deploy-side table)."),
+    agent: Optional[str] = AgentOpt,
+    trigger: str = typer.Option("deviation", "--trigger", help="With --campaign: the deployment's trigger "
+                                "(none: no dialogue)."),
     max_steps: int = typer.Option(12, "--max-steps", help="With --campaign: reasoning steps per episode."),
     domain_id: int = typer.Option(221, "--domain-id", help="With --campaign: DDS domain on lo."),
     resimulate: bool = typer.Option(False, "--resimulate", help="With --campaign: keep the episodes' deployments "
@@ -47,24 +51,31 @@ def validate(
         from talk2escape.config import ConfigError
         from talk2escape.validation.campaign import run_campaign
 
-        if calibrated is None or not calibrated.exists():
-            typer.echo(f"t2e validate --campaign: --calibrated {calibrated}: give the calibrated.yaml of t2e sysid fit",
-                       err=True)
+        if calibrated is not None and not calibrated.exists():
+            typer.echo(f"t2e validate --campaign: --calibrated {calibrated}: no such file (the calibrated.yaml of "
+                       "t2e sysid fit)", err=True)
             raise typer.Exit(2)
         try:
             summary = run_campaign(reality, [e.strip() for e in episodes.split(",") if e.strip()], calibrated, out,
-                                   domain_id, max_steps, data, progress, resimulate=resimulate)
+                                   domain_id, max_steps, data, progress, resimulate=resimulate, agent=agent,
+                                   trigger=trigger)
         except (ConfigError, KeyError, RuntimeError) as exc:
             typer.echo(f"t2e validate --campaign: {exc}", err=True)
             raise typer.Exit(1) from None
         if json_:
             print_json(summary)
             return
-        typer.echo(f"validation campaign, reality {reality}, episodes {', '.join(summary['episodes'])}:")
-        typer.echo(f"  {'':20s} {'measured':>9s} {'nominal':>9s} {'|gap|':>7s} {'calibrated':>10s} {'|gap|':>7s}")
+        def f(v):
+            return "-" if v is None else f"{v:.3g}"
+
+        kind = "validation" if calibrated is not None else "deployment"
+        typer.echo(f"{kind} campaign, reality {reality}, episodes {', '.join(summary['episodes'])}:")
+        if calibrated is not None:
+            typer.echo(f"  {'':20s} {'measured':>9s} {'nominal':>9s} {'|gap|':>7s} {'calibrated':>10s} {'|gap|':>7s}")
         for k, row in summary["table"].items():
-            def f(v):
-                return "-" if v is None else f"{v:.3g}"
+            if calibrated is None:
+                typer.echo(f"  {k:20s} {f(row['measured']):>9s}")
+                continue
             typer.echo(f"  {k:20s} {f(row['measured']):>9s} {f(row['nominal']):>9s} {f(row['nominal_abs_gap']):>7s} "
                        f"{f(row['calibrated']):>10s} {f(row['calibrated_abs_gap']):>7s}")
         typer.echo(f"  outputs  {out}/campaign.json, {out}/ep*/")

@@ -26,6 +26,7 @@ from talk2escape.config import RunConfig, load_config
 from talk2escape.sim.bridge_process import BridgeProcess, stop_process
 
 SUCCESS_M = 3.0  # VLN-CE's success radius
+DEPLOYMENT_FILE = "deployment.json"  # marks a campaign folder whose episodes were deployed against a bridge
 # a two-core machine runs the bridge, the controller and the navigation at once: camera at 2 Hz, leg odometry,
 # gentle speeds, lockstep for a late answer (as the deployment tests do)
 BRIDGE_SETS = ["--set", "bridge.frame_rate_hz=2", "--set", "bridge.lockstep_wait_s=0.1"]
@@ -62,9 +63,13 @@ def falls_in_truth(truth_rows: list[dict], t_from: float, t_to: float) -> int:
     return int(falls)
 
 
-def measure_deployment(truth_rows: list[dict], run_dir: Path, goal_xy, start_xy, start_yaw: float) -> tuple[dict, np.ndarray]:
-    """The deployment's SR, NE, falls and odometry drift from the bridge's truth; its path (t, x, y, yaw) in the
-    world. The deployment's own fall count (from its estimate's tilt) stays beside it as ``falls_seen``."""
+def measure_deployment(truth_rows: list[dict], run_dir: Path, ep) -> tuple[dict, np.ndarray]:
+    """The deployment's VLN-CE metrics (NE, OSR, SR, SPL, nDTW, SDTW, Count, Rate), falls and odometry drift from
+    the bridge's truth and the house's geodesic map, as a simulated episode's are computed; its path (t, x, y, yaw)
+    in the world. The deployment's own fall count (from its estimate's tilt) stays beside it as ``falls_seen``."""
+    from talk2escape.navigation.metrics import episode_metrics
+    from talk2escape.sim.worlds import world_for_scene
+
     if not truth_rows:
         raise RuntimeError("no ground truth arrived from the bridge")
     path = np.array([[r["t"], r["pos"][0], r["pos"][1], r["rpy"][2]] for r in truth_rows])
@@ -73,18 +78,31 @@ def measure_deployment(truth_rows: list[dict], run_dir: Path, goal_xy, start_xy,
         est = z["estimate"]
     # the mission's span in the bridge's clock: the estimate is stamped with the robot's ticks
     mission = (float(est[0, 0]), float(est[-1, 0])) if len(est) else (path[0, 0], path[-1, 0])
-    ne = float(np.linalg.norm(path[-1, 1:3] - np.asarray(goal_xy, float)[:2]))
+    walked = path[(path[:, 0] >= mission[0]) & (path[:, 0] <= mission[1])]
+    walked = walked if len(walked) else path[-1:]
+    start_xy, start_yaw, goal = ep.start_ours[:2], float(ep.start_yaw), np.asarray(ep.goal_ours[:2], float)
+    geodesic = world_for_scene(ep.scene_id).geodesic()
+    stopped = bool(deployed.get("stop_called"))
+    m = episode_metrics(np.vstack([walked[:, 1:3], path[-1, 1:3]]), ep.reference_path_ours[:, :2], goal,
+                        lambda q: geodesic.distance_from_anywhere(q[:2], goal), d0=ep.geodesic_distance,
+                        stop_called=stopped, interventions=int(deployed.get("count") or 0),
+                        reasoning_steps=int(deployed.get("steps") or 0)).as_dict()
     c, s = np.cos(start_yaw), np.sin(start_yaw)
     est_world = np.asarray(start_xy, float)[:2] + np.array([[c, -s], [s, c]]) @ est[-1, 1:3] if len(est) else path[-1, 1:3]
-    stopped = bool(deployed.get("stop_called"))
-    return ({"sr": float(ne < SUCCESS_M and stopped), "ne": round(ne, 3), "count": deployed.get("count"),
+    return ({"episode_id": str(ep.episode_id), "scene_id": ep.scene_id, "status": "ok",
+             "ne": round(float(np.linalg.norm(path[-1, 1:3] - goal)), 3), "osr": m["osr"],
+             "sr": float(np.linalg.norm(path[-1, 1:3] - goal) < SUCCESS_M and stopped), "spl": round(m["spl"], 4),
+             "ndtw": round(m["ndtw"], 4), "sdtw": round(m["sdtw"], 4), "tl": round(m["tl"], 3),
+             "count": deployed.get("count"), "rate": round(m["rate"], 4),
              "falls": falls_in_truth(truth_rows, *mission), "falls_seen": deployed.get("falls", 0),
-             "steps": deployed.get("steps"),
-             "final_est_error_m": round(float(np.linalg.norm(est_world - path[-1, 1:3])), 3)}, path)
+             "steps": deployed.get("steps"), "stop_called": stopped,
+             "final_est_error_m": round(float(np.linalg.norm(est_world - path[-1, 1:3])), 3),
+             "agent": deployed.get("agent"), "trigger": deployed.get("trigger")}, path)
 
 
 def run_episode(ep, reality: str, configs: dict[str, RunConfig], out: Path, domain: int, max_steps: int,
-                progress) -> dict:
+                progress, navigation: tuple[str, ...] = ("--trigger", "deviation")) -> dict:
+    """One episode (module doc); ``navigation``: the deployment's agent and trigger options."""
     from talk2escape.sim.truth_log import read
     from talk2escape.validation.validate import closed_loop
 
@@ -105,7 +123,7 @@ def run_episode(ep, reality: str, configs: dict[str, RunConfig], out: Path, doma
         try:
             deploy = subprocess.run([py, "-m", "talk2escape.cli.main", "deploy", "--network", "lo", "--domain-id",
                                      str(domain), "--instruction", ep.text, "--goal", f"{gx:.3f},{gy:.3f}", "--hints",
-                                     "oracle", "--mllm", "offline", "--trigger", "deviation", "--max-steps",
+                                     "oracle", "--mllm", "offline", *navigation, "--max-steps",
                                      str(max_steps), "--out", str(run_dir), "--json", *DEPLOY_SETS],
                                     capture_output=True, text=True, timeout=max_steps * 120 + 300,
                                     env=dict(os.environ))
@@ -116,7 +134,9 @@ def run_episode(ep, reality: str, configs: dict[str, RunConfig], out: Path, doma
             raise RuntimeError(f"t2e deploy exited {deploy.returncode} without metrics: {deploy.stderr[-1500:]}")
         deploy_exit = deploy.returncode
         deployed.write_text(json.dumps({"deploy_exit": deploy_exit, "reality": reality}))
-    measured, path = measure_deployment(read(truth_file), run_dir, ep.goal_ours, start_xy, start_yaw)
+    measured, path = measure_deployment(read(truth_file), run_dir, ep)
+    # the episode as a campaign's: t2e report reads a deployment campaign's folder like a simulated one's
+    (out / "metrics.json").write_text(json.dumps(measured, indent=1))
     result = {"episode_id": str(ep.episode_id), "deploy_exit": deploy_exit, "measured": measured}
     for label, cfg in configs.items():
         progress(f"episode {ep.episode_id}: re-simulated under the {label} configuration")
@@ -150,16 +170,21 @@ def campaign_table(results: list[dict], labels: tuple[str, ...]) -> dict:
     return table
 
 
-def run_campaign(reality: str, episodes: list[str], calibrated: Path, out: Path, domain: int = 221,
-                 max_steps: int = 12, data: Path | None = None, progress=None, resimulate: bool = False) -> dict:
+def run_campaign(reality: str, episodes: list[str], calibrated: Path | None, out: Path, domain: int = 221,
+                 max_steps: int = 12, data: Path | None = None, progress=None, resimulate: bool = False,
+                 agent: str | None = None, trigger: str = "deviation") -> dict:
     """The campaign (module doc). A finished episode is kept; with ``resimulate``, only its deployment is, and
-    its re-simulations run again (under a new calibrated robot, say)."""
+    its re-simulations run again (under a new calibrated robot, say). Without ``calibrated`` the episodes are
+    deployed and measured only: a deployment campaign, whose folder ``t2e report`` reads as a campaign's (its
+    deploy-side table). ``agent`` and ``trigger``: the deployment's (the agent of the built-in configuration
+    unless given)."""
     from talk2escape.navigation.episodes import find_episode, load_default_episodes, load_episodes
 
     say = progress or (lambda msg: None)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    configs = {"nominal": RunConfig(), "calibrated": load_config(calibrated)}
+    configs = {"nominal": RunConfig(), "calibrated": load_config(calibrated)} if calibrated is not None else {}
+    navigation = ("--trigger", trigger, *(("--agent", agent) if agent else ()))
     dataset = load_episodes(data) if data else load_default_episodes()
     results = []
     for ep_id in episodes:
@@ -170,8 +195,12 @@ def run_campaign(reality: str, episodes: list[str], calibrated: Path, out: Path,
             say(f"episode {ep.episode_id}: done before, kept")
             results.append(json.loads(done.read_text()))
             continue
-        results.append(run_episode(ep, reality, configs, ep_dir, domain, max_steps, say))
-    summary = {"reality": reality, "calibrated": str(calibrated), "episodes": [r["episode_id"] for r in results],
+        results.append(run_episode(ep, reality, configs, ep_dir, domain, max_steps, say, navigation))
+    first = out / f"ep{results[0]['episode_id']}" / "deploy" / "config.yaml" if results else None
+    if first is not None and first.exists() and not (out / "config.yaml").exists():
+        shutil.copy(first, out / "config.yaml")  # the campaign's condition, as t2e report reads it
+        (out / DEPLOYMENT_FILE).write_text(json.dumps({"reality": reality, "max_steps": max_steps}))
+    summary = {"reality": reality, "calibrated": None if calibrated is None else str(calibrated), "episodes": [r["episode_id"] for r in results],
                "table": campaign_table(results, tuple(configs)),
                "per_episode": [{"episode_id": r["episode_id"], "measured": r["measured"],
                                 **{label: {k: v["predicted"] for k, v in r[label]["metrics"].items()}
