@@ -6,7 +6,7 @@ setting: >-
   cache (`T2E_JAX_CACHE`): 16384 robots cold, 16384 again (warm cache), 65536 (four chunks of 16384 through the program
   compiled for 16384) and 4096 (cold for that shape, with the CPU reference).
 measured: >-
-  commit 84fd8b3's MJX code (unchanged since 71e392b) on one NVIDIA H100 80GB HBM3 (81559 MiB, driver 580.178.04), JAX
+  commit 5a8be43 (MJX code unchanged since 71e392b) on one NVIDIA H100 80GB HBM3 (81559 MiB, driver 580.178.04), JAX
   0.11.2, mujoco-mjx 3.17.0; the CPU reference on that machine's CPU (one process); one JSON file per run
 commands:
   - "export T2E_JAX_CACHE=/tmp/jaxcache"
