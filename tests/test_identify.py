@@ -198,3 +198,33 @@ def test_cluster_intervals_hold_for_parameters_of_very_different_units():
     ols = 1.96 * np.sqrt(np.diag(np.linalg.inv(J.T @ J)) * (r @ r) / n)
     assert np.all(np.isfinite(half)) and np.all(half > 0)
     np.testing.assert_allclose(half, ols, rtol=0.1)
+
+
+def test_the_floor_plan_sweeps_the_payload_servo_and_the_replay_turns_it_as_logged():
+    """The sway sweeps the payload's servo (its own link, logged as /lowlevel/servo); a replay that turns the
+    simulated servo as the log has it predicts the sway better than one that holds it still."""
+    import dataclasses
+
+    from talk2escape.validation.collect import collect_in_process
+    from talk2escape.validation.replay import Replay, ReplayConfig
+
+    plan = plan_floor(20.0, legs=("FR",))
+    bounds = check_plan(plan)
+    assert plan.sweeps_servo and bounds["servo_range_rad"][1] > 2.0 and bounds["servo_max_speed"] < 4.0
+    assert not plan_floor(20.0, legs=("FR",), servo_sweep=False).sweeps_servo
+    log = collect_in_process(_cfg(), plan)
+    sway = next(s for s in plan.segments if s.name == "sway")
+    t = log.servo_t - log.t[0]
+    assert len(log.servo_t) > 0.9 * plan.duration_s * 100  # 100 Hz
+    inside = (t > sway.t0 + 1.5) & (t < sway.t1 - 1.5)
+    assert np.ptp(log.servo_angle[inside]) > 1.0 and np.abs(log.servo_angle[t < sway.t0]).max() < 0.05
+    held = dataclasses.replace(log, servo_t=np.zeros(0), servo_angle=np.zeros(0))
+    cfg = ReplayConfig(align_commands=True)
+
+    def sway_misfit(the_log):
+        rep = Replay(the_log, RunConfig(), config=cfg)
+        r = rep.residual(rep.run({})).reshape(len(rep.windows.start), -1)
+        in_sway = (the_log.t[rep.windows.start] - the_log.t[0]) > sway.t0
+        return float((r[in_sway] ** 2).mean())
+
+    assert sway_misfit(log) < 0.5 * sway_misfit(held)

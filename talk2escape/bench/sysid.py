@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from talk2escape.bench.bridge import _start_bridge, _stop_bridge
+from talk2escape.bench.bridge import _stop_bridge
+from talk2escape.sim.bridge_process import BridgeProcess
 from talk2escape.config import RunConfig, per_motor
 
 # the goals the benchmark checks each estimate against (absolute, or relative with "rel")
@@ -79,8 +80,10 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
         collect_fit, collect_held = (json.loads(p.read_text()) for p in collected)
         bridge_stats = json.loads((work / "bridge.json").read_text())
     else:
-        bridge = _start_bridge(domain, ["--world", "empty", "--reality", reality, "--reality-out", str(truth_path),
-                                        "--set", f"bridge.lockstep_wait_s={LOCKSTEP_WAIT_S}"])
+        # with the payload (its servo is swept), its camera at 1 Hz: the frames are not used and cost the cores
+        bridge = BridgeProcess(domain, ["--world", "empty", "--reality", reality, "--reality-out", str(truth_path),
+                                        "--set", f"bridge.lockstep_wait_s={LOCKSTEP_WAIT_S}",
+                                        "--set", "bridge.frame_rate_hz=1"])
         try:
             collect_fit = _collect(domain, work / "fit_log", seconds, timeout=seconds * 4 + 120)
             collect_held = _collect(domain, work / "heldout_log", heldout_seconds, timeout=heldout_seconds * 4 + 120)

@@ -22,6 +22,8 @@ def collect(
                              "test stand, feet free) | walk (a velocity staircase under the MPC locomotion; "
                              "3 x 2 m of free floor)."),
     seconds: float = typer.Option(60.0, "--seconds", help="Length of the excitation plan."),
+    servo: bool = typer.Option(True, "--servo/--no-servo", help="With --plan floor: sweep the payload's servo "
+                               "during the sway (--no-servo: a robot without the servo payload)."),
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
 ) -> None:
@@ -39,7 +41,7 @@ def collect(
         typer.echo(f"--plan {plan!r}: expected one of {', '.join(PLANS)}", err=True)
         raise typer.Exit(2)
     try:
-        excitation = makers[plan](seconds)
+        excitation = makers[plan](seconds, servo_sweep=servo) if plan == "floor" else makers[plan](seconds)
         check_plan(excitation)
     except ValueError as exc:
         typer.echo(f"--seconds/--plan: {exc}", err=True)

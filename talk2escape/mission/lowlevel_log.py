@@ -12,6 +12,8 @@ topic                      fields (one row per sample; ``t`` on the run's clock,
                            ``imu_gyro`` (3), ``imu_accel`` (3), ``foot_force`` (4)
 ``/lowlevel/lowcmd``       ``t`` (when it was written to DDS), ``q``, ``dq``, ``kp``, ``kd``, ``tau`` (12 each)
 ``/lowlevel/estimate``     ``t``, ``pos`` (3), ``vel`` (3, world frame), ``rpy`` (3): the onboard estimator
+``/lowlevel/servo``        ``t``, ``angle``, ``target``: the payload servo's measured angle and goal (rad), as
+                           read while a plan sweeps it (``t``: the servo state's stamp, the robot's clock)
 =========================  =====================================================================================
 
 The clock: the robot's own millisecond tick (``LowState.tick`` / 1000), which the navigation side's poses,
@@ -35,7 +37,9 @@ STATE_FIELDS = {"t": 1, "tick": 1, "q": 12, "dq": 12, "tau_est": 12, "imu_quat":
                 "foot_force": 4}
 CMD_FIELDS = {"t": 1, "q": 12, "dq": 12, "kp": 12, "kd": 12, "tau": 12}
 ESTIMATE_FIELDS = {"t": 1, "pos": 3, "vel": 3, "rpy": 3}
-TOPICS = {TOPIC_STATE: STATE_FIELDS, TOPIC_CMD: CMD_FIELDS, TOPIC_ESTIMATE: ESTIMATE_FIELDS}
+TOPIC_SERVO = "/lowlevel/servo"
+SERVO_FIELDS = {"t": 1, "angle": 1, "target": 1}
+TOPICS = {TOPIC_STATE: STATE_FIELDS, TOPIC_CMD: CMD_FIELDS, TOPIC_ESTIMATE: ESTIMATE_FIELDS, TOPIC_SERVO: SERVO_FIELDS}
 BATCH_SCHEMA = {"type": "object", "title": "talk2escape.LowLevelBatch", "properties": {
     "n": {"type": "integer"},
     "fields": {"type": "object", "description": "name -> {shape, dtype, data: base64 little-endian}"}}}
@@ -78,8 +82,7 @@ class LowLevelBuffer:
     """What the controller process fills each tick; :meth:`take` empties it into one batch per topic."""
 
     def __init__(self):
-        self.tables = {TOPIC_STATE: _Table(STATE_FIELDS), TOPIC_CMD: _Table(CMD_FIELDS),
-                       TOPIC_ESTIMATE: _Table(ESTIMATE_FIELDS)}
+        self.tables = {topic: _Table(fields) for topic, fields in TOPICS.items()}
 
     def state(self, s) -> None:
         self.tables[TOPIC_STATE].append(s.time, s.tick, s.q, s.dq, s.tau_est, s.imu_quat, s.imu_gyro,
@@ -90,6 +93,9 @@ class LowLevelBuffer:
 
     def estimate(self, t: float, est) -> None:
         self.tables[TOPIC_ESTIMATE].append(t, est.pos, est.vel, est.rpy)
+
+    def servo(self, t: float, angle: float, target: float) -> None:
+        self.tables[TOPIC_SERVO].append(t, angle, target)
 
     def take(self) -> dict[str, dict[str, np.ndarray]]:
         return {topic: batch for topic, table in self.tables.items() if (batch := table.take()) is not None}

@@ -41,7 +41,8 @@ from talk2escape.navigation.offline_doors import DoorRules
 from talk2escape.navigation.offline_gta import (TRAVELLED_RE, backtrack, choose_candidate, failed_candidates,
                                                 read_map, without_candidates)
 from talk2escape.navigation.offline_reading import (
-    HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, door_column, door_range,
+    HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, distance_for_v, door_column,
+    door_range,
     floor_before, last_move, latest_hint, normalise_word, parse_plan, parse_prompt_full, u_angle, v_for_distance, wrap_angle,
 )
 
@@ -264,10 +265,14 @@ class OfflineMllm(DoorRules):
             if near:
                 # the guide said the goal is farther: a look-alike room; go back out and on
                 mem.rejected.append(self._ahead(mem, 0.0, 1.0))
-                mem.wrong_room = True
+                mem.wrong_room, mem.goal_seen_at = True, None
             else:
                 mem.phase = len(mem.plan) - 1
                 mem.goal_approaches = approaches + 1
+                # my map keeps where it stands: if a walk toward it fails and it drops out of sight, I explore
+                # toward it instead of away from it
+                mem.goal_seen_at = self._ahead(mem, math.radians(heading) + u_angle(s.u),
+                                               distance_for_v(floor_before(s)))
                 return self._go_to(mem, seen_goal, goal_label, f"I can see the {goal_label} where the instruction ends.")
 
         # a room of another kind than the one the instruction goes into (a toilet when it names the office)
@@ -545,8 +550,11 @@ class OfflineMllm(DoorRules):
         if getattr(self, "_map", None) is not None:  # a GTA-style map: explore its candidate waypoints
             side = sentence.side if sentence and sentence.side and mem.steps_in_phase <= 1 else None
             goal = None
-            if mem.goal_est is not None:
-                goal = math.degrees(self._to_local(mem, mem.goal_est)[1])
+            if mem.goal_seen_at is not None and math.dist(mem.goal_seen_at, (mem.x, mem.y)) < 1.0:
+                mem.goal_seen_at = None  # where it stood, and no longer in sight: not there after all
+            target = mem.goal_est if mem.goal_est is not None else mem.goal_seen_at
+            if target is not None:
+                goal = math.degrees(self._to_local(mem, target)[1])
             near = [p for p in mem.visited[:-1] if 0.3 < math.dist(p, (mem.x, mem.y)) < 3.0]
             bearings = [math.degrees(wrap_angle(math.atan2(p[1] - mem.y, p[0] - mem.x) - mem.yaw)) for p in near]
             why = (f"The instruction says to go {side};" if side else "Nothing from the instruction in sight;")

@@ -108,6 +108,7 @@ class Memory:
     passed: set[str] = field(default_factory=set)  # landmarks of the last stretch I have gone past
     passing_steps: int = 0  # steps spent walking past a landmark the route passes before its end
     goal_approaches: int = 0  # consecutive steps walking toward the goal object
+    goal_seen_at: tuple[float, float] | None = None  # where I last saw the goal object (own frame; GTA's map)
 
 
 def normalise_word(word: str) -> str:
@@ -225,6 +226,14 @@ def v_for_distance(d: float) -> float:
     below = math.atan2(CAMERA_HEIGHT, max(d, 0.5))
     half = math.radians(VFOV_DEG / 2)
     return float(min(0.97, 0.5 + 0.5 * math.tan(below) / math.tan(half)))
+
+
+def distance_for_v(v: float, far_m: float = 6.0) -> float:
+    """Distance (m) of the floor at image row v in a level camera (the inverse of :func:`v_for_distance`); rows
+    at or above the horizon read as ``far_m``."""
+    half = math.radians(VFOV_DEG / 2)
+    below = math.atan((v - 0.5) * 2.0 * math.tan(half))
+    return float(min(far_m, CAMERA_HEIGHT / math.tan(below))) if below > 1e-3 else far_m
 
 
 def u_angle(u: float) -> float:

@@ -21,6 +21,7 @@ from talk2escape.validation.log import RobotLog, robot_log_from_topics
 
 
 SETTLE_S = 2.0  # s of stand hold between standing up and the plan (the trunk's sway dies out)
+SERVO_EVERY_TICKS = 5  # 100 Hz: the payload link's servo rate (bridge.servo_rate_hz)
 
 
 class PlanAborted(RuntimeError):
@@ -49,16 +50,19 @@ def warm_walker(cfg, robot, plan: ExcitationPlan):
 
 
 def run_plan(robot, plan: ExcitationPlan, *, buffer: LowLevelBuffer, on_tick: Callable[[int], None] | None = None,
-             check: Callable[[object], str | None] | None = None, estimator=None, walker=None) -> int:
+             check: Callable[[object], str | None] | None = None, estimator=None, walker=None, servo=None) -> int:
     """Run ``plan`` on ``robot`` from its current (standing) state; fill ``buffer``; return the ticks run.
 
     ``check(state)`` may return a reason to stop (a fall, an e-stop): the loop raises :class:`PlanAborted`.
     ``on_tick(k)`` is called after each command (progress, log flushing). ``estimator``: a
     :func:`warm_estimator` pair (else one is built here). ``walker``: the :func:`warm_walker` of a plan with
-    walk segments, which it runs on every state so that it is balanced when its segment starts."""
+    walk segments, which it runs on every state so that it is balanced when its segment starts. ``servo``: the
+    payload's servo (``command_servo``/``read_servo``) for a plan that sweeps it, commanded and logged at 100 Hz."""
     kin, est = estimator if estimator is not None else (LegKinematics(), KalmanEstimator(dt=robot.dt))
     if plan.walks and walker is None:
         raise ValueError(f"run_plan: plan {plan.name} walks: give it a walker (warm_walker)")
+    if plan.sweeps_servo and servo is None:
+        raise ValueError(f"run_plan: plan {plan.name} sweeps the payload servo: give it the servo")
     plan.command(0.0)  # the plan's own first evaluation, outside the timed loop
     read_many = getattr(robot, "read_states", None)
     now = getattr(robot, "now", None)
@@ -86,6 +90,10 @@ def run_plan(robot, plan: ExcitationPlan, *, buffer: LowLevelBuffer, on_tick: Ca
                 cmd = walked
         robot.write_command(cmd)
         buffer.command(now() if now is not None else last, cmd)
+        if servo is not None and plan.sweeps_servo and k % SERVO_EVERY_TICKS == 0:
+            servo.command_servo(plan.servo_angle(last - t0))
+            reading = servo.read_servo()
+            buffer.servo(reading.stamp if reading.stamp is not None else last, reading.angle, reading.target)
         robot.step()
         k += 1
         if on_tick is not None:
@@ -103,7 +111,7 @@ def collect_in_process(cfg, plan: ExcitationPlan, settle_s: float = SETTLE_S) ->
     robot = SimGo2(cfg)
     _hold(robot, settle_s)
     buffer = LowLevelBuffer()
-    run_plan(robot, plan, buffer=buffer, walker=warm_walker(cfg, robot, plan))
+    run_plan(robot, plan, buffer=buffer, walker=warm_walker(cfg, robot, plan), servo=robot)
     topics = buffer.take()
     return robot_log_from_topics(topics, meta=plan.meta())
 
@@ -134,12 +142,13 @@ def _hold(robot, seconds: float) -> None:
         robot.step()
 
 
-def preflight_motion(cfg, robot) -> list:
+def preflight_motion(cfg, robot, payload=None) -> list:
     """The deployment's pre-flight checks that concern the legs (link rate, IMU, battery, motor temperatures,
-    motors answering); raises ``PreflightError`` naming the first failure."""
+    motors answering) and, for a plan that sweeps the servo, the payload; raises ``PreflightError`` naming the
+    first failure."""
     from talk2escape.mission.deploy import preflight
 
-    return preflight(cfg, robot, payload=None, client=None)
+    return preflight(cfg, robot, payload=payload, client=None)
 
 
 def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, run_dir, progress=None,
@@ -165,6 +174,11 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
     cfg.save(run_dir)
     (run_dir / "lowlevel_meta.json").write_text(json.dumps(plan.meta(), indent=1))
     robot = UnitreeGo2(cfg, network, domain_id, lowlevel=True)
+    payload = None
+    if plan.sweeps_servo:  # the servo is on the payload's own link
+        from talk2escape.robot.payload_dds import PayloadClient
+
+        payload = PayloadClient(timeout_s=cfg.deploy.payload_timeout_s)
     mcap = McapLog(run_dir / "log.mcap")
     buffer = LowLevelBuffer()
     outcome = {"plan": plan.name, "planned_s": plan.duration_s, "ticks": 0, "stopped": None}
@@ -196,7 +210,7 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
             raise PreflightError(f"pre-flight: rt/lowstate: {exc}") from None
         estimator = warm_estimator(robot)
         walker = warm_walker(cfg, robot, plan)
-        checks = preflight_motion(cfg, robot)
+        checks = preflight_motion(cfg, robot, payload)
         for c in checks:
             say(f"pre-flight {c.name}: ok ({c.detail})")
         outcome["preflight"] = [c.__dict__ for c in checks]
@@ -208,7 +222,7 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
         say(f"running plan {plan.name} ({plan.duration_s:.0f} s)")
         try:
             outcome["ticks"] = run_plan(robot, plan, buffer=buffer, on_tick=tick, check=check, estimator=estimator,
-                                        walker=walker)
+                                        walker=walker, servo=payload)
         except PlanAborted as exc:
             outcome["stopped"] = str(exc)
         if robot.tripped is None:
@@ -222,6 +236,8 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
         mcap.close()
         for sig, h in old.items():
             signal.signal(sig, h)
+        if payload is not None:
+            payload.close()
         robot.close()
     outcome["interrupted"] = bool(interrupted)
     if outcome["stopped"] is None and robot.tripped not in (None, "collection finished: damping"):
@@ -230,4 +246,5 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
     return outcome
 
 
-__all__ = ["collect_over_dds", "preflight_motion", "run_plan", "collect_in_process", "PlanAborted", "TOPIC_STATE", "TOPIC_CMD", "TOPIC_ESTIMATE"]
+__all__ = ["collect_over_dds", "preflight_motion", "run_plan", "collect_in_process", "PlanAborted", "TOPIC_STATE",
+           "TOPIC_CMD", "TOPIC_ESTIMATE"]

@@ -15,7 +15,11 @@ open loop on top of the motor boards' joint PD hold, exactly like the usual stan
    hip/thigh/calf, ramped in and out), ``lower`` it, ``unshift``. Three feet stand throughout; two legs are
    never lifted together, and the lifted foot keeps at least 3 cm above the floor.
 3. ``sway``: all four feet down, the trunk swayed in height (+-2 cm), roll and pitch (+-0.05 rad) and x/y
-   (+-1.5 cm) by multisines of 0.3-2 Hz (the legs carry the trunk and any payload: loads, strength).
+   (+-1.5 cm) by multisines of 0.3-2 Hz (the legs carry the trunk and any payload: loads, strength), while the
+   payload's servo sweeps the camera about its yaw axis (1.5 rad +- 1.1 rad, multisine of 0.2-0.7 Hz): the
+   payload's moving mass and the servo's reaction torque load the trunk in ways the sway alone does not. The
+   servo is driven over the payload's own link and its measured angle logged (``/lowlevel/servo``), so that
+   the replay turns the simulated servo as the robot's turned.
 
 What each part makes observable: the lifted leg's motion against its own (known) link weight and
 inertia gives motor strength, the latency (phase), joint damping, dry friction and armature; the stance
@@ -36,7 +40,7 @@ nominal log, half the windows misfit 100x more than the rest), so the default fi
 
 Safety bounds (checked by :func:`check_plan`): joint targets 0.1 rad inside the joint ranges, target speed
 below 4 rad/s, no target jumps (kp times a tick's target step under 0.5 N m), one lifted leg at most, the
-lifted foot 3 cm above the floor.
+lifted foot 3 cm above the floor; the servo inside its range and below 4 rad/s.
 """
 
 from __future__ import annotations
@@ -61,6 +65,11 @@ HANG_FREQS = (0.3, 0.5, 0.8, 1.2, 1.7, 2.3, 3.0, 3.8, 4.7, 5.7, 6.8, 8.0)
 SWAY_PEAK = np.array([0.015, 0.015, 0.02, 0.05, 0.05])  # x, y, z (m), roll, pitch (rad)
 SWAY_FREQS = (0.3, 0.45, 0.65, 0.9, 1.2, 1.6, 2.0)
 RAMP_S = 0.4  # s of multisine ramp-in / ramp-out
+SERVO_CENTRE = 1.5  # rad: the middle of the servo's sweep (its range is -0.35 to 3 pi / 2 + 0.35)
+SERVO_PEAK = 1.1  # rad about the centre
+SERVO_FREQS = (0.2, 0.45, 0.7)  # Hz
+SERVO_RAMP_S = 1.0  # s out to the centre and back
+MAX_SERVO_SPEED = 4.0  # rad/s (the servo's own limit: ServoConfig.max_speed, 5.5)
 MIN_CLEARANCE_M = 0.03  # lifted foot above the standing feet's height
 MAX_TARGET_SPEED = 4.0  # rad/s
 MAX_TICK_TORQUE = 0.5  # N m: kp times the largest target step between two 500 Hz ticks (no jumps)
@@ -160,6 +169,17 @@ class Multisine:
 
 # ---- plans -----------------------------------------------------------------------------------------
 @dataclass(frozen=True)
+class _Delayed:
+    """A signal that starts ``delay`` s late (zero before)."""
+
+    signal: Multisine
+    delay: float
+
+    def __call__(self, t):
+        return self.signal(np.maximum(np.asarray(t, float) - self.delay, 0.0))
+
+
+@dataclass(frozen=True)
 class Segment:
     """One part of a plan: [t0, t1) s, what it does, and which leg is off the ground (None: all four stand)."""
 
@@ -184,6 +204,7 @@ class ExcitationPlan:
     _kp: dict  # segment name -> (12,) kp
     hanging: bool = False
     _velocity: dict = field(default_factory=dict)  # walk segment name -> (vx, vy, wz) for the locomotion controller
+    _servo: dict = field(default_factory=dict)  # segment name -> (centre rad, Multisine): the payload servo's sweep
 
     @property
     def duration_s(self) -> float:
@@ -198,6 +219,25 @@ class ExcitationPlan:
         """The walking controller's velocity command at ``t`` (None outside walk segments)."""
         seg = self.segment_at(float(min(max(t, 0.0), self.duration_s)))
         return self._velocity.get(seg.name) if seg.kind == "walk" else None
+
+    @property
+    def sweeps_servo(self) -> bool:
+        """Whether some segment sweeps the payload's servo (driven over the payload link, not the LowCmd)."""
+        return bool(self._servo)
+
+    def servo_angle(self, t: float) -> float:
+        """The payload servo's goal at ``t`` (rad, 0 = facing forward): its sweep inside a sweeping segment, else
+        forward."""
+        t = float(min(max(t, 0.0), self.duration_s))
+        seg = self.segment_at(t)
+        sweep = self._servo.get(seg.name)
+        if sweep is None:
+            return 0.0
+        centre, sine = sweep
+        tau, dur = t - seg.t0, seg.t1 - seg.t0
+        ramp = min(SERVO_RAMP_S, dur / 3.0)
+        env = float(_smooth(np.array(tau / ramp)) * _smooth(np.array((dur - tau) / ramp)))
+        return float(centre * env + sine(tau))
 
     def segment_at(self, t: float) -> Segment:
         for seg in self.segments:
@@ -235,7 +275,7 @@ class ExcitationPlan:
     def meta(self) -> dict:
         """What a log's ``meta`` records about the plan (name, segments, gains)."""
         return dict(plan=self.name, hanging=self.hanging, duration_s=self.duration_s,
-                    segments=[s.as_dict() for s in self.segments])
+                    segments=[s.as_dict() for s in self.segments], servo_sweeps=sorted(self._servo))
 
 
 def _sweep_signals(leg: int, duration: float, freqs, peaks, phase0: float) -> tuple[np.ndarray, list]:
@@ -244,11 +284,13 @@ def _sweep_signals(leg: int, duration: float, freqs, peaks, phase0: float) -> tu
     return idx, sines
 
 
-def plan_floor(seconds: float = 60.0, legs: tuple[str, ...] = _LEG_ORDER, amplitude: float = 1.0) -> ExcitationPlan:
+def plan_floor(seconds: float = 60.0, legs: tuple[str, ...] = _LEG_ORDER, amplitude: float = 1.0,
+               servo_sweep: bool = True) -> ExcitationPlan:
     """The standing excitation (module doc), ``seconds`` long (at least 6 s per lifted leg plus 6 s).
 
     ``legs``: which legs to lift, one after the other (Unitree names); ``amplitude`` scales every sweep and sway
-    (at most 1: the documented amplitudes are the safe ones)."""
+    (at most 1: the documented amplitudes are the safe ones); ``servo_sweep``: sweep the payload's servo during
+    the sway (a robot without the servo payload: False)."""
     if not 0.0 < amplitude <= 1.0:
         raise ValueError(f"plan_floor: amplitude {amplitude} outside (0, 1]")
     if not legs or any(leg not in go2.UNITREE_LEGS for leg in legs):
@@ -313,7 +355,14 @@ def plan_floor(seconds: float = 60.0, legs: tuple[str, ...] = _LEG_ORDER, amplit
     sines = [Multisine.make(SWAY_FREQS[j % 2::2] if j < 2 else SWAY_FREQS[(j - 2) % 3::3],
                             amplitude * float(SWAY_PEAK[j]), sway, phase0=0.9 * j) for j in range(5)]
     add("sway", sway, "sway", q_stand, q_stand, signal=("sway", M, sines))
-    return ExcitationPlan("floor", tuple(segs), poses, signals, kps)
+    # the servo: out to the middle of its range and back, a multisine about it (inside its own ramps)
+    inner = max(0.1, sway - 2.0 * SERVO_RAMP_S)
+    servo = {"sway": (SERVO_CENTRE, Multisine.make(SERVO_FREQS, amplitude * SERVO_PEAK, inner, phase0=0.4))} \
+        if servo_sweep else {}
+    if servo:  # the multisine plays between the centre's ramps: shift it by one ramp
+        centre, sine = servo["sway"]
+        servo["sway"] = (centre, _Delayed(sine, SERVO_RAMP_S))
+    return ExcitationPlan("floor", tuple(segs), poses, signals, kps, _servo=servo)
 
 
 def plan_hanging(seconds: float = 60.0, amplitude: float = 1.0) -> ExcitationPlan:
@@ -397,5 +446,16 @@ def check_plan(plan: ExcitationPlan, dt: float = 0.002) -> dict:
         raise ValueError(f"check_plan: a target step asks for {worst['max_tick_torque']:.2f} N m in one tick")
     if not plan.hanging and worst["min_clearance_m"] < MIN_CLEARANCE_M:
         raise ValueError(f"check_plan: lifted foot {worst['min_clearance_m']:.3f} m above the floor")
+    if plan.sweeps_servo:
+        from talk2escape.sim.payload import SERVO_RANGE
+
+        angle = np.array([plan.servo_angle(float(t)) for t in ts])
+        worst["servo_range_rad"] = [round(float(angle.min()), 3), round(float(angle.max()), 3)]
+        worst["servo_max_speed"] = float(np.max(np.abs(np.diff(angle)))) / dt
+        if angle.min() < SERVO_RANGE[0] + 0.05 or angle.max() > SERVO_RANGE[1] - 0.05:
+            raise ValueError(f"check_plan: the servo sweep {worst['servo_range_rad']} rad leaves the servo's range "
+                             f"({SERVO_RANGE[0]:.2f}, {SERVO_RANGE[1]:.2f})")
+        if worst["servo_max_speed"] > MAX_SERVO_SPEED:
+            raise ValueError(f"check_plan: servo speed {worst['servo_max_speed']:.2f} rad/s above {MAX_SERVO_SPEED}")
     worst["legs_lifted"] = sorted(lifted)
     return worst

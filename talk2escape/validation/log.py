@@ -38,6 +38,9 @@ class RobotLog:
     base_pos: np.ndarray  # (N, 3) m
     base_vel: np.ndarray  # (N, 3) m/s
     meta: dict = field(default_factory=dict)  # plan name, segments, config
+    # the payload servo while a plan swept it (/lowlevel/servo): K samples, empty when it was not swept
+    servo_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) s, the servo state's stamp
+    servo_angle: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) rad, measured
 
     def __post_init__(self):
         n, m = len(self.t), len(self.cmd_t)
@@ -48,6 +51,9 @@ class RobotLog:
         for name in ("cmd_q", "cmd_dq", "cmd_kp", "cmd_kd", "cmd_tau"):
             if len(getattr(self, name)) != m:
                 raise ValueError(f"RobotLog.{name}: {len(getattr(self, name))} rows, the log has {m} commands")
+        if len(self.servo_angle) != len(self.servo_t):
+            raise ValueError(f"RobotLog.servo_angle: {len(self.servo_angle)} rows, the log has {len(self.servo_t)} "
+                             "servo samples")
 
     @property
     def duration_s(self) -> float:
@@ -70,7 +76,7 @@ class LogError(ValueError):
 def robot_log_from_topics(topics: dict[str, dict[str, np.ndarray]], meta: dict | None = None,
                           source: str = "log") -> RobotLog:
     """A :class:`RobotLog` from the low-level topics (``mission/lowlevel_log.py``'s batches, merged)."""
-    from talk2escape.mission.lowlevel_log import TOPIC_CMD, TOPIC_ESTIMATE, TOPIC_STATE
+    from talk2escape.mission.lowlevel_log import TOPIC_CMD, TOPIC_ESTIMATE, TOPIC_SERVO, TOPIC_STATE
 
     for topic in (TOPIC_STATE, TOPIC_CMD):
         if topic not in topics or not len(topics[topic]["t"]):
@@ -87,10 +93,15 @@ def robot_log_from_topics(topics: dict[str, dict[str, np.ndarray]], meta: dict |
         pos, vel = e["pos"][idx], e["vel"][idx]
     else:
         pos, vel = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
+    servo_t, servo_angle = np.zeros(0), np.zeros(0)
+    if TOPIC_SERVO in topics and len(topics[TOPIC_SERVO]["t"]):  # one sample per servo state (read more than once)
+        servo_t, first = np.unique(topics[TOPIC_SERVO]["t"], return_index=True)
+        servo_angle = topics[TOPIC_SERVO]["angle"][first]
     return RobotLog(t=s["t"], q=s["q"], dq=s["dq"], tau_est=s["tau_est"], imu_quat=s["imu_quat"],
                     imu_gyro=s["imu_gyro"], imu_accel=s["imu_accel"], foot_force=s["foot_force"],
                     tick=s["tick"].astype(np.int64), cmd_t=c["t"], cmd_q=c["q"], cmd_dq=c["dq"], cmd_kp=c["kp"],
-                    cmd_kd=c["kd"], cmd_tau=c["tau"], base_pos=pos, base_vel=vel, meta=dict(meta or {}))
+                    cmd_kd=c["kd"], cmd_tau=c["tau"], base_pos=pos, base_vel=vel, meta=dict(meta or {}),
+                    servo_t=servo_t, servo_angle=servo_angle)
 
 
 def read_robot_log(path) -> RobotLog:

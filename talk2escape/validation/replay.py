@@ -247,6 +247,9 @@ class Replay:
         self._base = m.body("base").id
         self._servo_act = m.actuator(SERVO_ACTUATOR).id
         self._servo_qadr = m.jnt_qposadr[m.joint(SERVO_JOINT).id]
+        self._servo_vadr = m.jnt_dofadr[m.joint(SERVO_JOINT).id]
+        # the payload servo's logged angle at every state (a plan that swept it), else None: it holds still
+        self._servo_at = (np.interp(log.t, log.servo_t, log.servo_angle) if len(log.servo_t) > 1 else None)
         self._limits = np.asarray(go2.TORQUE_LIMITS, float)
         # the nominal values the overrides replace
         self._nominal = dict(gear=m.actuator_gear[self._act, 0].copy(), damping=m.dof_damping[self._vadr].copy(),
@@ -304,6 +307,10 @@ class Replay:
         qvel = np.zeros(m.nv)
         qpos[self._qadr] = log.q[k]
         qvel[self._vadr] = log.dq[k]
+        if self._servo_at is not None:  # the servo where the log has it, turning as it did
+            qpos[self._servo_qadr] = self._servo_at[k]
+            qvel[self._servo_vadr] = (self._servo_at[min(k + 1, len(log.t) - 1)] - self._servo_at[max(k - 1, 0)]) / (
+                2.0 * CONTROL_PERIOD)
         # the simulated Go2's sensors are evaluated before the physics step integrates (MuJoCo's order), so a
         # state's IMU and foot forces describe the tick before its joints: state k's are in state k + 1
         s = min(k + 1, len(log.t) - 1)
@@ -449,6 +456,8 @@ class Replay:
         """One tick of the replay: the motor boards' torque law (lagged when the robot's motors lag), one step."""
         d = self.data
         cq, cdq, ckp, ckd, ctau = cmds
+        if self._servo_at is not None:  # the servo's position loop is far faster than a tick: aim at the next angle
+            d.ctrl[self._servo_act] = self._servo_at[min(k + 1, len(self._servo_at) - 1)]
         if self._lag_alpha:
             motor_torques_lagged(cq[k], cdq[k], ckp[k], ckd[k], ctau[k], d.qpos, d.qvel, self._qadr, self._vadr,
                                  self._act, self._limits, self._lag_alpha, board, applied, d.ctrl)
