@@ -216,8 +216,8 @@ def test_the_floor_plan_sweeps_the_payload_servo_and_the_replay_turns_it_as_logg
     sway = next(s for s in plan.segments if s.name == "sway")
     t = log.servo_t - log.t[0]
     assert len(log.servo_t) > 0.9 * plan.duration_s * 100  # 100 Hz
-    inside = (t > sway.t0 + 1.5) & (t < sway.t1 - 1.5)
-    assert np.ptp(log.servo_angle[inside]) > 1.0 and np.abs(log.servo_angle[t < sway.t0]).max() < 0.05
+    inside = (t >= sway.t0) & (t < sway.t1)
+    assert np.ptp(log.servo_angle[inside]) > 1.5 and np.abs(log.servo_angle[t < sway.t0]).max() < 0.05
     held = dataclasses.replace(log, servo_t=np.zeros(0), servo_angle=np.zeros(0))
     cfg = ReplayConfig(align_commands=True)
 

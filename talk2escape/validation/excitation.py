@@ -45,6 +45,7 @@ lifted foot 3 cm above the floor; the servo inside its range and below 4 rad/s.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -355,14 +356,29 @@ def plan_floor(seconds: float = 60.0, legs: tuple[str, ...] = _LEG_ORDER, amplit
     sines = [Multisine.make(SWAY_FREQS[j % 2::2] if j < 2 else SWAY_FREQS[(j - 2) % 3::3],
                             amplitude * float(SWAY_PEAK[j]), sway, phase0=0.9 * j) for j in range(5)]
     add("sway", sway, "sway", q_stand, q_stand, signal=("sway", M, sines))
-    # the servo: out to the middle of its range and back, a multisine about it (inside its own ramps)
-    inner = max(0.1, sway - 2.0 * SERVO_RAMP_S)
-    servo = {"sway": (SERVO_CENTRE, Multisine.make(SERVO_FREQS, amplitude * SERVO_PEAK, inner, phase0=0.4))} \
-        if servo_sweep else {}
-    if servo:  # the multisine plays between the centre's ramps: shift it by one ramp
-        centre, sine = servo["sway"]
-        servo["sway"] = (centre, _Delayed(sine, SERVO_RAMP_S))
+    servo = {"sway": _servo_sweep(sway, amplitude)} if servo_sweep else {}
     return ExcitationPlan("floor", tuple(segs), poses, signals, kps, _servo=servo)
+
+
+def _servo_sweep(duration: float, amplitude: float) -> tuple[float, "_Delayed"]:
+    """The servo's sweep over a segment of ``duration`` s: out to the middle of its range and back over
+    ``SERVO_RAMP_S`` (or a third of a short segment), a multisine about the middle in between (ramped in and out
+    over as long); both scaled down together where a short segment would turn the servo faster than
+    ``0.9 MAX_SERVO_SPEED``."""
+    ramp = min(SERVO_RAMP_S, duration / 3.0)
+    inner = max(0.1, duration - 2.0 * ramp)
+    scale = 1.0
+    for _ in range(3):
+        sine = dataclasses.replace(Multisine.make(SERVO_FREQS, scale * amplitude * SERVO_PEAK, inner, phase0=0.4),
+                                   ramp=min(ramp, inner / 3.0))
+        sweep = (scale * SERVO_CENTRE, _Delayed(sine, ramp))
+        ts = np.arange(0.0, duration, 0.002)
+        env = _smooth(ts / ramp) * _smooth((duration - ts) / ramp)
+        speed = float(np.max(np.abs(np.diff(sweep[0] * env + sweep[1](ts))))) / 0.002
+        if speed <= 0.9 * MAX_SERVO_SPEED:
+            break
+        scale *= 0.9 * MAX_SERVO_SPEED / speed
+    return sweep
 
 
 def plan_hanging(seconds: float = 60.0, amplitude: float = 1.0) -> ExcitationPlan:
