@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from talk2escape.bench.bridge import _stop_bridge
 from talk2escape.sim.bridge_process import BridgeProcess
 from talk2escape.config import RunConfig, per_motor
 
@@ -88,7 +87,7 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
             collect_fit = _collect(domain, work / "fit_log", seconds, timeout=seconds * 4 + 120)
             collect_held = _collect(domain, work / "heldout_log", heldout_seconds, timeout=heldout_seconds * 4 + 120)
         finally:
-            bridge_stats = _stop_bridge(bridge)
+            bridge_stats = bridge.stop()
         (work / "bridge.json").write_text(json.dumps(bridge_stats, default=str))
     collect_wall = time.monotonic() - t0
     cfg = RunConfig()

@@ -41,9 +41,9 @@ from talk2escape.navigation.offline_doors import DoorRules
 from talk2escape.navigation.offline_gta import (TRAVELLED_RE, backtrack, choose_candidate, failed_candidates,
                                                 read_map, without_candidates)
 from talk2escape.navigation.offline_reading import (
-    HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, distance_for_v, door_column,
-    door_range,
-    floor_before, last_move, latest_hint, normalise_word, parse_plan, parse_prompt_full, u_angle, v_for_distance, wrap_angle,
+    HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, distance_for_v,
+    door_column, door_range, floor_before, last_move, latest_hint, normalise_word, parse_plan, parse_prompt_full, u_angle,
+    v_for_distance, wrap_angle,
 )
 
 

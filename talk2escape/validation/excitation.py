@@ -232,13 +232,7 @@ class ExcitationPlan:
         t = float(min(max(t, 0.0), self.duration_s))
         seg = self.segment_at(t)
         sweep = self._servo.get(seg.name)
-        if sweep is None:
-            return 0.0
-        centre, sine = sweep
-        tau, dur = t - seg.t0, seg.t1 - seg.t0
-        ramp = min(SERVO_RAMP_S, dur / 3.0)
-        env = float(_smooth(np.array(tau / ramp)) * _smooth(np.array((dur - tau) / ramp)))
-        return float(centre * env + sine(tau))
+        return 0.0 if sweep is None else float(_servo_goal(sweep, t - seg.t0, seg.t1 - seg.t0))
 
     def segment_at(self, t: float) -> Segment:
         for seg in self.segments:
@@ -367,18 +361,26 @@ def _servo_sweep(duration: float, amplitude: float) -> tuple[float, "_Delayed"]:
     ``0.9 MAX_SERVO_SPEED``."""
     ramp = min(SERVO_RAMP_S, duration / 3.0)
     inner = max(0.1, duration - 2.0 * ramp)
+    ts = np.arange(0.0, duration, 0.002)
     scale = 1.0
     for _ in range(3):
         sine = dataclasses.replace(Multisine.make(SERVO_FREQS, scale * amplitude * SERVO_PEAK, inner, phase0=0.4),
                                    ramp=min(ramp, inner / 3.0))
         sweep = (scale * SERVO_CENTRE, _Delayed(sine, ramp))
-        ts = np.arange(0.0, duration, 0.002)
-        env = _smooth(ts / ramp) * _smooth((duration - ts) / ramp)
-        speed = float(np.max(np.abs(np.diff(sweep[0] * env + sweep[1](ts))))) / 0.002
+        speed = float(np.max(np.abs(np.diff(_servo_goal(sweep, ts, duration))))) / 0.002
         if speed <= 0.9 * MAX_SERVO_SPEED:
             break
         scale *= 0.9 * MAX_SERVO_SPEED / speed
     return sweep
+
+
+def _servo_goal(sweep: tuple[float, "_Delayed"], tau, duration: float):
+    """The servo's goal ``tau`` s into a sweeping segment of ``duration`` s: the centre, ramped out and back, plus
+    the multisine."""
+    centre, sine = sweep
+    ramp = min(SERVO_RAMP_S, duration / 3.0)
+    tau = np.asarray(tau, float)
+    return centre * _smooth(tau / ramp) * _smooth((duration - tau) / ramp) + sine(tau)
 
 
 def plan_hanging(seconds: float = 60.0, amplitude: float = 1.0) -> ExcitationPlan:
