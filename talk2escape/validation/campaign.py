@@ -25,7 +25,6 @@ import numpy as np
 from talk2escape.config import RunConfig, load_config
 from talk2escape.sim.bridge_process import BridgeProcess, stop_process
 
-SUCCESS_M = 3.0  # VLN-CE's success radius
 DEPLOYMENT_FILE = "deployment.json"  # marks a campaign folder whose episodes were deployed against a bridge
 # a two-core machine runs the bridge, the controller and the navigation at once: camera at 2 Hz, leg odometry,
 # gentle speeds, lockstep for a late answer (as the deployment tests do)
@@ -90,8 +89,7 @@ def measure_deployment(truth_rows: list[dict], run_dir: Path, ep) -> tuple[dict,
     c, s = np.cos(start_yaw), np.sin(start_yaw)
     est_world = np.asarray(start_xy, float)[:2] + np.array([[c, -s], [s, c]]) @ est[-1, 1:3] if len(est) else path[-1, 1:3]
     return ({"episode_id": str(ep.episode_id), "scene_id": ep.scene_id, "status": "ok",
-             "ne": round(float(np.linalg.norm(path[-1, 1:3] - goal)), 3), "osr": m["osr"],
-             "sr": float(np.linalg.norm(path[-1, 1:3] - goal) < SUCCESS_M and stopped), "spl": round(m["spl"], 4),
+             "ne": round(m["ne"], 3), "osr": m["osr"], "sr": float(m["sr"]), "spl": round(m["spl"], 4),
              "ndtw": round(m["ndtw"], 4), "sdtw": round(m["sdtw"], 4), "tl": round(m["tl"], 3),
              "count": deployed.get("count"), "rate": round(m["rate"], 4),
              "falls": falls_in_truth(truth_rows, *mission), "falls_seen": deployed.get("falls", 0),
