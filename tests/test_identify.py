@@ -140,6 +140,24 @@ def test_commands_are_aligned_from_the_motor_boards_torque_reports(reality_log):
     assert (constant[telling] != a.applied[telling]).mean() > 0.02
 
 
+def test_one_point_on_two_workers_is_the_whole_replay_split_by_windows(reality_log):
+    """The optimiser's trial steps come one at a time: the workers share that point's windows, and the residual
+    they give back is the one a single process computes."""
+    from talk2escape.validation.identify import ResidualFn, window_slices
+    from talk2escape.validation.replay import ReplayConfig
+
+    assert [(s.start, s.stop) for s in window_slices(5, 2)] == [(0, 2), (2, 5)]
+    assert len(window_slices(1, 2)) == 1
+    config = ReplayConfig(align_commands=True, refine_start_s=0.0)
+    serial, split = (ResidualFn([reality_log], RunConfig(), config, [np.zeros(3)], workers=w) for w in (1, 2))
+    try:
+        for params in ({}, TRUTH):
+            a, b = serial.evaluate(params), split.evaluate(params)
+            assert a.shape == b.shape and np.array_equal(a, b)
+    finally:
+        split.close()
+
+
 def test_fit_recovers_strength_payload_latency_and_damping(reality_log, tmp_path):
     from talk2escape.validation.identify import fit, write_fit_outputs
 

@@ -67,6 +67,9 @@ DEFAULT_SPACE: dict[str, dict] = {
 VECTOR_SIZE = {"payload_com_offset_m": 3}  # parameters that are vectors whatever per_motor says
 NOT_IDENTIFIED: dict[str, str] = {}
 XTOL = 1e-6  # the optimiser's relative step below which a pass ends
+# the factor the optimiser's regulariser grows by per rejected trial step: MuJoCo's default (10^0.1) climbs from
+# its floor to this problem's scale in some forty trials, each a full replay (half of a fit's time was those)
+MU_FACTOR = 10 ** 0.5
 # the lag is fitted as the share of the previous tick's torque a tick still applies (lag_weight), reported in seconds
 LAG_WEIGHT = "actuator_lag_weight"
 
@@ -170,6 +173,17 @@ def _worker_residual(params: dict) -> np.ndarray:
     return stacked_residual(_WORKER["replays"], params)
 
 
+def _worker_run(task: tuple[dict, int, slice]) -> dict[str, np.ndarray]:
+    params, log_index, windows = task
+    return _WORKER["replays"][log_index].run(params, windows)
+
+
+def window_slices(n_windows: int, parts: int) -> list[slice]:
+    """``parts`` contiguous runs of ``n_windows`` windows, as even as can be (none empty)."""
+    edges = np.linspace(0, n_windows, min(parts, max(n_windows, 1)) + 1).round().astype(int)
+    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
 class ResidualFn:
     """``(x, params) -> ([r], None, None)`` for ``mujoco.sysid.optimize``; ``x`` one point (n,) or a batch
     (n, k), whose columns run on ``workers`` processes."""
@@ -179,6 +193,7 @@ class ResidualFn:
         self.replays = [Replay(log, cfg, config=replay_config, gyro_bias=b, start_params=start_params)
                         for log, b in zip(logs, biases)]
         self.evaluations = 0
+        self.workers = workers
         self._pool = None
         if workers > 1:
             # forked workers inherit these replays, refined starts and projections included, instead of building
@@ -189,8 +204,19 @@ class ResidualFn:
             self._pool = mp.get_context("fork").Pool(workers)
 
     def evaluate(self, params: dict) -> np.ndarray:
+        """The stacked residual at one point; with workers, each replays a share of every log's windows (the
+        optimiser's trial steps come one at a time, and a single replay would leave the other cores idle)."""
         self.evaluations += 1
-        return stacked_residual(self.replays, params)
+        if self._pool is None:
+            return stacked_residual(self.replays, params)
+        tasks = [(params, i, part) for i, rep in enumerate(self.replays)
+                 for part in window_slices(len(rep.windows.start), self.workers)]
+        parts = self._pool.map(_worker_run, tasks)
+        out = []
+        for i, rep in enumerate(self.replays):
+            mine = [p for (_, j, _), p in zip(tasks, parts) if j == i]
+            out.append(rep.residual({key: np.concatenate([p[key] for p in mine]) for key in mine[0]}))
+        return np.concatenate(out)
 
     def __call__(self, x, params):
         x = np.asarray(x, float)
@@ -335,7 +361,7 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
             # 1e-8 spent iterations on digits no interval resolves)
             opt, result = sysid.optimize(x0, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
                                          x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
-                                         xtol=XTOL, output=io.StringIO())
+                                         xtol=XTOL, mu_factor=MU_FACTOR, output=io.StringIO())
             iterations += len(result.extras.get("objective", []))
         # before and after on the last pass's replays (all windows, refined starts)
         r0 = fn(pd0.as_vector(), pd0)[0][0]

@@ -481,16 +481,18 @@ class Replay:
         return tuple(out)
 
     # ---- solve -----------------------------------------------------------------------------------------
-    def run(self, params: dict | None = None) -> dict[str, np.ndarray]:
-        """Replay every window under ``params``; arrays at the covered states (``windows.covered``):
-        ``q``, ``dq`` (N, 12), ``foot_force`` (N, 4), ``base_gyro`` (N, 3), ``base_quat`` (N, 4)."""
+    def run(self, params: dict | None = None, windows: slice = slice(None)) -> dict[str, np.ndarray]:
+        """Replay every window (or the ``windows`` slice of them) under ``params``; arrays at their covered states
+        (``windows.covered``): ``q``, ``dq`` (N, 12), ``foot_force`` (N, 4), ``base_gyro`` (N, 3), ``base_quat``
+        (N, 4). The slices of a split, concatenated in order, are the whole run."""
         if params is not None:
             self.set_params(params)
         elif not hasattr(self, "_latency"):
             self.set_params({})
         d = self.data
         cmds = self._commands(self._latency)
-        total = int(self.windows.n.sum())
+        starts, first, lengths = self._starts[windows], self.windows.start[windows], self.windows.n[windows]
+        total = int(lengths.sum())
         q = np.empty((total, 12))
         dq = np.empty((total, 12))
         ff = np.empty((total, 4))
@@ -500,7 +502,7 @@ class Replay:
         qu, gy = self._imu_quat, self._imu_gyro
         board = np.zeros(12)
         row = 0
-        for (qpos0, qvel0), s, n in zip(self._starts, self.windows.start, self.windows.n):
+        for (qpos0, qvel0), s, n in zip(starts, first, lengths):
             self._reset_window(qpos0, qvel0)
             applied = self._lagged_start(int(s), cmds) if self._lag_alpha else board
             for k in range(s, s + n):
