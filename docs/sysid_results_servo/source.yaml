@@ -7,13 +7,13 @@ setting: >-
   back), the log carries its measured angle (`/lowlevel/servo`) and the replay turns the simulated servo as logged;
   60 s fitted, a 40 s held-out log replayed; the lag-aware three-pass fit of the section above, unchanged.
 measured: >-
-  on a 2-core x86_64 machine (CPU only), each run alone on it: random_2.json at commit 0cfe872 (collection 175 s,
-  fit 637 s), random_88.json at commit fc136c2 (fit 854 s)
+  on a 2-core x86_64 machine (CPU only), each run alone on it, fresh logs of both realities at commit 2a9ec97 (the
+  fit's trial steps replayed on both cores, the optimiser's regulariser growing by 10^0.5 per rejected trial):
+  random_2.json fit 422 s, random_88.json fit 363 s
 commands:
-  - "t2e bench sysid --json --reality random:2 --out runs/bench_sysid_r2_servo   # random_2.json"
-  - "t2e bench sysid --json --reality random:88 --out runs/bench_sysid_r88       # random_88.json"
+  - "t2e bench sysid --json --reality random:2 --out runs/bench_sysid_r2_mu     # random_2.json"
+  - "t2e bench sysid --json --reality random:88 --out runs/bench_sysid_r88_mu   # random_88.json"
 notes:
-  - "Coverage 0.92 (23 of 25 elements), 16/16 estimates within their goals; every motor strength within 0.01 %, damping -0.03 %, armature -0.03 %, payload 0.151 kg for 0.152; the lag 0.992 ms with an interval of 0.962-1.022 ms that holds the truth (0.99 ms), where on the earlier logs its interval was a few microseconds wide and missed. The two misses are the payload's centre-of-mass offset in y and z (-47.6 mm for -47.1, -12.5 for -12.7), within half a millimetre."
-  - "Held-out open-loop RMSE ratio (calibrated / nominal) 0.175 (goal 0.5)."
-  - "random:88: coverage 0.80 (20 of 25), 16/16 within goal, every strength within 0.02 %, the payload 0.876 kg for 0.877, damping -0.07 %, the lag fitted 0 for 0.22 ms (interval up to 0.40 ms, holding it), latency 10 ms; the misses are three strengths by under 0.02 %, the payload by 1.4 g and its y offset by 0.2 mm. Held-out RMSE ratio 0.163."
-  - "Not met: the fits took 637 s (random:2) and 854 s (random:88), over the 600 s goal (427-645 s on the earlier logs, whose sway had no servo)."
+  - "random:2: coverage 0.92 (23 of 25 elements), 16/16 estimates within their goals; every motor strength within 0.01 %, damping -0.06 %, armature -0.03 %, payload 0.151 kg for 0.152; the lag 0.984 ms with an interval of 0.955-1.014 ms that holds the truth (0.99 ms). The misses are one strength (0.87432 for 0.8744) and the payload's centre-of-mass offset in y (-47.8 mm for -47.1). Held-out open-loop RMSE ratio (calibrated / nominal) 0.176 (goal 0.5)."
+  - "random:88: coverage 0.92 (23 of 25), 16/16 within goal, every strength within 0.01 %, the payload 0.8776 kg for 0.877, damping +0.01 %, the lag fitted 0 for 0.22 ms (interval up to 0.42 ms, holding it), latency 10 ms; the misses are one strength (0.862857 for 0.8628) and the payload's mass, by 0.6 g. Held-out RMSE ratio 0.163."
+  - "The fits take 422 s and 363 s, under the 600 s goal. Before (same logs' kind, same machine) they took 637 s and 854 s: half of that was the optimiser's rejected trial steps, each a full replay on one core, some forty in a row while its regulariser climbed by MuJoCo's default factor of 10^0.1. Re-fitting random:88's earlier log with both changes: 429 s against 908 s, the same estimates within their intervals."
