@@ -85,6 +85,10 @@ def test_the_map_refuses_an_unknown_candidate_and_a_wall_and_counts_it(step):
     with pytest.raises(AnswerError, match="occupied|unknown"):
         memory.resolve(NavAnswer(reasoning="x", view=0, u=0.5, v=0.6), point_xy=np.array(wall))
     assert memory.rejected == before + 2
+    here = np.array(SPAWN[:2]) + [0.1, 0.0]  # the walkable part of the point ends where the robot stands
+    with pytest.raises(AnswerError, match="the point in view 0 is blocked on the map"):
+        memory.resolve(NavAnswer(reasoning="x", view=0, u=0.5, v=0.6), point_xy=here)
+    assert memory.rejected == before + 3
     c = memory.graph.candidates()[0]
     target = memory.resolve(NavAnswer(reasoning="x", candidate=c.id))
     assert np.allclose(target.path[0], SPAWN[:2]) and target.path_m <= 3.0 + 1e-6
@@ -103,6 +107,19 @@ def test_the_stand_in_explores_by_candidates_and_takes_another_after_a_refusal(s
     assert second.candidate is not None and second.candidate != first.candidate
     assert second.candidate in {c.id for c in memory.graph.candidates()}
     assert second.counterfactual and f"C{second.candidate}" in second.counterfactual
+
+
+def test_told_the_way_to_the_goal_object_is_blocked_the_stand_in_stops_and_otherwise_explores(step):
+    views, memory = step
+    agent = OfflineMllm()
+    prompt = _prompt(views, memory)
+    first = json.loads(agent.complete(prompt))
+    error = "the point in view 0 is blocked on the map (something right in front of you): choose another target"
+    agent.mem.goal_approaches = 0
+    again = parse_nav_answer(agent.complete(reask_prompt(prompt, json.dumps(first), error)))
+    assert not again.stop and again.candidate is not None  # exploring by the map instead
+    agent.mem.goal_approaches = 1  # it was walking up to the goal object
+    assert parse_nav_answer(agent.complete(reask_prompt(prompt, json.dumps(first), error))).stop
 
 
 def test_chain_of_thought_prompts_and_answers_parse(step):

@@ -92,6 +92,8 @@ class GtaConfig:
     hidden_margin_m: float = 0.4  # a marker this much behind the depth image's surface is hidden by it
     map_pixels_per_m: float = 28.0
     max_step_m: float = 3.0  # of walking path per step (the loop's navigation.max_step_m)
+    # a point whose walkable part ends closer than this is blocked right in front: a step spent standing still
+    min_walk_m: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -244,6 +246,10 @@ class GtaMemory:
             self.rejected += 1
             raise AnswerError(f"{label} is {check.reason} on the map ({_why(check.reason)}): choose another target")
         path = self._path(start, goal)
+        if answer.candidate is None and path_length(path) < self.cfg.min_walk_m:
+            self.rejected += 1
+            raise AnswerError(f"{label} is blocked on the map ({_why('blocked')}): choose another target, or stop "
+                              "if you are where the instruction ends")
         return Target(goal, path, answer.candidate, path_length(path))
 
     def check_answer(self, views, answer: NavAnswer, params: WaypointParams) -> Target:
@@ -283,7 +289,8 @@ def _nid(by_id: dict, i: int) -> str:
 
 
 def _why(reason: str) -> str:
-    return {"occupied": "a wall or furniture", "unknown": "not seen yet", "unreachable": "no free path to it"}.get(
+    return {"occupied": "a wall or furniture", "unknown": "not seen yet", "unreachable": "no free path to it",
+            "blocked": "something right in front of you: the walk would end where it starts"}.get(
         reason, reason)
 
 
