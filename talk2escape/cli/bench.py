@@ -295,8 +295,9 @@ def sysid(
     heldout_seconds: float = typer.Option(40.0, "--heldout-seconds", help="Excitation seconds of the held-out log."),
     workers: int = typer.Option(2, "--workers", help="Processes replaying the logs in the fit."),
     domain_id: int = typer.Option(213, "--domain-id", help="DDS domain on lo."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Keep the logs, the fit and truth.yaml here (a folder "
-                                                                "holding both logs is fitted again, not collected)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Keep the logs, the fit and truth.yaml here (an earlier "
+                                                                "run's folder, with both logs, truth.yaml and "
+                                                                "bridge.json, is fitted again, not collected)."),
 ) -> None:
     """The identification chain on loopback: serve a reality, collect, fit, replay a held-out log; truth last."""
     from talk2escape.bench.sysid import run_sysid_bench
