@@ -246,11 +246,12 @@ class GtaMemory:
             self.rejected += 1
             raise AnswerError(f"{label} is {check.reason} on the map ({_why(check.reason)}): choose another target")
         path = self._path(start, goal)
-        if answer.candidate is None and path_length(path) < self.cfg.min_walk_m:
+        walk = path_length(path)
+        if answer.candidate is None and walk < self.cfg.min_walk_m:
             self.rejected += 1
             raise AnswerError(f"{label} is blocked on the map ({_why('blocked')}): choose another target, or stop "
                               "if you are where the instruction ends")
-        return Target(goal, path, answer.candidate, path_length(path))
+        return Target(goal, path, answer.candidate, walk)
 
     def check_answer(self, views, answer: NavAnswer, params: WaypointParams) -> Target:
         """:meth:`resolve` for an answer as it comes: a point in a view first becomes its floor waypoint."""

@@ -79,7 +79,7 @@ class OfflineMllm(DoorRules):
         if self._map is not None:  # a candidate I was stopped short of is shut for me, whatever the map offers
             self._map = without_candidates(self._map, failed_candidates(history))
         if reasked and mem.last_answer is not None:
-            if self._map.refused_point and mem.goal_approaches and "blocked" in (self._map.refused_reason or ""):
+            if self._map.refused_reason == "blocked" and mem.goal_approaches:
                 # walking up to the goal object and the floor before it is taken: as close as I get
                 answer = {"reasoning": "The way to the goal object is blocked right in front of me: I am as close "
                                        "as I get; the instruction ends here.", "stop": True}
