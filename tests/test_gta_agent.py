@@ -94,19 +94,39 @@ def test_the_map_refuses_an_unknown_candidate_and_a_wall_and_counts_it(step):
     assert np.allclose(target.path[0], SPAWN[:2]) and target.path_m <= 3.0 + 1e-6
 
 
-def test_the_stand_in_explores_by_candidates_and_takes_another_after_a_refusal(step):
+def test_after_a_refusal_the_stand_in_takes_another_target(step):
     views, memory = step
     agent = OfflineMllm()
     prompt = _prompt(views, memory)
     first = parse_nav_answer(agent.complete(prompt))
     if first.candidate is None:  # its rules chose a door or landmark in a view: then refuse that point
-        error = "the point in view 0 is occupied on the map (a wall or furniture): choose another target"
+        error = f"the point in view {first.view} is occupied on the map (a wall or furniture): choose another target"
     else:
         error = f"candidate C{first.candidate} is unreachable on the map (no free path to it): choose another target"
     second = parse_nav_answer(agent.complete(reask_prompt(prompt, json.dumps(first.model_dump()), error)))
-    assert second.candidate is not None and second.candidate != first.candidate
-    assert second.candidate in {c.id for c in memory.graph.candidates()}
-    assert second.counterfactual and f"C{second.candidate}" in second.counterfactual
+    assert not second.stop
+    if first.candidate is None:
+        assert second.candidate is not None or second.view != first.view  # not the refused view again
+    else:
+        assert second.candidate != first.candidate
+
+
+def test_with_no_new_ground_in_sight_the_stand_in_explores_by_the_maps_candidates(step):
+    views, memory = step
+    agent = OfflineMllm()
+    prompt = _prompt(views, memory)
+    first = json.loads(agent.complete(prompt))
+    mem = agent.mem
+    # every open floor in sight leads back to where it has been: a ring of visited places 2 m around it
+    mem.visited = [(mem.x + 2.0 * math.cos(a), mem.y + 2.0 * math.sin(a))
+                   for a in np.linspace(0.0, 2 * math.pi, 24, endpoint=False)] + [(mem.x, mem.y)]
+    error = f"the point in view {first.get('view', 0)} is occupied on the map (a wall or furniture): choose another target"
+    again = parse_nav_answer(agent.complete(reask_prompt(prompt, json.dumps(first), error)))
+    assert again.candidate in {c.id for c in memory.graph.candidates()}
+    assert again.counterfactual and f"C{again.candidate}" in again.counterfactual
+    mem.visited = [(mem.x, mem.y)]  # nowhere visited around it: the open floor of a view instead
+    fresh = parse_nav_answer(agent.complete(reask_prompt(prompt, json.dumps(first), error)))
+    assert fresh.candidate is None and fresh.view is not None and fresh.view != first.get("view", 0)
 
 
 def test_told_the_way_to_the_goal_object_is_blocked_the_stand_in_stops_and_otherwise_explores(step):
@@ -117,7 +137,7 @@ def test_told_the_way_to_the_goal_object_is_blocked_the_stand_in_stops_and_other
     error = "the point in view 0 is blocked on the map (something right in front of you): choose another target"
     agent.mem.goal_approaches = 0
     again = parse_nav_answer(agent.complete(reask_prompt(prompt, json.dumps(first), error)))
-    assert not again.stop and again.candidate is not None  # exploring by the map instead
+    assert not again.stop and (again.candidate is not None or again.view != 0)  # exploring instead
     agent.mem.goal_approaches = 1  # it was walking up to the goal object
     assert parse_nav_answer(agent.complete(reask_prompt(prompt, json.dumps(first), error))).stop
 

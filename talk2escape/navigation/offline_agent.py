@@ -47,6 +47,9 @@ from talk2escape.navigation.offline_reading import (
 )
 
 
+NEW_GROUND_M = 1.5  # open floor whose target lies this far from every place visited is new ground
+
+
 class OfflineMllm(DoorRules):
     """Deterministic stand-in for an MLLM (backend ``offline``). One instance per episode."""
 
@@ -553,26 +556,33 @@ class OfflineMllm(DoorRules):
     def _explore(self, mem: Memory, sentence: Sentence | None, views: dict[int, list[Seen]] | None = None,
                  avoid_goal_object: bool = False) -> dict:
         mem.approached = None
-        if getattr(self, "_map", None) is not None:  # a GTA-style map: explore its candidate waypoints
-            side = sentence.side if sentence and sentence.side and mem.steps_in_phase <= 1 else None
-            goal = None
-            if mem.goal_seen_at is not None and math.dist(mem.goal_seen_at, (mem.x, mem.y)) < 1.0:
-                mem.goal_seen_at = None  # where it stood, and no longer in sight: not there after all
-            target = mem.goal_est if mem.goal_est is not None else mem.goal_seen_at
-            if target is not None:
-                goal = math.degrees(self._to_local(mem, target)[1])
-            near = [p for p in mem.visited[:-1] if 0.3 < math.dist(p, (mem.x, mem.y)) < 3.0]
-            bearings = [math.degrees(wrap_angle(math.atan2(p[1] - mem.y, p[0] - mem.x) - mem.yaw)) for p in near]
-            why = (f"The instruction says to go {side};" if side else "Nothing from the instruction in sight;")
-            pick = choose_candidate(self._map, side=side, goal_bearing_deg=goal, visited_bearings=bearings[-6:],
-                                    why=why + " exploring by my map.")
+        wanted = VIEW_FOR_SIDE.get(sentence.side, 0) if sentence and sentence.side and mem.steps_in_phase <= 1 else 0
+        reading = getattr(self, "_map", None)
+        # (not the view whose point the map just refused)
+        best = self._open_floor(mem, views, wanted, skip=reading.refused_view if reading is not None else None)
+        if reading is not None and (best is None or best[2] < NEW_GROUND_M):
+            # a GTA-style map: open floor in sight that leads to new ground first (as for the other agents), else
+            # the map's candidate waypoints, which know the openings out of ground already walked
+            pick = self._map_candidate(mem, sentence)
             if pick is not None:
                 return pick
-        wanted = VIEW_FOR_SIDE.get(sentence.side, 0) if sentence and sentence.side and mem.steps_in_phase <= 1 else 0
+        if best is None:
+            heading = 180 if self._stuck_on(0) else 0
+            return {"reasoning": "I cannot see open floor; turning to look elsewhere.", "view": heading, "u": 0.5,
+                    "v": v_for_distance(1.5)}
+        heading, floor, _ = best
+        why = (f"The instruction says to go {sentence.side}; walking into the open floor that way."
+               if sentence and heading == wanted and heading != 0 else "Nothing from the instruction in sight; walking into the open floor.")
+        return {"reasoning": why, "view": heading, "u": round(min(0.9, max(0.1, floor.u)), 3),
+                "v": round(max(v_for_distance(3.0), floor.v - 0.12), 3)}
+
+    def _open_floor(self, mem: Memory, views, wanted: int, skip: int | None = None) -> tuple[int, Seen, float] | None:
+        """The view whose floor to walk into (the most of it, new ground, the side asked for, toward the guide's
+        goal): (heading, its floor, how far its target lies from every place visited) or None."""
         best, best_score = None, -1e9
         for heading in (0, 90, 270, 180):
             floor = next((s for s in (views or {}).get(heading, []) if s.name == "floor"), None)
-            if floor is None or self._stuck_on(heading):
+            if floor is None or self._stuck_on(heading) or heading == skip:
                 continue
             target = self._ahead(mem, math.radians(heading) + u_angle(floor.u), 2.0)
             novelty = min((math.dist(target, p) for p in mem.visited[:-1]), default=3.0)
@@ -582,16 +592,23 @@ class OfflineMllm(DoorRules):
                 _, gb = self._to_local(mem, mem.goal_est)
                 score += 10 * math.cos(wrap_angle(math.radians(heading) + u_angle(floor.u) - gb))
             if score > best_score:
-                best, best_score = (heading, floor), score
-        if best is None:
-            heading = 180 if self._stuck_on(0) else 0
-            return {"reasoning": "I cannot see open floor; turning to look elsewhere.", "view": heading, "u": 0.5,
-                    "v": v_for_distance(1.5)}
-        heading, floor = best
-        why = (f"The instruction says to go {sentence.side}; walking into the open floor that way."
-               if sentence and heading == wanted and heading != 0 else "Nothing from the instruction in sight; walking into the open floor.")
-        return {"reasoning": why, "view": heading, "u": round(min(0.9, max(0.1, floor.u)), 3),
-                "v": round(max(v_for_distance(3.0), floor.v - 0.12), 3)}
+                best, best_score = (heading, floor, novelty), score
+        return best
+
+    def _map_candidate(self, mem: Memory, sentence: Sentence | None) -> dict | None:
+        """The GTA map's candidate waypoint to explore toward (see :func:`choose_candidate`), or None."""
+        side = sentence.side if sentence and sentence.side and mem.steps_in_phase <= 1 else None
+        goal = None
+        if mem.goal_seen_at is not None and math.dist(mem.goal_seen_at, (mem.x, mem.y)) < 1.0:
+            mem.goal_seen_at = None  # where it stood, and no longer in sight: not there after all
+        target = mem.goal_est if mem.goal_est is not None else mem.goal_seen_at
+        if target is not None:
+            goal = math.degrees(self._to_local(mem, target)[1])
+        near = [p for p in mem.visited[:-1] if 0.3 < math.dist(p, (mem.x, mem.y)) < 3.0]
+        bearings = [math.degrees(wrap_angle(math.atan2(p[1] - mem.y, p[0] - mem.x) - mem.yaw)) for p in near]
+        why = (f"The instruction says to go {side};" if side else "Nothing from the instruction in sight;")
+        return choose_candidate(self._map, side=side, goal_bearing_deg=goal, visited_bearings=bearings[-6:],
+                                why=why + " exploring by my map.")
 
     def _go_to(self, mem: Memory, seen: tuple[int, Seen], label: str, why: str) -> dict:
         heading, s = seen

@@ -46,6 +46,7 @@ class MapReading:
     refused_candidates: frozenset[int]
     refused_point: bool
     refused_reason: str | None = None  # why the point was refused ("occupied", "blocked", ...)
+    refused_view: int | None = None  # the view whose point was refused
 
 
 def read_map(prompt: Prompt, map_text: str) -> MapReading | None:
@@ -56,15 +57,15 @@ def read_map(prompt: Prompt, map_text: str) -> MapReading | None:
                             float(m.group(5)) if m.group(5) else None, float(m.group(6)),
                             int(m.group(7)) if m.group(7) else None)
                   for m in _CANDIDATE_RE.finditer(map_text))
-    refused, point, reason = set(), False, None
+    refused, point, reason, view = set(), False, None, None
     for b in prompt.blocks:
         if isinstance(b, TextBlock) and b.text.startswith("Your previous answer was invalid"):
             refused.update(int(x) for x in _REFUSED_CANDIDATE_RE.findall(b.text))
             m = _REFUSED_POINT_RE.search(b.text)
             if m:
-                point, reason = True, m.group(2)
+                point, reason, view = True, m.group(2), int(m.group(1))
     places = tuple((int(m.group(1)), float(m.group(2)), float(m.group(3))) for m in _PLACE_RE.finditer(map_text))
-    return MapReading(cands, places, bool(_LOOP_RE.search(map_text)), frozenset(refused), point, reason)
+    return MapReading(cands, places, bool(_LOOP_RE.search(map_text)), frozenset(refused), point, reason, view)
 
 
 def failed_candidates(history: list[str], min_m: float = 0.5) -> frozenset[int]:
