@@ -3,8 +3,8 @@
 From the prompt only: the map block's candidate waypoints (number, distance, walking distance, bearing from the
 robot's front, the size of the opening, the view that marks it), whether the robot has come back to a place
 (a loop), and any refusal of its previous answer ("candidate C5 is unreachable on the map"). Its own rules
-(``offline_agent.py``) still follow the instruction; the map changes how it explores: instead of the most
-open floor of a view it takes a candidate -- new ground first, on the side the sentence names, toward the
+(``offline_agent.py``) still follow the instruction; the map changes how it explores: when no view's open floor
+leads to new ground it takes a candidate -- new ground first, on the side the sentence names, toward the
 guide's goal when there is one, nearer before farther -- and says what it expects there (the counterfactual).
 """
 
