@@ -197,6 +197,38 @@ def test_depth_stream_equals_the_frames_depth_in_its_own_buffer():
     half.close()
 
 
+_RENDER_DIGEST = """
+import hashlib, sys
+from talk2escape.config import RunConfig
+from talk2escape.sim.robot import SimGo2
+from talk2escape.sim.worlds import world_for_scene
+robot = SimGo2(RunConfig(), world=world_for_scene("t2e/house_s0000"))
+frame, depth = robot.grab_frame(), robot.grab_depth()
+digest = hashlib.sha256()
+for a in (frame.rgb, frame.depth, frame.segmentation, depth.depth):
+    digest.update(a.tobytes())
+print(digest.hexdigest())
+"""
+
+
+def test_the_rasterisers_thread_count_leaves_every_pixel_as_it_was():
+    """A parallel campaign's workers render on one thread (``LP_NUM_THREADS=0``): colour, depth and labels
+    are the same bytes as with Mesa's default threads. Mesa reads the variable once, so one process each."""
+    import os
+    import subprocess
+    import sys
+
+    def digest(threads: str | None) -> str:
+        env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+        if threads is not None:
+            env["LP_NUM_THREADS"] = threads
+        out = subprocess.run([sys.executable, "-c", _RENDER_DIGEST], env=env, capture_output=True, text=True,
+                             timeout=300, check=True)
+        return out.stdout.strip().splitlines()[-1]
+
+    assert digest("0") == digest(None) == digest("2")
+
+
 # ---- config and export ---------------------------------------------------------------------------
 def test_config_round_trip_and_clear_errors(tmp_path):
     cfg = RunConfig().with_overrides({"camera.width": 160, "servo.max_speed": 6.0})

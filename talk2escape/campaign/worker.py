@@ -26,6 +26,8 @@ from pathlib import Path
 from talk2escape.config import RunConfig
 from talk2escape.navigation.episodes import Episode
 
+RENDER_THREADS_PER_WORKER = "0"  # LP_NUM_THREADS in a parallel campaign's workers (unless already set)
+
 METRICS_FILE = "metrics.json"
 WORKER_FILE = "worker.json"
 INCOMING_PREFIX = ".incoming-"  # a run folder being written by the driver: ``DIR/.incoming-ep<ID>``
@@ -57,6 +59,11 @@ def run_episode_task(cfg_data: dict, episode_data: dict, run_dir: str, backend: 
     ``worker.json`` records this process's peak memory after it (in-process, that of the whole campaign)."""
     from talk2escape.mission.episode import EpisodeRunner
 
+    if backend != "serial":
+        # one episode per core: Mesa's software rasteriser draws in the episode's own thread instead of
+        # spreading each frame over threads that compete with the other workers' episodes (the same
+        # pixels; a depth frame costs a quarter less CPU). Read when the first GL context is made.
+        os.environ.setdefault("LP_NUM_THREADS", RENDER_THREADS_PER_WORKER)
     cfg = RunConfig.from_dict(cfg_data)
     episode = Episode.model_validate(episode_data)
     path = Path(run_dir)
