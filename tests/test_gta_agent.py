@@ -18,6 +18,7 @@ from talk2escape.navigation.mllm.ask import reask_prompt
 from talk2escape.navigation.mllm.prompt import ImageBlock, TextBlock
 from talk2escape.navigation.mllm.schema import AnswerError, NavAnswer, parse_nav_answer
 from talk2escape.navigation.offline_agent import OfflineMllm
+from talk2escape.navigation.offline_gta import read_map
 from talk2escape.navigation.prompts import ASSISTANCE_TITLE, HISTORY_TITLE, VIEWS_TITLE, build_nav_prompt
 from talk2escape.perception.prompt_views import view_for_prompt
 from talk2escape.robot.capture import capture_views
@@ -34,11 +35,18 @@ def step():
     try:
         place_robot(robot, *SPAWN)
         views = capture_views(robot, cfg.servo, lambda: robot.ground_truth().matrix())
+        labels = robot.renderer.labels  # ground truth for the tests' checks: where each label's geoms are
+        GROUND_TRUTH_OBJECTS.clear()
+        GROUND_TRUTH_OBJECTS.update({name: [robot.data.geom_xpos[g][:2].copy() for g in range(robot.model.ngeom)
+                                            if labels.geom_label_ids[g] == i] for i, name in enumerate(labels.names)})
     finally:
         robot.close()
     memory = GtaMemory()
     memory.observe(views, SPAWN[:2], SPAWN[2], step=0)
     return views, memory
+
+
+GROUND_TRUTH_OBJECTS: dict[str, list[np.ndarray]] = {}  # label -> its geoms' centres (house 0, filled by `step`)
 
 
 def _prompt(views, memory, assistance=None, reasoning="none"):
@@ -62,6 +70,19 @@ def test_the_map_offers_reachable_candidates_drawn_on_the_views(step):
     text = memory.map_text()
     assert "you are here" in text and "Candidate waypoints" in text
     assert all(f"C{c.id}:" in text for c in cands)
+
+
+def test_the_map_places_the_objects_it_sees_where_they_are_and_lists_them(step):
+    views, memory = step
+    mapped = memory.objects.objects
+    assert len({o.name for o in mapped}) >= 3, "a furnished living room has several objects in sight"
+    for o in mapped:  # each placed within reach of a geom of that label (an object's median surface point)
+        truth = GROUND_TRUTH_OBJECTS[o.name]
+        assert min(float(np.linalg.norm(o.xy - t)) for t in truth) < 1.2, (o.name, o.xy)
+    text = memory.map_text()
+    assert "Objects on the map" in text
+    reading_names = {o.name for o in read_map(_prompt(views, memory), text).objects}
+    assert reading_names and reading_names <= {o.name for o in mapped}
 
 
 def test_the_prompt_keeps_the_assistance_block_where_the_other_agents_have_it(step):

@@ -5,11 +5,13 @@ What the agent builds each step, from the four depth views and the *estimated* p
 
 1. ``observe``: the views fused into the TSDF map (:class:`~talk2escape.perception.volumetric_map.VolumetricMap`),
    the robot's place added to the graph (a revisit within 0.8 m raises the node's visit count, coming back
-   after leaving is a loop), and the graph's candidates refreshed from the map's reachable frontiers.
+   after leaving is a loop), the graph's candidates refreshed from the map's reachable frontiers, and the
+   recognised objects placed on the map (:class:`~talk2escape.navigation.object_map.ObjectMap`).
 2. ``marked_views``: every candidate in sight drawn on the views as a numbered marker (visual prompting), the
    pixel where the candidate's floor point projects, hidden markers (behind a wall in the depth image) left out.
 3. ``map_text`` / ``map_png``: the graph as text (visited places with visit counts, candidates with distance,
-   walking distance and bearing, which view shows them) and as a top-down image of the map with the graph.
+   walking distance and bearing, which view shows them; the objects seen, nearest first) and as a top-down image
+   of the map with the graph.
 4. ``resolve``: the answer's target (a candidate id, or a point picked in a view) checked against the map;
    a target the map says is occupied, unseen or unreachable is refused with the reason, which the loop
    quotes back to the model when it asks again (the physically validated action).
@@ -30,6 +32,7 @@ import numpy as np
 
 from talk2escape.navigation.geodesic import GeodesicMap, OccupancyGrid, path_length
 from talk2escape.navigation.mllm.prompt import ImageBlock, Prompt, TextBlock
+from talk2escape.navigation.object_map import ObjectMap, ObjectMapConfig
 from talk2escape.navigation.mllm.schema import EXAMPLE_STOP, VIEW_NAMES, AnswerError, NavAnswer
 from talk2escape.navigation.prompts import (
     ANSWER_TITLE, INSTRUCTION_TITLE, VIEWS_TITLE, Assistance, PromptView, format_assistance, format_history,
@@ -88,6 +91,7 @@ class GtaConfig:
 
     volume: VolumetricMapConfig = field(default_factory=VolumetricMapConfig)
     graph: TopoGraphConfig = field(default_factory=TopoGraphConfig)
+    objects: ObjectMapConfig = field(default_factory=ObjectMapConfig)
     marker_radius_px: int = 13  # on the camera image, before the grid is drawn
     hidden_margin_m: float = 0.4  # a marker this much behind the depth image's surface is hidden by it
     map_pixels_per_m: float = 28.0
@@ -122,6 +126,7 @@ class GtaMemory:
         self.cfg = cfg
         self.map = VolumetricMap(cfg.volume)
         self.graph = TopologicalGraph(cfg.graph)
+        self.objects = ObjectMap(cfg.objects)
         self.markers: list[Marker] = []
         self.rejected = 0  # answers refused by the map (counted over the episode)
         self._heading = 0.0
@@ -139,6 +144,7 @@ class GtaMemory:
         trav = self.map.traversable()
         self._geodesic = GeodesicMap(OccupancyGrid(~trav, self.map.origin, self.map.cell_size)) if trav.any() else None
         self.markers = self._project_markers(views)
+        self.objects.observe(views, step)
 
     def _project_markers(self, views) -> list[Marker]:
         out = []
@@ -218,6 +224,7 @@ class GtaMemory:
         if data["edges"]:
             lines.append("Connections: " + ", ".join(
                 f"{_nid(by_id, a)}-{_nid(by_id, b)}" for a, b in data["edges"] if a in by_id and b in by_id))
+        lines += self.objects.prompt_lines(self._robot_xy, self._heading, _side)
         return "\n".join(lines)
 
     def map_png(self) -> bytes:

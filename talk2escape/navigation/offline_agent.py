@@ -48,6 +48,7 @@ from talk2escape.navigation.offline_reading import (
 
 
 NEW_GROUND_M = 1.5  # open floor whose target lies this far from every place visited is new ground
+MAPPED_OBJECT_NEAR_M = 1.2  # a mapped object nearer than this and not in sight is not where the map put it
 
 
 class OfflineMllm(DoorRules):
@@ -284,6 +285,12 @@ class OfflineMllm(DoorRules):
                                                distance_for_v(floor_before(s)))
                 return self._go_to(mem, seen_goal, goal_label, f"I can see the {goal_label} where the instruction ends.")
 
+        # the goal object out of sight now, but placed on my GTA map where I saw it earlier: back to it
+        if goal_label and not seen_goal and route_done and not mem.wrong_room:
+            back = self._to_mapped_object(mem, views, goal_label)
+            if back is not None:
+                return back
+
         # a room of another kind than the one the instruction goes into (a toilet when it names the office)
         # (not once the guide has said I am very close: then the goal is in this room, whatever it looks like)
         if not mem.wrong_room and not mem.very_close and goal_label and not self._best(views, goal_label):
@@ -367,11 +374,26 @@ class OfflineMllm(DoorRules):
         return None
 
     # ---- the guide's goal: a direction to a place, not a path -------------------------------------
-    def _toward_goal(self, mem: Memory, views, why: str) -> dict:
-        """Head for the hinted goal through the free space and the doors I know: a door that way if I see
-        one; straight on if that way is open; else the door (seen now or remembered) that makes the
+    def _to_mapped_object(self, mem: Memory, views, label: str) -> dict | None:
+        """Toward the nearest object of this name that my GTA map has placed (not one in a room I turned away
+        from as a look-alike, nor one where I stand and do not see it), as toward a guide's goal."""
+        reading = getattr(self, "_map", None)
+        if reading is None:
+            return None
+        spots = [o for o in reading.objects if normalise_word(o.name) == label and o.distance_m > MAPPED_OBJECT_NEAR_M
+                 and not any(math.dist(o.xy, q) < 1.5 for q in mem.rejected)]
+        if not spots:
+            return None
+        spot = min(spots, key=lambda o: o.distance_m)
+        return self._toward_goal(mem, views, f"My map has the {label} {spot.distance_m:.1f} m {spot.side}, where I "
+                                             f"saw it at step {spot.last_step}; going back to it", goal=spot.xy)
+
+    def _toward_goal(self, mem: Memory, views, why: str, goal: tuple[float, float] | None = None) -> dict:
+        """Head for the hinted goal (or ``goal``) through the free space and the doors I know: a door that way if
+        I see one; straight on if that way is open; else the door (seen now or remembered) that makes the
         shortest detour; else the open floor nearest that direction."""
-        gd, gb = self._to_local(mem, mem.goal_est)
+        goal = mem.goal_est if goal is None else goal
+        gd, gb = self._to_local(mem, goal)
         visible = []
         for h, s in self._doors(views, (0, 90, 270, 180)):
             if self._stuck_on(h) or self._wrong_door(mem, h, s):
@@ -393,7 +415,6 @@ class OfflineMllm(DoorRules):
                 or self._through_wrong_door(mem, gb, min(gd, 2.5))):
             return {"reasoning": f"{why}; the way there looks open.", "view": view, "u": round(u, 3),
                     "v": round(v_for_distance(min(gd, 2.5)), 3)}
-        goal = mem.goal_est
         if getattr(self, "_map", None) is not None:  # a GTA-style map: the candidate that makes the shortest detour
             pick = self._map_detour(mem, goal, why)
             if pick is not None:

@@ -1,8 +1,8 @@
 """What the offline stand-in reads from a GTA-style prompt, and how it uses the map.
 
 From the prompt only: the map block's candidate waypoints (number, distance, walking distance, bearing from the
-robot's front, the size of the opening, the view that marks it), whether the robot has come back to a place
-(a loop), and any refusal of its previous answer ("candidate C5 is unreachable on the map"). Its own rules
+robot's front, the size of the opening, the view that marks it), the objects it has placed, whether the robot has
+come back to a place (a loop), and any refusal of its previous answer ("candidate C5 is unreachable on the map"). Its own rules
 (``offline_agent.py``) still follow the instruction; the map changes how it explores: when no view's open floor
 leads to new ground it takes a candidate -- new ground first, on the side the sentence names, toward the
 guide's goal when there is one, nearer before farther -- and says what it expects there (the counterfactual).
@@ -23,6 +23,8 @@ _PLACE_RE = re.compile(r"^- P(\d+): \((-?[0-9.]+), (-?[0-9.]+)\)", re.M)
 _LOOP_RE = re.compile(r"you have come back to a place you had left")
 _REFUSED_CANDIDATE_RE = re.compile(r"(?:candidate C|no candidate C)(\d+)")
 _REFUSED_POINT_RE = re.compile(r"the point in view (\d+) is (\w+) on the map")
+_OBJECT_RE = re.compile(r"^- ([\w ]+?) at \((-?[0-9.]+), (-?[0-9.]+)\): ([0-9.]+) m (\S+) "
+                        r"\(bearing ([+-]?[0-9.]+) degrees\), last seen at step (\d+)", re.M)
 _CANDIDATE_WALK_RE = re.compile(r"Walked toward candidate C(\d+)\b.*?travelled ([0-9.]+) m.*Stopped")
 TRAVELLED_RE = re.compile(r"travelled ([0-9.]+) m")
 
@@ -39,6 +41,16 @@ class Candidate:
 
 
 @dataclass(frozen=True)
+class MappedObject:
+    name: str
+    xy: tuple[float, float]  # in the map's frame (the same as the places')
+    distance_m: float
+    side: str
+    bearing_deg: float  # from the robot's front, left positive
+    last_step: int
+
+
+@dataclass(frozen=True)
 class MapReading:
     candidates: tuple[Candidate, ...]
     places: tuple[tuple[int, float, float], ...]  # visited places (id, x, y), oldest first
@@ -47,6 +59,7 @@ class MapReading:
     refused_point: bool
     refused_reason: str | None = None  # why the point was refused ("occupied", "blocked", ...)
     refused_view: int | None = None  # the view whose point was refused
+    objects: tuple[MappedObject, ...] = ()  # the recognised objects the map has placed, nearest first
 
 
 def read_map(prompt: Prompt, map_text: str) -> MapReading | None:
@@ -65,7 +78,10 @@ def read_map(prompt: Prompt, map_text: str) -> MapReading | None:
             if m:
                 point, reason, view = True, m.group(2), int(m.group(1))
     places = tuple((int(m.group(1)), float(m.group(2)), float(m.group(3))) for m in _PLACE_RE.finditer(map_text))
-    return MapReading(cands, places, bool(_LOOP_RE.search(map_text)), frozenset(refused), point, reason, view)
+    objects = tuple(MappedObject(m.group(1), (float(m.group(2)), float(m.group(3))), float(m.group(4)), m.group(5),
+                                 float(m.group(6)), int(m.group(7))) for m in _OBJECT_RE.finditer(map_text))
+    return MapReading(cands, places, bool(_LOOP_RE.search(map_text)), frozenset(refused), point, reason, view,
+                      objects)
 
 
 def failed_candidates(history: list[str], min_m: float = 0.5) -> frozenset[int]:
