@@ -73,8 +73,9 @@ instruction step by step. At each step a camera on the robot's back turns to fou
 images: view 0 front (the robot's heading), view 90 left, view 180 back, view 270 right. Each image has a
 coordinate grid (u from 0.0 at the left edge to 1.0 at the right, v from 0.0 at the top to 1.0 at the bottom)
 and the names of the objects a recognition system sees in it.
-You also keep a map built from your depth camera: the places you have visited (with how often) and candidate
-waypoints at the edges of what you have seen, which the map says you can walk to. Candidates are drawn on the
+You also keep a map built from your depth camera: the places you have visited (with how often), candidate
+waypoints at the edges of what you have seen, which the map says you can walk to, and where the objects you have
+seen are (also those out of sight now). Candidates are drawn on the
 views as numbered circles and on the top-down map image (north up: +y of the map is up, the robot is red,
 visited places green or orange when visited more than once, candidates blue).
 Rules:
