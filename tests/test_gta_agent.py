@@ -5,6 +5,7 @@ world frame), the real volumetric map and graph, the offline stand-in reading on
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 
@@ -14,6 +15,7 @@ import pytest
 from talk2escape.bench.map_fusion import place_robot
 from talk2escape.config import RunConfig, WorldConfig
 from talk2escape.navigation.gta import GtaMemory, build_gta_prompt
+from talk2escape.navigation.object_map import MappedObject
 from talk2escape.navigation.mllm.ask import reask_prompt
 from talk2escape.navigation.mllm.prompt import ImageBlock, TextBlock
 from talk2escape.navigation.mllm.schema import AnswerError, NavAnswer, parse_nav_answer
@@ -161,6 +163,22 @@ def test_told_the_way_to_the_goal_object_is_blocked_the_stand_in_stops_and_other
     assert not again.stop and (again.candidate is not None or again.view != 0)  # exploring instead
     agent.mem.goal_approaches = 1  # it was walking up to the goal object
     assert parse_nav_answer(agent.complete(reask_prompt(prompt, json.dumps(first), error))).stop
+
+
+def test_with_the_route_done_the_stand_in_walks_back_to_the_goal_object_its_map_has_placed(step):
+    views, memory = step
+    memory = copy.deepcopy(memory)
+    bed = np.array([SPAWN[0] + 3.0, SPAWN[1]])  # seen earlier, out of sight now (no bed in the living room)
+    memory.objects.objects.append(MappedObject("bed", bed, 1, 0))
+    prompt = _prompt(views, memory)
+    assert "- bed at (5.6, 4.9): 3.0 m ahead" in memory.map_text()
+    agent = OfflineMllm()
+    agent.complete(prompt)
+    agent.mem.phase = len(agent.mem.plan) - 1  # the route's sentences done: the bed is what is left
+    answer = json.loads(agent.complete(prompt))
+    assert answer["reasoning"].startswith("My map has the bed 3.0 m ahead") and not answer.get("stop")
+    agent.mem.rejected.append(tuple(bed))  # a look-alike room I turned away from: not that bed
+    assert not json.loads(agent.complete(prompt))["reasoning"].startswith("My map has the bed")
 
 
 def test_chain_of_thought_prompts_and_answers_parse(step):
