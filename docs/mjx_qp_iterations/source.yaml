@@ -15,5 +15,5 @@ commands:
   - "bash scripts/mjx_qp_iterations.sh   # the three, in one call on the device machine"
 notes:
   - "16384 robots: 2.38 M steps/s with 20 iterations against 2.14 M with 40 on the same machine (+11 %), no falls either way. 4096 robots with 20: 1.71 M steps/s (1.61 M with 40 in the section above), equivalence with the CPU controller 0.0131 m/s, as with 40."
-  - "Halving the MPC's iterations buys 11 %: the MPC is not what keeps the rollout from 3 M steps/s, and even a free MPC would not reach it at this rate. The default stays 40 (the solver accuracy figures in docs/mjx.md are for 30-40). The 3 M goal is not met."
+  - "Halving the MPC's iterations buys 11 %: at 16384 robots the 40 iterations cost (22.95 - 20.61) / 20 x 40 = 4.7 s of the 22.95 s rollout (20 %), so even no iterations at all would give about 2.7 M steps/s. The iterations are not what keeps the rollout from 3 M steps/s. The default stays 40 (docs/mjx.md's solver accuracy figures are for 30-40). The 3 M goal is not met."
   - "Compile 58.9 s cold for the first run (model built in 16.2 s on the fresh machine), 30.0 s for the second shape."
