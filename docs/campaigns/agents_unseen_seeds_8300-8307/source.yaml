@@ -7,7 +7,7 @@ setting: >-
   styles without dialogue, and GTA with the deviation trigger and the straight-line and the geodesic oracle: 40
   episodes. At eight episodes every interval is wide.
 measured: >-
-  commit 4d92ca6, 2 workers on a 2-core machine, alone on it: 24 episodes (no dialogue) in 16 minutes, 16 (GTA with
+  commit 397a712, 2 workers on a 2-core machine, alone on it: 24 episodes (no dialogue) in 16 minutes, 16 (GTA with
   dialogue) in 8.5 minutes
 commands:
   - t2e data build --preset r2r-like --scenes 8 --episodes 8 --first-seed 8300 --out runs/houses8300
