@@ -2,9 +2,9 @@
 
 From the prompt only: the map block's candidate waypoints (number, distance, walking distance, bearing from the
 robot's front, the size of the opening, the view that marks it), the objects it has placed, whether the robot has
-come back to a place (a loop), and any refusal of its previous answer ("candidate C5 is unreachable on the map"). Its own rules
-(``offline_agent.py``) still follow the instruction; the map changes how it explores: when no view's open floor
-leads to new ground it takes a candidate -- new ground first, on the side the sentence names, toward the
+come back to a place (a loop), and any refusal of its previous answer ("candidate C5 is unreachable on the map").
+Its own rules (``offline_agent.py``) still follow the instruction; the map changes how it explores: when no view's
+open floor leads to new ground it takes a candidate -- new ground first, on the side the sentence names, toward the
 guide's goal when there is one, nearer before farther -- and says what it expects there (the counterfactual).
 """
 
@@ -41,7 +41,9 @@ class Candidate:
 
 
 @dataclass(frozen=True)
-class MappedObject:
+class ListedObject:
+    """An object of the map block's list, as read from the prompt."""
+
     name: str
     xy: tuple[float, float]  # in the map's frame (the same as the places')
     distance_m: float
@@ -59,7 +61,7 @@ class MapReading:
     refused_point: bool
     refused_reason: str | None = None  # why the point was refused ("occupied", "blocked", ...)
     refused_view: int | None = None  # the view whose point was refused
-    objects: tuple[MappedObject, ...] = ()  # the recognised objects the map has placed, nearest first
+    objects: tuple[ListedObject, ...] = ()  # the recognised objects the map has placed, nearest first
 
 
 def read_map(prompt: Prompt, map_text: str) -> MapReading | None:
@@ -78,7 +80,7 @@ def read_map(prompt: Prompt, map_text: str) -> MapReading | None:
             if m:
                 point, reason, view = True, m.group(2), int(m.group(1))
     places = tuple((int(m.group(1)), float(m.group(2)), float(m.group(3))) for m in _PLACE_RE.finditer(map_text))
-    objects = tuple(MappedObject(m.group(1), (float(m.group(2)), float(m.group(3))), float(m.group(4)), m.group(5),
+    objects = tuple(ListedObject(m.group(1), (float(m.group(2)), float(m.group(3))), float(m.group(4)), m.group(5),
                                  float(m.group(6)), int(m.group(7))) for m in _OBJECT_RE.finditer(map_text))
     return MapReading(cands, places, bool(_LOOP_RE.search(map_text)), frozenset(refused), point, reason, view,
                       objects)
