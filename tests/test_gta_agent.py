@@ -15,10 +15,10 @@ import pytest
 from talk2escape.bench.map_fusion import place_robot
 from talk2escape.config import RunConfig, WorldConfig
 from talk2escape.navigation.gta import GtaMemory, build_gta_prompt
-from talk2escape.navigation.object_map import MappedObject
 from talk2escape.navigation.mllm.ask import reask_prompt
 from talk2escape.navigation.mllm.prompt import ImageBlock, TextBlock
 from talk2escape.navigation.mllm.schema import AnswerError, NavAnswer, parse_nav_answer
+from talk2escape.navigation.object_map import MappedObject
 from talk2escape.navigation.offline_agent import OfflineMllm
 from talk2escape.navigation.offline_gta import read_map
 from talk2escape.navigation.prompts import ASSISTANCE_TITLE, HISTORY_TITLE, VIEWS_TITLE, build_nav_prompt

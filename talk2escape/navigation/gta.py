@@ -32,8 +32,8 @@ import numpy as np
 
 from talk2escape.navigation.geodesic import GeodesicMap, OccupancyGrid, path_length
 from talk2escape.navigation.mllm.prompt import ImageBlock, Prompt, TextBlock
-from talk2escape.navigation.object_map import ObjectMap, ObjectMapConfig
 from talk2escape.navigation.mllm.schema import EXAMPLE_STOP, VIEW_NAMES, AnswerError, NavAnswer
+from talk2escape.navigation.object_map import ObjectMap, ObjectMapConfig
 from talk2escape.navigation.prompts import (
     ANSWER_TITLE, INSTRUCTION_TITLE, VIEWS_TITLE, Assistance, PromptView, format_assistance, format_history,
     format_labels, view_caption,
