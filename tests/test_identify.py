@@ -140,6 +140,34 @@ def test_commands_are_aligned_from_the_motor_boards_torque_reports(reality_log):
     assert (constant[telling] != a.applied[telling]).mean() > 0.02
 
 
+def test_commands_stamped_after_the_tick_they_took_effect_are_still_aligned(reality_log):
+    """The deploy side stamps a command with its own clock, which can read later than the robot's tick (a state's
+    transport delay, a lockstep simulator that waits for a slow controller): at zero latency such a command looks
+    applied before it was sent, and the alignment must still name it."""
+    from dataclasses import replace
+
+    from talk2escape.validation.replay import align_commands
+
+    a = align_commands(reality_log)
+    # every stamp 6 ms late makes the 6 ms latency read as none; 40 % a tick later still, 10 % two ticks
+    rng = np.random.default_rng(1)
+    extra = np.where(rng.random(len(reality_log.cmd_t)) < 0.4, 0.002, 0.0)
+    extra += np.where(rng.random(len(reality_log.cmd_t)) < 0.1, 0.002, 0.0)
+    stamps = np.maximum.accumulate(reality_log.cmd_t + 0.006 + extra)  # a clock that never runs back
+    stamped_late = replace(reality_log, cmd_t=stamps)
+    b = align_commands(stamped_late)
+    assert b.delay_ticks == 0 and b.matched_share > 0.99
+    # the torque law of the command named at each tick is the one the robot applied (where two commands give
+    # torques within the reports' resolution, either is right)
+    log = reality_log
+
+    def torque(j):
+        k = np.arange(len(j))
+        return log.cmd_kp[j] * (log.cmd_q[j] - log.q[k]) + log.cmd_kd[j] * (log.cmd_dq[j] - log.dq[k]) + log.cmd_tau[j]
+
+    assert (np.abs(torque(b.applied) - torque(a.applied)).max(axis=1) < 0.01).mean() > 0.995
+
+
 def test_one_point_on_two_workers_is_the_whole_replay_split_by_windows(reality_log):
     """The optimiser's trial steps come one at a time: the workers share that point's windows, and the residual
     they give back is the one a single process computes."""

@@ -36,13 +36,37 @@ TOLERANCE = {"motor_strength": ("rel", 0.05), "command_latency_s": ("abs", 0.002
 LOCKSTEP_WAIT_S = 0.02  # s a bridge step may wait for the collector's answer (well under the 50 ms link watchdog)
 
 
-def _collect(domain: int, out: Path, seconds: float, timeout: float) -> dict:
+class SysidBenchError(RuntimeError):
+    """A step of the chain failed; the message says which and why."""
+
+
+COLLECT_ATTEMPTS = 2  # a collection the watchdog stopped (a stale link on a loaded machine) is run once more
+
+
+def _collect_once(domain: int, out: Path, seconds: float, timeout: float) -> tuple[dict | None, str]:
     cmd = [sys.executable, "-m", "talk2escape.cli.main", "sysid", "collect", "--network", "lo", "--domain-id",
            str(domain), "--out", str(out), "--seconds", str(seconds)]
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
-    if p.returncode != 0:
-        raise RuntimeError(f"t2e sysid collect exited {p.returncode}: {p.stderr[-1500:]}")
-    return json.loads((out / "collect.json").read_text())
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
+    except subprocess.TimeoutExpired:
+        return None, f"t2e sysid collect ({out.name}) did not finish within {timeout:.0f} s"
+    outcome = json.loads((out / "collect.json").read_text()) if (out / "collect.json").exists() else None
+    if p.returncode == 0 and outcome is not None:
+        return outcome, ""
+    why = (outcome or {}).get("stopped") or (p.stderr.strip().splitlines() or ["no output"])[-1]
+    return None, f"t2e sysid collect ({out.name}) exited {p.returncode}: {why}"
+
+
+def _collect(domain: int, out: Path, seconds: float, timeout: float) -> dict:
+    """One log over DDS; a collection that stopped short is run again (``COLLECT_ATTEMPTS``), and the outcome
+    says how many attempts it took."""
+    failures = []
+    for _ in range(COLLECT_ATTEMPTS):
+        outcome, why = _collect_once(domain, out, seconds, timeout)
+        if outcome is not None:
+            return {**outcome, "attempts": len(failures) + 1, "earlier_attempts_stopped": failures}
+        failures.append(why)
+    raise SysidBenchError("; ".join(failures))
 
 
 def _compare(name: str, truth, est: dict) -> list[dict]:
@@ -130,7 +154,8 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
         "within_goal": f"{sum(goals)}/{len(goals)}",
         "interval_inflation_over_iid": result.interval_inflation,
         "collect_wall_s": round(collect_wall, 1),
-        "collect": {"fit": collect_fit.get("ticks"), "heldout": collect_held.get("ticks")},
+        "collect": {"fit": collect_fit.get("ticks"), "heldout": collect_held.get("ticks"),
+                    "attempts": {"fit": collect_fit.get("attempts", 1), "heldout": collect_held.get("attempts", 1)}},
         "bridge": {k: bridge_stats.get(k) for k in ("real_time_factor", "lockstep_waits") if k in bridge_stats},
         "bridge_lockstep_wait_s": LOCKSTEP_WAIT_S,
         "cpu_count": os.cpu_count(),

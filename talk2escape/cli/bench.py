@@ -300,9 +300,13 @@ def sysid(
                                                                 "bridge.json, is fitted again, not collected)."),
 ) -> None:
     """The identification chain on loopback: serve a reality, collect, fit, replay a held-out log; truth last."""
-    from talk2escape.bench.sysid import run_sysid_bench
+    from talk2escape.bench.sysid import SysidBenchError, run_sysid_bench
 
-    result = run_sysid_bench(reality, seconds, heldout_seconds, domain_id, workers, out)
+    try:
+        result = run_sysid_bench(reality, seconds, heldout_seconds, domain_id, workers, out)
+    except SysidBenchError as exc:
+        typer.echo(f"t2e bench sysid: {exc}", err=True)
+        raise typer.Exit(1) from None
     print_json(result) if json_ else typer.echo("\n".join(f"{k}: {v}" for k, v in result.items()))
 
 

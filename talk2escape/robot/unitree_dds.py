@@ -98,6 +98,22 @@ def make_realtime(priority: int) -> str | None:
     return None
 
 
+def leave_realtime() -> None:
+    """Every thread of this process back to normal scheduling (a loop that ran under :func:`make_realtime`
+    inside a process that goes on)."""
+    import os
+
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+        except (ProcessLookupError, PermissionError, OSError):
+            pass
+
+
 def quiet_gc() -> None:
     """Move everything allocated so far out of the garbage collector's reach and make full collections
     rare: a full collection of a MuJoCo-sized heap takes tens of milliseconds, longer than the 50 ms the

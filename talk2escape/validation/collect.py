@@ -9,6 +9,8 @@ the state(s), updates the onboard estimator, sends ``plan.command(t)`` and logs 
 
 from __future__ import annotations
 
+import sys
+
 from typing import Callable
 
 import numpy as np
@@ -167,6 +169,7 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
     from talk2escape.robot import go2
     from talk2escape.mission.deploy import PreflightError
     from talk2escape.robot.unitree import RobotConnectionError, SafetyStop, UnitreeGo2
+    from talk2escape.robot.unitree_dds import leave_realtime, make_realtime
 
     say = progress or (lambda msg: None)
     run_dir = Path(run_dir)
@@ -215,6 +218,13 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
             say(f"pre-flight {c.name}: ok ({c.detail})")
         outcome["preflight"] = [c.__dict__ for c in checks]
         robot.release_sport_service()
+        # a 500 Hz loop like the deployment's controller: its threads (the loop, the watchdog, CycloneDDS'
+        # receivers) under SCHED_FIFO, and the GIL handed over within 0.5 ms; at normal priority on a loaded
+        # two-core machine the loop stalled for 50-75 ms every few seconds and the watchdog damped the plan
+        sys.setswitchinterval(0.0005)
+        note = make_realtime(cfg.deploy.realtime_priority)
+        if note:
+            say(note)
         robot.arm()
         say("sport service released: standing up")
         _ramp_to(robot, np.asarray(go2.STAND_Q, float), 2.0, 40.0, 1.0)
@@ -232,6 +242,7 @@ def collect_over_dds(cfg, network: str, domain_id: int, plan: ExcitationPlan, ru
     except SafetyStop as exc:
         outcome["stopped"] = exc.cause if hasattr(exc, "cause") else str(exc)
     finally:
+        leave_realtime()
         flush()
         mcap.close()
         for sig, h in old.items():

@@ -67,6 +67,12 @@ DEFAULT_SPACE: dict[str, dict] = {
 VECTOR_SIZE = {"payload_com_offset_m": 3}  # parameters that are vectors whatever per_motor says
 NOT_IDENTIFIED: dict[str, str] = {}
 XTOL = 1e-6  # the optimiser's relative step below which a pass ends
+# a pass also ends after an iteration that lowered the cost by less than this share: on a residual of some 10^6
+# elements that is a chi-square change of about one, against intervals whose cluster-robust widths are ten times
+# the independent-noise ones (MuJoCo's optimiser has no such test; on the nominal robot, whose unobservable payload
+# centre of mass never settles below XTOL, a fit went on for twenty iterations that moved nothing)
+FTOL = 1e-6
+PASS_START_NUDGE = 0.002  # share of a parameter's box a later pass starts off a bound the last pass ended on
 # the factor the optimiser's regulariser grows by per rejected trial step: MuJoCo's default (10^0.1) climbs from
 # its floor to this problem's scale in some forty trials, each a full replay (half of a fit's time was those)
 MU_FACTOR = 10 ** 0.5
@@ -354,15 +360,26 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
             def on_iter(trace, done=iterations, size=_residual_size(fn.replays)):
                 if progress is not None:
                     progress(done + len(trace), float(trace[-1].objective) / max(1, size))
+                last = trace[-1]
+                if 0 <= float(last.reduction) < FTOL * float(last.objective):
+                    raise _Converged(trace)
 
             # the optimiser's own per-iteration lines go to a buffer (stdout may carry --json); progress() reports
-            x0 = opt.copy().move_off_bounds() if i else opt
+            # a later pass starts where the last ended, just off any bound it reached (MuJoCo's default nudge, 5 %
+            # of the box, put 0.25 kg on a payload fitted as none and cost each pass three iterations to undo)
+            x0 = opt.copy().move_off_bounds(fraction=PASS_START_NUDGE) if i else opt
             # xtol: a step under 1e-6 of the parameters ends a pass (the intervals are a few 1e-4 wide; the default
             # 1e-8 spent iterations on digits no interval resolves)
-            opt, result = sysid.optimize(x0, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
-                                         x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
-                                         xtol=XTOL, mu_factor=MU_FACTOR, output=io.StringIO())
-            iterations += len(result.extras.get("objective", []))
+            try:
+                opt, result = sysid.optimize(x0, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
+                                             x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
+                                             xtol=XTOL, mu_factor=MU_FACTOR, output=io.StringIO())
+                iterations += len(result.extras.get("objective", []))
+            except _Converged as done:
+                # the last iteration's start point (its step gained less than FTOL)
+                opt = x0.copy()
+                opt.update_from_vector(np.asarray(done.trace[-1].candidate, float).ravel())
+                iterations += len(done.trace)
         # before and after on the last pass's replays (all windows, refined starts)
         r0 = fn(pd0.as_vector(), pd0)[0][0]
         ol_before = _open_loop(fn, overrides_of(pd0))
@@ -401,6 +418,14 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
                      interval_inflation=round(inflation, 3))
 
 
+class _Converged(Exception):
+    """Raised from the optimiser's iteration callback to end a pass (see FTOL)."""
+
+    def __init__(self, trace):
+        super().__init__("converged")
+        self.trace = trace
+
+
 def jacobian_at(fn: ResidualFn, pd, step: float = 1e-3) -> np.ndarray:
     """The residual's Jacobian at ``pd`` by central differences, each parameter stepped by ``step`` of its box
     (one-sided at a bound), for the intervals.
@@ -429,7 +454,7 @@ def measured_latency(alignments: list[CommandAlignment], nominal: float) -> dict
     for a in alignments:
         votes[a.delay_ticks] = votes.get(a.delay_ticks, 0) + a.telling_ticks
     ticks = max(votes, key=votes.get)
-    value = ticks * CONTROL_PERIOD
+    value = max(0, ticks) * CONTROL_PERIOD  # stamps that run ahead of the robot's ticks are no negative latency
     return dict(value=round(value, 6), ci_low=round(max(0.0, value - 0.5 * CONTROL_PERIOD), 6),
                 ci_high=round(value + 0.5 * CONTROL_PERIOD, 6), nominal=nominal,
                 delay_share=round(float(np.mean([a.delay_share for a in alignments])), 4))

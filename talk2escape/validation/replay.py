@@ -123,22 +123,30 @@ class CommandAlignment:
 
 
 MAX_DELAY_TICKS = 22  # 44 ms: past the identification space's latency bound (40 ms)
+# A command's stamp is the deploy side's clock, the newest state's tick plus the wall time since it arrived, so it
+# can read later than the tick the robot applied it at: a state reaches the controller some time after its tick,
+# and a lockstep simulator stands still while a slow controller computes. Over DDS on loopback (nominal robot,
+# lockstep bridge) 39 % of the ticks applied the command stamped one tick later, 10 % two ticks later, and a few
+# up to ten ticks later, the longest a lockstep bridge waits (the identification bench's 20 ms).
+MAX_LEAD_TICKS = 10
 
 
-def align_commands(log: RobotLog, max_delay_ticks: int = MAX_DELAY_TICKS) -> CommandAlignment:
+def align_commands(log: RobotLog, max_delay_ticks: int = MAX_DELAY_TICKS,
+                   max_lead_ticks: int = MAX_LEAD_TICKS) -> CommandAlignment:
     """The command each tick applied, from the LowStates' ``tau_est``.
 
     A motor board reports the torque it commands: ``tau_est[k + 1] = clip(kp (q* - q[k]) + kd (dq* - dq[k]) + tau)``
     of the LowCmd it applied over the step from state k (the PD law acts on the joint state at the step's start). So
-    every candidate command (the one answering state k, and up to ``max_delay_ticks`` earlier ones) predicts a torque,
-    and the one that reproduces the report is the one the robot applied. A constant latency is the usual answer; but
+    every candidate command (the one answering state k, up to ``max_delay_ticks`` earlier ones and ``max_lead_ticks``
+    later ones, see :data:`MAX_LEAD_TICKS`) predicts a torque, and the one that reproduces the report is the one
+    the robot applied. A constant latency is the usual answer; but
     a command that crossed the link late, or two that arrived within one tick, shift single ticks, and a replay that
     assumes a constant latency applies the wrong command there (a model error the fit would absorb into the
     robot's parameters). Where candidates tie (identical commands), the common delay is taken."""
     ci = command_index(log)
     n, m = len(log.t), len(log.cmd_t)
     lim = np.asarray(go2.TORQUE_LIMITS, float)
-    delays = np.arange(0, max_delay_ticks + 1)
+    delays = np.arange(-max_lead_ticks, max_delay_ticks + 1)  # negative: stamped after the tick it took effect
     err = np.empty((max(n - 1, 0), len(delays)))
     for a, dl in enumerate(delays):
         j = np.clip(ci[:-1] - dl, 0, m - 1)
@@ -153,9 +161,9 @@ def align_commands(log: RobotLog, max_delay_ticks: int = MAX_DELAY_TICKS) -> Com
     telling = close.sum(axis=1) == 1
     picked = delays[np.argmin(err, axis=1)]
     if telling.any():
-        counts = np.bincount(picked[telling], minlength=len(delays))
-        common = int(np.argmax(counts))
-        share = float(counts[common] / telling.sum())
+        counts = np.bincount(picked[telling] + max_lead_ticks, minlength=len(delays))
+        common = int(np.argmax(counts)) - max_lead_ticks
+        share = float(counts[common + max_lead_ticks] / telling.sum())
     else:
         common, share = 0, 0.0
     # ties: the common delay where it is among the best, else the best candidate nearest to it
