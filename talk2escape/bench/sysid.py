@@ -64,7 +64,9 @@ def _collect(domain: int, out: Path, seconds: float, timeout: float) -> dict:
     for _ in range(COLLECT_ATTEMPTS):
         outcome, why = _collect_once(domain, out, seconds, timeout)
         if outcome is not None:
-            return {**outcome, "attempts": len(failures) + 1, "earlier_attempts_stopped": failures}
+            outcome = {**outcome, "attempts": len(failures) + 1, "earlier_attempts_stopped": failures}
+            (out / "collect.json").write_text(json.dumps(outcome, indent=1, default=str))  # kept for a re-fit
+            return outcome
         failures.append(why)
     raise SysidBenchError("; ".join(failures))
 
@@ -155,7 +157,9 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
         "interval_inflation_over_iid": result.interval_inflation,
         "collect_wall_s": round(collect_wall, 1),
         "collect": {"fit": collect_fit.get("ticks"), "heldout": collect_held.get("ticks"),
-                    "attempts": {"fit": collect_fit.get("attempts", 1), "heldout": collect_held.get("attempts", 1)}},
+                    "attempts": {"fit": collect_fit.get("attempts", 1), "heldout": collect_held.get("attempts", 1)},
+                    "stopped_attempts": collect_fit.get("earlier_attempts_stopped", [])
+                    + collect_held.get("earlier_attempts_stopped", [])},
         "bridge": {k: bridge_stats.get(k) for k in ("real_time_factor", "lockstep_waits") if k in bridge_stats},
         "bridge_lockstep_wait_s": LOCKSTEP_WAIT_S,
         "cpu_count": os.cpu_count(),

@@ -67,11 +67,6 @@ DEFAULT_SPACE: dict[str, dict] = {
 VECTOR_SIZE = {"payload_com_offset_m": 3}  # parameters that are vectors whatever per_motor says
 NOT_IDENTIFIED: dict[str, str] = {}
 XTOL = 1e-6  # the optimiser's relative step below which a pass ends
-# a pass also ends after an iteration that lowered the cost by less than this share: on a residual of some 10^6
-# elements that is a chi-square change of about one, against intervals whose cluster-robust widths are ten times
-# the independent-noise ones (MuJoCo's optimiser has no such test; on the nominal robot, whose unobservable payload
-# centre of mass never settles below XTOL, a fit went on for twenty iterations that moved nothing)
-FTOL = 1e-6
 PASS_START_NUDGE = 0.002  # share of a parameter's box a later pass starts off a bound the last pass ended on
 # the factor the optimiser's regulariser grows by per rejected trial step: MuJoCo's default (10^0.1) climbs from
 # its floor to this problem's scale in some forty trials, each a full replay (half of a fit's time was those)
@@ -360,9 +355,6 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
             def on_iter(trace, done=iterations, size=_residual_size(fn.replays)):
                 if progress is not None:
                     progress(done + len(trace), float(trace[-1].objective) / max(1, size))
-                last = trace[-1]
-                if 0 <= float(last.reduction) < FTOL * float(last.objective):
-                    raise _Converged(trace)
 
             # the optimiser's own per-iteration lines go to a buffer (stdout may carry --json); progress() reports
             # a later pass starts where the last ended, just off any bound it reached (MuJoCo's default nudge, 5 %
@@ -370,16 +362,10 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
             x0 = opt.copy().move_off_bounds(fraction=PASS_START_NUDGE) if i else opt
             # xtol: a step under 1e-6 of the parameters ends a pass (the intervals are a few 1e-4 wide; the default
             # 1e-8 spent iterations on digits no interval resolves)
-            try:
-                opt, result = sysid.optimize(x0, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
-                                             x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
-                                             xtol=XTOL, mu_factor=MU_FACTOR, output=io.StringIO())
-                iterations += len(result.extras.get("objective", []))
-            except _Converged as done:
-                # the last iteration's start point (its step gained less than FTOL)
-                opt = x0.copy()
-                opt.update_from_vector(np.asarray(done.trace[-1].candidate, float).ravel())
-                iterations += len(done.trace)
+            opt, result = sysid.optimize(x0, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
+                                         x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
+                                         xtol=XTOL, mu_factor=MU_FACTOR, output=io.StringIO())
+            iterations += len(result.extras.get("objective", []))
         # before and after on the last pass's replays (all windows, refined starts)
         r0 = fn(pd0.as_vector(), pd0)[0][0]
         ol_before = _open_loop(fn, overrides_of(pd0))
@@ -416,14 +402,6 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
                      fit_wall_s=round(time.monotonic() - t0, 2), iterations=iterations,
                      evaluations=evaluations, open_loop_before=ol_before, open_loop_after=ol_after,
                      interval_inflation=round(inflation, 3))
-
-
-class _Converged(Exception):
-    """Raised from the optimiser's iteration callback to end a pass (see FTOL)."""
-
-    def __init__(self, trace):
-        super().__init__("converged")
-        self.trace = trace
 
 
 def jacobian_at(fn: ResidualFn, pd, step: float = 1e-3) -> np.ndarray:
