@@ -84,11 +84,7 @@ def make_realtime(priority: int) -> str | None:
     if priority <= 0:
         return None
     try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        tids = [0]
-    try:
-        for tid in tids:
+        for tid in _thread_ids():
             try:
                 os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
             except ProcessLookupError:  # a thread that ended meanwhile
@@ -98,16 +94,22 @@ def make_realtime(priority: int) -> str | None:
     return None
 
 
+def _thread_ids() -> list[int]:
+    """This process's threads (0, the calling one, where /proc cannot tell)."""
+    import os
+
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return [0]
+
+
 def leave_realtime() -> None:
     """Every thread of this process back to normal scheduling (a loop that ran under :func:`make_realtime`
     inside a process that goes on)."""
     import os
 
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        tids = [0]
-    for tid in tids:
+    for tid in _thread_ids():
         try:
             os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
         except (ProcessLookupError, PermissionError, OSError):

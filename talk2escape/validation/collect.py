@@ -10,7 +10,6 @@ the state(s), updates the onboard estimator, sends ``plan.command(t)`` and logs 
 from __future__ import annotations
 
 import sys
-
 from typing import Callable
 
 import numpy as np
