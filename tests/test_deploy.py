@@ -156,7 +156,8 @@ def test_preflight_refuses_before_any_motor_command(tmp_path, case):
 
 def test_l2_b_on_the_wireless_controller_is_an_estop(tmp_path):
     bridge = Bridge(unique_domain(), *BRIDGE_ARGS)
-    p = deploy(bridge.domain, tmp_path / "run", "--max-steps", "5", wait=False)
+    # enough steps that the press lands mid-episode even where starting the pressing process takes seconds
+    p = deploy(bridge.domain, tmp_path / "run", "--max-steps", "60", wait=False)
     try:
         t_end = time.monotonic() + 150
         seen = []
@@ -173,7 +174,8 @@ def test_l2_b_on_the_wireless_controller_is_an_estop(tmp_path):
         summary = bridge.stop()
     assert p.returncode == 1, ("".join(seen) + err)[-3000:]
     res = json.loads(out)
-    assert res["safety_stop"] and "e-stop: L2+B" in res["exit_reason"]
+    assert res["safety_stop"] and "e-stop: L2+B" in res["exit_reason"], {k: res.get(k) for k in (
+        "safety_stop", "exit_reason", "steps", "outcome")}
     assert summary["lowcmd_applied"] > 0
 
 
