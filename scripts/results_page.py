@@ -169,8 +169,10 @@ def _base_values(folder: Path) -> dict:
 
 # ---- MJX bench ---------------------------------------------------------------------------------------
 MJX_DEFAULTS = {"iterations": 2, "qp_rho": 0.001, "qp_iterations": 40, "ls_iterations": 4, "solver": "newton",
-                "cone": "pyramidal"}
+                "cone": "pyramidal", "qp_kkt": "riccati", "matmul_precision": "float32"}
+MJX_BEFORE_THE_SETTING = {"qp_kkt": "inverse"}  # what a run written before a setting existed used
 MJX_BENCH_SECONDS = 18.0
+MJX_MAX_CHUNK = 65536  # bench/mjx.py's MAX_CHUNK
 
 
 def mjx_command(r: dict, base: str) -> str:
@@ -179,9 +181,12 @@ def mjx_command(r: dict, base: str) -> str:
         cmd += f" --seconds {r['sim_seconds_per_robot']:g}"
     if r.get("cpu_robot_s_per_wall_s") is None:
         cmd += " --no-cpu-reference"
+    if "chunk_batch" in r and r["chunk_batch"] != min(r["robots"], MJX_MAX_CHUNK):
+        cmd += f" --chunk-batch {r['chunk_batch']}"
     for k, default in MJX_DEFAULTS.items():
-        if r["mjx"].get(k, default) != default:
-            cmd += f" --set mjx.{k}={r['mjx'][k]}"
+        value = r["mjx"].get(k, MJX_BEFORE_THE_SETTING.get(k, default))
+        if value != default:
+            cmd += f" --set mjx.{k}={value}"
     return f"{cmd} {base}".strip()
 
 

@@ -143,7 +143,15 @@ class MjxConfig(_Section):
     cone: Literal["pyramidal", "elliptic"] = "pyramidal"
     qp_iterations: int = Field(40, ge=5, le=500, description="fixed ADMM iterations per batched MPC solve")
     qp_rho: float = Field(0.001, gt=0.0, description="ADMM penalty on the scaled problem (measured: docs/mjx.md)")
+    qp_kkt: Literal["inverse", "riccati"] = Field("riccati", description="how each ADMM iteration solves its KKT "
+                                                  "system: the inverted condensed matrix, or a Riccati recursion "
+                                                  "over the horizon (same iterates)")
     contact_threshold: float = Field(8.0, ge=0.0, description="N of foot normal force that counts as contact")
+    # full float32 by default: the condensed MPC QP is ill-conditioned, and a GPU's default (TF32) products
+    # could move its solution; the multi-pass presets run on tensor cores at close to float32 accuracy
+    matmul_precision: Literal["float32", "TF32_TF32_F32_X3", "BF16_BF16_F32_X6", "BF16_BF16_F32_X3",
+                              "tensorfloat32"] = Field("float32", description="JAX matrix-product precision of the "
+                                                                               "batched rollout")
 
 
 class LocomotionConfig(_Section):

@@ -84,8 +84,10 @@ def _trot_problems(n: int, seed: int = 0):
     return cfg, out
 
 
-def test_batched_admm_matches_osqp_on_the_mpc_qp():
-    """The dense condensed QP is the sparse one; the fixed-iteration ADMM lands near OSQP's optimum."""
+@pytest.mark.parametrize("kkt", ["inverse", "riccati"])
+def test_batched_admm_matches_osqp_on_the_mpc_qp(kkt):
+    """The dense condensed QP is the sparse one; the fixed-iteration ADMM lands near OSQP's optimum, with the
+    KKT systems solved by the explicit inverse or by the Riccati recursion."""
     cfg, problems = _trot_problems(24)
     mass, _, inertia = LegKinematics(cfg.payload_mass).composite_inertia(go2.STAND_Q)
     tight = ConvexMpc(mass, inertia, horizon=cfg.mpc_horizon, dt=cfg.mpc_dt, mu=cfg.mu, fz_max=cfg.fz_max,
@@ -99,7 +101,8 @@ def test_batched_admm_matches_osqp_on_the_mpc_qp():
     batch = MpcProblem(*(jnp.asarray(a, f32) if a.dtype != bool else jnp.asarray(a) for a in stack),
                        shift=jnp.zeros(len(problems), bool))
     forces, sol = jax.jit(jax.vmap(lambda pb: solve_mpc(w, pb, jnp.zeros(120, f32), jnp.zeros(200, f32),
-                                                        jnp.asarray(False), iterations=40, rho=0.001)))(batch)
+                                                        jnp.asarray(False), iterations=40, rho=0.001,
+                                                        kkt=kkt)))(batch)
     forces = np.asarray(forces, float)
     for i, (x0, x_ref, r, contact, ab) in enumerate(problems):
         ref = tight.solve(x0, x_ref, r, contact, accel_bias=ab).forces
@@ -120,6 +123,33 @@ def test_batched_admm_matches_osqp_on_the_mpc_qp():
         f = forces[i]
         assert np.all(np.abs(f[..., 0]) <= cfg.mu * f[..., 2] + 0.5) and np.all(np.abs(f[..., 1]) <= cfg.mu * f[..., 2] + 0.5)
         assert np.all(np.abs(f[~contact]) < 0.5) and np.all(f[..., 2] > -0.5)
+
+
+def test_riccati_kkt_solves_give_the_inverse_iterates():
+    """The Riccati recursion solves the condensed KKT system the explicit inverse solves: after 40 ADMM
+    iterations from the same warm start the two runs' forces and multipliers agree to float32 rounding."""
+    cfg, problems = _trot_problems(24, seed=5)
+    mass, _, inertia = LegKinematics(cfg.payload_mass).composite_inertia(go2.STAND_Q)
+    f32 = jnp.float32
+    w = MpcWeights(mass=f32(mass), inertia_body=jnp.asarray(inertia, f32), dt=f32(cfg.mpc_dt), mu=f32(cfg.mu),
+                   fz_max=f32(cfg.fz_max), q_weights=jnp.asarray(cfg.q_weights, f32), r_weight=f32(cfg.r_weight),
+                   terminal_weight=f32(cfg.terminal_weight))
+    stack = [np.stack([p[i] for p in problems]) for i in range(5)]
+    batch = MpcProblem(*(jnp.asarray(a, f32) if a.dtype != bool else jnp.asarray(a) for a in stack),
+                       shift=jnp.zeros(len(problems), bool))
+    runs = {}
+    for kkt in ("inverse", "riccati"):
+        runs[kkt] = jax.jit(jax.vmap(lambda pb: solve_mpc(w, pb, jnp.zeros(120, f32), jnp.zeros(200, f32),
+                                                          jnp.asarray(False), iterations=40, rho=0.001, kkt=kkt)))(batch)
+    (f_inv, s_inv), (f_ric, s_ric) = runs["inverse"], runs["riccati"]
+    f_inv, f_ric = np.asarray(f_inv, float), np.asarray(f_ric, float)
+    # forces of up to ~150 N: first-step net forces within 0.05 N, every force within 1 N
+    assert np.abs(f_inv[:, 0].sum(1) - f_ric[:, 0].sum(1)).max() < 0.05
+    assert np.abs(f_inv - f_ric).max() < 1.0
+    assert np.allclose(np.asarray(s_inv.prim_res), np.asarray(s_ric.prim_res), atol=0.5)
+    with pytest.raises(ValueError, match="kkt"):
+        solve_mpc(w, MpcProblem(*(a[0] for a in batch)), jnp.zeros(120, f32), jnp.zeros(200, f32),
+                  jnp.asarray(False), kkt="lu")
 
 
 def test_block_diagonal_constraints_give_the_dense_iteration():

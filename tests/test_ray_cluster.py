@@ -180,7 +180,7 @@ def _running_on(tmp: Path, seeds: dict[int, int]) -> int | None:
 @pytest.mark.timeout(600)
 def test_a_campaign_on_two_nodes_survives_a_node_killed_mid_campaign(ray_cluster, tmp_path):
     out = tmp_path / "campaign"  # the driver's folder; the Ray workers run their episodes under their TMPDIR
-    ids = [1, 5, 9, 3]
+    ids = [1, 5, 9, 3, 7, 11]  # enough that the node runs a second one even when it starts late on a loaded machine
     seeds = {episode_seed(0, i): i for i in ids}
     cmd = [sys.executable, "-m", "talk2escape.cli.main", "eval", "--out", str(out),
            "--episodes", ",".join(map(str, ids)), "--backend", "ray", "--ray-address", "auto",

@@ -76,7 +76,7 @@ def run_cpu_reference(cfg: RunConfig, profile) -> dict:
 
 # Robots per compiled rollout when --chunk-batch is not given: a larger population runs as several sequential
 # chunks of this size through the same compiled program (measured on one H100: docs/mjx.md, "Large batches").
-MAX_CHUNK = 16384
+MAX_CHUNK = 65536
 # Leave this share of the device's memory limit free when sizing a chunk from XLA's memory analysis.
 MEMORY_HEADROOM = 0.85
 
@@ -340,12 +340,12 @@ def time_tick_parts(cfg: RunConfig, batch: int, steps: int = 25, repeats: int = 
     obs_fn = jax.vmap(lambda d: observe(layout, d, threshold, cone))
     pre = jax.vmap(lambda pp, ss, oo, cc: tick_pre_mpc(pp, consts, ss, oo, cc, horizon))
     post = jax.vmap(lambda pp, ss, cc, oo, mo, nn: tick_post_mpc(pp, consts, ss, cc, oo, mo, nn))
-    mpc = jax.vmap(lambda pp, ss, pb: tick_mpc(pp, consts, ss, pb, mcfg.qp_iterations, mcfg.qp_rho))
-    mpc_one_iteration = jax.vmap(lambda pp, ss, pb: tick_mpc(pp, consts, ss, pb, 1, mcfg.qp_rho))
+    mpc = jax.vmap(lambda pp, ss, pb: tick_mpc(pp, consts, ss, pb, mcfg.qp_iterations, mcfg.qp_rho, kkt=mcfg.qp_kkt))
+    mpc_one_iteration = jax.vmap(lambda pp, ss, pb: tick_mpc(pp, consts, ss, pb, 1, mcfg.qp_rho, kkt=mcfg.qp_kkt))
 
     def f32(f):
         def g(*a):
-            with jax.default_matmul_precision("float32"):
+            with jax.default_matmul_precision(mcfg.matmul_precision):
                 return f(*a)
         return jax.jit(g)
 

@@ -184,7 +184,7 @@ def mjx_bench(
                                        help="Also run the CPU controller (speed and equivalence)."),
     chunk_batch: Optional[int] = typer.Option(None, "--chunk-batch",
                                               help="Robots per compiled rollout; a larger --batch runs as sequential "
-                                                   "chunks of this size (default: up to 16384, smaller where XLA's "
+                                                   "chunks of this size (default: up to 65536, smaller where XLA's "
                                                    "memory analysis says it does not fit)."),
     compile_cache: Optional[Path] = typer.Option(None, "--compile-cache",
                                                  help="Folder of JAX's persistent compilation cache (default: "

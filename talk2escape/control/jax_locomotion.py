@@ -406,10 +406,10 @@ def mpc_weights(p: LocoParams, k: RobotConstants) -> MpcWeights:
 
 
 def tick_mpc(p: LocoParams, k: RobotConstants, s: LocoState, problem: MpcProblem, iterations: int, rho: float,
-             dense_constraints: bool = False):
+             dense_constraints: bool = False, kkt: str = "riccati"):
     """The convex MPC of one robot: (first forces (4, 3), QP solution, multipliers)."""
     forces, sol = solve_mpc(mpc_weights(p, k), problem, s.qp_x, s.qp_y, s.has_qp, iterations=iterations, rho=rho,
-                            dense_constraints=dense_constraints)
+                            dense_constraints=dense_constraints, kkt=kkt)
     return forces[0], sol.x, sol.y
 
 
@@ -469,7 +469,7 @@ def tick_post_mpc(p: LocoParams, k: RobotConstants, s: LocoState, ctx: TickConte
 
 
 def batched_tick(p: LocoParams, k: RobotConstants, s: LocoState, obs: Observation, cmd: jax.Array,
-                 horizon: int, qp_iterations: int, qp_rho: float, dt: float = TICK):
+                 horizon: int, qp_iterations: int, qp_rho: float, dt: float = TICK, qp_kkt: str = "riccati"):
     """One tick for a batch (leading axis on p, s, obs, cmd): torques (B, 12) and the new states.
 
     The MPC runs for the whole batch when any robot needs it (``lax.cond`` on the batch), and each
@@ -479,7 +479,7 @@ def batched_tick(p: LocoParams, k: RobotConstants, s: LocoState, obs: Observatio
     s, ctx, problem, need = pre(p, s, obs, cmd)
 
     def solve(_):
-        return jax.vmap(lambda pp, ss, pb: tick_mpc(pp, k, ss, pb, qp_iterations, qp_rho))(p, s, problem)
+        return jax.vmap(lambda pp, ss, pb: tick_mpc(pp, k, ss, pb, qp_iterations, qp_rho, kkt=qp_kkt))(p, s, problem)
 
     def skip(_):
         return s.forces, s.qp_x, s.qp_y

@@ -15,7 +15,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from talk2escape.control.jax_qp import BlockDiag, solve_qp
+from talk2escape.control.jax_qp import BlockDiag, CondensedHessian, solve_qp
 
 NX = 12
 NU = 12
@@ -64,6 +64,13 @@ def _rotz(yaw: jax.Array) -> jax.Array:
 
 def condensed_qp(w: MpcWeights, pb: MpcProblem):
     """(P, q, C, l, u) of the MPC QP over the forces U = [u_0 .. u_{N-1}] (12 N)."""
+    H, q, C, l, u, X_free, Gam = condensed_parts(w, pb)
+    P = 2.0 * ((Gam.T * H.q_state[None, :]) @ Gam + H.r * jnp.eye(q.shape[0], dtype=q.dtype))
+    return P, q, C, l, u, X_free, Gam
+
+
+def condensed_parts(w: MpcWeights, pb: MpcProblem):
+    """As :func:`condensed_qp`, with ``P`` kept as its dynamics (a :class:`~talk2escape.control.jax_qp.CondensedHessian`)."""
     N = pb.x_ref.shape[0]
     dt, m = w.dt, w.mass
     dtype = pb.x0.dtype
@@ -93,16 +100,15 @@ def condensed_qp(w: MpcWeights, pb: MpcProblem):
     X_free = jnp.stack(frees)  # (N, 12)
     Gam = jnp.concatenate(gams, 0)  # (12 N, 12 N)
     Qs = jnp.tile(w.q_weights, (N, 1)).at[-1].multiply(w.terminal_weight).reshape(-1)
-    GQ = Gam.T * Qs[None, :]
-    P = 2.0 * (GQ @ Gam + w.r_weight * jnp.eye(NU * N, dtype=dtype))
-    q = 2.0 * GQ @ (X_free - pb.x_ref).reshape(-1)
+    H = CondensedHessian(A=A, B=B, gamma=Gam, q_state=Qs, r=w.r_weight)
+    q = 2.0 * (Gam.T * Qs[None, :]) @ (X_free - pb.x_ref).reshape(-1)
     C = jnp.kron(jnp.eye(4 * N, dtype=dtype), friction_block(w.mu, dtype))  # (20 N, 12 N)
     inf = jnp.inf
     l = jnp.tile(jnp.array([-inf, 0.0, -inf, 0.0, 0.0], dtype), 4 * N)
     fz_hi = jnp.where(pb.contact.reshape(-1), w.fz_max, 0.0).astype(dtype)  # (4 N,)
     u = jnp.stack([jnp.zeros_like(fz_hi), jnp.full_like(fz_hi, inf), jnp.zeros_like(fz_hi),
                    jnp.full_like(fz_hi, inf), fz_hi], -1).reshape(-1)
-    return P, q, C, l, u, X_free, Gam
+    return H, q, C, l, u, X_free, Gam
 
 
 def friction_block(mu: jax.Array, dtype) -> jax.Array:
@@ -112,17 +118,24 @@ def friction_block(mu: jax.Array, dtype) -> jax.Array:
 
 
 def solve_mpc(w: MpcWeights, pb: MpcProblem, warm_x: jax.Array, warm_y: jax.Array, has_warm: jax.Array,
-              iterations: int = 40, rho: float = 0.001, dense_constraints: bool = False):
+              iterations: int = 40, rho: float = 0.001, dense_constraints: bool = False, kkt: str = "riccati"):
     """Forces (N, 4, 3) and the (unshifted) solution / multipliers to warm-start the next cycle.
 
     The constraint matrix goes to the solver as its 5 x 3 blocks (one per foot and step,
     :class:`~talk2escape.control.jax_qp.BlockDiag`); ``dense_constraints`` passes the dense matrix instead
-    (the same QP and iteration, more memory traffic per iteration).
+    (the same QP and iteration, more memory traffic per iteration). ``kkt``: how each ADMM iteration solves its
+    linear system: ``inverse`` (the condensed 120 x 120 KKT matrix inverted once per solve) or ``riccati`` (a
+    Riccati recursion over the horizon on the dynamics; same iterates, rounding apart).
     """
+    if kkt not in ("inverse", "riccati"):
+        raise ValueError(f"solve_mpc: kkt must be 'inverse' or 'riccati', got {kkt!r}")
     N = pb.x_ref.shape[0]
-    P, q, C, l, u, _, _ = condensed_qp(w, pb)
-    if not dense_constraints:
-        C = BlockDiag(jnp.broadcast_to(friction_block(w.mu, P.dtype), (4 * N, 5, NU // 4)))
+    if kkt == "riccati":
+        P, q, C, l, u, _, _ = condensed_parts(w, pb)
+    else:
+        P, q, C, l, u, _, _ = condensed_qp(w, pb)
+    if not dense_constraints or kkt == "riccati":
+        C = BlockDiag(jnp.broadcast_to(friction_block(w.mu, q.dtype), (4 * N, 5, NU // 4)))
     xs = jnp.concatenate([warm_x[NU:], warm_x[-NU:]])
     ys = jnp.concatenate([warm_y[20:], warm_y[-20:]])
     x0 = jnp.where(pb.shift, xs, warm_x)

@@ -97,9 +97,7 @@ def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, fricti
     threshold, cone = float(mcfg.contact_threshold), mcfg.cone
 
     def run(params: LocoParams, commands, cmd_scale, settle, pushes):
-        # full float32 products: the condensed MPC QP is ill-conditioned and a GPU's default (TF32)
-        # matrix products would change its solution
-        with jax.default_matmul_precision("float32"):
+        with jax.default_matmul_precision(mcfg.matmul_precision):
             return _run(params, commands, cmd_scale, settle, pushes)
 
     def _run(params: LocoParams, commands, cmd_scale, settle, pushes):
@@ -120,7 +118,8 @@ def make_rollout(cfg: RunConfig, batch: int, ticks: int, record: int = 1, fricti
                 push = jnp.sum(jnp.where(on[:, :, None], pushes[:, :, 2:5], 0.0), axis=1)
             use = jnp.broadcast_to(use, (batch,))
             obs = jax.vmap(lambda d: observe(layout, d, threshold, cone))(data)
-            state, tau = batched_tick(params, consts, state, obs, cmd, horizon, mcfg.qp_iterations, mcfg.qp_rho)
+            state, tau = batched_tick(params, consts, state, obs, cmd, horizon, mcfg.qp_iterations, mcfg.qp_rho,
+                                      qp_kkt=mcfg.qp_kkt)
             ctrl = data.ctrl.at[:, act].set(tau)
             xfrc = data.xfrc_applied.at[:, base_body, :3].set(push)
             data = data.replace(ctrl=ctrl, xfrc_applied=xfrc)
