@@ -28,10 +28,14 @@ def reality_log():
 
 
 def test_plans_stay_inside_their_safety_bounds():
-    for plan in (plan_floor(60.0), plan_hanging(30.0)):
+    rng = np.random.default_rng(0)
+    for plan in (plan_floor(60.0), plan_hanging(30.0), plan_walk(12.0)):
         report = check_plan(plan)
         assert report["max_speed"] < 4.0 and report["max_tick_torque"] < 0.5
         assert plan.command(0.0).kp.shape == (12,)
+        # the check reads all ticks at once: the same targets as the tick-by-tick commands
+        ts = np.concatenate([rng.uniform(0.0, plan.duration_s, 200), [s.t0 for s in plan.segments], [plan.duration_s]])
+        assert np.allclose(plan.q_targets(ts), np.stack([plan.q_target(t) for t in ts]), rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="too short"):
         plan_floor(10.0)
 

@@ -258,6 +258,34 @@ class ExcitationPlan:
                 q[idx] += np.array([float(s(tau)) for s in sines])
         return q
 
+    def q_targets(self, ts: np.ndarray) -> np.ndarray:
+        """(T, 12) joint targets at the times ``ts`` (:meth:`q_target` for many times at once)."""
+        ts = np.clip(np.asarray(ts, float), 0.0, self.duration_s)
+        out = np.empty((len(ts), 12))
+        which = self.segment_indices(ts)
+        for i, seg in enumerate(self.segments):
+            mask = which == i
+            if not mask.any():
+                continue
+            q_from, q_to = self._poses[seg.name]
+            tau = ts[mask] - seg.t0
+            u = _smooth(tau / max(seg.t1 - seg.t0, 1e-9))
+            q = q_from[None, :] + u[:, None] * (q_to - q_from)[None, :]
+            sig = self._signals.get(seg.name)
+            if sig is not None:
+                if isinstance(sig[0], str):
+                    q = q + (sig[1] @ np.stack([s(tau) for s in sig[2]])).T
+                else:
+                    idx, sines = sig
+                    q[:, idx] += np.stack([s(tau) for s in sines], axis=1)
+            out[mask] = q
+        return out
+
+    def segment_indices(self, ts: np.ndarray) -> np.ndarray:
+        """Index into ``segments`` of :meth:`segment_at` for each time of ``ts``."""
+        ends = np.array([s.t1 for s in self.segments])
+        return np.minimum(np.searchsorted(ends, np.asarray(ts, float), side="right"), len(self.segments) - 1)
+
     def command(self, t: float) -> LowCmd:
         """The LowCmd to send ``t`` s after the plan started (Unitree PD law: tau = kp (q - q_meas) + kd (dq - dq_meas));
         in a walk segment the stand hold (``run_plan`` asks the locomotion controller instead)."""
@@ -432,26 +460,31 @@ def check_plan(plan: ExcitationPlan, dt: float = 0.002) -> dict:
     """Sample ``plan`` every ``dt`` s and check the safety bounds of the module doc; returns the worst values.
 
     Raises ``ValueError`` naming the first bound broken."""
+    # every tick's command at once (what plan.command gives tick by tick: targets, their central-difference speeds,
+    # the segment's gains)
     ts = np.arange(0.0, plan.duration_s, dt)
     lo, hi = go2.JOINT_RANGES[:, 0], go2.JOINT_RANGES[:, 1]
     worst = dict(max_speed=0.0, max_tick_torque=0.0, min_clearance_m=np.inf, min_range_margin=np.inf)
-    q_prev = None
-    for t in ts:
-        cmd = plan.command(float(t))
-        seg = plan.segment_at(float(t))
-        if seg.kind == "walk":
-            q_prev = None  # the locomotion controller's commands: its own limits
-            continue
-        worst["max_speed"] = max(worst["max_speed"], float(np.max(np.abs(cmd.dq))))
-        worst["min_range_margin"] = min(worst["min_range_margin"], float(np.min(np.minimum(cmd.q - lo, hi - cmd.q))))
-        if q_prev is not None:  # the PD torque a target step between two ticks asks for
-            worst["max_tick_torque"] = max(worst["max_tick_torque"], float(np.max(cmd.kp * np.abs(cmd.q - q_prev))))
-        q_prev = cmd.q
+    which = plan.segment_indices(ts)
+    h = 1e-4
+    q = plan.q_targets(ts)
+    dq = (plan.q_targets(ts + h) - plan.q_targets(ts - h)) / (2.0 * h)
+    dq[~((ts > 0.0) & (ts < plan.duration_s))] = 0.0
+    kp = np.stack([plan._kp[plan.segments[i].name] for i in which]) if len(ts) else np.zeros((0, 12))
+    held = np.array([plan.segments[i].kind != "walk" for i in which], bool)  # walk: the controller's own limits
+    if held.any():
+        worst["max_speed"] = float(np.max(np.abs(dq[held])))
+        worst["min_range_margin"] = float(np.min(np.minimum(q[held] - lo, hi - q[held])))
+    step = held[1:] & held[:-1]  # the PD torque a target step between two held ticks asks for
+    if step.any():
+        worst["max_tick_torque"] = float(np.max(kp[1:][step] * np.abs(q[1:][step] - q[:-1][step])))
+    for k in np.flatnonzero(held):
+        seg = plan.segments[which[k]]
         if seg.lifted is not None and not plan.hanging and seg.kind == "sweep":
             leg = go2.UNITREE_LEGS.index(seg.lifted)
             others = [i for i in range(4) if i != leg]
-            z_stance = np.mean([foot_position(i, cmd.q[3 * i:3 * i + 3])[2] for i in others])
-            z = foot_position(leg, cmd.q[3 * leg:3 * leg + 3])[2]
+            z_stance = np.mean([foot_position(i, q[k, 3 * i:3 * i + 3])[2] for i in others])
+            z = foot_position(leg, q[k, 3 * leg:3 * leg + 3])[2]
             worst["min_clearance_m"] = min(worst["min_clearance_m"], float(z - z_stance))
     lifted = {s.lifted for s in plan.segments if s.lifted is not None}
     if any(s.lifted is not None and s.kind == "stand" for s in plan.segments):
