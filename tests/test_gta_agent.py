@@ -250,3 +250,32 @@ def test_a_candidate_the_robot_was_stopped_short_of_is_not_chosen_again():
     assert failed_candidates(history) == {22, 5}  # C16 was reached, C22's first walk got somewhere
     reading = MapReading((Candidate(22, 4.1, "left", 80.0, 4.1, 0.3, None),), (), False, frozenset({7}), False)
     assert without_candidates(reading, failed_candidates(history)).refused_candidates == {7, 22, 5}
+
+
+def test_a_goal_named_object_away_from_the_named_rooms_furniture_is_a_look_alike():
+    """The stand-in keeps what the map's lists have shown it: a lamp far from the sofa the instruction names its
+    room by is not the lamp the instruction ends at, and the lamp beside that sofa is where to go."""
+    from talk2escape.navigation.offline_gta import (ListedObject, MapReading, remember_objects, room_elsewhere,
+                                                    room_marks)
+    from talk2escape.navigation.offline_reading import parse_plan
+
+    plan = parse_plan("Walk out of the bedroom, passing the pink bed on your right. Turn left into the hallway and "
+                      "walk down it. Go straight into the living room with the teal sofa. Stop in front of the "
+                      "silver lamp.")
+    marks = room_marks(plan, "living room")
+    assert marks == ("sofa",)
+
+    def listed(*objects):
+        return MapReading((), (), False, frozenset(), False,
+                          objects=tuple(ListedObject(n, (x, y), 1.0, "ahead", 0.0, 0) for n, x, y in objects))
+
+    mapped = []
+    remember_objects(mapped, listed(("lamp", -3.9, -0.1), ("tv", -4.6, -0.4), ("sofa", -9.5, 0.6)))
+    remember_objects(mapped, listed(("sofa", -9.4, 0.5), ("lamp", -9.0, 2.0)))  # the same sofa, and a lamp by it
+    assert sum(m[0] == "sofa" for m in mapped) == 1 and len(mapped) == 4
+    # at the hallway lamp beside a tv, the named room's sofa 5.6 m away: a look-alike; the lamp by the sofa instead
+    assert room_elsewhere(mapped, (-3.5, 0.4), "lamp", marks) == (-9.0, 2.0)
+    assert room_elsewhere(mapped, (-9.0, 1.6), "lamp", marks) is None  # by the sofa: the room
+    # every living-room mark counted (a tv stands in bedrooms too), the hallway lamp would pass
+    assert room_elsewhere(mapped, (-3.5, 0.4), "lamp", ("sofa", "tv")) is None
+    assert room_elsewhere([["lamp", 0.0, 0.0]], (0.0, 0.0), "lamp", marks) is None  # no mark seen: no judgement

@@ -38,8 +38,9 @@ from talk2escape.navigation.assistance import parse_hint
 from talk2escape.navigation.mllm.prompt import Prompt
 
 from talk2escape.navigation.offline_doors import DoorRules
-from talk2escape.navigation.offline_gta import (TRAVELLED_RE, backtrack, choose_candidate, failed_candidates,
-                                                read_map, without_candidates)
+from talk2escape.navigation.offline_gta import (ROOM_RADIUS_M, TRAVELLED_RE, backtrack, choose_candidate,
+                                                failed_candidates, in_room, read_map, remember_objects,
+                                                room_elsewhere, room_marks, without_candidates)
 from talk2escape.navigation.offline_reading import (
     HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, distance_for_v,
     door_column, door_range, floor_before, last_move, latest_hint, normalise_word, parse_plan, parse_prompt_full, u_angle,
@@ -82,8 +83,9 @@ class OfflineMllm(DoorRules):
         reasked = self._map is not None and (self._map.refused_candidates or self._map.refused_point)
         if self._map is not None:  # a candidate I was stopped short of is shut for me, whatever the map offers
             self._map = without_candidates(self._map, failed_candidates(history))
+            remember_objects(mem.mapped, self._map)
         if reasked and mem.last_answer is not None:
-            if self._map.refused_reason == "blocked" and mem.goal_approaches:
+            if self._map.refused_reason == "blocked" and mem.goal_approaches and self._room_elsewhere(mem) is None:
                 # walking up to the goal object and the floor before it is taken: as close as I get
                 answer = {"reasoning": "The way to the goal object is blocked right in front of me: I am as close "
                                        "as I get; the instruction ends here.", "stop": True}
@@ -247,6 +249,12 @@ class OfflineMllm(DoorRules):
         if not mem.plan:
             return self._explore(mem, None, views)
         far = self._goal_far(mem)
+        # a look-alike left behind: on to where my map has the instruction's room, for a few steps
+        if mem.room_dest is not None and mem.room_steps < 8 and math.dist((mem.x, mem.y), mem.room_dest) > 3.0:
+            mem.room_steps += 1
+            return self._toward_goal(mem, views, "Heading for the room the instruction ends in, where my map has "
+                                                 "its furniture", goal=mem.room_dest)
+        mem.room_dest = None
 
         # 2. the goal object, once the route part is done (or the sentence walks right to it)
         sentence = mem.plan[min(mem.phase, len(mem.plan) - 1)]
@@ -269,9 +277,16 @@ class OfflineMllm(DoorRules):
             # (a thin object -- a lamp -- stays small however close: then the walk that got nowhere says it)
             no_progress = self._last_move is not None and self._last_move[1] < 0.5
             reached = approaches >= self.approach_patience and (s.percent >= self.approach_percent or no_progress)
-            if (near or beside or reached) and guide_agrees:
+            elsewhere = self._room_elsewhere(mem)
+            if (near or beside or reached) and guide_agrees and elsewhere is None:
                 where = "right in front of me" if near else ("right beside me" if beside else "here, as close as I get")
                 return {"reasoning": f"The {goal_label} is {where}; the instruction ends here.", "stop": True}
+            if elsewhere is not None and (near or beside or reached):  # my map has the room's marks away from here
+                mem.rejected.append((mem.x, mem.y))
+                mem.room_dest, mem.room_steps = elsewhere, 1
+                return self._toward_goal(mem, views, f"This {goal_label} is not in the room the instruction ends "
+                                                     f"in: my map has that room's furniture "
+                                                     f"{math.dist((mem.x, mem.y), elsewhere):.1f} m away", goal=elsewhere)
             if near:
                 # the guide said the goal is farther: a look-alike room; go back out and on
                 mem.rejected.append(self._ahead(mem, 0.0, 1.0))
@@ -374,12 +389,31 @@ class OfflineMllm(DoorRules):
         return None
 
     # ---- the guide's goal: a direction to a place, not a path -------------------------------------
+    def _room_elsewhere(self, mem: Memory) -> tuple[float, float] | None:
+        """Where my GTA map has the instruction's room when the goal-named object here is not in it (no hint yet)."""
+        room, goal = self._target_room(mem), next((s for s in mem.plan if s.is_goal), None)
+        label = goal.landmarks[-1] if goal and goal.landmarks else None
+        if self._map is None or room is None or label is None or mem.goal_est is not None or mem.room_steps:
+            return None
+        return room_elsewhere(mem.mapped, (mem.x, mem.y), label, room_marks(mem.plan, room[1]))
+
     def _to_mapped_object(self, mem: Memory, views, label: str) -> dict | None:
         """Toward the nearest object of this name that my GTA map has placed (not one in a room I turned away
         from as a look-alike, nor one where I stand and do not see it), as toward a guide's goal."""
         reading = getattr(self, "_map", None)
         if reading is None:
             return None
+        room, here = self._target_room(mem), (mem.x, mem.y)
+        known = in_room(mem.mapped, label, room_marks(mem.plan, room[1])) if room and mem.goal_est is None else None
+        if known is not None:  # my map has shown me the instruction's room: its own one, else into it, else look here
+            inside = [p for p in known[0] if MAPPED_OBJECT_NEAR_M < math.dist(p, here)
+                      and not any(math.dist(p, q) < 1.5 for q in mem.rejected)]
+            if not inside and any(math.dist(k, here) <= ROOM_RADIUS_M for k in known[1]):
+                return None
+            goal = min(inside or known[1], key=lambda p: math.dist(p, here))
+            return self._toward_goal(mem, views, f"My map has {'a ' + label if inside else 'the furniture'} of the "
+                                                 f"room the instruction ends in {math.dist(goal, here):.1f} m away; "
+                                                 "going there", goal=goal)
         spots = [o for o in reading.objects if normalise_word(o.name) == label and o.distance_m > MAPPED_OBJECT_NEAR_M
                  and not any(math.dist(o.xy, q) < 1.5 for q in mem.rejected)]
         if not spots:

@@ -16,6 +16,7 @@ import re
 from dataclasses import dataclass
 
 from talk2escape.navigation.mllm.prompt import Prompt, TextBlock
+from talk2escape.navigation.offline_reading import ROOM_SIGNS, normalise_word
 
 _CANDIDATE_RE = re.compile(r"^- C(\d+): ([0-9.]+) m (\S+) \(bearing ([+-]?[0-9.]+) degrees\)"
                            r"(?:, ([0-9.]+) m walking)?, opening ([0-9.]+) m2(?:, marked in view (\d+))?", re.M)
@@ -27,6 +28,7 @@ _OBJECT_RE = re.compile(r"^- ([\w ]+?) at \((-?[0-9.]+), (-?[0-9.]+)\): ([0-9.]+
                         r"\(bearing ([+-]?[0-9.]+) degrees\), last seen at step (\d+)", re.M)
 _CANDIDATE_WALK_RE = re.compile(r"Walked toward candidate C(\d+)\b.*?travelled ([0-9.]+) m.*Stopped")
 TRAVELLED_RE = re.compile(r"travelled ([0-9.]+) m")
+ROOM_RADIUS_M = 4.0  # a room's marks this near an object: the object stands in that room (rooms are a few metres)
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,47 @@ def failed_candidates(history: list[str], min_m: float = 0.5) -> frozenset[int]:
     them again (their frontier is still unexplored), but the way there is shut for the robot."""
     return frozenset(int(m.group(1)) for m in map(_CANDIDATE_WALK_RE.search, history)
                      if m and float(m.group(2)) < min_m)
+
+
+def remember_objects(mapped: list, reading: MapReading, merge_m: float = 1.0) -> None:
+    """Keep every object the map's list has shown me (the list names only the nearest), merged by name within
+    ``merge_m``, at its latest place."""
+    for o in reading.objects:
+        name = normalise_word(o.name)
+        same = next((m for m in mapped if m[0] == name and math.dist((m[1], m[2]), o.xy) < merge_m), None)
+        if same is None:
+            mapped.append([name, o.xy[0], o.xy[1]])
+        else:
+            same[1], same[2] = o.xy
+
+
+def room_marks(plan: list, kind: str) -> tuple[str, ...]:
+    """What marks the instruction's room of this kind: the furniture the instruction names it by ("the living room
+    with the teal sofa") when that is one of the kind's marks, else all of them (a tv also stands in bedrooms)."""
+    named = tuple(w for s in plan if s.room == kind for w in s.landmarks if w in ROOM_SIGNS.get(kind, ()))
+    return named or ROOM_SIGNS.get(kind, ())
+
+
+def in_room(mapped: list, goal_label: str, room_marks: tuple[str, ...]) -> tuple[list, list] | None:
+    """(goal-named objects near the instruction's room's marks, the marks) from what my map has shown me; None when
+    it has shown me none of the marks (a sofa for the living room)."""
+    marks = [(m[1], m[2]) for m in mapped if m[0] in room_marks]
+    if not marks:
+        return None
+    goals = [(m[1], m[2]) for m in mapped if m[0] == goal_label
+             and any(math.dist((m[1], m[2]), k) <= ROOM_RADIUS_M for k in marks)]
+    return goals, marks
+
+
+def room_elsewhere(mapped: list, here: tuple[float, float], goal_label: str,
+                   room_marks: tuple[str, ...]) -> tuple[float, float] | None:
+    """Standing at an object named like the goal: is it a look-alike by my map? Yes when the map has shown me marks
+    of the instruction's room but none within :data:`ROOM_RADIUS_M` of here. Then where to go: the nearest
+    goal-named object among those marks, else the nearest mark. None: no such knowledge (no marks, or some near)."""
+    known = in_room(mapped, goal_label, room_marks)
+    if known is None or any(math.dist(k, here) <= ROOM_RADIUS_M for k in known[1]):
+        return None
+    return min(known[0] or known[1], key=lambda p: math.dist(p, here))
 
 
 def without_candidates(reading: MapReading, ids: frozenset[int]) -> MapReading:

@@ -104,6 +104,9 @@ class Memory:
     wrong_doors: list[tuple[float, float]] = field(default_factory=list)  # doors of rooms found to be wrong
     door_xy: tuple[float, float] | None = None  # where the door walked toward at the last step is (own frame)
     wrong_kind: str | None = None  # the kind of room I am leaving because it is not the instruction's
+    room_dest: tuple[float, float] | None = None  # where my GTA map has the instruction's room (a look-alike left)
+    mapped: list = field(default_factory=list)  # [name, x, y] of every object my GTA map's lists have shown me
+    room_steps: int = 0  # steps spent heading there
     # the last stretch: what it passes, and how long I have been walking up to the goal object
     passed: set[str] = field(default_factory=set)  # landmarks of the last stretch I have gone past
     passing_steps: int = 0  # steps spent walking past a landmark the route passes before its end
