@@ -84,6 +84,18 @@ def _trot_problems(n: int, seed: int = 0):
     return cfg, out
 
 
+def _weights_and_batch(cfg, mass, inertia, problems):
+    """The MPC's weights (float32) and the problems as one batched MpcProblem."""
+    f32 = jnp.float32
+    w = MpcWeights(mass=f32(mass), inertia_body=jnp.asarray(inertia, f32), dt=f32(cfg.mpc_dt), mu=f32(cfg.mu),
+                   fz_max=f32(cfg.fz_max), q_weights=jnp.asarray(cfg.q_weights, f32), r_weight=f32(cfg.r_weight),
+                   terminal_weight=f32(cfg.terminal_weight))
+    stack = [np.stack([p[i] for p in problems]) for i in range(5)]
+    batch = MpcProblem(*(jnp.asarray(a, f32) if a.dtype != bool else jnp.asarray(a) for a in stack),
+                       shift=jnp.zeros(len(problems), bool))
+    return w, batch
+
+
 @pytest.mark.parametrize("kkt", ["inverse", "riccati"])
 def test_batched_admm_matches_osqp_on_the_mpc_qp(kkt):
     """The dense condensed QP is the sparse one; the fixed-iteration ADMM lands near OSQP's optimum, with the
@@ -94,12 +106,7 @@ def test_batched_admm_matches_osqp_on_the_mpc_qp(kkt):
                       q_weights=cfg.q_weights, r_weight=cfg.r_weight, max_iter=20000, eps=1e-8,
                       terminal_weight=cfg.terminal_weight)
     f32 = jnp.float32
-    w = MpcWeights(mass=f32(mass), inertia_body=jnp.asarray(inertia, f32), dt=f32(cfg.mpc_dt), mu=f32(cfg.mu),
-                   fz_max=f32(cfg.fz_max), q_weights=jnp.asarray(cfg.q_weights, f32), r_weight=f32(cfg.r_weight),
-                   terminal_weight=f32(cfg.terminal_weight))
-    stack = [np.stack([p[i] for p in problems]) for i in range(5)]
-    batch = MpcProblem(*(jnp.asarray(a, f32) if a.dtype != bool else jnp.asarray(a) for a in stack),
-                       shift=jnp.zeros(len(problems), bool))
+    w, batch = _weights_and_batch(cfg, mass, inertia, problems)
     forces, sol = jax.jit(jax.vmap(lambda pb: solve_mpc(w, pb, jnp.zeros(120, f32), jnp.zeros(200, f32),
                                                         jnp.asarray(False), iterations=40, rho=0.001,
                                                         kkt=kkt)))(batch)
@@ -131,12 +138,7 @@ def test_riccati_kkt_solves_give_the_inverse_iterates():
     cfg, problems = _trot_problems(24, seed=5)
     mass, _, inertia = LegKinematics(cfg.payload_mass).composite_inertia(go2.STAND_Q)
     f32 = jnp.float32
-    w = MpcWeights(mass=f32(mass), inertia_body=jnp.asarray(inertia, f32), dt=f32(cfg.mpc_dt), mu=f32(cfg.mu),
-                   fz_max=f32(cfg.fz_max), q_weights=jnp.asarray(cfg.q_weights, f32), r_weight=f32(cfg.r_weight),
-                   terminal_weight=f32(cfg.terminal_weight))
-    stack = [np.stack([p[i] for p in problems]) for i in range(5)]
-    batch = MpcProblem(*(jnp.asarray(a, f32) if a.dtype != bool else jnp.asarray(a) for a in stack),
-                       shift=jnp.zeros(len(problems), bool))
+    w, batch = _weights_and_batch(cfg, mass, inertia, problems)
     runs = {}
     for kkt in ("inverse", "riccati"):
         runs[kkt] = jax.jit(jax.vmap(lambda pb: solve_mpc(w, pb, jnp.zeros(120, f32), jnp.zeros(200, f32),
