@@ -172,7 +172,6 @@ MJX_DEFAULTS = {"iterations": 2, "qp_rho": 0.001, "qp_iterations": 40, "ls_itera
                 "cone": "pyramidal", "qp_kkt": "riccati", "matmul_precision": "float32"}
 MJX_BEFORE_THE_SETTING = {"qp_kkt": "inverse"}  # what a run written before a setting existed used
 MJX_BENCH_SECONDS = 18.0
-MJX_MAX_CHUNK = 65536  # bench/mjx.py's MAX_CHUNK
 
 
 def mjx_command(r: dict, base: str) -> str:
@@ -181,7 +180,9 @@ def mjx_command(r: dict, base: str) -> str:
         cmd += f" --seconds {r['sim_seconds_per_robot']:g}"
     if r.get("cpu_robot_s_per_wall_s") is None:
         cmd += " --no-cpu-reference"
-    if "chunk_batch" in r and r["chunk_batch"] != min(r["robots"], MJX_MAX_CHUNK):
+    from talk2escape.bench.mjx import MAX_CHUNK
+
+    if "chunk_batch" in r and r["chunk_batch"] != min(r["robots"], MAX_CHUNK):
         cmd += f" --chunk-batch {r['chunk_batch']}"
     for k, default in MJX_DEFAULTS.items():
         value = r["mjx"].get(k, MJX_BEFORE_THE_SETTING.get(k, default))
