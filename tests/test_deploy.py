@@ -6,14 +6,13 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import subprocess
 import time
 
 import numpy as np
 import pytest
 
-from dds_peers import PY, ROOT, Bridge, env, last_json, read_truth, start_truth, unique_domain
+from dds_peers import PY, ROOT, Bridge, env, read_truth, start_truth, unique_domain
 
 pytest.importorskip("unitree_sdk2py")
 
