@@ -125,7 +125,8 @@ def solve_mpc(w: MpcWeights, pb: MpcProblem, warm_x: jax.Array, warm_y: jax.Arra
     :class:`~talk2escape.control.jax_qp.BlockDiag`); ``dense_constraints`` passes the dense matrix instead
     (the same QP and iteration, more memory traffic per iteration). ``kkt``: how each ADMM iteration solves its
     linear system: ``inverse`` (the condensed 120 x 120 KKT matrix inverted once per solve) or ``riccati`` (a
-    Riccati recursion over the horizon on the dynamics; same iterates, rounding apart).
+    Riccati recursion over the horizon on the dynamics; same iterates, rounding apart). The Riccati recursion
+    needs the constraints as their blocks, so it ignores ``dense_constraints``.
     """
     if kkt not in ("inverse", "riccati"):
         raise ValueError(f"solve_mpc: kkt must be 'inverse' or 'riccati', got {kkt!r}")

@@ -277,11 +277,11 @@ class OfflineMllm(DoorRules):
             # (a thin object -- a lamp -- stays small however close: then the walk that got nowhere says it)
             no_progress = self._last_move is not None and self._last_move[1] < 0.5
             reached = approaches >= self.approach_patience and (s.percent >= self.approach_percent or no_progress)
-            elsewhere = self._room_elsewhere(mem)
+            elsewhere = self._room_elsewhere(mem) if near or beside or reached else None
             if (near or beside or reached) and guide_agrees and elsewhere is None:
                 where = "right in front of me" if near else ("right beside me" if beside else "here, as close as I get")
                 return {"reasoning": f"The {goal_label} is {where}; the instruction ends here.", "stop": True}
-            if elsewhere is not None and (near or beside or reached):  # my map has the room's marks away from here
+            if elsewhere is not None:  # my map has the room's marks away from here
                 mem.rejected.append((mem.x, mem.y))
                 mem.room_dest, mem.room_steps = elsewhere, 1
                 return self._toward_goal(mem, views, f"This {goal_label} is not in the room the instruction ends "
