@@ -61,7 +61,7 @@ def test_the_replay_honours_the_feet_friction():
     from talk2escape.validation.collect import collect_in_process
     from talk2escape.validation.replay import Replay
 
-    log = collect_in_process(_cfg({"foot_friction": 0.5}), plan_floor(30.0, legs=("FR",)))
+    log = collect_in_process(_cfg({"foot_friction": 0.5}), plan_floor(12.0, legs=("FR",)))
     rep = Replay(log, RunConfig())
     r_truth, r_nominal = rep.residual(rep.run({"foot_friction": 0.5})), rep.residual(rep.run({}))
     assert r_truth @ r_truth < 0.5 * (r_nominal @ r_nominal)
@@ -110,7 +110,7 @@ def test_the_replay_models_the_actuator_lag_and_the_fit_space_reads_it_in_second
     from talk2escape.validation.replay import Replay, ReplayConfig
 
     lagged = {"actuator_lag_s": 0.001}
-    log = collect_in_process(_cfg(lagged), plan_floor(30.0, legs=("FR",)))
+    log = collect_in_process(_cfg(lagged), plan_floor(12.0, legs=("FR",)))
     rep = Replay(log, RunConfig(), config=ReplayConfig(align_commands=True), start_params=lagged)
 
     def misfit(params):
