@@ -196,8 +196,12 @@ def test_fit_recovers_strength_payload_latency_and_damping(reality_log, tmp_path
     space = {"motor_strength": dict(min=0.5, max=1.5, per_motor=False), "joint_damping": dict(min=0.0, max=2.0),
              "payload_mass_kg": dict(min=0.0, max=5.0), "command_latency_s": dict(min=0.0, max=0.04)}
     # five iterations a pass: on this log the first pass's cost stops falling after four, and 5 or 15 a pass give
-    # the same estimates to six digits
-    result = fit([reality_log], RunConfig(), space, workers=2, max_iters=5)
+    # the same estimates to six digits; the last pass on every second window: half the time, the same estimates
+    # to 1e-3 of their truth
+    from talk2escape.validation.replay import ReplayConfig
+
+    result = fit([reality_log], RunConfig(), space, ReplayConfig(align_commands=True, window_stride=2), workers=2,
+                 max_iters=5)
     p = result.params
     assert abs(p["motor_strength"]["value"] / 0.9 - 1) < 0.05
     assert abs(p["payload_mass_kg"]["value"] - 1.0) < 0.3

@@ -301,32 +301,6 @@ def test_a_goal_object_right_in_front_after_hints_that_disagree_is_the_goal(hint
         assert answer.get("stop") is True, answer
 
 
-@pytest.mark.parametrize("bed_view", [0, 180], ids=["ahead_toward_the_goal", "behind_away_from_it"])
-def test_a_goal_object_the_other_way_from_the_guides_goal_is_not_it(bed_view):
-    """A straight-line guide's goal 2 m ahead, the goal object in sight: ahead, it is the goal, and the stand-in
-    stops; filling the view behind it, more than a right angle from where the guide's goal lies, it is a
-    look-alike on this side of a wall (the goal is in the next room), and the stand-in walks on toward the goal."""
-    instruction = "Walk into the bedroom and stop next to the bed."
-    mllm, dialogue, history = OfflineMllm(), DialogueHistory(), []
-    goal = (4.0, 1.5)
-    dialogue.record(step=0, trigger="deviation", reason="moving away", question="Where now?",
-                    hint=_hint_to(0.0, 0.0, 0.0, goal))
-    first = ask("navgpt", mllm, instruction, history, dialogue, [open_view(h) for h in (0, 90, 180, 270)], 0)
-    yaw = math.radians(direction_deg(first))
-    x, y = 2.2 * math.cos(yaw), 2.2 * math.sin(yaw)
-    history.append(describe_action(NavAnswer(**first), 2.2, "Reached it."))
-    bed = label("bed", 0.5, 0.55, 0.2, 0.8, 35)
-    views = [open_view(h, bed) if h == bed_view else open_view(h) for h in (0, 90, 180, 270)]
-    answer = ask("navgpt", mllm, instruction, history, dialogue, views, 1)
-    goal_deg = _wrap_deg(math.degrees(math.atan2(goal[1] - y, goal[0] - x) - yaw))
-    assert abs(goal_deg) < 20 and 1.6 < math.dist((x, y), goal) < 2.4  # the scene is as the docstring says
-    if bed_view == 0:
-        assert answer.get("stop") is True, answer
-    else:
-        assert not answer.get("stop"), answer
-        assert abs(_wrap_deg(direction_deg(answer) - goal_deg)) < 45, answer
-
-
 def test_after_very_close_the_room_is_not_left_for_its_look():
     """'Very close' says the goal is in this room. The stand-in turns to the bed it saw beside it; then, with a
     sofa and a TV in sight and the bed out of view, the room's look no longer sends it out through the door

@@ -42,7 +42,7 @@ from talk2escape.navigation.offline_gta import (ROOM_RADIUS_M, TRAVELLED_RE, bac
                                                 failed_candidates, in_room, read_map, remember_objects,
                                                 room_elsewhere, room_marks, without_candidates)
 from talk2escape.navigation.offline_reading import (
-    HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, VIEW_FOR_SIDE, Memory, Seen, Sentence, distance_for_v,
+    HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, distance_for_v,
     door_column, door_range, floor_before, last_move, latest_hint, normalise_word, parse_plan, parse_prompt_full, u_angle,
     v_for_distance, wrap_angle,
 )
@@ -194,13 +194,6 @@ class OfflineMllm(DoorRules):
             return walked > 1.0 and walked <= mem.hint_dist + 1.0
         return False
 
-    def _guide_points_away(self, mem: Memory, far: float | None, heading: int, s: Seen) -> bool:
-        """A goal object in sight while the guide's goal, still 1.5 m off, lies more than a right angle away from
-        it: a straight-line hint through a wall (its goal is in the next room), not this object."""
-        if far is None or far <= 1.5:
-            return False
-        return abs(wrap_angle(math.radians(heading) + u_angle(s.u) - self._to_local(mem, mem.goal_est)[1])) > math.pi / 2
-
     def _goal_far(self, mem: Memory) -> float | None:
         """How far the guide's goal is from here (None without a directional hint)."""
         if mem.goal_est is None or mem.very_close:
@@ -285,9 +278,6 @@ class OfflineMllm(DoorRules):
             no_progress = self._last_move is not None and self._last_move[1] < 0.5
             reached = approaches >= self.approach_patience and (s.percent >= self.approach_percent or no_progress)
             elsewhere = self._room_elsewhere(mem) if near or beside or reached else None
-            if (near or beside or reached) and guide_agrees and self._guide_points_away(mem, far, heading, s):
-                return self._toward_goal(mem, views, f"The guide's goal lies {far:.1f} m the other way from this "
-                                                     f"{goal_label}: not the one it means")
             if (near or beside or reached) and guide_agrees and elsewhere is None:
                 where = "right in front of me" if near else ("right beside me" if beside else "here, as close as I get")
                 return {"reasoning": f"The {goal_label} is {where}; the instruction ends here.", "stop": True}
@@ -692,3 +682,15 @@ class OfflineMllm(DoorRules):
                 if normalise_word(s.name) == label and (best is None or s.percent > best[1].percent + (2 if heading else 0)):
                     best = (heading, s)
         return best
+
+    @staticmethod
+    def _heading_to_view(turn_deg: float) -> tuple[int, float]:
+        """A turn (deg, left positive) -> the view that contains that direction and its u."""
+        t = (turn_deg + 180.0) % 360.0 - 180.0
+        for heading in (0, 90, 180, 270):
+            rel = (t - heading + 180.0) % 360.0 - 180.0
+            if abs(rel) <= 45.0:
+                # u grows to the right: a direction to the left of the view centre has u < 0.5
+                u = 0.5 - 0.5 * math.tan(math.radians(rel)) / TAN_HALF_HFOV
+                return heading, float(min(0.95, max(0.05, u)))
+        return 0, 0.5

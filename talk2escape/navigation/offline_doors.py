@@ -6,26 +6,13 @@ from __future__ import annotations
 import math
 
 from talk2escape.navigation.offline_reading import (
-    TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, door_column, door_range, u_angle, v_for_distance,
-    wrap_angle,
+    VIEW_FOR_SIDE, Memory, Seen, Sentence, door_column, door_range, u_angle, v_for_distance, wrap_angle,
 )
 
 
 class DoorRules:
     """The door part of :class:`~talk2escape.navigation.offline_agent.OfflineMllm` (a mixin: it uses the
     agent's memory, exploration and goal estimate)."""
-
-    @staticmethod
-    def _heading_to_view(turn_deg: float) -> tuple[int, float]:
-        """A turn (deg, left positive) -> the view that contains that direction and its u."""
-        t = (turn_deg + 180.0) % 360.0 - 180.0
-        for heading in (0, 90, 180, 270):
-            rel = (t - heading + 180.0) % 360.0 - 180.0
-            if abs(rel) <= 45.0:
-                # u grows to the right: a direction to the left of the view centre has u < 0.5
-                u = 0.5 - 0.5 * math.tan(math.radians(rel)) / TAN_HALF_HFOV
-                return heading, float(min(0.95, max(0.05, u)))
-        return 0, 0.5
 
     @staticmethod
     def _view_blocked(views, view: int, u: float) -> bool:
