@@ -72,6 +72,7 @@ def test_sdk_client_lowlevel_after_release_and_bad_crc_ignored(bridge, tmp_path)
     assert min(s["pos"][2] for s in bad) > 0.22
 
 
+@pytest.mark.slow  # ~55 s; in the default run test_deploy's lowlevel episode walks our MPC over rt/lowcmd end to end
 def test_unitree_go2_trots_over_dds(tmp_path):
     # lockstep (at most 0.1 s a step): a shared CI machine misses 500 Hz deadlines by tens of ms now and
     # then, and a trot whose commands arrive that late falls; here the physics waits for them instead

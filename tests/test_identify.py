@@ -213,7 +213,7 @@ def test_fit_recovers_strength_payload_latency_and_damping(reality_log, tmp_path
         assert np.all(np.asarray(entry["value"]) <= np.asarray(entry["ci_high"])), name
     paths = write_fit_outputs(result, [reality_log], RunConfig(), tmp_path)
     est = json.loads(paths["estimates"].read_text())
-    assert set(est) >= {"params", "residual_before", "residual_after", "fit_wall_s"}
+    assert set(est) >= {"params", "residual_before", "residual_after", "fit_wall_s"} and est["window_stride"] == 2
     assert set(est["params"]["payload_mass_kg"]) == {"value", "ci_low", "ci_high", "nominal"}
     from talk2escape.config import load_config
 

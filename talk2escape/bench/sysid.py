@@ -88,10 +88,10 @@ def _compare(name: str, truth, est: dict) -> list[dict]:
 
 
 def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_seconds: float = 40.0,
-                    domain: int = 213, workers: int = 2, out: Path | None = None) -> dict:
+                    domain: int = 213, workers: int = 2, out: Path | None = None, window_stride: int = 1) -> dict:
     from talk2escape.validation.identify import NOT_IDENTIFIED, fit, write_fit_outputs
     from talk2escape.validation.log import read_robot_log
-    from talk2escape.validation.replay import Replay, open_loop_errors
+    from talk2escape.validation.replay import Replay, ReplayConfig, open_loop_errors
 
     work = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="t2e_bench_sysid_"))
     work.mkdir(parents=True, exist_ok=True)
@@ -118,7 +118,8 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
     collect_wall = time.monotonic() - t0
     cfg = RunConfig()
     fit_log = read_robot_log(work / "fit_log")
-    result = fit([fit_log], cfg, workers=workers)
+    result = fit([fit_log], cfg, replay_config=ReplayConfig(align_commands=True, window_stride=window_stride),
+                 workers=workers)
     write_fit_outputs(result, [fit_log], cfg, work / "fit", [str(work / "fit_log")])
     # the held-out log under the nominal and the calibrated model (the bias each model knows)
     held = read_robot_log(work / "heldout_log")
@@ -152,6 +153,7 @@ def run_sysid_bench(reality: str = "random:1", seconds: float = 60.0, heldout_se
         "heldout_open_loop": {"nominal": nominal_err, "calibrated": calibrated_err},
         "fit_wall_s": result.fit_wall_s,
         "fit_log_s": round(fit_log.duration_s, 1),
+        "fit_window_stride": window_stride,
         "coverage": round(held_count / max(total, 1), 3),
         "within_goal": f"{sum(goals)}/{len(goals)}",
         "interval_inflation_over_iid": result.interval_inflation,

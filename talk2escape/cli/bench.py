@@ -294,6 +294,8 @@ def sysid(
     seconds: float = typer.Option(60.0, "--seconds", help="Excitation seconds of the fit log."),
     heldout_seconds: float = typer.Option(40.0, "--heldout-seconds", help="Excitation seconds of the held-out log."),
     workers: int = typer.Option(2, "--workers", help="Processes replaying the logs in the fit."),
+    window_stride: int = typer.Option(1, "--window-stride", min=1, help="The fit's last pass replays every n-th "
+                                      "window (t2e sysid fit --window-stride)."),
     domain_id: int = typer.Option(213, "--domain-id", help="DDS domain on lo."),
     out: Optional[Path] = typer.Option(None, "--out", help="Keep the logs, the fit and truth.yaml here (an earlier "
                                                                 "run's folder, with both logs, truth.yaml and "
@@ -303,7 +305,7 @@ def sysid(
     from talk2escape.bench.sysid import SysidBenchError, run_sysid_bench
 
     try:
-        result = run_sysid_bench(reality, seconds, heldout_seconds, domain_id, workers, out)
+        result = run_sysid_bench(reality, seconds, heldout_seconds, domain_id, workers, out, window_stride)
     except SysidBenchError as exc:
         typer.echo(f"t2e bench sysid: {exc}", err=True)
         raise typer.Exit(1) from None

@@ -83,6 +83,8 @@ def fit(
                                           "command_latency_s is measured from the log."),
     workers: int = typer.Option(2, "--workers", help="Processes replaying the logs."),
     max_iters: int = typer.Option(30, "--max-iters", help="Optimiser iterations at most."),
+    window_stride: int = typer.Option(1, "--window-stride", min=1, help="The last pass replays every n-th window "
+                                      "(2: about half the time; the intervals then rest on half the windows)."),
     json_: bool = typer.Option(False, "--json", help="Print estimates.json."),
     config: Optional[Path] = ConfigOpt,
     set_: Optional[list[str]] = SetOpt,
@@ -94,6 +96,7 @@ def fit(
 
     from talk2escape.validation.identify import SpaceError, fit as fit_logs, load_space, write_fit_outputs
     from talk2escape.validation.log import LogError, read_robot_log
+    from talk2escape.validation.replay import ReplayConfig
 
     cfg = build_config(config, set_)
     try:
@@ -110,7 +113,8 @@ def fit(
         bar.refresh()
 
     try:
-        result = fit_logs(logs, cfg, space, workers=workers, max_iters=max_iters, progress=progress)
+        replay_config = ReplayConfig(align_commands=True, window_stride=window_stride)
+        result = fit_logs(logs, cfg, space, replay_config, workers=workers, max_iters=max_iters, progress=progress)
     except LogError as exc:
         bar.close()
         typer.echo(f"t2e sysid fit: {exc}", err=True)

@@ -292,11 +292,12 @@ class FitResult:
     open_loop_before: dict
     open_loop_after: dict
     interval_inflation: float  # cluster-robust half-width over calculate_intervals' (median over parameters)
+    window_stride: int = 1  # the last pass replayed every n-th window
 
     def as_json(self) -> dict:
         return {"params": self.params, "residual_before": self.residual_before, "residual_after": self.residual_after,
                 "fit_wall_s": self.fit_wall_s, "iterations": self.iterations, "evaluations": self.evaluations,
-                "interval_inflation": self.interval_inflation,
+                "interval_inflation": self.interval_inflation, "window_stride": self.window_stride,
                 "open_loop_before": self.open_loop_before, "open_loop_after": self.open_loop_after,
                 "not_identified": NOT_IDENTIFIED}
 
@@ -401,7 +402,7 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
     return FitResult(params=params, residual_before=float(r0 @ r0 / r0.size), residual_after=float(r1 @ r1 / r1.size),
                      fit_wall_s=round(time.monotonic() - t0, 2), iterations=iterations,
                      evaluations=evaluations, open_loop_before=ol_before, open_loop_after=ol_after,
-                     interval_inflation=round(inflation, 3))
+                     interval_inflation=round(inflation, 3), window_stride=replay_config.window_stride)
 
 
 def jacobian_at(fn: ResidualFn, pd, step: float = 1e-3) -> np.ndarray:
