@@ -268,7 +268,8 @@ def sysid_section(folder: Path, src: dict) -> list[str]:
         r = json.loads(p.read_text())
         if "replay_rmse_nominal" not in r:
             continue
-        lines += [f"### `t2e bench sysid --json --reality {r['reality']}` (`{p.name}`)", "",
+        stride = f" --window-stride {r['fit_window_stride']}" if r.get("fit_window_stride", 1) != 1 else ""
+        lines += [f"### `t2e bench sysid --json --reality {r['reality']}{stride}` (`{p.name}`)", "",
                   f"Fit: {r['fit_log_s']:g} s of log in {r['fit_wall_s']:.0f} s on {r['cpu_count']} cores. "
                   f"Held-out open-loop joint-position RMSE: nominal {r['replay_rmse_nominal'] * 1e3:.2f} mrad, "
                   f"calibrated {r['replay_rmse_calibrated'] * 1e3:.2f} mrad (ratio {r['replay_rmse_ratio']:.3f}). "
