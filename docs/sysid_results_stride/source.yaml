@@ -12,7 +12,8 @@ measured: >-
 commands:
   - "t2e bench sysid --json --reality random:318 --window-stride 2 --out runs/sysid_r318_s2   # random_318_stride2.json: collects, then fits"
   - "t2e bench sysid --json --reality random:318 --window-stride 1 --out runs/sysid_r318_s2   # random_318_stride1.json: the same logs fitted again"
+  - "t2e bench sysid --json --reality nominal.yaml --window-stride 2 --out runs/sysid_nominal_s2   # nominal_stride2.json: an empty file, the nominal robot"
 notes:
   - "Every second window: fit 514 s (the 600 s goal met on this machine), 16/16 within goal, coverage 0.84 (21 of 25: one motor strength by 0.02 %, damping by 0.32 % and two of the payload's centre-of-mass coordinates by 0.15 and 0.26 mm miss), held-out open-loop RMSE ratio 0.159."
   - "Every window: fit 644 s (over the goal), 16/16 within goal, coverage 0.80 (three motor strengths, the payload 1.0188 kg for 1.02 and the lag 0.645 ms for 0.57 miss), ratio 0.159. Every second window took 0.80 of the time here (the coarse passes are a larger share of this fit than of the tests' 30 s log's, where it took 0.47)."
-  - "The default stays every window: a nominal robot has not been fitted with the stride, and the goal that a nominal reality identifies as nominal has to hold before it changes."
+  - "The nominal robot at every second window: fit 508 s, 16/16 within goal, coverage 0.92 (23 of 25): damping 0.20071 [0.20022, 0.20121] and the lag 0.47 ms [0.459, 0.480] miss the nominal 0.2 and 0. So the goal that a nominal reality identifies as nominal (every interval holds the nominal value) fails at stride 2; the section above met it on every window. The default stays every window."
