@@ -279,3 +279,44 @@ def test_a_goal_named_object_away_from_the_named_rooms_furniture_is_a_look_alike
     # every living-room mark counted (a tv stands in bedrooms too), the hallway lamp would pass
     assert room_elsewhere(mapped, (-3.5, 0.4), "lamp", ("sofa", "tv")) is None
     assert room_elsewhere([["lamp", 0.0, 0.0]], (0.0, 0.0), "lamp", marks) is None  # no mark seen: no judgement
+
+
+def test_a_goal_across_the_hallway_is_sought_by_the_maps_frontiers_not_by_pacing_the_hallway():
+    """Without a map the stand-in walks on down the hallway to find a door on the goal's side; with the goal
+    right across from it that walk is a metre each way, back and forth. With a GTA map it leaves the way to the
+    map's frontiers instead."""
+    from talk2escape.navigation.offline_gta import MapReading
+    from talk2escape.navigation.offline_reading import Memory, Seen
+
+    floor = [Seen("floor", 0.5, 0.75, 0.0, 1.0, 40.0), Seen("wall", 0.5, 0.3, 0.0, 1.0, 30.0)]
+    views = {h: list(floor) for h in (0, 90, 180, 270)}
+    goal = (0.5, -4.0)  # half a metre along the hallway, four metres to its right
+    mem = Memory(hall_axis=0.0)
+    agent = OfflineMllm()
+    gd, gb = agent._to_local(mem, goal)
+    walk = agent._along_the_hallway(mem, views, [], gd, gb, "My map has the fridge")
+    assert walk is not None and walk["view"] == 0  # on down the hallway
+    agent._map = MapReading((), (), False, frozenset(), False)
+    assert agent._along_the_hallway(mem, views, [], gd, gb, "My map has the fridge") is None
+    gd, gb = agent._to_local(mem, (4.0, -4.0))  # farther down the hallway: walking on is still the way
+    assert agent._along_the_hallway(mem, views, [], gd, gb, "x") is not None
+
+
+def test_a_refused_point_beyond_a_door_is_walked_by_the_maps_opening_that_way():
+    """The map refuses the point beyond the door I head for (a jamb right in front of me): the candidate opening
+    in that door's direction takes its place; with none that way, nothing (the stand-in explores instead)."""
+    from talk2escape.navigation.offline_gta import Candidate, MapReading
+    from talk2escape.navigation.offline_reading import Memory
+
+    agent = OfflineMllm()
+    through = Candidate(4, 2.4, "left", 100.0, 2.9, 0.6, 90)
+    behind = Candidate(7, 3.0, "behind", 175.0, 3.2, 0.8, 180)
+    agent._map = MapReading((behind, through), (), False, frozenset(), True, "blocked", 90)
+    mem = Memory(last_answer={"reasoning": "Heading through the door.", "view": 90, "u": 0.3, "v": 0.62, "_door": 90})
+    pick = agent._door_by_map(mem)
+    assert pick["candidate"] == 4 and pick["_door"] == 90
+    agent._map = MapReading((behind,), (), False, frozenset(), True, "blocked", 90)
+    assert agent._door_by_map(mem) is None
+    mem = Memory(last_answer={"reasoning": "Walking into the open floor.", "view": 90, "u": 0.3, "v": 0.62})
+    agent._map = MapReading((behind, through), (), False, frozenset(), True, "blocked", 90)
+    assert agent._door_by_map(mem) is None  # not a door: explore as before

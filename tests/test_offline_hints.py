@@ -340,3 +340,97 @@ def test_a_door_whose_walk_got_nowhere_is_not_picked_again_after_a_try_elsewhere
             history.append(describe_action(NavAnswer(**answer), travelled, "Stopped short: obstacle ahead.", 0.0))
     assert picked[:2] == [0, 90], picked  # the biggest door ahead first, then the next one
     assert picked[2] == 270, picked  # not back to the door ahead that got nowhere
+
+
+def test_turning_into_the_hallway_is_a_quarter_turn_from_the_way_through_the_door():
+    """Out of a room heading south, the robot arrived facing west-south-west (its path bent along the hallway):
+    "turn right into the hallway" means west, not a quarter turn from where it happens to face."""
+    from talk2escape.navigation.offline_reading import Memory, Seen
+
+    agent = OfflineMllm()
+    mem = Memory(yaw=math.radians(-153.0), travel_dir=math.radians(-98.0))
+    floor = [Seen("floor", 0.5, 0.75, 0.0, 1.0, 40.0), Seen("wall", 0.5, 0.3, 0.0, 1.0, 30.0)]
+    views = {h: list(floor) for h in (0, 90, 180, 270)}
+    answer = agent._turn_into_hall(mem, views, "right", "Turning into the hallway.")
+    heading = math.degrees(mem.yaw) + direction_deg(answer)
+    assert abs(_wrap_deg(heading - 172.0)) < 5.0, heading  # west, where a turn of view 270 would face north-west
+    assert abs(_wrap_deg(math.degrees(mem.hall_axis) - 172.0)) < 1e-6
+    mem = Memory(yaw=0.0)  # no walk yet to turn from: the view on that side
+    assert agent._turn_into_hall(mem, views, "left", "x")["view"] == 90
+
+
+def test_among_the_named_rooms_marks_while_going_into_it_the_route_is_done():
+    """The door count went wrong, but a fridge fills the left view on the way into the kitchen: inside it."""
+    from talk2escape.navigation.offline_reading import Memory, Seen, parse_plan
+
+    agent = OfflineMllm()
+    plan = parse_plan("Turn right and walk out of the office, passing the black desk on your left. Turn right "
+                      "into the hallway and walk down it. Turn right through the second door on your right into "
+                      "the kitchen. Stop beside the white fridge.")
+    fridge = {0: [], 90: [Seen("fridge", 0.28, 0.45, 0.09, 0.48, 37.0)], 180: [], 270: []}
+    assert not agent._in_target_room(Memory(plan=plan, phase=0), {**fridge, 0: [Seen("desk", 0.5, 0.6, 0.3, 0.7, 25.0)]})
+    assert agent._in_target_room(Memory(plan=plan, phase=2), fridge)
+    assert not agent._in_target_room(Memory(plan=plan, phase=2), {0: [], 90: [], 180: [], 270: []})
+
+
+def test_out_of_a_wrong_room_the_way_on_is_the_way_walked_before_it():
+    """Walking west down a hallway no sentence named, the robot turned north into a kitchen, not the living room
+    the instruction goes into: once out again it goes on west, not back the way it came."""
+    from talk2escape.navigation.offline_reading import Memory
+
+    mem = Memory(visited=[(10.3, 5.5), (7.6, 4.7), (7.1, 6.4)])
+    assert abs(_wrap_deg(math.degrees(OfflineMllm._way_before_the_room(mem)) + 163.5)) < 1.0
+    assert OfflineMllm._way_before_the_room(Memory(visited=[(7.4, 4.6), (7.6, 4.7), (7.1, 6.4)])) is None
+
+
+def test_out_of_a_room_of_another_kind_the_named_rooms_marks_end_the_route_on_any_later_sentence():
+    """Out of the bedroom the robot walked straight across the hallway into the kitchen the instruction ends in: its
+    fridge filling a view on the hallway's sentence means the route is done. Out of a bedroom toward another
+    bedroom, a bed seen on the hallway's sentence may still be the first bedroom's."""
+    from talk2escape.navigation.offline_reading import Memory, Seen, parse_plan
+
+    agent = OfflineMllm()
+    fridge = {0: [Seen("fridge", 0.5, 0.45, 0.3, 0.7, 30.0)], 90: [], 180: [], 270: []}
+    plan = parse_plan("Turn left and walk out of the bedroom, passing the purple bed on your right. Turn right into "
+                      "the hallway and walk down it. Turn left into the kitchen with the white fridge. Stop next to "
+                      "the plant in the gray pot.")
+    assert agent._in_target_room(Memory(plan=plan, phase=1), fridge)
+    assert agent._in_target_room(Memory(plan=plan, phase=0), fridge)  # no bedroom around me: out of it already
+    fridge_and_bed = {**fridge, 180: [Seen("bed", 0.5, 0.6, 0.2, 0.8, 25.0)]}
+    assert not agent._in_target_room(Memory(plan=plan, phase=0), fridge_and_bed)  # still in the bedroom's door
+    bed = {0: [Seen("bed", 0.5, 0.6, 0.2, 0.8, 30.0)], 90: [], 180: [], 270: []}
+    plan = parse_plan("Walk out of the bedroom. Turn right into the hallway and walk down it. Turn left into the "
+                      "bedroom with the yellow bed. Stop next to the gray wardrobe.")
+    assert not agent._in_target_room(Memory(plan=plan, phase=1), bed)
+    assert agent._in_target_room(Memory(plan=plan, phase=2), bed)
+
+
+def test_a_goal_named_object_among_another_kinds_marks_is_a_look_alike():
+    """The instruction ends at a sink in the kitchen; a sink in front of me beside a toilet and a bathtub is the
+    bathroom's: leave, do not stop. Told by the guide that I am very close, I stop all the same."""
+    from talk2escape.navigation.offline_reading import Memory, Seen, parse_plan
+
+    plan = parse_plan("Walk out of the bedroom. Turn left into the hallway and walk down it. Turn right through the "
+                      "first door on your right into the kitchen with the black fridge. Stop in front of the sink.")
+    views = {0: [Seen("sink", 0.5, 0.55, 0.35, 0.65, 16.0), Seen("floor", 0.5, 0.8, 0.0, 1.0, 30.0)],
+             90: [Seen("toilet", 0.5, 0.6, 0.3, 0.7, 22.0), Seen("door", 0.8, 0.4, 0.7, 0.9, 6.0)],
+             180: [Seen("floor", 0.5, 0.8, 0.0, 1.0, 30.0)], 270: [Seen("bathtub", 0.4, 0.6, 0.1, 0.7, 18.0)]}
+    agent = OfflineMllm()
+    agent._last_move, agent._map = None, None
+    mem = Memory(plan=plan, phase=3)
+    answer = agent._decide(mem, views, None)
+    assert not answer.get("stop") and "bathroom" in answer["reasoning"] and mem.wrong_room
+    mem = Memory(plan=plan, phase=3, very_close=True)
+    assert agent._decide(mem, views, None).get("stop")
+
+
+def test_the_second_door_into_a_bedroom_is_not_the_first_bedroom_seen():
+    """Houses repeat bedrooms: on the way to "the second door on your right into the bedroom", a bed in view does
+    not end the route (a kitchen, which a house has one of, would)."""
+    from talk2escape.navigation.offline_reading import Memory, Seen, parse_plan
+
+    plan = parse_plan("Walk out of the living room, passing the light wood table on your right. Go straight into "
+                      "the hallway and walk down it. Turn right through the second door on your right into the "
+                      "bedroom with the orange bed. Stop in front of the gray wardrobe.")
+    bed = {0: [Seen("bed", 0.5, 0.6, 0.2, 0.8, 30.0)], 90: [], 180: [], 270: []}
+    assert not OfflineMllm()._in_target_room(Memory(plan=plan, phase=2), bed)

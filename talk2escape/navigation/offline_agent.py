@@ -38,11 +38,12 @@ from talk2escape.navigation.assistance import parse_hint
 from talk2escape.navigation.mllm.prompt import Prompt
 
 from talk2escape.navigation.offline_doors import DoorRules
+from talk2escape.navigation.offline_rooms import RoomRules
 from talk2escape.navigation.offline_gta import (ROOM_RADIUS_M, TRAVELLED_RE, backtrack, choose_candidate,
                                                 failed_candidates, in_room, read_map, remember_objects,
                                                 room_elsewhere, room_marks, without_candidates)
 from talk2escape.navigation.offline_reading import (
-    HEADING_RE, HERE_RE, MOVE_RE, ROOM_SIGNS, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, distance_for_v,
+    HEADING_RE, HERE_RE, MOVE_RE, TAN_HALF_HFOV, VIEW_FOR_SIDE, Memory, Seen, Sentence, distance_for_v,
     door_column, door_range, floor_before, last_move, latest_hint, normalise_word, parse_plan, parse_prompt_full, u_angle,
     v_for_distance, wrap_angle,
 )
@@ -52,7 +53,7 @@ NEW_GROUND_M = 1.5  # open floor whose target lies this far from every place vis
 MAPPED_OBJECT_NEAR_M = 1.2  # a mapped object nearer than this and not in sight is not where the map put it
 
 
-class OfflineMllm(DoorRules):
+class OfflineMllm(DoorRules, RoomRules):
     """Deterministic stand-in for an MLLM (backend ``offline``). One instance per episode."""
 
     name = "offline"
@@ -91,8 +92,11 @@ class OfflineMllm(DoorRules):
                                        "as I get; the instruction ends here.", "stop": True}
                 mem.last_answer = answer
                 return self._reply(answer, cot, mem)
-            # the map refused my last answer: explore by the map instead (the step's memory is already updated)
-            answer = self._explore(mem, mem.plan[min(mem.phase, len(mem.plan) - 1)] if mem.plan else None, views)
+            # the map refused my last answer: a door I was heading for by the map's opening that way, else explore
+            # by the map (the step's memory is already updated)
+            answer = self._door_by_map(mem) if self._map.refused_point else None
+            if answer is None:
+                answer = self._explore(mem, mem.plan[min(mem.phase, len(mem.plan) - 1)] if mem.plan else None, views)
             mem.last_answer = answer
             return self._reply({k: v for k, v in answer.items() if not k.startswith("_")}, cot, mem)
         if instruction != mem.instruction:
@@ -257,12 +261,21 @@ class OfflineMllm(DoorRules):
         mem.room_dest = None
 
         # 2. the goal object, once the route part is done (or the sentence walks right to it)
+        goal_index = next((i for i, s in enumerate(mem.plan) if s.is_goal), len(mem.plan) - 1)
+        if mem.phase < goal_index and self._in_target_room(mem, views):
+            mem.phase, mem.steps_in_phase, mem.approached = goal_index, 0, None  # in the room: the rest is the goal
         sentence = mem.plan[min(mem.phase, len(mem.plan) - 1)]
         # the route is done when the instruction is, or when the guide's goal is right around here
         route_done = (sentence.kind in ("goal", "toward") or mem.phase >= len(mem.plan) - 1
                       or (far is not None and far <= self.far_goal_m))
         seen_goal = self._best(views, goal_label, exclude=self._rejected_views(mem, views, goal_label))
         if goal_label and seen_goal and route_done and not mem.wrong_room:
+            # a goal-named object in a room of another kind (a sink among a toilet and a bathtub, where the
+            # instruction ends in the kitchen): a look-alike, left as such (without a guide's word on it)
+            other = None if mem.goal_est is not None or mem.very_close else self._other_kind_of_room(mem, views)
+            if other is not None:
+                self._mark_wrong_room(mem, other)
+                return self._leave_wrong_room(mem, views, far)
             heading, s = seen_goal
             guide_agrees = self._guide_agrees(mem, far)
             # a landmark the last stretch passes is still ahead, farther than the object: this is not
@@ -311,9 +324,7 @@ class OfflineMllm(DoorRules):
         if not mem.wrong_room and not mem.very_close and goal_label and not self._best(views, goal_label):
             other = self._other_kind_of_room(mem, views)
             if other is not None:
-                mem.wrong_room, mem.wrong_kind = True, other
-                mem.rejected.append((mem.x, mem.y))
-                mem.entered_doors.append((mem.x, mem.y))
+                self._mark_wrong_room(mem, other)
         if mem.wrong_room:
             return self._leave_wrong_room(mem, views, far)
 
@@ -332,7 +343,7 @@ class OfflineMllm(DoorRules):
             if sentence.kind == "hall":
                 if mem.steps_in_phase == 0 and sentence.side in ("left", "right"):
                     mem.steps_in_phase += 1
-                    return self._turn_to_open(mem, views, VIEW_FOR_SIDE[sentence.side], "Turning into the hallway.")
+                    return self._turn_into_hall(mem, views, sentence.side, "Turning into the hallway.")
                 if nxt is not None and nxt.kind == "side_door":
                     self._advance(mem)  # walk down the hallway while looking for the door
                     return self._side_door(mem, nxt, views, far)
@@ -519,6 +530,8 @@ class OfflineMllm(DoorRules):
             _, h, s = min(doors, key=lambda c: c[0])
             return self._door_target(h, s, f"{why}; it lies beyond the wall on my {side_word}, so through the door "
                                             "on that side.", beyond=2.5)
+        if getattr(self, "_map", None) is not None and along_goal < 2.0:
+            return None  # the goal lies across the hallway from here: my map's frontiers know the way round
         view, u = self._heading_to_view(math.degrees(wrap_angle(walk - mem.yaw)))
         if self._view_blocked(views, view, u) or self._stuck_on(view):
             return None
@@ -526,50 +539,24 @@ class OfflineMllm(DoorRules):
                              f"to a door on that side.", "view": view, "u": round(u, 3),
                 "v": round(v_for_distance(min(2.5, max(1.0, along_goal))), 3)}
 
-    # ---- rooms ---------------------------------------------------------------------------------
-    def _room_signs(self, mem: Memory, views) -> dict[str, float]:
-        """Kinds of room whose marks (a toilet, a bed) are around me: kind -> summed share of the views, counted
-        when the marks are in two views or one fills a fifth of a view (a room seen through its door from the
-        hallway shows its marks in one view, framed small). Marks lying where I already found a wrong room
-        (seen back through its door) do not count."""
-        out: dict[str, float] = {}
-        where: dict[str, set[int]] = {}
-        biggest: dict[str, float] = {}
-        for h, lst in views.items():
-            for s in lst:
-                name = normalise_word(s.name)
-                kind = next((k for k, signs in ROOM_SIGNS.items() if name in signs), None)
-                if kind is None or s.percent < 2:
-                    continue
-                if mem.rejected and any(math.dist(self._ahead(mem, math.radians(h) + u_angle(s.u), d), q) < 1.5
-                                        for d in (1.5, 3.0) for q in mem.rejected):
-                    continue
-                out[kind] = out.get(kind, 0.0) + s.percent
-                where.setdefault(kind, set()).add(h)
-                biggest[kind] = max(biggest.get(kind, 0.0), s.percent)
-        return {k: v for k, v in out.items() if len(where[k]) >= 2 or biggest[k] >= 20.0}
-
-    def _target_room(self, mem: Memory) -> tuple[int, str] | None:
-        """(plan index, kind) of the room the instruction goes into."""
-        for i in range(len(mem.plan) - 1, -1, -1):
-            if mem.plan[i].room:
-                return i, mem.plan[i].room
-        return None
-
-    def _inside_some_room(self, mem: Memory, views) -> bool:
-        return any(v >= 8.0 for v in self._room_signs(mem, views).values())
-
-    def _other_kind_of_room(self, mem: Memory, views) -> str | None:
-        """Past the instruction's door, standing among the marks of another kind of room and seeing none of the
-        named room's: not the room the instruction goes into."""
-        target = self._target_room(mem)
-        if target is None or mem.phase < target[0]:
+    # ---- the map ---------------------------------------------------------------------------------
+    def _door_by_map(self, mem: Memory, within_deg: float = 40.0) -> dict | None:
+        """The map refused the point beyond the door I was heading for (a jamb right in front of me, floor it has
+        not seen): its candidate opening nearest that door's direction instead, when one lies within
+        ``within_deg`` of it; the door stays the one I head for (my door rules judge passing it)."""
+        last = mem.last_answer or {}
+        if last.get("_door") is None or last.get("view") is None:
             return None
-        if any(normalise_word(o.name) in ROOM_SIGNS[target[1]] for lst in views.values() for o in lst):
-            return None  # a mark of the named room in sight
-        signs = self._room_signs(mem, views)
-        kind, share = max(((k, v) for k, v in signs.items()), key=lambda kv: kv[1], default=(None, 0.0))
-        return kind if share >= 12.0 else None
+        bearing = math.radians(last["view"]) + u_angle(last["u"])
+        open_ = [c for c in self._map.candidates if c.id not in self._map.refused_candidates]
+        best = min(open_, key=lambda c: abs(wrap_angle(math.radians(c.bearing_deg) - bearing)), default=None)
+        if best is None or abs(wrap_angle(math.radians(best.bearing_deg) - bearing)) > math.radians(within_deg):
+            return None
+        return {"reasoning": f"{last.get('reasoning', 'Heading through the door.')} The map refused the point beyond "
+                             f"it; taking candidate C{best.id}, the opening that way, {best.distance_m:.1f} m "
+                             f"{best.side}.",
+                "counterfactual": f"C{best.id}: through the door, {best.distance_m:.1f} m {best.side}.",
+                "candidate": best.id, "_door": last["_door"]}
 
     # ---- helpers -------------------------------------------------------------------------------
     def _near_goal_object(self, views, label: str | None) -> bool:

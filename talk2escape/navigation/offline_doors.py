@@ -213,6 +213,19 @@ class DoorRules:
         return {"reasoning": why, "view": h, "u": round(min(0.9, max(0.1, floor.u)), 3),
                 "v": round(v_for_distance(3.0), 3)}
 
+    def _turn_into_hall(self, mem: Memory, views, side: str, why: str) -> dict:
+        """Turn left or right into a hallway: a quarter turn from the way I came through the door, not from where
+        the robot happens to face on arriving (its last path segment may already bend along the hallway)."""
+        if mem.travel_dir is None:
+            return self._turn_to_open(mem, views, VIEW_FOR_SIDE[side], why)
+        want = wrap_angle(mem.travel_dir + (math.pi / 2 if side == "left" else -math.pi / 2))
+        view, u = self._heading_to_view(math.degrees(wrap_angle(want - mem.yaw)))
+        floor = next((s for s in views.get(view, []) if s.name == "floor"), None)
+        if floor is None or self._stuck_on(view) or self._view_blocked(views, view, u):
+            return self._turn_to_open(mem, views, VIEW_FOR_SIDE[side], why)
+        mem.hall_axis = want  # the hallway I turn into runs this way
+        return {"reasoning": why, "view": view, "u": round(u, 3), "v": round(v_for_distance(2.5), 3)}
+
     def _turn_to_open(self, mem: Memory, views, heading: int, why: str) -> dict:
         floor = next((s for s in views.get(heading, []) if s.name == "floor"), None)
         mem.hall_axis = wrap_angle(mem.yaw + math.radians(heading))  # the hallway I turn into runs this way
