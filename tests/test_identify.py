@@ -172,22 +172,47 @@ def test_commands_stamped_after_the_tick_they_took_effect_are_still_aligned(real
     assert (np.abs(torque(b.applied) - torque(a.applied)).max(axis=1) < 0.01).mean() > 0.995
 
 
-def test_one_point_on_two_workers_is_the_whole_replay_split_by_windows(reality_log):
-    """The optimiser's trial steps come one at a time: the workers share that point's windows, and the residual
-    they give back is the one a single process computes."""
-    from talk2escape.validation.identify import ResidualFn, window_slices
-    from talk2escape.validation.replay import ReplayConfig
+def test_the_windows_on_a_batch_are_each_window_stepped_alone(reality_log):
+    """The replay runs every window, and every parameter point of a Jacobian, as simulations of one
+    ``mujoco.batch``: a window stepped alone on an MjData under the motor boards' law gives the same numbers bit for
+    bit, and so do one thread and two, and a batch of points and each point on its own."""
+    import mujoco
 
-    assert [(s.start, s.stop) for s in window_slices(5, 2)] == [(0, 2), (2, 5)]
-    assert len(window_slices(1, 2)) == 1
+    from talk2escape.sim.robot import motor_torques
+    from talk2escape.validation.identify import ResidualFn, parameter_space
+    from talk2escape.validation.replay import Replay, ReplayConfig
+
     config = ReplayConfig(align_commands=True, refine_start_s=0.0)
-    serial, split = (ResidualFn([reality_log], RunConfig(), config, [np.zeros(3)], workers=w) for w in (1, 2))
-    try:
-        for params in ({}, TRUTH):
-            a, b = serial.evaluate(params), split.evaluate(params)
-            assert a.shape == b.shape and np.array_equal(a, b)
-    finally:
-        split.close()
+    rep = Replay(reality_log, RunConfig(), config=config)
+    sim = rep.run(TRUTH)
+    (m,), _, _ = rep._point_models([TRUTH])
+    d = mujoco.MjData(m)
+    w = 1
+    (qpos0, qvel0), s, n = rep._starts[w], int(rep.windows.start[w]), int(rep.windows.n[w])
+    mujoco.mj_resetData(m, d)
+    d.qpos[:], d.qvel[:] = qpos0, qvel0
+    d.ctrl[rep._servo_act] = qpos0[rep._servo_qadr]
+    cq, cdq, ckp, ckd, ctau = rep._commands(0.0)
+    alone = []
+    for k in range(s, s + n):
+        if rep._servo_at is not None:
+            d.ctrl[rep._servo_act] = rep._servo_at[min(k + 1, len(reality_log.t) - 1)]
+        motor_torques(cq[k], cdq[k], ckp[k], ckd[k], ctau[k], d.qpos, d.qvel, rep._qadr, rep._vadr, rep._act,
+                      rep._limits, d.ctrl)
+        mujoco.mj_step(m, d)
+        alone.append(np.concatenate([d.qpos[rep._qadr], d.sensordata[rep._touch]]))
+    first = int(rep.windows.n[:w].sum())
+    batched = np.concatenate([sim["q"], sim["foot_force"]], axis=1)[first:first + n]
+    assert np.array_equal(np.array(alone), batched)
+
+    one, two = (ResidualFn([reality_log], RunConfig(), config, [np.zeros(3)], workers=t) for t in (1, 2))
+    points = ({}, TRUTH)
+    each = [one.evaluate(p) for p in points]
+    assert all(np.array_equal(a, two.evaluate(p)) for a, p in zip(each, points))
+    pd = parameter_space(RunConfig(), {"motor_strength": dict(min=0.5, max=1.5), "joint_damping": dict(min=0.0, max=2.0)})
+    X = np.stack([pd.as_vector(), pd.as_vector() * 0.95], axis=1)
+    cols = two(X, pd)[0][0]
+    assert cols.shape[1] == 2 and all(np.array_equal(cols[:, i], one(X[:, i], pd)[0][0]) for i in range(2))
 
 
 def test_fit_recovers_strength_payload_latency_and_damping(reality_log, tmp_path):

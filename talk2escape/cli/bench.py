@@ -293,7 +293,7 @@ def sysid(
     reality: str = typer.Option("random:1", "--reality", help="random:SEED or FILE.yaml: the robot the bridge plays."),
     seconds: float = typer.Option(60.0, "--seconds", help="Excitation seconds of the fit log."),
     heldout_seconds: float = typer.Option(40.0, "--heldout-seconds", help="Excitation seconds of the held-out log."),
-    workers: int = typer.Option(2, "--workers", help="Processes replaying the logs in the fit."),
+    workers: int = typer.Option(2, "--workers", help="Threads replaying the logs in the fit."),
     window_stride: int = typer.Option(1, "--window-stride", min=1, help="The fit's last pass replays every n-th "
                                       "window (t2e sysid fit --window-stride)."),
     domain_id: int = typer.Option(213, "--domain-id", help="DDS domain on lo."),

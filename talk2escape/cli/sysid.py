@@ -81,7 +81,7 @@ def fit(
                                           "joint_damping, joint_armature, joint_frictionloss, payload_mass_kg, "
                                           "payload_com_offset_m, foot_friction, each with min/max (default: all); "
                                           "command_latency_s is measured from the log."),
-    workers: int = typer.Option(2, "--workers", help="Processes replaying the logs."),
+    workers: int = typer.Option(2, "--workers", help="Threads replaying the logs."),
     max_iters: int = typer.Option(30, "--max-iters", help="Optimiser iterations at most."),
     window_stride: int = typer.Option(1, "--window-stride", min=1, help="The last pass replays every n-th window "
                                       "(2: about half the time; the intervals then rest on half the windows)."),

@@ -11,7 +11,7 @@ with logged controls, while a Unitree motor board closes its PD loop on the meas
 (``tau = tau_ff + kp (q* - q) + kd (dq* - dq)``, clipped) with gains that change from stance to swing. That law
 is the simulated Go2's (``sim/robot.py``), so the replay steps it the same way; ``optimize`` and
 ``calculate_intervals`` take any residual function, and this one evaluates a batch of parameter points
-(the Jacobian's columns) on worker processes.
+(the Jacobian's columns) at once, every point's windows simulations of one ``mujoco.batch`` on worker threads.
 
 What the data makes observable (the excitation plan's docstring says which part excites what):
 ``motor_strength`` (12), ``joint_damping``, ``joint_armature``, ``joint_frictionloss``, ``payload_mass_kg`` and
@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import multiprocessing as mp
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -159,65 +158,28 @@ def overrides_of(pd, x: np.ndarray | None = None) -> dict:
     return out
 
 
-# ---- the residual, on worker processes --------------------------------------------------------------------
-_WORKER: dict = {}
-
-
-
-
+# ---- the residual ------------------------------------------------------------------------------------------
 def stacked_residual(replays: list[Replay], params: dict) -> np.ndarray:
     """Every log's scaled residual under ``params``, one after the other."""
     return np.concatenate([r.residual(r.run(params)) for r in replays])
 
 
-def _worker_residual(params: dict) -> np.ndarray:
-    return stacked_residual(_WORKER["replays"], params)
-
-
-def _worker_run(task: tuple[dict, int, slice]) -> dict[str, np.ndarray]:
-    params, log_index, windows = task
-    return _WORKER["replays"][log_index].run(params, windows)
-
-
-def window_slices(n_windows: int, parts: int) -> list[slice]:
-    """``parts`` contiguous runs of ``n_windows`` windows, as even as can be (none empty)."""
-    edges = np.linspace(0, n_windows, min(parts, max(n_windows, 1)) + 1).round().astype(int)
-    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
-
-
 class ResidualFn:
     """``(x, params) -> ([r], None, None)`` for ``mujoco.sysid.optimize``; ``x`` one point (n,) or a batch
-    (n, k), whose columns run on ``workers`` processes."""
+    (n, k), whose columns run together: every point's windows are simulations of one ``mujoco.batch`` on
+    ``workers`` threads."""
 
     def __init__(self, logs: list[RobotLog], cfg: RunConfig, replay_config: ReplayConfig, biases, workers: int = 2,
                  start_params: dict | None = None):
-        self.replays = [Replay(log, cfg, config=replay_config, gyro_bias=b, start_params=start_params)
+        self.replays = [Replay(log, cfg, config=replay_config, gyro_bias=b, start_params=start_params, threads=workers)
                         for log, b in zip(logs, biases)]
         self.evaluations = 0
         self.workers = workers
-        self._pool = None
-        if workers > 1:
-            # forked workers inherit these replays, refined starts and projections included, instead of building
-            # and refining their own
-            for rep in self.replays:
-                rep.build_projection()
-            _WORKER["replays"] = self.replays
-            self._pool = mp.get_context("fork").Pool(workers)
 
     def evaluate(self, params: dict) -> np.ndarray:
-        """The stacked residual at one point; with workers, each replays a share of every log's windows (the
-        optimiser's trial steps come one at a time, and a single replay would leave the other cores idle)."""
+        """The stacked residual at one point."""
         self.evaluations += 1
-        if self._pool is None:
-            return stacked_residual(self.replays, params)
-        tasks = [(params, i, part) for i, rep in enumerate(self.replays)
-                 for part in window_slices(len(rep.windows.start), self.workers)]
-        parts = self._pool.map(_worker_run, tasks)
-        out = []
-        for i, rep in enumerate(self.replays):
-            mine = [p for (_, j, _), p in zip(tasks, parts) if j == i]
-            out.append(rep.residual({key: np.concatenate([p[key] for p in mine]) for key in mine[0]}))
-        return np.concatenate(out)
+        return stacked_residual(self.replays, params)
 
     def __call__(self, x, params):
         x = np.asarray(x, float)
@@ -225,17 +187,9 @@ class ResidualFn:
             return [self.evaluate(overrides_of(params, x))], None, None
         points = [overrides_of(params, x[:, i]) for i in range(x.shape[1])]
         self.evaluations += len(points)
-        if self._pool is not None and len(points) > 1:
-            cols = self._pool.map(_worker_residual, points)
-        else:
-            cols = [stacked_residual(self.replays, p) for p in points]
+        per_log = [[rep.residual(run) for run in rep.run_many(points)] for rep in self.replays]
+        cols = [np.concatenate([runs[i] for runs in per_log]) for i in range(len(points))]
         return [np.stack(cols, axis=1)], None, None
-
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.terminate()
-            self._pool = None
-            _WORKER.pop("replays", None)
 
 
 def window_clusters(replays: list[Replay]) -> np.ndarray:
@@ -345,41 +299,37 @@ def fit(logs: list[RobotLog], cfg: RunConfig | None = None, space: dict[str, dic
     alignments = [rep.alignment for rep in fn.replays if rep.alignment is not None]  # each replay aligned its log
     iterations = 0
     evaluations = 0
-    try:
-        opt = start
-        for i, pass_config in enumerate(passes):
-            if i > 0:
-                evaluations += fn.evaluations
-                fn.close()
-                fn = ResidualFn(logs, cfg, pass_config, biases, workers, start_params=overrides_of(opt))
+    opt = start
+    for i, pass_config in enumerate(passes):
+        if i > 0:
+            evaluations += fn.evaluations
+            fn = ResidualFn(logs, cfg, pass_config, biases, workers, start_params=overrides_of(opt))
 
-            def on_iter(trace, done=iterations, size=_residual_size(fn.replays)):
-                if progress is not None:
-                    progress(done + len(trace), float(trace[-1].objective) / max(1, size))
+        def on_iter(trace, done=iterations, size=_residual_size(fn.replays)):
+            if progress is not None:
+                progress(done + len(trace), float(trace[-1].objective) / max(1, size))
 
-            # the optimiser's own per-iteration lines go to a buffer (stdout may carry --json); progress() reports
-            # a later pass starts where the last ended, just off any bound it reached (MuJoCo's default nudge, 5 %
-            # of the box, put 0.25 kg on a payload fitted as none and cost each pass three iterations to undo)
-            x0 = opt.copy().move_off_bounds(fraction=PASS_START_NUDGE) if i else opt
-            # xtol: a step under 1e-6 of the parameters ends a pass (the intervals are a few 1e-4 wide; the default
-            # 1e-8 spent iterations on digits no interval resolves)
-            opt, result = sysid.optimize(x0, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
-                                         x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
-                                         xtol=XTOL, mu_factor=MU_FACTOR, output=io.StringIO())
-            iterations += len(result.extras.get("objective", []))
-        # before and after on the last pass's replays (all windows, refined starts)
-        r0 = fn(pd0.as_vector(), pd0)[0][0]
-        ol_before = _open_loop(fn, overrides_of(pd0))
-        r1 = fn(opt.as_vector(), opt)[0][0]
-        ol_after = _open_loop(fn, overrides_of(opt))
-        J = jacobian_at(fn, opt)
-        evaluations += fn.evaluations
-        _, half_iid = sysid.calculate_intervals([r1], J)
-        half = cluster_intervals(r1, J, window_clusters(fn.replays))
-        finite = np.isfinite(half) & np.isfinite(half_iid)
-        inflation = float(np.median(half[finite] / np.maximum(np.asarray(half_iid)[finite], 1e-12)))
-    finally:
-        fn.close()
+        # the optimiser's own per-iteration lines go to a buffer (stdout may carry --json); progress() reports
+        # a later pass starts where the last ended, just off any bound it reached (MuJoCo's default nudge, 5 %
+        # of the box, put 0.25 kg on a payload fitted as none and cost each pass three iterations to undo)
+        x0 = opt.copy().move_off_bounds(fraction=PASS_START_NUDGE) if i else opt
+        # xtol: a step under 1e-6 of the parameters ends a pass (the intervals are a few 1e-4 wide; the default
+        # 1e-8 spent iterations on digits no interval resolves)
+        opt, result = sysid.optimize(x0, fn, optimizer="mujoco", verbose=False, max_iters=max_iters,
+                                     x_scale=np.array(_scales(start)), iter_callback=on_iter, eps=1e-6,
+                                     xtol=XTOL, mu_factor=MU_FACTOR, output=io.StringIO())
+        iterations += len(result.extras.get("objective", []))
+    # before and after on the last pass's replays (all windows, refined starts)
+    r0 = fn(pd0.as_vector(), pd0)[0][0]
+    ol_before = _open_loop(fn, overrides_of(pd0))
+    r1 = fn(opt.as_vector(), opt)[0][0]
+    ol_after = _open_loop(fn, overrides_of(opt))
+    J = jacobian_at(fn, opt)
+    evaluations += fn.evaluations
+    _, half_iid = sysid.calculate_intervals([r1], J)
+    half = cluster_intervals(r1, J, window_clusters(fn.replays))
+    finite = np.isfinite(half) & np.isfinite(half_iid)
+    inflation = float(np.median(half[finite] / np.maximum(np.asarray(half_iid)[finite], 1e-12)))
     params = {}
     off = 0
     for name, p in opt.parameters.items():

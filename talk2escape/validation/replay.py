@@ -21,6 +21,7 @@ simulated Go2's delay line.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import mujoco
@@ -30,7 +31,7 @@ from talk2escape.config import FaultConfig, RobotConfig, RunConfig, per_motor
 from talk2escape.robot import go2
 from talk2escape.sim.go2_model import with_point_mass
 from talk2escape.sim.payload import SERVO_ACTUATOR, SERVO_JOINT
-from talk2escape.sim.robot import CONTACT_THRESHOLD, CONTROL_PERIOD, motor_torques, motor_torques_lagged
+from talk2escape.sim.robot import CONTACT_THRESHOLD, CONTROL_PERIOD, motor_torques
 from talk2escape.sim.scene import build_scene
 from talk2escape.validation.log import LogError, RobotLog
 
@@ -38,6 +39,7 @@ from talk2escape.validation.log import LogError, RobotLog
 REPLAY_PARAMS = ("motor_strength", "joint_damping", "joint_armature", "joint_frictionloss", "payload_mass_kg",
                  "payload_com_offset_m", "command_latency_s", "foot_friction", "actuator_lag_s")
 LAG_PRIME_TICKS = 8  # ticks of the logged torque law a window's lagged torque is settled over before it starts
+MAX_SIMS = 1024  # windows stepped together on one batch (a Jacobian's points x windows run in chunks of this many)
 
 
 @dataclass(frozen=True)
@@ -214,15 +216,16 @@ class Replay:
 
     def __init__(self, log: RobotLog, cfg: RunConfig | None = None, windows: Windows | None = None,
                  config: ReplayConfig = ReplayConfig(), gyro_bias: np.ndarray | None = None,
-                 start_params: dict | None = None):
+                 start_params: dict | None = None, threads: int = 1):
         """``start_params``: the parameters under which the windows' start states are refined and their
-        sensitivities taken (default: the configuration's robot, the model the replay predicts with)."""
+        sensitivities taken (default: the configuration's robot, the model the replay predicts with); ``threads``:
+        the batch's threads stepping the windows."""
         base = cfg or RunConfig()
         self.hanging = bool(log.meta.get("hanging", base.sim.hang))
         # what run() uses for a parameter it is not given: the configuration's robot
         self.defaults = {k: getattr(base.robot, k) for k in REPLAY_PARAMS}
         # the replay's own model: an empty floor (or the test stand), no faults, the nominal robot (the
-        # parameters are written into the model by set_params, absolutely)
+        # parameters are written into copies of this model per call, absolutely: _write_params)
         nominal = RobotConfig()
         self.cfg = base.model_copy(update={
             "robot": base.robot.model_copy(update={k: getattr(nominal, k) for k in REPLAY_PARAMS}),
@@ -244,6 +247,10 @@ class Replay:
             raise ValueError(f"sim.timestep: the replay steps once per 500 Hz tick ({CONTROL_PERIOD} s), got "
                              f"{m.opt.timestep}")
         self.data = mujoco.MjData(m)
+        self.threads = threads
+        self._models: list[mujoco.MjModel] = []  # one per parameter point of a call (_point_models)
+        self._sims = None  # the mujoco.batch.Batch the windows run on (_batch)
+        self._command_sets: dict = {}  # the commands each tick applies, by latency (_commands)
         jids = [m.joint(n).id for n in go2.JOINT_NAMES]
         self._qadr = np.array([m.jnt_qposadr[j] for j in jids])
         self._vadr = np.array([m.jnt_dofadr[j] for j in jids])
@@ -358,65 +365,73 @@ class Replay:
         """Fit each window's unmeasured start state (base height, base velocity) to its first
         ``refine_start_s`` of joint positions, velocities and foot forces under ``params``: damped Gauss-Newton
         on finite differences, a step kept only when it lowers the window's error. Parameters act on a
-        50 ms stretch far less than the start state does, which is what lets the two be told apart."""
-        self.set_params(params)
+        50 ms stretch far less than the start state does, which is what lets the two be told apart. Every window
+        is refined at once, each on its own (a window whose three step lengths all fail stops there)."""
         ticks = max(2, int(round(self.config.refine_start_s / CONTROL_PERIOD)))
-        cmds = self._commands(self._latency)
-        refined = []
-        for i, (qpos, qvel) in enumerate(self._starts):
-            n = min(ticks, int(self.windows.n[i]))
-            qpos, qvel = qpos.copy(), qvel.copy()
-            r = self._head_residual(i, qpos, qvel, n, cmds)
-            for _ in range(self.config.refine_start_iterations):
-                cols = []
-                for j, step, which in self._START_STEPS:
-                    qp, qv = qpos.copy(), qvel.copy()
-                    (qp if which == "qpos" else qv)[j] += step
-                    cols.append((self._head_residual(i, qp, qv, n, cmds) - r) / step)
-                delta = -np.linalg.lstsq(np.stack(cols, axis=1), r, rcond=None)[0]
-                for shrink in (1.0, 0.5, 0.25):
-                    qp, qv = qpos.copy(), qvel.copy()
-                    for (j, _, which), dx in zip(self._START_STEPS, shrink * delta):
-                        (qp if which == "qpos" else qv)[j] += dx
-                    r_new = self._head_residual(i, qp, qv, n, cmds)
-                    if r_new @ r_new < r @ r:
-                        qpos, qvel, r = qp, qv, r_new
-                        break
-                else:
+        n = np.minimum(ticks, self.windows.n)
+        qpos = np.array([s[0] for s in self._starts])
+        qvel = np.array([s[1] for s in self._starts])
+        r = self._head_residuals(params, qpos, qvel, np.arange(len(n)), n)
+        live = np.arange(len(n))
+        steps = self._START_STEPS
+        for _ in range(self.config.refine_start_iterations):
+            if not len(live):
+                break
+            moved = [self._moved_starts(qpos[live], qvel[live], [(j, step, which)]) for j, step, which in steps]
+            cols = self._head_residuals(params, np.concatenate([m[0] for m in moved]),
+                                        np.concatenate([m[1] for m in moved]), np.tile(live, len(steps)),
+                                        np.tile(n[live], len(steps)))
+            delta = {}
+            for a, w in enumerate(live):
+                J = np.stack([(cols[c * len(live) + a] - r[w]) / steps[c][1] for c in range(len(steps))], axis=1)
+                delta[w] = -np.linalg.lstsq(J, r[w], rcond=None)[0]
+            pending = live
+            for shrink in (1.0, 0.5, 0.25):
+                if not len(pending):
                     break
-            refined.append((qpos, qvel))
-        self._starts = refined
+                qp, qv = qpos[pending].copy(), qvel[pending].copy()
+                for a, w in enumerate(pending):
+                    for (j, _, which), dx in zip(steps, shrink * delta[w]):
+                        (qp if which == "qpos" else qv)[a, j] += dx
+                r_new = self._head_residuals(params, qp, qv, pending, n[pending])
+                better = np.array([rn @ rn < r[w] @ r[w] for rn, w in zip(r_new, pending)], bool)
+                for a in np.flatnonzero(better):
+                    w = pending[a]
+                    qpos[w], qvel[w], r[w] = qp[a], qv[a], r_new[a]
+                pending = pending[~better]
+            live = np.setdiff1d(live, pending)  # no step length helped: this window is done
+        self._starts = list(zip(qpos, qvel))
         self.start_params = {**self.defaults, **params}
         self._projection = None
 
-    def _head_residual(self, i: int, qpos0: np.ndarray, qvel0: np.ndarray, n: int, cmds) -> np.ndarray:
-        """The scaled error of window ``i``'s first ``n`` ticks from the start ``(qpos0, qvel0)``."""
-        d, log, c = self.data, self.log, self.config
-        s = int(self.windows.start[i])
-        self._reset_window(qpos0, qvel0)
-        board = np.zeros(12)
-        applied = self._lagged_start(s, cmds) if self._lag_alpha else board
-        out = np.empty((n, 28))
-        for row, k in enumerate(range(s, s + n)):
-            self._step_window(k, cmds, board, applied)
-            # the step from state k predicts state k + 1 (what run() records at covered state k + 1)
-            out[row, :12] = (d.qpos[self._qadr] - log.q[k + 1]) / c.sigma_q
-            out[row, 12:24] = (d.qvel[self._vadr] - log.dq[k + 1]) / c.sigma_dq
-            out[row, 24:] = (d.sensordata[self._touch] - log.foot_force[k + 1]) / c.sigma_force
-        return out.ravel()
+    @staticmethod
+    def _moved_starts(qpos: np.ndarray, qvel: np.ndarray, moves) -> tuple[np.ndarray, np.ndarray]:
+        qp, qv = qpos.copy(), qvel.copy()
+        for j, step, which in moves:
+            (qp if which == "qpos" else qv)[:, j] += step
+        return qp, qv
 
-    def _reset_window(self, qpos0: np.ndarray, qvel0: np.ndarray) -> None:
-        m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = qpos0
-        d.qvel[:] = qvel0
-        d.ctrl[:] = 0.0
-        d.ctrl[self._servo_act] = qpos0[self._servo_qadr]  # the camera servo holds where it is
+    def _head_residuals(self, params: dict, qpos0: np.ndarray, qvel0: np.ndarray, windows: np.ndarray,
+                        n: np.ndarray) -> list[np.ndarray]:
+        """The scaled errors (joint positions, velocities, foot forces, tick by tick) of the first ``n[i]`` ticks of
+        window ``windows[i]`` from the start ``(qpos0[i], qvel0[i])``, one flat array per start."""
+        c, log = self.config, self.log
+        first = self.windows.start[windows]
+        rec = self._simulate([params], np.zeros(len(first), int), qpos0, qvel0, first, n)
+        out = []
+        for i, (s, k) in enumerate(zip(first, n)):
+            nxt = np.arange(s + 1, s + k + 1)
+            out.append(np.concatenate([(rec["q"][i, :k] - log.q[nxt]) / c.sigma_q,
+                                       (rec["dq"][i, :k] - log.dq[nxt]) / c.sigma_dq,
+                                       (rec["foot_force"][i, :k] - log.foot_force[nxt]) / c.sigma_force],
+                                      axis=1).ravel())
+        return out
 
     # ---- update ----------------------------------------------------------------------------------------
-    def set_params(self, params: dict) -> None:
-        """Write ``robot.*`` values (absent keys: the configuration's own) into the model."""
-        m, nom = self.model, self._nominal
+    def _write_params(self, m: mujoco.MjModel, params: dict) -> tuple[float, float]:
+        """Write ``robot.*`` values (absent keys: the configuration's own) into ``m``, a copy of the replay's
+        model; returns what is not a model field: the command latency (s) and the lag's share per physics step."""
+        nom = self._nominal
         unknown = set(params) - set(REPLAY_PARAMS)
         if unknown:
             raise KeyError(f"replay parameters: unknown {sorted(unknown)} (known: {', '.join(REPLAY_PARAMS)})")
@@ -441,38 +456,39 @@ class Replay:
             m.body_mass[b], m.body_ipos[b] = nom["mass"], nom["ipos"]
             m.body_iquat[b], m.body_inertia[b] = nom["iquat"], nom["inertia"]
         mujoco.mj_setConst(m, self.data)
-        self._latency = float(np.squeeze(params["command_latency_s"]))
         lag = float(np.squeeze(params["actuator_lag_s"]))
         # the simulated Go2's lag (sim/robot.py): the applied torque moves this share of the way per physics step
-        self._lag_alpha = -np.expm1(-m.opt.timestep / lag) if lag > 0 else 0.0
+        return float(np.squeeze(params["command_latency_s"])), (-np.expm1(-m.opt.timestep / lag) if lag > 0 else 0.0)
 
-    def _lagged_start(self, s: int, cmds) -> np.ndarray:
-        """The torque the motors apply just before window ``s`` starts under the actuator lag: the motor boards'
+    def _point_models(self, points: list[dict]) -> tuple[list[mujoco.MjModel], np.ndarray, np.ndarray]:
+        """A model per parameter point (copies of the replay's, kept between calls) with each point's command
+        latency and lag share."""
+        while len(self._models) < len(points):
+            self._models.append(copy.copy(self.model))
+        latency, alpha = np.zeros(len(points)), np.zeros(len(points))
+        for i, (m, p) in enumerate(zip(self._models, points)):
+            latency[i], alpha[i] = self._write_params(m, p)
+        return self._models[:len(points)], latency, alpha
+
+    def _lagged_starts(self, first: np.ndarray, cmds, alpha: np.ndarray) -> np.ndarray:
+        """The torque the motors apply just before each window starts under the actuator lag: the motor boards'
         torque law on the logged states and commands of the ticks before, run through the lag (its memory fades by
-        ``1 - alpha`` per tick, so a few ticks settle it; the first window starts settled)."""
-        log, a = self.log, self._lag_alpha
+        ``1 - alpha`` per tick, so a few ticks settle it; the first window starts settled). (S, 12)."""
+        log = self.log
         cq, cdq, ckp, ckd, ctau = cmds
-        lo = max(s - LAG_PRIME_TICKS, 0)
+        lo = np.maximum(first - LAG_PRIME_TICKS, 0)
+        count = np.maximum(first, lo + 1) - lo
         applied = None
-        for k in range(lo, max(s, lo + 1)):
-            board = np.clip(ckp[k] * (cq[k] - log.q[k]) + ckd[k] * (cdq[k] - log.dq[k]) + ctau[k], -self._limits,
-                            self._limits)
-            applied = board if applied is None else applied + a * (board - applied)
-        return applied.copy()
-
-    def _step_window(self, k: int, cmds, board: np.ndarray, applied: np.ndarray) -> None:
-        """One tick of the replay: the motor boards' torque law (lagged when the robot's motors lag), one step."""
-        d = self.data
-        cq, cdq, ckp, ckd, ctau = cmds
-        if self._servo_at is not None:  # the servo's position loop is far faster than a tick: aim at the next angle
-            d.ctrl[self._servo_act] = self._servo_at[min(k + 1, len(self._servo_at) - 1)]
-        if self._lag_alpha:
-            motor_torques_lagged(cq[k], cdq[k], ckp[k], ckd[k], ctau[k], d.qpos, d.qvel, self._qadr, self._vadr,
-                                 self._act, self._limits, self._lag_alpha, board, applied, d.ctrl)
-        else:
-            motor_torques(cq[k], cdq[k], ckp[k], ckd[k], ctau[k], d.qpos, d.qvel, self._qadr, self._vadr, self._act,
-                          self._limits, d.ctrl)
-        mujoco.mj_step(self.model, d)
+        for j in range(LAG_PRIME_TICKS):
+            k = np.minimum(lo + j, len(log.t) - 1)
+            board = np.minimum(np.maximum(ckp[k] * (cq[k] - log.q[k]) + ckd[k] * (cdq[k] - log.dq[k]) + ctau[k],
+                                          -self._limits), self._limits)
+            if applied is None:
+                applied = board
+                continue
+            step = (j < count)[:, None]
+            applied = np.where(step, applied + alpha * (board - applied), applied)
+        return applied
 
     def _commands(self, latency_s: float) -> tuple[np.ndarray, ...]:
         """The command applied from each logged state to the next, ``latency_s`` late (blended between ticks); with
@@ -480,48 +496,119 @@ class Replay:
         log = self.log
         d = 0.0 if self.alignment is not None else max(0.0, latency_s / CONTROL_PERIOD)
         whole, frac = int(np.floor(d)), d - np.floor(d)
+        key = (whole, frac)
+        if key in self._command_sets:
+            return self._command_sets[key]
         k = np.arange(len(log.t))
         a = self._cmd_of_state[np.clip(k - whole, 0, None)]
         b = self._cmd_of_state[np.clip(k - whole - 1, 0, None)]
         out = []
         for arr in (log.cmd_q, log.cmd_dq, log.cmd_kp, log.cmd_kd, log.cmd_tau):
             out.append(arr[a] if frac == 0.0 else (1.0 - frac) * arr[a] + frac * arr[b])
-        return tuple(out)
+        if len(self._command_sets) >= 4:
+            self._command_sets.pop(next(iter(self._command_sets)))
+        self._command_sets[key] = tuple(out)
+        return self._command_sets[key]
 
     # ---- solve -----------------------------------------------------------------------------------------
+    def _batch(self, nsim: int):
+        """The batch the windows run on (``mujoco.batch``: many simulations of one model on ``threads`` threads,
+        bit-identical to stepping each alone), grown as needed up to :data:`MAX_SIMS`."""
+        from mujoco import batch
+
+        if self._sims is None or self._sims.nsim < nsim:
+            self._sims = batch.Batch(self.model, nsim, nthread=self.threads)
+        return self._sims
+
+    def _simulate(self, points: list[dict], sim_point: np.ndarray, qpos0: np.ndarray, qvel0: np.ndarray,
+                  first: np.ndarray, n: np.ndarray) -> dict[str, np.ndarray]:
+        """Simulation ``i`` starts at logged state ``first[i]`` from ``(qpos0[i], qvel0[i])`` and steps ``n[i]``
+        ticks under ``points[sim_point[i]]`` and the logged commands; records ``(S, max n, ...)`` of ``q``, ``dq``,
+        ``foot_force``, ``base_gyro``, ``base_quat`` (rows past a simulation's ``n`` mean nothing)."""
+        models, latency, alpha = self._point_models(points)
+        groups = {lat: self._commands(lat) for lat in np.unique(latency)}
+        S, N = len(first), int(n.max()) if len(n) else 0
+        rec = dict(q=np.empty((S, N, 12)), dq=np.empty((S, N, 12)), foot_force=np.empty((S, N, 4)),
+                   base_gyro=np.empty((S, N, 3)), base_quat=np.empty((S, N, 4)))
+        for lo in range(0, S, MAX_SIMS):
+            part = slice(lo, min(S, lo + MAX_SIMS))
+            pts = sim_point[part]
+            lat = latency[pts]
+            if len(groups) == 1:
+                cmds = groups[lat[0]]
+                gather = lambda arr, k: arr[k]  # noqa: E731 (one command set for every simulation)
+            else:
+                keys = list(groups)
+                g = np.searchsorted(keys, lat)
+                cmds = tuple(np.stack([groups[key][i] for key in keys]) for i in range(5))
+                gather = lambda arr, k, g=g: arr[g, k]  # noqa: E731
+            self._run_chunk(models, pts, alpha[pts], qpos0[part], qvel0[part], first[part], n[part], cmds, gather,
+                            {key: v[part] for key, v in rec.items()})
+        return rec
+
+    def _run_chunk(self, models, pts, alpha, qpos0, qvel0, first, n, cmds, gather, out) -> None:
+        S, N, T = len(first), out["q"].shape[1], len(self.log.t)
+        b = self._batch(S)
+        b.set_models([models[p] for p in pts] + [models[0]] * (b.nsim - S))
+        b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
+        qpos, qvel, ctrl, sensors = (b.bind(name)[:S] for name in ("qpos", "qvel", "ctrl", "sensordata"))
+        qpos[:] = qpos0
+        qvel[:] = qvel0
+        ctrl[:] = 0.0
+        ctrl[:, self._servo_act] = qpos0[:, self._servo_qadr]  # the camera servo holds where it is
+        cq, cdq, ckp, ckd, ctau = cmds
+        qadr, vadr, act, lim = self._qadr, self._vadr, self._act, self._limits
+        lagged = alpha > 0
+        applied = self._lagged_starts(first, cmds, alpha[:, None]) if lagged.any() else None
+        alpha, lagged = alpha[:, None], lagged[:, None]
+        all_sims = np.arange(S)
+        for t in range(N):
+            active = n > t
+            ids = all_sims if active.all() else np.flatnonzero(active)
+            k = np.minimum(first + t, T - 1)
+            if self._servo_at is not None:  # the servo's position loop is far faster than a tick: aim at the next angle
+                ctrl[:, self._servo_act] = self._servo_at[np.minimum(k + 1, T - 1)]
+            # the motor boards' torque law (sim/robot.py's motor_torques), lagged where the motors lag
+            board = np.minimum(np.maximum(gather(ctau, k) + gather(ckp, k) * (gather(cq, k) - qpos[:, qadr])
+                                          + gather(ckd, k) * (gather(cdq, k) - qvel[:, vadr]), -lim), lim)
+            if applied is not None:
+                applied = np.where(lagged, applied + alpha * (board - applied), board)
+                ctrl[:, act] = applied
+            else:
+                ctrl[:, act] = board
+            b.step(ids)
+            out["q"][:, t] = qpos[:, qadr]
+            out["dq"][:, t] = qvel[:, vadr]
+            out["foot_force"][:, t] = sensors[:, self._touch]
+            out["base_gyro"][:, t] = sensors[:, self._imu_gyro]
+            out["base_quat"][:, t] = sensors[:, self._imu_quat]
+
+    @staticmethod
+    def _rows(rec: dict[str, np.ndarray], sims: slice, n: np.ndarray) -> dict[str, np.ndarray]:
+        """The records of ``sims``, each cut to its ``n`` ticks, one after the other."""
+        mask = np.arange(rec["q"].shape[1])[None, :] < n[:, None]
+        return {key: v[sims][mask] for key, v in rec.items()}
+
     def run(self, params: dict | None = None, windows: slice = slice(None)) -> dict[str, np.ndarray]:
         """Replay every window (or the ``windows`` slice of them) under ``params``; arrays at their covered states
         (``windows.covered``): ``q``, ``dq`` (N, 12), ``foot_force`` (N, 4), ``base_gyro`` (N, 3), ``base_quat``
         (N, 4). The slices of a split, concatenated in order, are the whole run."""
-        if params is not None:
-            self.set_params(params)
-        elif not hasattr(self, "_latency"):
-            self.set_params({})
-        d = self.data
-        cmds = self._commands(self._latency)
-        starts, first, lengths = self._starts[windows], self.windows.start[windows], self.windows.n[windows]
-        total = int(lengths.sum())
-        q = np.empty((total, 12))
-        dq = np.empty((total, 12))
-        ff = np.empty((total, 4))
-        gyro = np.empty((total, 3))
-        quat = np.empty((total, 4))
-        qadr, vadr, touch = self._qadr, self._vadr, self._touch
-        qu, gy = self._imu_quat, self._imu_gyro
-        board = np.zeros(12)
-        row = 0
-        for (qpos0, qvel0), s, n in zip(starts, first, lengths):
-            self._reset_window(qpos0, qvel0)
-            applied = self._lagged_start(int(s), cmds) if self._lag_alpha else board
-            for k in range(s, s + n):
-                self._step_window(k, cmds, board, applied)
-                q[row] = d.qpos[qadr]
-                dq[row] = d.qvel[vadr]
-                ff[row] = d.sensordata[touch]
-                gyro[row] = d.sensordata[gy]
-                quat[row] = d.sensordata[qu]
-                row += 1
-        return dict(q=q, dq=dq, foot_force=ff, base_gyro=gyro, base_quat=quat)
+        return self.run_many([params or {}], windows)[0]
+
+    def run_many(self, points: list[dict], windows: slice = slice(None)) -> list[dict[str, np.ndarray]]:
+        """:meth:`run` at several parameter points, every window of every point on one batch."""
+        return self._run_starts(points, [self._starts[windows]], windows)
+
+    def _run_starts(self, points: list[dict], start_sets: list[list], windows: slice = slice(None)
+                    ) -> list[dict[str, np.ndarray]]:
+        """:meth:`run` for each point under each set of window starts (points x start sets, point-major)."""
+        first, n = self.windows.start[windows], self.windows.n[windows]
+        W, P, V = len(first), len(points), len(start_sets)
+        qpos0 = np.concatenate([np.array([s[0] for s in starts]) for starts in start_sets])
+        qvel0 = np.concatenate([np.array([s[1] for s in starts]) for starts in start_sets])
+        rec = self._simulate(points, np.repeat(np.arange(P), V * W), np.tile(qpos0, (P, 1)), np.tile(qvel0, (P, 1)),
+                             np.tile(first, P * V), np.tile(n, P * V))
+        return [self._rows(rec, slice(i * W, (i + 1) * W), n) for i in range(P * V)]
 
     def measured(self) -> dict[str, np.ndarray]:
         """The log's own values at the covered states (what :meth:`run` predicts)."""
@@ -555,20 +642,13 @@ class Replay:
     def _start_sensitivity(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Per window, the raw residual's derivative with respect to the inferred start state, at the
         start's parameters (set up once): (element indices, S, pinv(S))."""
-        params = dict(self.start_params)
-        base = self.raw_residual(self.run(params))
-        starts = self._starts
-        cols = []
-        for i, step, which in self._START_STEPS:
-            moved = []
-            for qpos, qvel in starts:
-                qp, qv = qpos.copy(), qvel.copy()
-                (qp if which == "qpos" else qv)[i] += step
-                moved.append((qp, qv))
-            self._starts = moved
-            cols.append((self.raw_residual(self.run(params)) - base) / step)
-            self._starts = starts
-        J = np.stack(cols, axis=1)
+        qpos = np.array([s[0] for s in self._starts])
+        qvel = np.array([s[1] for s in self._starts])
+        moved = [self._moved_starts(qpos, qvel, [move]) for move in self._START_STEPS]
+        runs = self._run_starts([dict(self.start_params)], [self._starts] + [list(zip(*m)) for m in moved])
+        base = self.raw_residual(runs[0])
+        J = np.stack([(self.raw_residual(run) - base) / step for run, (_, step, _) in zip(runs[1:], self._START_STEPS)],
+                     axis=1)
         widths = (12, 12, 4) if self.config.use_force else (12, 12)
         row_window = np.repeat(np.arange(len(self.windows.n)), self.windows.n)
         elem_window = np.concatenate([np.repeat(row_window, w) for w in widths])
@@ -577,7 +657,6 @@ class Replay:
             idx = np.flatnonzero(elem_window == w)
             S = J[idx]
             out.append((idx, S, np.linalg.pinv(S)))
-        self.set_params(params)
         return out
 
 
