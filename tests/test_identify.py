@@ -213,6 +213,12 @@ def test_the_windows_on_a_batch_are_each_window_stepped_alone(reality_log):
     X = np.stack([pd.as_vector(), pd.as_vector() * 0.95], axis=1)
     cols = two(X, pd)[0][0]
     assert cols.shape[1] == 2 and all(np.array_equal(cols[:, i], one(X[:, i], pd)[0][0]) for i in range(2))
+    # points of different latencies (the simulator's own prediction, commands not aligned) and lags on one batch
+    plain = Replay(reality_log, RunConfig(), config=ReplayConfig(refine_start_s=0.0))
+    points = [{"command_latency_s": 0.0041}, {"command_latency_s": 0.006, "actuator_lag_s": 0.0005}, {}]
+    for together, p in zip(plain.run_many(points), points):
+        alone = plain.run(p)
+        assert all(np.array_equal(together[k], alone[k]) for k in alone)
 
 
 def test_fit_recovers_strength_payload_latency_and_damping(reality_log, tmp_path):

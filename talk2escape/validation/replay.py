@@ -10,7 +10,9 @@ error over half a second, not an accumulated drift.
 
 :class:`Replay` is set up once per log (model, windows, command indices) and then, like an OSQP problem,
 updated and solved in the loop: :meth:`Replay.run` takes a parameter dict (``robot.*`` names) and returns
-the simulated joint positions, velocities and foot forces at every logged tick the windows cover.
+the simulated joint positions, velocities and foot forces at every logged tick the windows cover. The windows
+are simulations of one ``mujoco.batch.Batch`` (MuJoCo's thread pool of simulations, bit-identical to stepping each
+alone), with a model per parameter point, so :meth:`Replay.run_many` runs a Jacobian's points x windows at once.
 Which command a tick applied is read from the log itself (:func:`align_commands`: the motor boards report the
 torque they command, and one logged command reproduces it), so jitter on the link does not become a model error,
 and the command latency is measured from the same alignment (``ReplayConfig.align_commands``, what identification
@@ -470,10 +472,11 @@ class Replay:
             latency[i], alpha[i] = self._write_params(m, p)
         return self._models[:len(points)], latency, alpha
 
-    def _lagged_starts(self, first: np.ndarray, cmds, alpha: np.ndarray) -> np.ndarray:
+    def _lagged_starts(self, first: np.ndarray, cmds, gather, alpha: np.ndarray) -> np.ndarray:
         """The torque the motors apply just before each window starts under the actuator lag: the motor boards'
         torque law on the logged states and commands of the ticks before, run through the lag (its memory fades by
-        ``1 - alpha`` per tick, so a few ticks settle it; the first window starts settled). (S, 12)."""
+        ``1 - alpha`` per tick, so a few ticks settle it; the first window starts settled). (S, 12); ``gather(arr,
+        k)`` reads each simulation's command set at its ticks ``k``."""
         log = self.log
         cq, cdq, ckp, ckd, ctau = cmds
         lo = np.maximum(first - LAG_PRIME_TICKS, 0)
@@ -481,7 +484,8 @@ class Replay:
         applied = None
         for j in range(LAG_PRIME_TICKS):
             k = np.minimum(lo + j, len(log.t) - 1)
-            board = np.minimum(np.maximum(ckp[k] * (cq[k] - log.q[k]) + ckd[k] * (cdq[k] - log.dq[k]) + ctau[k],
+            board = np.minimum(np.maximum(gather(ckp, k) * (gather(cq, k) - log.q[k])
+                                          + gather(ckd, k) * (gather(cdq, k) - log.dq[k]) + gather(ctau, k),
                                           -self._limits), self._limits)
             if applied is None:
                 applied = board
@@ -559,7 +563,7 @@ class Replay:
         cq, cdq, ckp, ckd, ctau = cmds
         qadr, vadr, act, lim = self._qadr, self._vadr, self._act, self._limits
         lagged = alpha > 0
-        applied = self._lagged_starts(first, cmds, alpha[:, None]) if lagged.any() else None
+        applied = self._lagged_starts(first, cmds, gather, alpha[:, None]) if lagged.any() else None
         alpha, lagged = alpha[:, None], lagged[:, None]
         all_sims = np.arange(S)
         for t in range(N):
