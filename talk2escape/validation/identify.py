@@ -174,7 +174,6 @@ class ResidualFn:
         self.replays = [Replay(log, cfg, config=replay_config, gyro_bias=b, start_params=start_params, threads=workers)
                         for log, b in zip(logs, biases)]
         self.evaluations = 0
-        self.workers = workers
 
     def evaluate(self, params: dict) -> np.ndarray:
         """The stacked residual at one point."""

@@ -285,12 +285,6 @@ class Replay:
         if config.refine_start_s > 0 and not self.hanging:
             self.refine_starts(self.start_params)
 
-    def build_projection(self) -> None:
-        """Build the start-state projection now rather than at the first residual (before forking workers that
-        share this replay)."""
-        if self._projection is None and self.config.project_start and not self.hanging:
-            self._projection = self._start_sensitivity()
-
     # ---- set up once ---------------------------------------------------------------------------------
     def _standing_foot_height(self) -> tuple[float, float, float]:
         """How the stance feet rest on the floor: their centre height and normal force when the nominal robot
