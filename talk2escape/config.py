@@ -275,7 +275,8 @@ class DialogueConfig(_Section):
     windows_since_question: bool = False
     oracle: Literal["euclidean", "geodesic"] = "euclidean"
     d_th: float = Field(1.0, gt=0.0, description="m; closer than this the oracle says 'very close'")
-    geodesic_lookahead: float = Field(1.0, gt=0.0, description="m along the shortest path the geodesic hint points to")
+    geodesic_lookahead: float = Field(1.0, gt=0.0,
+                                      description="m: the least leg of the shortest path the geodesic hint tells")
     pose_source: Literal["fused", "ground_truth"] = "fused"  # which pose feeds the monitor
     human_timeout_s: float = Field(60.0, gt=0.0, description="s a person has to answer a question")
     human_poll_timeout_s: float = Field(3.0, gt=0.0, description="s for the per-step 'Intervene? [y/N]' poll")

@@ -47,6 +47,10 @@ def test_block_lists_exchanges_with_the_latest_marked():
         ("ninety degrees right", Hint(direction="right", angle_deg=90.0)),
         ("behind you on the left", Hint(direction="left", angle_deg=135.0)),
         ("almost there!", Hint(very_close=True)),
+        # the geodesic guide tells the way: the stretch to walk, then the goal's distance along the way
+        ("The way to the goal is on your left: turn left about 87° and go about 2.1 m. Distance to goal along "
+         "the way: 7.0 m.", Hint(direction="left", angle_deg=87.0, distance_m=2.1, along_m=7.0)),
+        ("it's 9 m along the way, on your right", Hint(direction="right", along_m=9.0)),
     ],
 )
 def test_parse_hint(text, expected):

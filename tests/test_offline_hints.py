@@ -434,3 +434,29 @@ def test_the_second_door_into_a_bedroom_is_not_the_first_bedroom_seen():
                       "bedroom with the orange bed. Stop in front of the gray wardrobe.")
     bed = {0: [Seen("bed", 0.5, 0.6, 0.2, 0.8, 30.0)], 90: [], 180: [], 270: []}
     assert not OfflineMllm()._in_target_room(Memory(plan=plan, phase=2), bed)
+
+
+ROUTE_HINT = ("The way to the goal is on your left: turn left about 60° and go about 2.0 m. Distance to goal along "
+              "the way: 9.0 m.")
+STRAIGHT_HINT = "The goal is on your left, turn left about 60°. Distance to goal: 9.0 m."
+
+
+@pytest.mark.parametrize("hint", [ROUTE_HINT, STRAIGHT_HINT])
+def test_a_hint_that_tells_the_way_is_walked_to_its_end_then_the_instruction_goes_on(hint):
+    """Told the way (the geodesic guide), the stand-in walks the stretch it was told and no farther toward a goal
+    place of its own reckoning: the goal is 9 m along a way that bends. A straight-line hint puts the goal 9 m
+    off, and the stand-in keeps heading there."""
+    views = [open_view(h) for h in (0, 90, 180, 270)]
+    mllm, dialogue, history = OfflineMllm(), DialogueHistory(), []
+    dialogue.record(step=0, trigger="deviation", reason="moving away", question="Where now?", hint=hint)
+    first = ask("navgpt", mllm, INSTRUCTION, history, dialogue, views, 0)
+    assert abs(_wrap_deg(direction_deg(first) - 60.0)) < 5.0 and not first.get("stop")
+    history.append(describe_action(NavAnswer(**first), 2.0, "Reached it."))
+    # the goal-named object in sight at the stretch's end: 7 m of the way are left, so not the goal
+    sofa = label("sofa", 0.5, 0.55, 0.4, 0.6, 8)
+    second = ask("navgpt", mllm, INSTRUCTION, history, dialogue, [open_view(0, sofa)] + views[1:], 1)
+    assert not second.get("stop")
+    if hint is ROUTE_HINT:
+        assert "Still" not in second["reasoning"], second
+    else:
+        assert second["reasoning"].startswith("Still heading for where the guide said the goal is"), second

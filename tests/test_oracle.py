@@ -1,13 +1,16 @@
 import math
 
+import numpy as np
 import pytest
 
 from talk2escape.config import DialogueConfig
 from talk2escape.dialogue.oracle import (
     VERY_CLOSE,
+    first_leg,
     geodesic_oracle_hint,
     make_oracle,
     oracle_hint,
+    path_length,
     relative_bearing_deg,
     wrap_deg,
 )
@@ -73,11 +76,24 @@ def test_geodesic_hint_follows_the_path_around_a_corner():
     straight = oracle_hint((0, 0), 0.0, goal)
     geo = geodesic_oracle_hint((0, 0), 0.0, path, goal, lookahead=1.0)
     assert straight == "The goal is on your left, turn left about 22°. Distance to goal: 5.4 m."
-    assert geo == "The goal is on your left, turn left about 90°. Distance to goal: 7.0 m."
-    # past the corner the carrot is on the second leg: from (0, 1.5) facing +y, 0.5 m to the corner
-    # then 0.5 m along +x -> carrot (0.5, 2): bearing 45 deg, i.e. 45 deg to the right of +y
+    # the first leg up the y axis (to the corner, within the leg's tolerance of it), then the way's length
+    assert geo == ("The way to the goal is on your left: turn left about 87° and go about 2.1 m. "
+                   "Distance to goal along the way: 7.0 m.")
+    # 0.5 m short of the corner the leg is the lookahead's 1 m: 0.5 m up, 0.5 m along +x -> (0.5, 2), 45 deg to
+    # the right of +y
     geo2 = geodesic_oracle_hint((0, 1.5), math.pi / 2, [(0, 1.5), (0, 2), (5, 2)], goal, lookahead=1.0)
-    assert geo2 == "The goal is on your right, turn right about 45°. Distance to goal: 5.5 m."
+    assert geo2 == ("The way to the goal is on your right: turn right about 45° and go about 1.0 m. "
+                    "Distance to goal along the way: 5.5 m.")
+
+
+def test_geodesic_hint_in_a_straight_line_is_the_euclidean_sentence():
+    # a path that runs straight to the goal (grid points a few cm off the line): the leg reaches the goal
+    path = [(0, 0), (2, 0.05), (4, -0.04), (6, 0)]
+    assert first_leg(np.array(path), 1.0) == pytest.approx(path_length(np.array(path)))
+    assert geodesic_oracle_hint((0, 0), 0.0, path, (6, 0)) == oracle_hint((0, 0), 0.0, (6, 0.0))
+    # a bend farther on ends the leg there
+    bent = [(0, 0), (3, 0), (3, 4)]
+    assert first_leg(np.array(bent), 1.0) == pytest.approx(3.1, abs=0.11)
 
 
 def test_geodesic_very_close_uses_path_length_and_degenerate_paths():
@@ -85,7 +101,7 @@ def test_geodesic_very_close_uses_path_length_and_degenerate_paths():
     goal = (0.8, 0)
     path = [(0, 0), (0, 2), (0.8, 2), (0.8, 0)]
     assert oracle_hint((0, 0), 0.0, goal) == VERY_CLOSE
-    assert geodesic_oracle_hint((0, 0), 0.0, path, goal).endswith("Distance to goal: 4.8 m.")
+    assert geodesic_oracle_hint((0, 0), 0.0, path, goal).endswith("Distance to goal along the way: 4.8 m.")
     # empty path = straight line, and path end points may be omitted
     assert geodesic_oracle_hint((0, 0), 0.0, [], (0, 3)) == oracle_hint((0, 0), 0.0, (0, 3))
     assert geodesic_oracle_hint((0, 0), 0.0, [(0, 2)], (5, 2)).endswith("7.0 m.")
@@ -98,6 +114,6 @@ def test_make_oracle_follows_config():
     eu = make_oracle(DialogueConfig(oracle="euclidean"))
     geo = make_oracle(DialogueConfig(oracle="geodesic"))
     assert "22°" in eu((0, 0), 0.0, (5, 2), path)
-    assert "90°" in geo((0, 0), 0.0, (5, 2), path)
+    assert "87°" in geo((0, 0), 0.0, (5, 2), path)
     assert "22°" in geo((0, 0), 0.0, (5, 2))  # no path: straight line
     assert make_oracle(DialogueConfig(d_th=10.0))((0, 0), 0.0, (5, 2)) == VERY_CLOSE

@@ -17,9 +17,18 @@ Edge cases, decided here: theta = 180 deg exactly (goal straight behind) is insi
 positive, so it is "left ... about 180°". theta = 0 exactly (goal straight ahead) is not > 0, so it
 is "right ... about 0°" -- the literal rule, with an angle of 0 that tells any reader to go straight.
 
-Geodesic hint: the same sentence, but the direction is toward the point ``lookahead`` metres along
-the shortest path (computed by the caller from the ground-truth map) and the distance is the path
-length, so the hint never points through a wall.
+Geodesic hint: the shortest path (computed by the caller from the ground-truth map) told as a guide who
+knows the building tells it: the way's first straight stretch (its leg: as far along the path as it stays
+within ``LEG_TOLERANCE_M`` of the straight line, at least ``lookahead`` metres), then how far the goal is
+along the way::
+
+    h_t = "The way to the goal is on your {dir}: turn {dir} about {A}° and go about {L} m.
+           Distance to goal along the way: {D} m."
+
+with A the bearing of the leg's end, L its length and D the path length (both like D above). Where the
+leg reaches the goal (the goal in a straight line from here) it is the Euclidean sentence, with the path
+length. Either way the hint never points through a wall, and a reader who walks the leg is on the way:
+a goal place dead-reckoned from a bearing and the path length would lie beyond a wall.
 """
 
 from __future__ import annotations
@@ -30,6 +39,8 @@ from typing import Sequence
 import numpy as np
 
 VERY_CLOSE = "You are very close to the goal."
+LEG_TOLERANCE_M = 0.15  # m a straight stretch may bend away from its chord and still be one leg
+LEG_SAMPLE_M = 0.1  # m between the points a leg is checked at
 
 
 def wrap_deg(angle: float) -> float:
@@ -109,6 +120,39 @@ def point_along(points: Sequence[Sequence[float]], s: float) -> np.ndarray:
     return pts[-1].copy()
 
 
+def first_leg(points: Sequence[Sequence[float]], min_length: float = 1.0,
+              tolerance: float = LEG_TOLERANCE_M) -> float:
+    """Arc length of a polyline's first straight stretch: the longest ``s`` for which every point of the
+    polyline up to ``s`` lies within ``tolerance`` of the chord from its start to the point at ``s`` (at
+    least ``min_length``, at most the whole length)."""
+    pts = np.asarray(points, dtype=float)[:, :2]
+    length = path_length(pts)
+    if length <= min_length:
+        return length
+    ts = np.append(np.arange(0.0, length, LEG_SAMPLE_M), length)
+    samples = np.array([point_along(pts, t) for t in ts])
+    leg = min_length
+    for j in range(1, len(ts)):
+        chord = samples[j] - samples[0]
+        n = float(np.linalg.norm(chord))
+        if n < 1e-9:
+            continue
+        rel = samples[: j + 1] - samples[0]
+        off = np.abs(rel[:, 0] * chord[1] - rel[:, 1] * chord[0]) / n
+        if off.max() > tolerance:
+            break
+        leg = max(leg, float(ts[j]))
+    return leg
+
+
+def format_route_hint(theta_deg: float, leg: float, distance: float) -> str:
+    """The geodesic oracle's sentence: the first leg's bearing (deg) and length (m), the path length (m)."""
+    direction = "left" if theta_deg > 0 else "right"
+    a = int(_round_half_up(abs(theta_deg)))
+    return (f"The way to the goal is on your {direction}: turn {direction} about {a}° and go about "
+            f"{_round_half_up(leg, 1):.1f} m. Distance to goal along the way: {_round_half_up(distance, 1):.1f} m.")
+
+
 def geodesic_oracle_hint(
     position: Sequence[float],
     heading: float,
@@ -121,10 +165,10 @@ def geodesic_oracle_hint(
 
     ``path`` is the shortest path as xy points from (about) the robot to (about) the goal, computed
     by the caller from the ground-truth map. The polyline used is robot -> path... -> goal (points that
-    coincide are merged), so a path that omits its end points still works. The direction is toward the
-    point ``lookahead`` m along it (the goal itself when nearer) and the reported distance is the
-    polyline's length. "Very close" means a path length below ``d_th``. An empty path degrades to the
-    straight line, i.e. :func:`oracle_hint`.
+    coincide are merged), so a path that omits its end points still works. The hint tells its first leg
+    (:func:`first_leg`, at least ``lookahead`` m) and the polyline's length; a leg that reaches the goal
+    makes the Euclidean sentence with that length. "Very close" means a path length below ``d_th``. An
+    empty path degrades to the straight line, i.e. :func:`oracle_hint`.
     """
     if lookahead <= 0:
         raise ValueError("lookahead must be > 0")
@@ -132,8 +176,11 @@ def geodesic_oracle_hint(
     length = path_length(line)
     if length < d_th:
         return VERY_CLOSE
-    carrot = point_along(line, min(lookahead, length))
-    return format_hint(relative_bearing_deg(position, heading, carrot), length)
+    leg = first_leg(line, min(lookahead, length))
+    theta = relative_bearing_deg(position, heading, point_along(line, leg))
+    if leg >= length - 1e-6:
+        return format_hint(theta, length)
+    return format_route_hint(theta, leg, length)
 
 
 def make_oracle(cfg=None):

@@ -127,14 +127,17 @@ class Hint:
 
     ``very_close`` hints carry no direction. Otherwise ``direction`` is left/right/back/ahead,
     ``angle_deg`` the unsigned turn if one was stated (None otherwise) and ``distance_m`` the stated
-    distance (None otherwise). :attr:`turn_deg` is the signed turn (CCW/left positive) an agent should
-    make, defaulting to 90 degrees for a bare "left"/"right".
+    distance (None otherwise). ``along_m``: how far the goal is along the way, where the hint says so
+    apart from the distance to walk (a guide who tells the way: "go about 3 m ... 9 m along the way"; then
+    ``distance_m`` is the stretch to walk, not the goal's distance). :attr:`turn_deg` is the signed turn
+    (CCW/left positive) an agent should make, defaulting to 90 degrees for a bare "left"/"right".
     """
 
     very_close: bool = False
     direction: Direction | None = None
     angle_deg: float | None = None
     distance_m: float | None = None
+    along_m: float | None = None
 
     @property
     def turn_deg(self) -> float | None:
@@ -161,6 +164,8 @@ _NUM = rf"(?<![\w.])(\d+(?:\.\d+)?|{_NUM_WORD_RE})"
 
 _ANGLE_RE = re.compile(rf"{_NUM}\s*(?:°|º|deg\b|degs\b|degrees?\b)", re.I)
 _DIST_RE = re.compile(rf"{_NUM}\s*(?:m\b|meters?\b|metres?\b|metre\b)", re.I)
+_METRES = r"\s*(?:m\b|meters?\b|metres?\b|metre\b)"
+_ALONG_RE = re.compile(rf"along the way\W*{_NUM}{_METRES}|{_NUM}{_METRES}\s+along the way", re.I)
 _CLOCK_RE = re.compile(r"\b(1[0-2]|[1-9])\s*o'?\s*clock\b", re.I)
 _VERY_CLOSE_RE = re.compile(
     r"\b(very close|quite close|right there|almost there|you(?:'re| are) (?:there|close)|"
@@ -198,7 +203,11 @@ def parse_hint(text: str | None) -> Hint | None:
     if not text or not text.strip():
         return None
     s = " ".join(text.split())
-    m = _DIST_RE.search(s)
+    along_match = _ALONG_RE.search(s)
+    along = _num(along_match.group(1) or along_match.group(2)) if along_match else None
+    # the distance to walk: the first one said that is not the goal's distance along the way
+    m = next((d for d in _DIST_RE.finditer(s)
+              if along_match is None or not along_match.start() <= d.start() < along_match.end()), None)
     distance = _num(m.group(1)) if m else None
     if _VERY_CLOSE_RE.search(s):
         return Hint(very_close=True, distance_m=distance)
@@ -227,7 +236,7 @@ def parse_hint(text: str | None) -> Hint | None:
             angle = angle if angle is not None else float(360 - theta)
     if not found:
         if angle is not None and abs(angle - 180.0) < 1e-9:
-            return Hint(direction="back", angle_deg=180.0, distance_m=distance)
+            return Hint(direction="back", angle_deg=180.0, distance_m=distance, along_m=along)
         return None
     # a side (left/right) beats a generic "ahead" or "back" said in the same breath, e.g.
     # "go back and then turn left" -> the turn that matters is the side; a lone back/ahead stands.
@@ -240,4 +249,4 @@ def parse_hint(text: str | None) -> Hint | None:
         angle = 135.0  # "behind you, on the left": back-left
     elif direction == "ahead":
         angle = 0.0 if angle is None else angle
-    return Hint(direction=direction, angle_deg=angle, distance_m=distance)
+    return Hint(direction=direction, angle_deg=angle, distance_m=distance, along_m=along)

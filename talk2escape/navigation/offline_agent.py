@@ -51,6 +51,7 @@ from talk2escape.navigation.offline_reading import (
 
 NEW_GROUND_M = 1.5  # open floor whose target lies this far from every place visited is new ground
 MAPPED_OBJECT_NEAR_M = 1.2  # a mapped object nearer than this and not in sight is not where the map put it
+LEG_END_M = 0.8  # this near the end of the stretch a guide told me to walk, I have walked it
 
 
 class OfflineMllm(DoorRules, RoomRules):
@@ -193,6 +194,8 @@ class OfflineMllm(DoorRules, RoomRules):
         was from where I heard it, and past the first step the straight line it drew says little more."""
         if far is None or far <= self.far_goal_m:
             return True
+        if mem.leg_beyond is not None:
+            return False  # told the way: far is how much of it is left
         if mem.hints_straight is False and mem.hint_from is not None and mem.hint_dist is not None:
             walked = math.dist((mem.x, mem.y), mem.hint_from)
             return walked > 1.0 and walked <= mem.hint_dist + 1.0
@@ -202,7 +205,9 @@ class OfflineMllm(DoorRules, RoomRules):
         """How far the guide's goal is from here (None without a directional hint)."""
         if mem.goal_est is None or mem.very_close:
             return None
-        return self._to_local(mem, mem.goal_est)[0]
+        d = self._to_local(mem, mem.goal_est)[0]
+        # told the way: the rest of the leg and the way past it; past the leg's end, the way less what I walked on
+        return d if mem.leg_beyond is None else max(0.0, mem.leg_beyond - d) if mem.leg_done else d + mem.leg_beyond
 
     # ---- policy --------------------------------------------------------------------------------
     def _decide(self, mem: Memory, views: dict[int, list[Seen]], hint) -> dict:
@@ -215,7 +220,7 @@ class OfflineMllm(DoorRules, RoomRules):
             mem.last_hint_step = hint[0]
             h = parse_hint(hint[1])
             if h is not None and h.very_close:
-                mem.very_close, mem.goal_est, mem.pursue_steps = True, (mem.x, mem.y), 0
+                mem.very_close, mem.goal_est, mem.pursue_steps, mem.leg_beyond = True, (mem.x, mem.y), 0, None
                 mem.hint_dist = None  # the next directional hint is not compared with this place
                 mem.very_close_heard += 1
                 mem.phase = len(mem.plan) - 1
@@ -230,9 +235,14 @@ class OfflineMllm(DoorRules, RoomRules):
                 turn = math.radians(h.turn_deg)
                 dist = h.distance_m if h.distance_m is not None else 3.0
                 est = self._ahead(mem, turn, dist)
-                if mem.goal_est is not None and mem.hint_dist is not None:
+                route = h.along_m is not None and h.along_m > dist  # told the way: walk the leg, the goal is past it
+                if route:
+                    mem.hints_straight = False  # its distance runs along the way
+                elif mem.goal_est is not None and mem.hint_dist is not None:
                     # a straight-line guide's hints agree on the goal's place up to my own drift and its rounding
                     mem.hints_straight = math.dist(est, mem.goal_est) <= max(1.5, 0.25 * dist)
+                mem.leg_beyond, mem.leg_done = (h.along_m - dist if route else None), False
+                dist = h.along_m if route else dist
                 mem.goal_est, mem.hint_from, mem.hint_dist = est, (mem.x, mem.y), dist
                 mem.pursue_steps = self.pursue_patience
                 mem.approached = None
@@ -247,11 +257,15 @@ class OfflineMllm(DoorRules, RoomRules):
                         mem.wrong_room = False
                 if mem.wrong_room:  # a look-alike room: leaving it comes first (later steps: _leave_wrong_room)
                     mem.pursue_steps = 0
-                return self._toward_goal(mem, views, f"The guide says the goal is {h.direction} about "
-                                                      f"{h.angle_deg or 0:.0f} degrees, {dist:.1f} m away")
+                said = (f"the way to the goal goes {h.direction} about {h.angle_deg or 0:.0f} degrees for "
+                        f"{h.distance_m:.1f} m, the goal {dist:.1f} m along it" if route else
+                        f"the goal is {h.direction} about {h.angle_deg or 0:.0f} degrees, {dist:.1f} m away")
+                return self._toward_goal(mem, views, f"The guide says {said}")
 
         if not mem.plan:
             return self._explore(mem, None, views)
+        if mem.leg_beyond is not None and not mem.leg_done:
+            mem.leg_done = self._to_local(mem, mem.goal_est)[0] < LEG_END_M
         far = self._goal_far(mem)
         # a look-alike left behind: on to where my map has the instruction's room, for a few steps
         if mem.room_dest is not None and mem.room_steps < 8 and math.dist((mem.x, mem.y), mem.room_dest) > 3.0:
@@ -329,10 +343,13 @@ class OfflineMllm(DoorRules, RoomRules):
             return self._leave_wrong_room(mem, views, far)
 
         # the guide's goal, a few steps after the hint: still heading for it (my own estimate, in my frame)
-        if mem.pursue_steps > 0 and far is not None and far > self.far_goal_m:
+        # (told the way: until the leg's end is reached; from there the instruction goes on)
+        if mem.pursue_steps > 0 and far is not None and far > self.far_goal_m and not mem.leg_done:
             mem.pursue_steps -= 1
-            return self._toward_goal(mem, views, f"Still heading for where the guide said the goal is, "
-                                                 f"about {far:.1f} m from here by my own reckoning")
+            told = (f"walking the way the guide told me: its stretch ends about {far - mem.leg_beyond:.1f} m from "
+                    f"here" if mem.leg_beyond is not None else
+                    f"heading for where the guide said the goal is, about {far:.1f} m from here")
+            return self._toward_goal(mem, views, f"Still {told} by my own reckoning")
         mem.pursue_steps = 0
 
         # 3. the current sentence

@@ -83,7 +83,9 @@ class Memory:
     door_bearing: float | None = None  # its direction then (own frame)
     # the guide
     last_hint_step: int | None = None
-    goal_est: tuple[float, float] | None = None  # where the guide's last hint puts the goal
+    goal_est: tuple[float, float] | None = None  # where the guide's last hint puts the goal (or its way's leg end)
+    leg_beyond: float | None = None  # a hint that told the way: how much farther the goal is past the leg's end
+    leg_done: bool = False  # and I have been to the leg's end
     hint_from: tuple[float, float] | None = None  # where I stood when I heard it
     hint_dist: float | None = None  # the distance it said
     # do the guide's hints point at one place? Two in a row that put the goal metres apart mean its distances
