@@ -408,6 +408,12 @@ class TrackerConfig(_Section):
     obstacle_max_height: float = Field(0.6, description="m")
     slip_speed_scale: float = Field(0.5, gt=0.0, le=1.0, description="speed and yaw-rate factor while the locomotion "
                                     "controller reports slipping (a slippery stretch)")
+    # a walk that neither moves stall_move_m nor turns stall_turn_rad in stall_s is held by something the safety stop
+    # does not see (a door jamb at the shoulder, a chair over the back): it ends, and the agent plans again
+    stall_s: float = Field(4.0, gt=0.0, description="s without progress before a walk counts as stuck")
+    stall_move_m: float = Field(0.08, gt=0.0, description="m of travel that counts as progress")
+    stall_turn_rad: float = Field(0.3, gt=0.0, description="rad of turning that counts as progress")
+    stall_backoff_m: float = Field(0.2, ge=0.0, description="m a stuck walk backs straight off (the way it came in)")
 
 
 class OdometryConfig(_Section):

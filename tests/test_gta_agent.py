@@ -320,3 +320,29 @@ def test_a_refused_point_beyond_a_door_is_walked_by_the_maps_opening_that_way():
     mem = Memory(last_answer={"reasoning": "Walking into the open floor.", "view": 90, "u": 0.3, "v": 0.62})
     agent._map = MapReading((behind, through), (), False, frozenset(), True, "blocked", 90)
     assert agent._door_by_map(mem) is None  # not a door: explore as before
+
+
+def test_the_walked_path_goes_through_a_doorways_middle_not_past_its_jamb():
+    from talk2escape.navigation.geodesic import GeodesicMap, OccupancyGrid, inflate
+
+    res = 0.05
+    occupied = np.zeros((80, 80), bool)  # 4 m x 4 m, a wall along y = 2 m with a 0.95 m door at x in [2.0, 2.95]
+    occupied[40:42, :] = True
+    occupied[40:42, 40:59] = False
+    grid = inflate(OccupancyGrid(occupied, (0.0, 0.0), res), 0.25)  # the map's robot radius
+    memory = GtaMemory()
+    memory._geodesic = GeodesicMap(grid)
+    start, goal = np.array([1.3, 1.4]), np.array([3.2, 2.8])  # from the left below to the right above the door
+    tight = memory._geodesic.path(start, goal)
+    walked = memory._path(start, goal)
+
+    walls = OccupancyGrid(occupied, (0.0, 0.0), res).cell_to_world(np.argwhere(occupied))
+
+    def clearance(path):  # the least distance from the polyline to a wall cell's centre
+        pts = np.concatenate([np.linspace(a, b, 200) for a, b in zip(path[:-1], path[1:])])
+        return float(np.min(np.linalg.norm(pts[:, None, :] - walls[None, :, :], axis=2)))
+
+    assert clearance(tight) < 0.3  # the shortest path passes the jambs at the robot radius
+    assert clearance(walked) > 0.33  # the walked one keeps the extra room
+    assert np.allclose(walked[0], start) and np.allclose(walked[-1], goal)
+    assert len(GtaMemory()._path(start, goal)) == 2  # no map: straight

@@ -189,3 +189,33 @@ def test_held_by_the_safety_stop_the_robot_turns_to_face_its_target():
     assert abs(math.degrees(pose[2]) - 60.0) < cfg.blocked_facing_deg
     assert abs(pose[0]) < 0.05 and abs(pose[1]) < 0.05  # turned on the spot, no step into the wall
     assert not tr.turning_to_target
+
+
+def test_a_walk_held_in_place_ends_as_stalled_and_a_slow_walk_does_not():
+    cfg = TrackerConfig()
+    held = PointToPointTracker(cfg)
+    held.set_target(3.0, 0.0)
+    pose, t, statuses = np.zeros(3), 0.0, []
+    while held.status != TrackerStatus.STALLED and t < cfg.stall_s + 1.0:  # pushing: the pose never changes
+        held.step(pose, t)
+        statuses.append(held.status)
+        t += 0.002
+    assert held.status == TrackerStatus.STALLED and held.stalls == 1 and held.target is None
+    first = statuses.index(TrackerStatus.STALLED) * 0.002
+    assert cfg.stall_s < first < cfg.stall_s + 0.1
+    backing = []  # then it backs straight off, the way it came in, and stands
+    while held.backing_off:
+        backing.append(held.step(pose, t))
+        t += 0.002
+    backing = np.array(backing)
+    assert backing[:, 0].min() < -0.1 and np.abs(backing[:, 1:]).max() < 1e-9
+    assert 0.5 * cfg.stall_backoff_m < -backing[:, 0].sum() * 0.002 < 1.5 * cfg.stall_backoff_m
+
+    crawling = PointToPointTracker(cfg)  # slowed to a crawl (a slippery stretch, a rug) but getting there
+    crawling.set_target(3.0, 0.0)
+    pose, t = np.zeros(3), 0.0
+    while t < 3 * cfg.stall_s:
+        v = crawling.step(pose, t)
+        pose = _integrate(pose, 0.1 * v, 0.002)
+        t += 0.002
+    assert crawling.status == TrackerStatus.ACTIVE and crawling.stalls == 0 and pose[0] > 0.3

@@ -31,6 +31,7 @@ class TrackerStatus(str, Enum):
     ACTIVE = "active"  # moving toward the target
     ARRIVED = "arrived"  # within tolerance; commands are zero
     BLOCKED = "blocked"  # safety stop: obstacle ahead in the direction of motion
+    STALLED = "stalled"  # walking without getting anywhere (see TrackerConfig.stall_s); commands are zero
 
 
 def wrap(a: float) -> float:
@@ -153,18 +154,24 @@ class PointToPointTracker:
         self.slippery_ticks = 0
         self.plan_ms: list[float] = []
         self._t_smooth: float | None = None  # time of the last velocity-smoothing step
+        self._progress_from: tuple[float, float, float, float] | None = None
+        self._backoff_until: float | None = None  # a stalled walk backs off until then
+        self.stalls = 0
 
     # ---- verbs -------------------------------------------------------------------------------
     def set_target(self, x: float, y: float, yaw: float | None = None) -> None:
         """Go to (x, y[, yaw]) in the odometry frame, preempting any current target."""
         self.target = Target(float(x), float(y), None if yaw is None else float(yaw))
         self.status = TrackerStatus.ACTIVE
+        self._backoff_until = None
         self._next_plan_t = -math.inf  # replan at the very next tick
+        self._progress_from = None  # (t, x, y, yaw) where the walk last made progress
 
     def cancel(self) -> None:
         """Stop where you are (the robot pauses: dialogue, MLLM hold)."""
         self.target = None
         self.status = TrackerStatus.IDLE
+        self._backoff_until = None
         self.planner.reset()
 
     def update_obstacles(self, points_body: np.ndarray | None) -> None:
@@ -183,6 +190,11 @@ class PointToPointTracker:
         self.slippery = bool(slipping)
 
     @property
+    def backing_off(self) -> bool:
+        """A stalled walk still backing off (the step is not over until it has)."""
+        return self._backoff_until is not None
+
+    @property
     def turning_to_target(self) -> bool:
         """Blocked while the target is still well off the nose: the safety stop holds the robot's forward motion
         while it turns to face the way it goes, which is no sign that the way is shut."""
@@ -198,6 +210,20 @@ class PointToPointTracker:
         pose = np.asarray(pose, float)
         if self.target is not None:
             self.target_bearing = wrap(math.atan2(self.target.y - pose[1], self.target.x - pose[0]) - pose[2])
+            if self._stalled(pose, t):
+                self.stalls += 1
+                self.status = TrackerStatus.STALLED
+                self.target = None
+                self.planner.reset()
+                # backing straight off frees a body caught by its shoulder or its back, where turning would not;
+                # the smoothed command starts from rest, as the stuck robot is (not from the speed it pushed with)
+                self._inp.current_velocity = [0.0, 0.0, 0.0]
+                self._inp.current_acceleration = [0.0, 0.0, 0.0]
+                self._backoff_until = t + self.cfg.stall_backoff_m / (0.75 * abs(self.cfg.min_vx) or 1.0)
+        if self._backoff_until is not None:
+            if t < self._backoff_until:
+                return self._smooth(np.array([0.75 * self.cfg.min_vx, 0.0, 0.0]), t)
+            self._backoff_until = None
         desired = np.array(self._desired(pose, t), float)
         forward = desired[0] > 0
         if forward and math.isfinite(self._obstacle_dist):
@@ -225,6 +251,18 @@ class PointToPointTracker:
         return self._smooth(desired, t)
 
     # ---- internals -----------------------------------------------------------------------------
+    def _stalled(self, pose: np.ndarray, t: float) -> bool:
+        """No progress (travel or turning) for ``stall_s`` while walking. The safety stop's own hold is no stall
+        (it ends the step by itself), nor is settling onto the target (within a corner's radius of it)."""
+        c, mark = self.cfg, self._progress_from
+        near = math.hypot(self.target.x - pose[0], self.target.y - pose[1]) < c.corner_radius
+        if (mark is None or near or self.status == TrackerStatus.BLOCKED
+                or math.hypot(pose[0] - mark[1], pose[1] - mark[2]) > c.stall_move_m
+                or abs(wrap(pose[2] - mark[3])) > c.stall_turn_rad):
+            self._progress_from = (t, float(pose[0]), float(pose[1]), float(pose[2]))
+            return False
+        return t - mark[0] > c.stall_s
+
     def _desired(self, pose: np.ndarray, t: float) -> np.ndarray:
         tgt = self.target
         if tgt is None:

@@ -491,7 +491,7 @@ class Talk2EscapeLoop:
         if self._halted() and status != "arrived":
             status = "halted"
         outcome = {"arrived": "Reached it.", "blocked": "Stopped: obstacle ahead.",
-                   "active": "Did not get there in time.",
+                   "stalled": "Stopped: stuck, no progress; backed off.", "active": "Did not get there in time.",
                    "halted": "Stopped: the supervisor halted the robot."}.get(status, "")
         self.stack.hold()
         return status, outcome, travelled
@@ -507,9 +507,10 @@ class Talk2EscapeLoop:
         return waypoint, outcome
 
     def _step_done(self) -> bool:
-        """Arrived, halted by the supervisor, or the safety stop has held the robot for a while (the next
-        step re-plans)."""
-        if self.stack.arrived or self._halted():
+        """Arrived, halted by the supervisor, stuck and backed off, or the safety stop has held the robot for a
+        while (the next step re-plans)."""
+        tracker = self.stack.tracker
+        if self.stack.arrived or self._halted() or (tracker.status.value == "stalled" and not tracker.backing_off):
             return True
         if self.stack.tracker.status.value == "blocked":
             # while the robot still turns to face its target, the stop only holds its forward motion; once it

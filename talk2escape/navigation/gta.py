@@ -30,7 +30,7 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from talk2escape.navigation.geodesic import GeodesicMap, OccupancyGrid, path_length
+from talk2escape.navigation.geodesic import GeodesicMap, OccupancyGrid, nearest_free, path_length
 from talk2escape.navigation.mllm.prompt import ImageBlock, Prompt, TextBlock
 from talk2escape.navigation.mllm.schema import EXAMPLE_STOP, VIEW_NAMES, AnswerError, NavAnswer
 from talk2escape.navigation.object_map import ObjectMap, ObjectMapConfig
@@ -99,6 +99,10 @@ class GtaConfig:
     max_step_m: float = 3.0  # of walking path per step (the loop's navigation.max_step_m)
     # a point whose walkable part ends closer than this is blocked right in front: a step spent standing still
     min_walk_m: float = 0.3
+    # m more than the map's robot radius that the walked path keeps from walls where there is room: the shortest
+    # path hugs a doorway's jamb at the radius, which a long body turning through the door (and a pose estimate
+    # some centimetres off) catches, and the robot stands stuck against the jamb
+    path_clearance_m: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -133,6 +137,7 @@ class GtaMemory:
         self._heading = 0.0
         self._robot_xy = np.zeros(2)
         self._geodesic: GeodesicMap | None = None
+        self._roomy: GeodesicMap | bool | None = None  # the same map with path_clearance_m more room (built when asked)
 
     # ---- 1. observe ----------------------------------------------------------------------------
     def observe(self, views, robot_xy: Sequence[float], heading_rad: float, step: int) -> None:
@@ -144,6 +149,7 @@ class GtaMemory:
         self.graph.update_candidates(self.map.frontiers(), self.map)
         trav = self.map.traversable()
         self._geodesic = GeodesicMap(OccupancyGrid(~trav, self.map.origin, self.map.cell_size)) if trav.any() else None
+        self._roomy = None
         self.markers = self._project_markers(views)
         self.objects.observe(views, step)
 
@@ -271,16 +277,44 @@ class GtaMemory:
 
     def _path(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
         path = self._geodesic.path(start, goal) if self._geodesic is not None else np.zeros((0, 2))
+        roomy = self._roomy_path(start, goal, path)
+        path = roomy if roomy is not None else path
         if len(path) < 2:
             path = np.stack([start, goal])
         path[0], path[-1] = start, goal
         return _truncate(path, self.cfg.max_step_m)
+
+    def _roomy_path(self, start: np.ndarray, goal: np.ndarray, tight: np.ndarray) -> np.ndarray | None:
+        """The shortest path that keeps ``path_clearance_m`` more from walls (through a doorway's middle), where
+        the map has that room near both ends and it is not much longer than ``tight``; else None."""
+        clearance = self.cfg.path_clearance_m
+        if self._geodesic is None or clearance <= 0 or len(tight) < 2:
+            return None
+        if self._roomy is None:
+            grid = self._geodesic.grid
+            ring = cv2.erode(grid.free.astype(np.uint8), _disc(clearance / grid.resolution)) > 0
+            self._roomy = GeodesicMap(OccupancyGrid(~ring, grid.origin, grid.resolution)) if ring.any() else False
+        if self._roomy is False:
+            return None
+        near = clearance + 2 * self._roomy.grid.resolution
+        if any(np.linalg.norm(nearest_free(self._roomy.grid, p) - p) > near for p in (start, goal)):
+            return None
+        path = self._roomy.path(start, goal)
+        if len(path) < 2 or path_length(path) > 1.2 * path_length(tight) + 0.3:
+            return None
+        return path
 
     def record(self) -> dict:
         """What the step's map and graph looked like, for the transcript."""
         return {"candidates": len(self.graph.candidates()), "visited": len(self.graph.visited()),
                 "loop": self.graph.loop_detected, "markers": len(self.markers), "rejected": self.rejected,
                 "map_revision": self.map.revision}
+
+
+def _disc(radius_cells: float) -> np.ndarray:
+    n = int(math.floor(radius_cells + 1e-9))
+    yy, xx = np.mgrid[-n:n + 1, -n:n + 1]
+    return (yy * yy + xx * xx <= radius_cells * radius_cells + 1e-9).astype(np.uint8)
 
 
 def _side(rel_deg: float) -> str:

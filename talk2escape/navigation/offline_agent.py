@@ -110,8 +110,8 @@ class OfflineMllm(DoorRules, RoomRules):
             self._review_progress(mem, views)
         answer = None
         if self._map is not None:
-            # two walks in a row that got nowhere: my map knows the way back
-            short = [float(m.group(1)) for m in map(TRAVELLED_RE.search, history[-2:]) if m]
+            # two walks in a row that got nowhere (a short walk that reached its point got where it went): back
+            short = [float(m.group(1)) for h in history[-2:] if (m := TRAVELLED_RE.search(h)) and "Reached" not in h]
             mem.stuck_steps = mem.stuck_steps + 1 if len(short) == 2 and max(short) < 0.5 else 0
             # (not while walking up to the goal object: a short walk there is arriving, and the rules stop)
             if mem.stuck_steps >= 1 and not mem.goal_approaches:
