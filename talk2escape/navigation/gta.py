@@ -41,7 +41,7 @@ from talk2escape.navigation.prompts import (
 from talk2escape.navigation.topo_graph import TopoGraphConfig, TopologicalGraph
 from talk2escape.navigation.waypoints import FreeSpace, WaypointParams, waypoint_from_answer
 from talk2escape.perception.prompt_views import encode_png, grid_view_png
-from talk2escape.perception.volumetric_map import VolumetricMap, VolumetricMapConfig
+from talk2escape.perception.volumetric_map import VolumetricMap, VolumetricMapConfig, disc_kernel
 
 GTA_MAP_TITLE = "## Map"
 CANDIDATES_TITLE = "Candidate waypoints"
@@ -292,8 +292,8 @@ class GtaMemory:
             return None
         if self._roomy is None:
             grid = self._geodesic.grid
-            ring = cv2.erode(grid.free.astype(np.uint8), _disc(clearance / grid.resolution)) > 0
-            self._roomy = GeodesicMap(OccupancyGrid(~ring, grid.origin, grid.resolution)) if ring.any() else False
+            room = cv2.erode(grid.free.astype(np.uint8), disc_kernel(clearance / grid.resolution)) > 0
+            self._roomy = GeodesicMap(OccupancyGrid(~room, grid.origin, grid.resolution)) if room.any() else False
         if self._roomy is False:
             return None
         near = clearance + 2 * self._roomy.grid.resolution
@@ -309,12 +309,6 @@ class GtaMemory:
         return {"candidates": len(self.graph.candidates()), "visited": len(self.graph.visited()),
                 "loop": self.graph.loop_detected, "markers": len(self.markers), "rejected": self.rejected,
                 "map_revision": self.map.revision}
-
-
-def _disc(radius_cells: float) -> np.ndarray:
-    n = int(math.floor(radius_cells + 1e-9))
-    yy, xx = np.mgrid[-n:n + 1, -n:n + 1]
-    return (yy * yy + xx * xx <= radius_cells * radius_cells + 1e-9).astype(np.uint8)
 
 
 def _side(rel_deg: float) -> str:
