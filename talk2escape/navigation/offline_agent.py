@@ -451,10 +451,10 @@ class OfflineMllm(DoorRules, RoomRules):
                                              f"saw it at step {spot.last_step}; going back to it", goal=spot.xy)
 
     def _toward_goal(self, mem: Memory, views, why: str, goal: tuple[float, float] | None = None) -> dict:
-        """Head for the hinted goal (or ``goal``) through the free space and the doors I know: a door that way if
-        I see one; straight on if that way is open; else the door (seen now or remembered) that makes the
-        shortest detour; else the open floor nearest that direction."""
-        goal = mem.goal_est if goal is None else goal
+        """Head for the hinted goal (or ``goal``) through the doors I know and the free space: a door that way (not
+        past the end of a stretch the guide told); straight on if open (that stretch is, by its word); else the door
+        (seen now or remembered) that makes the shortest detour; else the open floor nearest that direction."""
+        route, goal = goal is None and mem.leg_beyond is not None, mem.goal_est if goal is None else goal
         gd, gb = self._to_local(mem, goal)
         visible = []
         for h, s in self._doors(views, (0, 90, 270, 180)):
@@ -465,7 +465,7 @@ class OfflineMllm(DoorRules, RoomRules):
             # not the door I am standing in, nor one a walk of mine failed to reach
             if r > 0.9 and not self._blocked_on(mem, b, min(r, 2.5)):
                 visible.append((h, s, b, r))
-        on_the_way = [c for c in visible if abs(wrap_angle(c[2] - gb)) < math.radians(35) and c[3] < gd + 1.0]
+        on_the_way = [c for c in visible if abs(wrap_angle(c[2] - gb)) < math.radians(35) and c[3] < gd + 1.0 - 0.5 * route]
         if on_the_way:
             h, s, _, _ = min(on_the_way, key=lambda c: abs(wrap_angle(c[2] - gb)))
             return self._door_target(h, s, f"{why}; there is a door that way, going through it.", beyond=2.5)
@@ -473,8 +473,8 @@ class OfflineMllm(DoorRules, RoomRules):
         if detour is not None:
             return detour
         view, u = self._heading_to_view(math.degrees(gb))
-        if not (self._view_blocked(views, view, u) or self._stuck_on(view) or self._blocked_on(mem, gb, min(gd, 2.5))
-                or self._through_wrong_door(mem, gb, min(gd, 2.5))):
+        shut = self._view_blocked(views, view, u) or self._blocked_on(mem, gb, min(gd, 2.5))
+        if not self._stuck_on(view) and (route or not (shut or self._through_wrong_door(mem, gb, min(gd, 2.5)))):
             return {"reasoning": f"{why}; the way there looks open.", "view": view, "u": round(u, 3),
                     "v": round(v_for_distance(min(gd, 2.5)), 3)}
         if getattr(self, "_map", None) is not None:  # a GTA-style map: the candidate that makes the shortest detour
