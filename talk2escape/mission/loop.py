@@ -512,12 +512,12 @@ class Talk2EscapeLoop:
         tracker = self.stack.tracker
         if self.stack.arrived or self._halted() or (tracker.status.value == "stalled" and not tracker.backing_off):
             return True
-        if self.stack.tracker.status.value == "blocked":
+        if tracker.status.value == "blocked":
             # while the robot still turns to face its target, the stop only holds its forward motion; once it
             # faces the target and is still held, the way is shut: give up sooner
             self._blocked_ticks += 1
             self._blocked_ticks_in_step += 1
-            if self.stack.tracker.turning_to_target:
+            if tracker.turning_to_target:
                 self._blocked_ticks = 0
             return (self._blocked_ticks * self.robot.dt > BLOCKED_GIVE_UP_S
                     or self._blocked_ticks_in_step * self.robot.dt > BLOCKED_TURNING_GIVE_UP_S)

@@ -30,7 +30,7 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from talk2escape.navigation.geodesic import GeodesicMap, OccupancyGrid, nearest_free, path_length
+from talk2escape.navigation.geodesic import GeodesicMap, OccupancyGrid, inflate, path_length
 from talk2escape.navigation.mllm.prompt import ImageBlock, Prompt, TextBlock
 from talk2escape.navigation.mllm.schema import EXAMPLE_STOP, VIEW_NAMES, AnswerError, NavAnswer
 from talk2escape.navigation.object_map import ObjectMap, ObjectMapConfig
@@ -41,7 +41,7 @@ from talk2escape.navigation.prompts import (
 from talk2escape.navigation.topo_graph import TopoGraphConfig, TopologicalGraph
 from talk2escape.navigation.waypoints import FreeSpace, WaypointParams, waypoint_from_answer
 from talk2escape.perception.prompt_views import encode_png, grid_view_png
-from talk2escape.perception.volumetric_map import VolumetricMap, VolumetricMapConfig, disc_kernel
+from talk2escape.perception.volumetric_map import VolumetricMap, VolumetricMapConfig
 
 GTA_MAP_TITLE = "## Map"
 CANDIDATES_TITLE = "Candidate waypoints"
@@ -291,16 +291,14 @@ class GtaMemory:
         if self._geodesic is None or clearance <= 0 or len(tight) < 2:
             return None
         if self._roomy is None:
-            grid = self._geodesic.grid
-            room = cv2.erode(grid.free.astype(np.uint8), disc_kernel(clearance / grid.resolution)) > 0
-            self._roomy = GeodesicMap(OccupancyGrid(~room, grid.origin, grid.resolution)) if room.any() else False
+            roomy = inflate(self._geodesic.grid, clearance)
+            self._roomy = GeodesicMap(roomy) if roomy.free.any() else False
         if self._roomy is False:
             return None
+        path = self._roomy.path(start, goal)  # its ends: start and goal snapped to the roomy map
         near = clearance + 2 * self._roomy.grid.resolution
-        if any(np.linalg.norm(nearest_free(self._roomy.grid, p) - p) > near for p in (start, goal)):
-            return None
-        path = self._roomy.path(start, goal)
-        if len(path) < 2 or path_length(path) > 1.2 * path_length(tight) + 0.3:
+        if (len(path) < 2 or np.linalg.norm(path[0] - start) > near or np.linalg.norm(path[-1] - goal) > near
+                or path_length(path) > 1.2 * path_length(tight) + 0.3):
             return None
         return path
 

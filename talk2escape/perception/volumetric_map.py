@@ -276,7 +276,7 @@ _classify_columns = {False: njit(cache=True)(_classify_columns_py),
                      True: njit(cache=True, parallel=True)(_classify_columns_py)}
 
 
-def disc_kernel(radius_cells: float) -> np.ndarray:
+def _disc(radius_cells: float) -> np.ndarray:
     """A uint8 structuring element: the cells whose centre is within ``radius_cells`` of the middle one."""
     n = int(math.floor(radius_cells + 1e-9))
     yy, xx = np.mgrid[-n:n + 1, -n:n + 1]
@@ -471,11 +471,11 @@ class VolumetricMap:
         if r < 1:
             return
         known = (state != UNKNOWN).astype(np.uint8)
-        closed = cv2.morphologyEx(known, cv2.MORPH_CLOSE, disc_kernel(r), borderType=cv2.BORDER_REPLICATE)
+        closed = cv2.morphologyEx(known, cv2.MORPH_CLOSE, _disc(r), borderType=cv2.BORDER_REPLICATE)
         gap = (closed > 0) & (known == 0)
         if not gap.any():
             return
-        near_obstacle = cv2.dilate((state == OCCUPIED).astype(np.uint8), disc_kernel(2)) > 0
+        near_obstacle = cv2.dilate((state == OCCUPIED).astype(np.uint8), _disc(2)) > 0
         state[gap & near_obstacle] = OCCUPIED
         state[gap & ~near_obstacle] = FREE
 
@@ -536,7 +536,7 @@ class VolumetricMap:
         if "traversable" not in self._cache:
             grid = self.occupancy_grid()
             # blocked: cells whose centre lies within robot_radius of an occupied cell's centre
-            blocked = cv2.dilate((grid == OCCUPIED).astype(np.uint8), disc_kernel(self.cfg.robot_radius / self.cell_size))
+            blocked = cv2.dilate((grid == OCCUPIED).astype(np.uint8), _disc(self.cfg.robot_radius / self.cell_size))
             trav = (grid == FREE) & (blocked == 0)
             self._cache["traversable"] = trav
         return self._cache["traversable"]  # type: ignore[return-value]
